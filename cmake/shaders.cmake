@@ -1,0 +1,26 @@
+# ommx_embed_shader(<out-var> <source> <symbol> [DEFINES ...])
+# Compiles GLSL to SPIR-V at build time with glslangValidator and writes a C
+# header declaring `const uint32_t <symbol>[]`. <out-var> receives the
+# header's path; add it to a target's sources.
+file(GLOB OMMX_GLSL_MODULES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/glsl/ommx/*.glsl)
+
+function(ommx_embed_shader out_var source symbol)
+  cmake_parse_arguments(ARG "" "" "DEFINES" ${ARGN})
+  get_filename_component(abs ${source} ABSOLUTE)
+  set(header ${CMAKE_CURRENT_BINARY_DIR}/shaders/${symbol}.h)
+  set(defines)
+  foreach(d IN LISTS ARG_DEFINES)
+    list(APPEND defines -D${d})
+  endforeach()
+  add_custom_command(
+    OUTPUT ${header}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_CURRENT_BINARY_DIR}/shaders
+    # glslangValidator prints the file name on success; keep the log only on failure.
+    COMMAND sh -c "\"$0\" \"$@\" > \"${header}.log\" 2>&1 || { cat \"${header}.log\"; exit 1; }"
+            ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 -I${OMMX_GLSL_DIR} ${defines}
+            --vn ${symbol} -o ${header} ${abs}
+    DEPENDS ${abs} ${OMMX_GLSL_MODULES}
+    COMMENT "glslangValidator ${source} -> ${symbol}"
+    VERBATIM)
+  set(${out_var} ${header} PARENT_SCOPE)
+endfunction()

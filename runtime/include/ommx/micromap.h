@@ -1,0 +1,76 @@
+// A micromap built from the extension's own build inputs: a histogram of
+// VkMicromapUsageKHR bins, an array of VkMicromapTriangleKHR records with a
+// stride, and the state data they point into. Building validates the inputs
+// and repacks the data densely, so a micromap's size depends only on its
+// histogram, as the extension's size query promises.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "ommx/micromap_state.h"
+#include "ommx/status.h"
+#include "ommx/vk_khr_opacity_micromap.h"
+
+namespace ommx {
+
+// The emulation's limits, in the shape of the KHR properties structure.
+// Every level 0..15 is supported for every format (see kMaxSubdivisionLevel).
+PhysicalDeviceOpacityMicromapPropertiesKHR emulatedMicromapProperties();
+PhysicalDeviceOpacityMicromapFeaturesKHR emulatedMicromapFeatures();
+
+struct MicromapBuildInput {
+  std::span<const MicromapUsageKHR> usageCounts;
+  // triangleCount records of VkMicromapTriangleKHR, `triangleArrayStride`
+  // bytes apart; triangleCount is the sum of the usage counts.
+  const void* triangleArray = nullptr;
+  size_t triangleArrayStride = sizeof(MicromapTriangleKHR);
+  std::span<const uint8_t> data;
+  // Built with VK_BUILD_ACCELERATION_STRUCTURE_MICROMAP_LOSSY_BIT_KHR.
+  bool lossy = false;
+};
+
+// VkMicromapBuildSizesInfo: what a build of this histogram needs.
+struct MicromapBuildSizes {
+  uint64_t micromapSize = 0;      // bytes of records and packed states
+  uint64_t buildScratchSize = 0;  // the host build needs no scratch memory
+};
+
+// Sizes from the histogram alone; fails on an unknown format, a level above
+// the limits, or more triangles than maxMicromapTriangles.
+Result<MicromapBuildSizes> micromapBuildSizes(
+    std::span<const MicromapUsageKHR> usageCounts,
+    const PhysicalDeviceOpacityMicromapPropertiesKHR& limits = emulatedMicromapProperties());
+
+class Micromap {
+ public:
+  static Result<Micromap> build(
+      const MicromapBuildInput& input,
+      const PhysicalDeviceOpacityMicromapPropertiesKHR& limits = emulatedMicromapProperties());
+
+  uint32_t triangleCount() const { return uint32_t(triangles_.size()); }
+  // Records as stored: dataOffset refers to data(), not to the build input.
+  std::span<const MicromapTriangleKHR> triangles() const { return triangles_; }
+  std::span<const uint8_t> data() const { return data_; }
+  std::span<const MicromapUsageKHR> usageCounts() const { return usage_; }
+  bool lossy() const { return lossy_; }
+  uint64_t size() const { return triangles_.size() * sizeof(MicromapTriangleKHR) + data_.size(); }
+
+  // Precondition: triangle < triangleCount(), microIndex < 4^level.
+  MicromapState state(uint32_t triangle, uint32_t microIndex) const {
+    const MicromapTriangleKHR& t = triangles_[triangle];
+    return decodeState(data_.data(), t.dataOffset, t.format, microIndex);
+  }
+  // The state at barycentrics (u, v), located with the bird curve.
+  MicromapState stateAt(uint32_t triangle, float u, float v) const;
+
+ private:
+  std::vector<MicromapTriangleKHR> triangles_;
+  std::vector<uint8_t> data_;
+  std::vector<MicromapUsageKHR> usage_;
+  bool lossy_ = false;
+};
+
+}  // namespace ommx

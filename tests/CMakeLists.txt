@@ -1,0 +1,27 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+set(OMMX_TESTDATA_DIR ${CMAKE_SOURCE_DIR}/../shared/testdata CACHE PATH "shared test data")
+
+# Every test process selects lavapipe explicitly; the GPU tests fail (never
+# skip) when it is missing or has no ray queries.
+set(OMMX_TEST_ENV VK_DRIVER_FILES=${OMMX_LAVAPIPE_ICD} VK_ICD_FILENAMES=${OMMX_LAVAPIPE_ICD})
+
+function(ommx_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/shaders ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE OMMX_TESTDATA_DIR="${OMMX_TESTDATA_DIR}")
+  gtest_discover_tests(${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}" DISCOVERY_TIMEOUT 60)
+endfunction()
+
+ommx_test(core_tests
+  SOURCES bird_curve_test.cpp micromap_state_test.cpp opacity_rules_test.cpp micromap_build_test.cpp
+  LIBS ommx_core)
+
+ommx_embed_shader(glsl_equivalence_h shaders/glsl_equivalence.comp kGlslEquivalenceSpv)
+ommx_embed_shader(ray_query_smoke_h shaders/ray_query_smoke.comp kRayQuerySmokeSpv)
+ommx_test(gpu_tests
+  SOURCES gpu_glsl_equivalence_test.cpp gpu_ray_query_test.cpp ${glsl_equivalence_h} ${ray_query_smoke_h}
+  LIBS ommx_vk)
