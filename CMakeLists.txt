@@ -20,6 +20,7 @@ set(OMMX_LAVAPIPE_ICD /usr/share/vulkan/icd.d/lvp_icd.json CACHE FILEPATH
 include(cmake/shaders.cmake)
 
 add_subdirectory(runtime)
+add_subdirectory(passes)
 add_subdirectory(samples)
 
 enable_testing()

@@ -1,0 +1,72 @@
+// ommx ray-query helpers: the traversal side of the emulation. The lowering
+// pass replaces rayQueryProceedEXT(q) by ommxRayQueryProceed(q, flags, on)
+// and rayQueryGetIntersectionCandidateAABBOpaqueEXT(q) by
+// ommxCandidateAabbOpaque(q, flags), where `flags` are the ray flags the
+// application passed (the driver got them without OpaqueKHR, CullNoOpaqueKHR
+// and ForceOpacityMicromap2State, which would stop micromap candidates from
+// reaching these functions) and `on` says whether micromaps apply (EXT
+// semantics, or the KHR OpacityMicromapIdKHR value).
+#ifndef OMMX_RAY_QUERY_GLSL
+#define OMMX_RAY_QUERY_GLSL
+
+#extension GL_EXT_ray_query : require
+#include "ommx/tables.glsl"
+
+// The ray flags the driver must not see; the helpers apply them instead.
+const uint OMMX_RAY_FLAGS_EMULATED = OMMX_RAY_OPAQUE | OMMX_RAY_CULL_NO_OPAQUE | OMMX_RAY_FORCE_2_STATE;
+
+// What a conforming implementation does with the current candidate.
+uint ommxCandidateOutcome(rayQueryEXT q, uint rayFlags, bool micromapsEnabled, uint instanceCount) {
+  uint instance = uint(rayQueryGetIntersectionInstanceIdEXT(q, false));
+  bool triangle =
+      rayQueryGetIntersectionTypeEXT(q, false) == gl_RayQueryCandidateIntersectionTriangleEXT;
+  uint instanceFlags = ommxInstanceFlagsWord(instance, instanceCount);
+  if ((instanceFlags & OMMX_INSTANCE_NEEDS_LOOKUP) == 0u) {
+    // No micromap and unchanged instance flags: the driver's opacity is
+    // exact but for the ray flags it did not get. A triangle it returned is
+    // non-opaque in its view.
+    bool driverOpaque = !triangle && rayQueryGetIntersectionCandidateAABBOpaqueEXT(q);
+    return ommxOverrideAndCull(driverOpaque, 0u, rayFlags);
+  }
+  uint geometry = ommxGeometryRecord(instance, uint(rayQueryGetIntersectionGeometryIndexEXT(q, false)));
+  if (!triangle) {
+    bool opaque = (ommxWords[geometry + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_OPAQUE) != 0u;
+    return ommxClassifyAabb(opaque, instanceFlags, rayFlags);
+  }
+  bool attached, geometryOpaque;
+  uint state;
+  ommxTriangleOpacity(geometry, uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false)),
+                      rayQueryGetIntersectionBarycentricsEXT(q, false), attached, state,
+                      geometryOpaque);
+  return ommxClassifyTriangle(attached && micromapsEnabled, state, geometryOpaque, instanceFlags,
+                              rayFlags);
+}
+
+// rayQueryProceedEXT with micromaps: true exactly for the candidates a native
+// implementation returns. Ignored and culled candidates are skipped; opaque
+// triangles are committed here (and end traversal under TerminateOnFirstHit).
+bool ommxRayQueryProceed(rayQueryEXT q, uint rayFlags, bool micromapsEnabled) {
+  uint instanceCount = ommxWords[OMMX_HEADER_INSTANCE_COUNT];
+  while (rayQueryProceedEXT(q)) {
+    uint outcome = ommxCandidateOutcome(q, rayFlags, micromapsEnabled, instanceCount);
+    if (outcome == OMMX_OUTCOME_NON_OPAQUE) return true;
+    if (outcome != OMMX_OUTCOME_OPAQUE) continue;
+    if (rayQueryGetIntersectionTypeEXT(q, false) != gl_RayQueryCandidateIntersectionTriangleEXT)
+      return true;  // AABB candidates always reach the shader
+    rayQueryConfirmIntersectionEXT(q);
+    if ((rayFlags & OMMX_RAY_TERMINATE_ON_FIRST_HIT) != 0u) {
+      rayQueryTerminateEXT(q);
+      return false;
+    }
+  }
+  return false;
+}
+
+// rayQueryGetIntersectionCandidateAABBOpaqueEXT after the instance and ray
+// overrides the driver did not see.
+bool ommxCandidateAabbOpaque(rayQueryEXT q, uint rayFlags) {
+  return ommxCandidateOutcome(q, rayFlags, true, ommxWords[OMMX_HEADER_INSTANCE_COUNT]) ==
+         OMMX_OUTCOME_OPAQUE;
+}
+
+#endif  // OMMX_RAY_QUERY_GLSL

@@ -1,0 +1,86 @@
+// ommx table lookup: "what is the micromap state of this candidate?", read
+// from the buffer the runtime fills (layout: ommx/table_layout.h). These are
+// the very functions the lowering pass links into shaders; a shader author
+// may call them by hand (debug views, custom traversal). Before including,
+// a shader may define OMMX_TABLES_SET and OMMX_TABLES_BINDING.
+#ifndef OMMX_TABLES_GLSL
+#define OMMX_TABLES_GLSL
+
+#include "ommx/micromap.glsl"
+#include "ommx/table_layout.h"
+
+#ifndef OMMX_TABLES_SET
+#define OMMX_TABLES_SET 0
+#endif
+#ifndef OMMX_TABLES_BINDING
+#define OMMX_TABLES_BINDING OMMX_DEFAULT_BINDING
+#endif
+
+layout(set = OMMX_TABLES_SET, binding = OMMX_TABLES_BINDING, std430) readonly buffer OmmxTables {
+  uint ommxWords[];
+};
+
+// The instance record's flags word, or 0 for an instance the tables do not
+// know (its candidates then keep the driver's view of opacity).
+uint ommxInstanceFlagsWord(uint instanceIndex, uint instanceCount) {
+  if (instanceIndex >= instanceCount) return 0u;
+  return ommxWords[OMMX_HEADER_WORDS + instanceIndex * OMMX_INSTANCE_WORDS + OMMX_INSTANCE_FLAGS];
+}
+
+// The geometry record's word offset.
+uint ommxGeometryRecord(uint instanceIndex, uint geometryIndex) {
+  uint first = ommxWords[OMMX_HEADER_WORDS + instanceIndex * OMMX_INSTANCE_WORDS +
+                         OMMX_INSTANCE_GEOMETRIES];
+  return first + geometryIndex * OMMX_GEOMETRY_WORDS;
+}
+
+// The raw micromap index of `primitive`, read as the geometry's index type
+// from the densely packed copy the runtime made of the application's buffer.
+uint ommxReadMicromapIndex(uint indexByteOffset, uint indexCode, uint primitive) {
+  if (indexCode == OMMX_INDEX_CODE_NONE) return primitive;
+  uint size = indexCode == OMMX_INDEX_CODE_UINT8 ? 1u : (indexCode == OMMX_INDEX_CODE_UINT16 ? 2u : 4u);
+  uint address = indexByteOffset + primitive * size;
+  uint word = ommxWords[address >> 2u];
+  if (size == 4u) return word;
+  return (word >> ((address & 3u) * 8u)) & (size == 1u ? 0xFFu : 0xFFFFu);
+}
+
+uint ommxIndexTypeOfCode(uint indexCode) {
+  if (indexCode == OMMX_INDEX_CODE_UINT8) return OMMX_INDEX_TYPE_UINT8;
+  if (indexCode == OMMX_INDEX_CODE_UINT16) return OMMX_INDEX_TYPE_UINT16;
+  if (indexCode == OMMX_INDEX_CODE_UINT32) return OMMX_INDEX_TYPE_UINT32;
+  return OMMX_INDEX_TYPE_NONE;
+}
+
+// The state of micro-triangle at barycentrics `bary` of micromap triangle
+// `triangle` of the micromap whose records start at word `micromapRecords`.
+uint ommxMicromapStateAt(uint micromapRecords, uint triangle, vec2 bary) {
+  uint record = micromapRecords + triangle * OMMX_TRIANGLE_WORDS;
+  uint dataOffset = ommxWords[record + OMMX_TRIANGLE_DATA_BYTE_OFFSET];
+  uint levelFormat = ommxWords[record + OMMX_TRIANGLE_LEVEL_FORMAT];
+  uint level = levelFormat & 0xFFFFu;
+  uint format = levelFormat >> 16u;
+  uint microIndex = ommxBirdCurveIndex(bary.x, bary.y, level);
+  uint wordIndex, bitInWord;
+  ommxStateBitAddress(dataOffset, format, microIndex, wordIndex, bitInWord);
+  return ommxStateFromWord(ommxWords[wordIndex], bitInWord, format);
+}
+
+// Where a triangle candidate's opacity comes from (ommx::TriangleOpacity):
+// the micromap state at `bary` of geometry record `geometry`, or, when no
+// micromap is attached, the geometry's own opaque flag.
+void ommxTriangleOpacity(uint geometry, uint primitive, vec2 bary, out bool micromapAttached,
+                         out uint state, out bool geometryOpaque) {
+  uint flags = ommxWords[geometry + OMMX_GEOMETRY_FLAGS];
+  geometryOpaque = (flags & OMMX_GEOMETRY_OPAQUE) != 0u;
+  micromapAttached = (flags & OMMX_GEOMETRY_HAS_MICROMAP) != 0u;
+  state = OMMX_STATE_TRANSPARENT;
+  if (!micromapAttached) return;
+  uint code = (flags & OMMX_GEOMETRY_INDEX_MASK) >> OMMX_GEOMETRY_INDEX_SHIFT;
+  uint raw = ommxReadMicromapIndex(ommxWords[geometry + OMMX_GEOMETRY_INDEX_DATA], code, primitive);
+  if (ommxSpecialIndexState(raw, ommxIndexTypeOfCode(code), state)) return;
+  uint triangle = raw + ommxWords[geometry + OMMX_GEOMETRY_BASE_TRIANGLE];
+  state = ommxMicromapStateAt(ommxWords[geometry + OMMX_GEOMETRY_MICROMAP], triangle, bary);
+}
+
+#endif  // OMMX_TABLES_GLSL

@@ -1,0 +1,142 @@
+#include "library_linker.h"
+
+#include <spirv/unified1/spirv.h>
+
+#include <algorithm>
+
+namespace ommx::spirv {
+
+LibraryLinker::LibraryLinker(ModuleBuilder& target, const Module& library)
+    : target_(target), library_(library) {
+  for (const Instruction& inst : library.globals)
+    if (inst.resultId()) globals_[inst.resultId()] = &inst;
+  for (const Instruction& inst : library.extInstImports) globals_[inst.resultId()] = &inst;
+  uint32_t current = 0;
+  for (const Instruction& inst : library.functions) {
+    if (inst.opcode() == SpvOpFunction) current = inst.resultId();
+    functionBodies_[current].push_back(&inst);
+  }
+  for (const Instruction& inst : library.annotations)
+    if (inst.opcode() == SpvOpDecorate || inst.opcode() == SpvOpMemberDecorate ||
+        inst.opcode() == SpvOpDecorateId)
+      decorations_[inst.words[1]].push_back(&inst);
+  for (const Instruction& inst : library.debug)
+    if (inst.opcode() == SpvOpName) names_[inst.words[1]] = inst.literalString(2);
+}
+
+uint32_t LibraryLinker::findFunction(const std::string& name) const {
+  for (const auto& [id, n] : names_)
+    if (n.rfind(name + "(", 0) == 0 && functionBodies_.count(id)) return id;
+  return 0;
+}
+
+uint32_t LibraryLinker::importedVariable(uint32_t libraryId) const {
+  auto it = variables_.find(libraryId);
+  return it == variables_.end() ? 0 : it->second;
+}
+
+Instruction LibraryLinker::remap(const Instruction& inst, IdMap& ids, bool keepResult) {
+  Instruction out = inst;
+  out.sourceOffset = kNoSourceOffset;
+  for (uint16_t i : inst.idOperands) {
+    if (i == inst.resultIndex && !keepResult) {
+      out.words[i] = 0;
+      continue;
+    }
+    out.words[i] = map(inst.words[i], ids);
+  }
+  return out;
+}
+
+void LibraryLinker::copyDecorations(uint32_t libraryId, uint32_t targetId, IdMap& ids) {
+  auto it = decorations_.find(libraryId);
+  if (it == decorations_.end()) return;
+  for (const Instruction* d : it->second) {
+    Instruction copy = *d;
+    copy.sourceOffset = kNoSourceOffset;
+    copy.words[1] = targetId;
+    for (uint16_t i : d->idOperands)
+      if (i != 1) copy.words[i] = map(d->words[i], ids);
+    target_.module().annotations.push_back(std::move(copy));
+  }
+}
+
+uint32_t LibraryLinker::importGlobal(const Instruction& inst, IdMap& ids) {
+  const uint32_t libId = inst.resultId();
+  if (inst.opcode() == SpvOpExtInstImport) {
+    const std::string name = inst.literalString(2);
+    for (const Instruction& e : target_.module().extInstImports)
+      if (e.literalString(2) == name) return e.resultId();
+    Instruction copy = inst;
+    copy.sourceOffset = kNoSourceOffset;
+    copy.words[1] = target_.module().takeId();
+    target_.module().extInstImports.push_back(copy);
+    return copy.words[1];
+  }
+  if (inst.opcode() == SpvOpVariable) {
+    if (auto it = variables_.find(libId); it != variables_.end()) return it->second;
+    const uint32_t id = target_.addUnique(remap(inst, ids, false));
+    variables_[libId] = id;
+    variablesAdded_.push_back(id);
+    copyDecorations(libId, id, ids);
+    return id;
+  }
+  Instruction copy = remap(inst, ids, false);
+  const bool merge = ModuleBuilder::isDedupable(inst.opcode()) && !decorations_.count(libId);
+  const uint32_t id = merge ? target_.findOrAdd(std::move(copy)) : target_.addUnique(std::move(copy));
+  if (!merge) copyDecorations(libId, id, ids);
+  return id;
+}
+
+uint32_t LibraryLinker::map(uint32_t id, IdMap& ids) {
+  if (auto it = ids.find(id); it != ids.end()) return it->second;
+  if (auto g = globals_.find(id); g != globals_.end()) {
+    const uint32_t mapped = importGlobal(*g->second, ids);
+    ids[id] = mapped;
+    return mapped;
+  }
+  if (functionBodies_.count(id)) return importFunctionWith(id, ids);
+  // A function-local id (result, label or forward reference): a fresh id.
+  const uint32_t fresh = target_.module().takeId();
+  ids[id] = fresh;
+  return fresh;
+}
+
+uint32_t LibraryLinker::importFunction(uint32_t function, const std::map<uint32_t, uint32_t>& overrides) {
+  IdMap ids = overrides;
+  return importFunctionWith(function, ids);
+}
+
+std::vector<uint32_t> LibraryLinker::importFunctions(const std::vector<uint32_t>& functions,
+                                                    const std::map<uint32_t, uint32_t>& overrides) {
+  IdMap ids = overrides;
+  std::vector<uint32_t> out;
+  for (uint32_t f : functions) out.push_back(importFunctionWith(f, ids));
+  return out;
+}
+
+uint32_t LibraryLinker::importFunctionWith(uint32_t function, IdMap& ids) {
+  if (auto it = ids.find(function); it != ids.end()) return it->second;
+  const uint32_t newId = target_.module().takeId();
+  ids[function] = newId;
+  // Copy into a side list first: importing callees appends whole functions
+  // to the target, which must not interleave with this one.
+  std::list<Instruction> body;
+  for (const Instruction* inst : functionBodies_.at(function)) {
+    Instruction copy = remap(*inst, ids, true);
+    if (inst->resultId()) copyDecorations(inst->resultId(), copy.resultId(), ids);
+    body.push_back(std::move(copy));
+  }
+  target_.module().functions.splice(target_.module().functions.end(), body);
+  if (auto n = names_.find(function); n != names_.end()) {
+    // Names precede OpModuleProcessed in the debug section.
+    auto& debug = target_.module().debug;
+    auto at = std::find_if(debug.begin(), debug.end(), [](const Instruction& i) {
+      return i.opcode() == SpvOpModuleProcessed;
+    });
+    debug.insert(at, InstructionBuilder(SpvOpName).id(newId).string(n->second).build());
+  }
+  return newId;
+}
+
+}  // namespace ommx::spirv

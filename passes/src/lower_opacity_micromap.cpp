@@ -1,0 +1,666 @@
+// The lowering pass. It reads top-down as the transformation:
+//
+//   1. refuse what is out of scope (any-hit shaders, OpTraceRayKHR with 0x400);
+//   2. decide EXT or KHR semantics and, per entry point, whether micromaps apply;
+//   3. remove the extension's capabilities, extension strings and mode;
+//   4. give every ray-query object a "shadow": a uint holding the ray flags
+//      the application passed (variables, array elements, function
+//      parameters and the arguments that feed them);
+//   5. link the GLSL helpers (glsl/ommx/ray_query.glsl) into the module and
+//      bind the table buffer they read;
+//   6. rewrite the ray-query instructions:
+//        Initialize        store the flags in the shadow, give the driver
+//                          the flags without OpaqueKHR, CullNoOpaqueKHR and
+//                          ForceOpacityMicromap2State
+//        Proceed           ommxRayQueryProceed(q, flags, micromapsEnabled)
+//        GetRayFlags       the shadow
+//        CandidateAABBOpaque ommxCandidateAabbOpaque(q, flags)
+//   7. list the new globals in the entry points' interfaces and validate.
+#include "ommx/lower_opacity_micromap.h"
+
+#include <spirv-tools/libspirv.hpp>
+#include <spirv/unified1/spirv.h>
+
+#include <algorithm>
+#include <map>
+#include <set>
+
+#include "kOmmxLoweringLibrary.h"
+#include "ommx/table_layout.h"
+#include "library_linker.h"
+#include "module_builder.h"
+#include "spirv_module.h"
+
+namespace ommx {
+
+using spirv::describe;
+using spirv::Instruction;
+using spirv::InstructionBuilder;
+using spirv::Module;
+using spirv::ModuleBuilder;
+
+// The linked-in helpers, parsed once per MicromapLowering.
+struct MicromapLowering::Library {
+  Module module;
+  uint32_t proceed = 0;     // ommxRayQueryProceed(rayQueryEXT, uint, bool)
+  uint32_t aabbOpaque = 0;  // ommxCandidateAabbOpaque(rayQueryEXT, uint)
+  uint32_t rayQueryPointerType = 0;  // the helpers' ray-query parameter type (Private)
+  uint32_t tableVariable = 0;
+};
+
+namespace {
+
+using InstList = std::list<Instruction>;
+using InstIt = InstList::iterator;
+
+// Ray flags the driver must not see (semantics.md 4 and design notes): 0x400
+// is not a flag without the extension; OpaqueKHR would commit micro-triangles
+// the micromap says to ignore; CullNoOpaqueKHR would cull micromap geometry,
+// which the runtime builds non-opaque, before its opaque micro-triangles are
+// found. The helpers apply all three from the shadow.
+constexpr uint32_t kEmulatedRayFlags = 0x1u | 0x80u | 0x400u;
+constexpr uint32_t kVersion1_3 = 0x00010300u;
+constexpr uint32_t kVersion1_4 = 0x00010400u;
+
+Status refuse(const Instruction& inst, const std::string& what) {
+  return Status::error("error: " + describe(inst) + ": " + what);
+}
+
+bool isRayQueryOp(uint32_t op) {
+  return (op >= SpvOpRayQueryInitializeKHR && op <= SpvOpRayQueryGetIntersectionTypeKHR) ||
+         (op >= SpvOpRayQueryGetRayTMinKHR && op <= SpvOpRayQueryGetIntersectionWorldToObjectKHR);
+}
+
+// The ray-query operand of a ray-query instruction.
+uint32_t rayQueryOperandIndex(const Instruction& inst) { return inst.resultIndex ? 3 : 1; }
+
+class Pass {
+ public:
+  Pass(Module& module, const MicromapLowering::Library& library, const LoweringOptions& options)
+      : m_(module), builder_(module), library_(library), options_(options) {}
+
+  Result<LoweringStats> run() {
+    if (Status s = checkScope(); !s) return s;
+    if (Status s = decideSemantics(); !s) return s;
+    removeExtensionDeclarations();
+    indexTypes();
+    if (!findRayQueryType()) return stats_;  // nothing traces: declarations removed, done
+    if (Status s = createShadows(); !s) return s;
+    if (sites_.empty()) return stats_;
+    if (Status s = chooseTableBinding(); !s) return s;
+    importHelpers();
+    if (Status s = rewriteSites(); !s) return s;
+    listInterfaceVariables();
+    return stats_;
+  }
+
+ private:
+  // ---- 1. Scope --------------------------------------------------------
+  Status checkScope() {
+    for (const Instruction& ep : m_.entryPoints)
+      if (ep.words[1] == SpvExecutionModelAnyHitKHR)
+        return refuse(ep, "any-hit shaders are out of scope: ommx emulates micromaps for ray "
+                          "queries, not for ray tracing pipelines");
+    for (const Instruction& inst : m_.functions)
+      if (inst.opcode() == SpvOpTraceRayKHR) {
+        const Instruction* flags = builder_.global(inst.words[2]);
+        if (flags && flags->opcode() == SpvOpConstant && (flags->words[3] & 0x400u))
+          return refuse(inst, "OpTraceRayKHR with ForceOpacityMicromap2State (0x400) is out of "
+                              "scope: ommx emulates micromaps for ray queries only");
+      }
+    return {};
+  }
+
+  // ---- 2. Semantics ----------------------------------------------------
+  Status decideSemantics() {
+    bool khrDeclared = !m_.opacityMicromapModeInstructions.empty();
+    for (const Instruction& e : m_.extensions)
+      if (e.literalString(1) == "SPV_KHR_opacity_micromap") khrDeclared = true;
+    MicromapSemantics s = options_.semantics;
+    if (s == MicromapSemantics::kAuto) s = khrDeclared ? MicromapSemantics::kKhr : MicromapSemantics::kExt;
+    stats_.semantics = s;
+
+    std::map<uint32_t, uint32_t> modeOperand;  // entry point function -> OpacityMicromapIdKHR operand
+    for (const Instruction& inst : m_.opacityMicromapModeInstructions) {
+      if (inst.opcode() != SpvOpExecutionModeId) continue;
+      const Instruction* value = builder_.global(inst.words[3]);
+      const uint32_t op = value ? value->opcode() : 0;
+      if (op != SpvOpConstantTrue && op != SpvOpConstantFalse && op != SpvOpSpecConstantTrue &&
+          op != SpvOpSpecConstantFalse)
+        return refuse(inst, "the OpacityMicromapIdKHR operand %" + std::to_string(inst.words[3]) +
+                                " is not a boolean constant or specialization constant");
+      bool isEntry = false;
+      for (const Instruction& ep : m_.entryPoints) isEntry |= ep.words[2] == inst.words[1];
+      if (!isEntry)
+        return refuse(inst, "OpacityMicromapIdKHR names %" + std::to_string(inst.words[1]) +
+                                ", which is not an entry point");
+      modeOperand[inst.words[1]] = inst.words[3];
+    }
+    for (const Instruction& ep : m_.entryPoints) {
+      const uint32_t fn = ep.words[2];
+      entryModeOperand_[fn] = s == MicromapSemantics::kKhr && modeOperand.count(fn) ? modeOperand[fn] : 0;
+    }
+    return {};
+  }
+
+  // ---- 3. Declarations ---------------------------------------------------
+  void removeExtensionDeclarations() {
+    const uint32_t removedAside = uint32_t(m_.opacityMicromapModeInstructions.size());
+    const size_t before = m_.capabilities.size() + m_.extensions.size() + m_.debug.size();
+    m_.capabilities.remove_if([](const Instruction& i) {
+      return i.words[1] == spirv::kCapabilityRayTracingOpacityMicromap;
+    });
+    m_.extensions.remove_if([](const Instruction& i) {
+      const std::string name = i.literalString(1);
+      return name == "SPV_EXT_opacity_micromap" || name == "SPV_KHR_opacity_micromap";
+    });
+    m_.debug.remove_if([](const Instruction& i) {
+      return i.opcode() == SpvOpSourceExtension &&
+             i.literalString(1).rfind("GL_EXT_opacity_micromap", 0) == 0;
+    });
+    const size_t after = m_.capabilities.size() + m_.extensions.size() + m_.debug.size();
+    stats_.declarationsRemoved = removedAside + uint32_t(before - after);
+  }
+
+  // ---- 4. Shadows ---------------------------------------------------------
+  void indexTypes() {
+    for (const Instruction& inst : m_.globals)
+      if (inst.typeIndex) typeOf_[inst.resultId()] = inst.typeId();
+    for (const Instruction& inst : m_.functions)
+      if (inst.typeIndex) typeOf_[inst.resultId()] = inst.typeId();
+  }
+
+  bool findRayQueryType() {
+    for (const Instruction& inst : m_.globals)
+      if (inst.opcode() == SpvOpTypeRayQueryKHR) rayQueryType_ = inst.resultId();
+    return rayQueryType_ != 0;
+  }
+
+  // A ray query or an array (of arrays) of them.
+  bool holdsRayQueries(uint32_t type) const {
+    if (type == rayQueryType_) return true;
+    const Instruction* t = builder_.global(type);
+    if (t && (t->opcode() == SpvOpTypeArray || t->opcode() == SpvOpTypeRuntimeArray))
+      return holdsRayQueries(t->words[2]);
+    return false;
+  }
+
+  // (storage class, pointee) of a pointer type, or nothing.
+  std::optional<std::pair<uint32_t, uint32_t>> pointer(uint32_t type) const {
+    const Instruction* t = builder_.global(type);
+    if (!t || t->opcode() != SpvOpTypePointer) return std::nullopt;
+    return std::make_pair(t->words[2], t->words[3]);
+  }
+
+  bool isRayQueryPointer(uint32_t type) const {
+    auto p = pointer(type);
+    return p && holdsRayQueries(p->second);
+  }
+
+  // uint for a ray query, the same array shape of uint for arrays.
+  uint32_t shadowType(uint32_t type) {
+    if (type == rayQueryType_) return builder_.typeUint();
+    if (auto it = shadowTypes_.find(type); it != shadowTypes_.end()) return it->second;
+    const Instruction* t = builder_.global(type);
+    InstructionBuilder b(t->opcode());
+    b.result(0).id(shadowType(t->words[2]));
+    if (t->opcode() == SpvOpTypeArray) b.id(t->words[3]);
+    const uint32_t id = builder_.addUnique(b.build());
+    shadowTypes_[type] = id;
+    return id;
+  }
+
+  uint32_t shadowPointerType(uint32_t rayQueryPointerType) {
+    auto p = pointer(rayQueryPointerType);
+    return builder_.typePointer(p->first, shadowType(p->second));
+  }
+
+  Status createShadows() {
+    // Global ray-query variables.
+    std::vector<const Instruction*> globalRayQueries;
+    for (const Instruction& inst : m_.globals)
+      if (inst.opcode() == SpvOpVariable && isRayQueryPointer(inst.typeId()))
+        globalRayQueries.push_back(&inst);
+    for (const Instruction* var : globalRayQueries) {
+      const uint32_t type = shadowPointerType(var->typeId());
+      const uint32_t shadow = builder_.addUnique(
+          InstructionBuilder(SpvOpVariable).type(type).result(0).literal(var->words[3]).build());
+      shadowOf_[var->resultId()] = shadow;
+      newGlobals_.push_back(shadow);
+      ++stats_.rayQueryObjects;
+    }
+
+    // Function-local definitions, parameters and uses, in order.
+    InstIt function = m_.functions.end();
+    std::vector<uint32_t> params;  // of the current function, after shadows
+    bool signatureChanged = false;
+    std::vector<InstIt> calls;
+    for (InstIt it = m_.functions.begin(); it != m_.functions.end(); ++it) {
+      Instruction& inst = *it;
+      const uint32_t op = inst.opcode();
+      if (op == SpvOpFunction) {
+        function = it;
+        params.clear();
+        signatureChanged = false;
+        continue;
+      }
+      if (op == SpvOpFunctionParameter) {
+        params.push_back(inst.typeId());
+        if (isRayQueryPointer(inst.typeId())) {
+          const uint32_t type = shadowPointerType(inst.typeId());
+          const uint32_t shadow = m_.takeId();
+          it = m_.functions.insert(
+              std::next(it), InstructionBuilder(SpvOpFunctionParameter).type(type).result(shadow).build());
+          shadowOf_[inst.resultId()] = shadow;
+          params.push_back(type);
+          signatureChanged = true;
+          ++stats_.rayQueryObjects;
+        }
+        continue;
+      }
+      if (signatureChanged && (op == SpvOpLabel || op == SpvOpFunctionEnd)) {
+        // The function now takes the shadows too.
+        const Instruction* fnType = builder_.global(function->words[4]);
+        function->words[4] = builder_.typeFunction(fnType->words[2], params);
+        changedFunctions_.insert(function->resultId());
+        signatureChanged = false;
+      }
+      if (inst.typeIndex && isRayQueryPointer(inst.typeId())) {
+        if (Status s = shadowDefinition(it); !s) return s;
+        continue;
+      }
+      if (op == SpvOpFunctionCall) {
+        calls.push_back(it);
+        continue;
+      }
+      if (isRayQueryOp(op)) {
+        sites_.push_back({it, function});
+        continue;
+      }
+      for (uint16_t i : inst.idOperands)
+        if (i != inst.typeIndex && i != inst.resultIndex && shadowOf_.count(inst.words[i]))
+          return refuse(inst, "ray query %" + std::to_string(inst.words[i]) +
+                                  " is used by an instruction the pass cannot follow");
+    }
+
+    // Calls pass each ray-query argument's shadow right after it, matching
+    // the parameters added above.
+    for (InstIt call : calls) {
+      if (!changedFunctions_.count(call->words[3])) continue;
+      std::vector<uint32_t> words(call->words.begin(), call->words.begin() + 4);
+      std::vector<uint16_t> ids = {1, 2, 3};
+      for (size_t i = 4; i < call->words.size(); ++i) {
+        ids.push_back(uint16_t(words.size()));
+        words.push_back(call->words[i]);
+        if (auto s = shadowOf_.find(call->words[i]); s != shadowOf_.end()) {
+          ids.push_back(uint16_t(words.size()));
+          words.push_back(s->second);
+        }
+      }
+      call->words = std::move(words);
+      call->idOperands = std::move(ids);
+      call->setWordCount();
+    }
+    return {};
+  }
+
+  // A new pointer to ray queries: a Function variable or an element of a
+  // ray-query array. Its shadow is made the same way, right after it.
+  Status shadowDefinition(InstIt it) {
+    const Instruction& inst = *it;
+    const uint32_t type = shadowPointerType(inst.typeId());
+    const uint32_t shadow = m_.takeId();
+    if (inst.opcode() == SpvOpVariable) {
+      m_.functions.insert(std::next(it), InstructionBuilder(SpvOpVariable)
+                                             .type(type)
+                                             .result(shadow)
+                                             .literal(SpvStorageClassFunction)
+                                             .build());
+      ++stats_.rayQueryObjects;
+    } else if (inst.opcode() == SpvOpAccessChain || inst.opcode() == SpvOpInBoundsAccessChain) {
+      auto base = shadowOf_.find(inst.words[3]);
+      if (base == shadowOf_.end())
+        return refuse(inst, "the ray-query array %" + std::to_string(inst.words[3]) +
+                                " comes from an instruction the pass cannot follow");
+      InstructionBuilder b(inst.opcode());
+      b.type(type).result(shadow).id(base->second);
+      for (size_t i = 4; i < inst.words.size(); ++i) b.id(inst.words[i]);
+      m_.functions.insert(std::next(it), b.build());
+    } else {
+      return refuse(inst, "a ray-query pointer made by " + spirv::opcodeName(inst.opcode()) +
+                              " cannot be followed (only variables, access chains and function "
+                              "parameters can)");
+    }
+    shadowOf_[inst.resultId()] = shadow;
+    return {};
+  }
+
+  // ---- 5. Helpers and table -------------------------------------------
+  Status chooseTableBinding() {
+    std::map<uint32_t, std::pair<uint32_t, uint32_t>> setBinding;  // variable -> (set, binding)
+    for (const Instruction& a : m_.annotations) {
+      if (a.opcode() != SpvOpDecorate) continue;
+      if (a.words[2] == SpvDecorationDescriptorSet) setBinding[a.words[1]].first = a.words[3];
+      if (a.words[2] == SpvDecorationBinding) setBinding[a.words[1]].second = a.words[3];
+    }
+    uint32_t nextSet = 0;
+    for (const auto& [var, sb] : setBinding) nextSet = std::max(nextSet, sb.first + 1);
+    stats_.tableSet = options_.tableSet.value_or(nextSet);
+    stats_.tableBinding = options_.tableBinding.value_or(OMMX_DEFAULT_BINDING);
+    for (const auto& [var, sb] : setBinding)
+      if (sb.first == stats_.tableSet && sb.second == stats_.tableBinding) {
+        const Instruction* v = builder_.global(var);
+        return Status::error("error: " + (v ? describe(*v) : "%" + std::to_string(var)) +
+                             ": descriptor set " + std::to_string(sb.first) + " binding " +
+                             std::to_string(sb.second) +
+                             " is already used by the module; choose another with --ommx-set / "
+                             "--ommx-binding");
+      }
+    stats_.tableBound = true;
+    return {};
+  }
+
+  void importHelpers() {
+    // One copy of the helpers per storage class that holds ray queries at a
+    // site (glslang uses Private; other compilers Function).
+    std::set<uint32_t> classes;
+    for (const Site& site : sites_) classes.insert(pointer(typeOf_[rayQueryOf(*site.inst)])->first);
+    spirv::LibraryLinker linker(builder_, library_.module);
+    for (uint32_t sc : classes) {
+      const std::map<uint32_t, uint32_t> overrides = {
+          {library_.rayQueryPointerType, builder_.typePointer(sc, rayQueryType_)}};
+      auto ids = linker.importFunctions({library_.proceed, library_.aabbOpaque}, overrides);
+      helpers_[sc] = {ids[0], ids[1]};
+    }
+    tableVariable_ = linker.importedVariable(library_.tableVariable);
+    newGlobals_.push_back(tableVariable_);
+    for (Instruction& a : m_.annotations)
+      if (a.opcode() == SpvOpDecorate && a.words[1] == tableVariable_) {
+        if (a.words[2] == SpvDecorationDescriptorSet) a.words[3] = stats_.tableSet;
+        if (a.words[2] == SpvDecorationBinding) a.words[3] = stats_.tableBinding;
+      }
+    if (m_.version < kVersion1_3) requireExtension("SPV_KHR_storage_buffer_storage_class");
+  }
+
+  void requireExtension(const std::string& name) {
+    for (const Instruction& e : m_.extensions)
+      if (e.literalString(1) == name) return;
+    m_.extensions.push_back(InstructionBuilder(SpvOpExtension).string(name).build());
+  }
+
+  // ---- 6. Sites -------------------------------------------------------------
+  struct Site {
+    InstIt inst;
+    InstIt function;
+  };
+  struct Helpers {
+    uint32_t proceed, aabbOpaque;
+  };
+  struct FunctionScratch {
+    uint32_t flags = 0, enabled = 0;  // Function variables for the helpers' in-parameters
+  };
+
+  static uint32_t rayQueryOf(const Instruction& inst) { return inst.words[rayQueryOperandIndex(inst)]; }
+
+  Status rewriteSites() {
+    for (Site& site : sites_) {
+      Instruction& inst = *site.inst;
+      const uint32_t q = rayQueryOf(inst);
+      auto shadow = shadowOf_.find(q);
+      if (shadow == shadowOf_.end())
+        return refuse(inst, "the ray query %" + std::to_string(q) + " has no known origin");
+      switch (inst.opcode()) {
+        case SpvOpRayQueryInitializeKHR: rewriteInitialize(site, shadow->second); break;
+        case SpvOpRayQueryProceedKHR: rewriteHelperCall(site, shadow->second, true); break;
+        case SpvOpRayQueryGetIntersectionCandidateAABBOpaqueKHR:
+          rewriteHelperCall(site, shadow->second, false);
+          break;
+        case SpvOpRayQueryGetRayFlagsKHR: rewriteGetRayFlags(site, shadow->second); break;
+        default: break;  // the driver's answer is the native one
+      }
+    }
+    return {};
+  }
+
+  void insertBefore(const Site& site, Instruction inst) { m_.functions.insert(site.inst, std::move(inst)); }
+
+  uint32_t asUint(const Site& site, uint32_t value) {
+    const uint32_t uintType = builder_.typeUint();
+    if (typeOf_[value] == uintType) return value;
+    const uint32_t id = m_.takeId();
+    insertBefore(site, InstructionBuilder(SpvOpBitcast).type(uintType).result(id).id(value).build());
+    return id;
+  }
+
+  void rewriteInitialize(Site& site, uint32_t shadow) {
+    Instruction& inst = *site.inst;
+    const uint32_t flags = inst.words[3];
+    insertBefore(site, InstructionBuilder(SpvOpStore).id(shadow).id(asUint(site, flags)).build());
+    const Instruction* constant = builder_.global(flags);
+    if (constant && constant->opcode() == SpvOpConstant) {
+      inst.words[3] = builder_.constantUint(constant->words[3] & ~kEmulatedRayFlags);
+    } else {
+      const uint32_t masked = m_.takeId();
+      insertBefore(site, InstructionBuilder(SpvOpBitwiseAnd)
+                             .type(builder_.typeUint())
+                             .result(masked)
+                             .id(flags)
+                             .id(builder_.constantUint(~kEmulatedRayFlags))
+                             .build());
+      inst.words[3] = masked;
+    }
+    ++stats_.initializeSites;
+  }
+
+  void rewriteGetRayFlags(Site& site, uint32_t shadow) {
+    Instruction& inst = *site.inst;
+    const uint32_t resultType = inst.typeId(), result = inst.resultId();
+    const uint32_t uintType = builder_.typeUint();
+    if (resultType == uintType) {
+      *site.inst = InstructionBuilder(SpvOpLoad).type(uintType).result(result).id(shadow).build();
+    } else {
+      const uint32_t loaded = m_.takeId();
+      insertBefore(site, InstructionBuilder(SpvOpLoad).type(uintType).result(loaded).id(shadow).build());
+      *site.inst = InstructionBuilder(SpvOpBitcast).type(resultType).result(result).id(loaded).build();
+    }
+    ++stats_.otherSites;
+  }
+
+  // Proceed and CandidateAABBOpaque become calls of the linked helpers.
+  // glslang passes the helpers' value parameters by pointer to Function
+  // variables, so the flags (and the enable bit) go through two per function.
+  void rewriteHelperCall(Site& site, uint32_t shadow, bool proceed) {
+    Instruction& inst = *site.inst;
+    const uint32_t q = rayQueryOf(inst), resultType = inst.typeId(), result = inst.resultId();
+    FunctionScratch& scratch = scratchFor(site.function);
+    const uint32_t flags = m_.takeId();
+    insertBefore(site, InstructionBuilder(SpvOpLoad).type(builder_.typeUint()).result(flags).id(shadow).build());
+    insertBefore(site, InstructionBuilder(SpvOpStore).id(scratch.flags).id(flags).build());
+    const Helpers& h = helpers_.at(pointer(typeOf_[q])->first);
+    InstructionBuilder call(SpvOpFunctionCall);
+    call.type(resultType).result(result).id(proceed ? h.proceed : h.aabbOpaque).id(q).id(scratch.flags);
+    if (proceed) {
+      insertBefore(site, InstructionBuilder(SpvOpStore).id(scratch.enabled).id(enabledValue(site)).build());
+      call.id(scratch.enabled);
+      ++stats_.proceedSites;
+    } else {
+      ++stats_.otherSites;
+    }
+    *site.inst = call.build();
+  }
+
+  FunctionScratch& scratchFor(InstIt function) {
+    FunctionScratch& s = scratch_[function->resultId()];
+    if (s.flags) return s;
+    InstIt label = function;
+    while (label->opcode() != SpvOpLabel) ++label;
+    auto var = [&](uint32_t pointee) {
+      const uint32_t id = m_.takeId();
+      m_.functions.insert(std::next(label), InstructionBuilder(SpvOpVariable)
+                                                .type(builder_.typePointer(SpvStorageClassFunction, pointee))
+                                                .result(id)
+                                                .literal(SpvStorageClassFunction)
+                                                .build());
+      return id;
+    };
+    s.flags = var(builder_.typeUint());
+    s.enabled = var(builder_.typeBool());
+    return s;
+  }
+
+  // Whether micromaps apply at a proceed site. When every entry point agrees
+  // that is a constant (or the one spec constant); otherwise each entry point
+  // stores its value in a Private variable on entry.
+  uint32_t enabledFor(uint32_t entryFunction) {
+    const uint32_t operand = entryModeOperand_[entryFunction];
+    if (operand) return operand;
+    return builder_.constantBool(stats_.semantics == MicromapSemantics::kExt);
+  }
+
+  uint32_t enabledValue(const Site& site) {
+    std::set<uint32_t> values;
+    for (const auto& [fn, v] : entryModeOperand_) values.insert(enabledFor(fn));
+    if (values.size() == 1) return *values.begin();
+    if (!enabledVariable_) {
+      const uint32_t ptr = builder_.typePointer(SpvStorageClassPrivate, builder_.typeBool());
+      enabledVariable_ = builder_.addUnique(
+          InstructionBuilder(SpvOpVariable).type(ptr).result(0).literal(SpvStorageClassPrivate).build());
+      newGlobals_.push_back(enabledVariable_);
+      for (InstIt it = m_.functions.begin(); it != m_.functions.end(); ++it) {
+        if (it->opcode() != SpvOpFunction || !entryModeOperand_.count(it->resultId())) continue;
+        const uint32_t value = enabledFor(it->resultId());
+        InstIt at = it;
+        while (at->opcode() != SpvOpLabel) ++at;
+        ++at;
+        while (at->opcode() == SpvOpVariable) ++at;
+        m_.functions.insert(at, InstructionBuilder(SpvOpStore).id(enabledVariable_).id(value).build());
+      }
+    }
+    const uint32_t loaded = m_.takeId();
+    insertBefore(site, InstructionBuilder(SpvOpLoad).type(builder_.typeBool()).result(loaded).id(enabledVariable_).build());
+    return loaded;
+  }
+
+  // ---- 7. Interfaces ----------------------------------------------------------
+  void listInterfaceVariables() {
+    // From SPIR-V 1.4 an entry point lists every global it uses.
+    if (m_.version < kVersion1_4) return;
+    for (Instruction& ep : m_.entryPoints) {
+      std::set<uint32_t> listed;
+      const uint32_t nameEnd = 3 + uint32_t(ep.literalString(3).size() / 4 + 1);
+      for (size_t i = nameEnd; i < ep.words.size(); ++i) listed.insert(ep.words[i]);
+      for (uint32_t g : newGlobals_) {
+        if (listed.count(g)) continue;
+        ep.idOperands.push_back(uint16_t(ep.words.size()));
+        ep.words.push_back(g);
+      }
+      ep.setWordCount();
+    }
+  }
+
+  Module& m_;
+  ModuleBuilder builder_;
+  const MicromapLowering::Library& library_;
+  const LoweringOptions& options_;
+  LoweringStats stats_;
+
+  // Entry function -> its OpacityMicromapIdKHR operand (KHR semantics), or 0:
+  // true under EXT semantics, false under KHR semantics without the mode.
+  std::map<uint32_t, uint32_t> entryModeOperand_;
+  std::map<uint32_t, uint32_t> typeOf_;
+  uint32_t rayQueryType_ = 0;
+  std::map<uint32_t, uint32_t> shadowTypes_;
+  std::map<uint32_t, uint32_t> shadowOf_;  // ray-query pointer -> flags pointer
+  std::set<uint32_t> changedFunctions_;
+  std::vector<Site> sites_;
+  std::vector<uint32_t> newGlobals_;
+  std::map<uint32_t, Helpers> helpers_;  // storage class -> helper copies
+  std::map<uint32_t, FunctionScratch> scratch_;
+  uint32_t tableVariable_ = 0;
+  uint32_t enabledVariable_ = 0;
+};
+
+spv_target_env toSpvEnv(TargetEnv env) {
+  return env == TargetEnv::kVulkan1_3 ? SPV_ENV_VULKAN_1_3 : SPV_ENV_VULKAN_1_2;
+}
+
+}  // namespace
+
+const char* toString(MicromapSemantics s) {
+  switch (s) {
+    case MicromapSemantics::kAuto: return "auto";
+    case MicromapSemantics::kExt: return "ext";
+    case MicromapSemantics::kKhr: return "khr";
+  }
+  return "?";
+}
+
+MicromapLowering::MicromapLowering() {
+  auto lib = std::make_unique<Library>();
+  auto parsed = spirv::parseModule(kOmmxLoweringLibrary);
+  // The library is built with the project; failing to parse it is a build defect.
+  if (!parsed) std::abort();
+  lib->module = std::move(*parsed);
+  spirv::ModuleBuilder b(lib->module);
+  spirv::LibraryLinker index(b, lib->module);
+  lib->proceed = index.findFunction("ommxRayQueryProceed");
+  lib->aabbOpaque = index.findFunction("ommxCandidateAabbOpaque");
+  for (const Instruction& inst : lib->module.functions)
+    if (inst.opcode() == SpvOpFunctionParameter && inst.resultIndex) {
+      const Instruction* t = b.global(inst.typeId());
+      const Instruction* pointee = t ? b.global(t->words[3]) : nullptr;
+      if (pointee && pointee->opcode() == SpvOpTypeRayQueryKHR) lib->rayQueryPointerType = inst.typeId();
+    }
+  for (const Instruction& inst : lib->module.debug)
+    if (inst.opcode() == SpvOpName && inst.literalString(2) == "ommxTablesBlockInstance")
+      lib->tableVariable = inst.words[1];
+  if (!lib->tableVariable) {
+    // glslang names an anonymous block instance ""; find the OmmxTables block's variable.
+    uint32_t blockType = 0;
+    for (const Instruction& inst : lib->module.debug)
+      if (inst.opcode() == SpvOpName && inst.literalString(2) == "OmmxTables") blockType = inst.words[1];
+    for (const Instruction& inst : lib->module.globals)
+      if (inst.opcode() == SpvOpVariable) {
+        const Instruction* t = b.global(inst.typeId());
+        if (t && t->words[3] == blockType) lib->tableVariable = inst.resultId();
+      }
+  }
+  if (!lib->proceed || !lib->aabbOpaque || !lib->rayQueryPointerType || !lib->tableVariable)
+    std::abort();
+  library_ = std::move(lib);
+}
+
+MicromapLowering::~MicromapLowering() = default;
+
+Result<LoweringResult> MicromapLowering::run(std::span<const uint32_t> spirv,
+                                             const LoweringOptions& options) const {
+  Result<Module> module = spirv::parseModule(spirv);
+  if (!module) return module.status();
+  Pass pass(*module, *library_, options);
+  Result<LoweringStats> stats = pass.run();
+  if (!stats) return stats.status();
+  LoweringResult out;
+  out.spirv = module->serialize();
+  out.stats = *stats;
+  if (options.validate) {
+    spvtools::SpirvTools tools(toSpvEnv(options.targetEnv));
+    std::string messages;
+    tools.SetMessageConsumer([&](spv_message_level_t, const char*, const spv_position_t& pos,
+                                 const char* message) {
+      messages += "\n  word " + std::to_string(pos.index) + ": " + message;
+    });
+    if (!tools.Validate(out.spirv))
+      return Status::error("error: the lowered module does not validate for " +
+                           std::string(options.targetEnv == TargetEnv::kVulkan1_3 ? "vulkan1.3"
+                                                                                  : "vulkan1.2") +
+                           ":" + messages);
+  }
+  return out;
+}
+
+Result<LoweringResult> lowerOpacityMicromaps(std::span<const uint32_t> spirv,
+                                             const LoweringOptions& options) {
+  return MicromapLowering().run(spirv, options);
+}
+
+}  // namespace ommx

@@ -1,0 +1,102 @@
+// A small, owned SPIR-V IR: just enough structure for the lowering pass to
+// read a module top-down, rewrite instructions in place, add new ones and
+// write it back. Parsing is SPIRV-Tools' spvBinaryParse (so every operand's
+// kind is known and ids can be remapped generically); the instructions
+// SPIRV-Tools 2023.1 cannot parse (capability 6032, execution mode 6031) are
+// taken out beforehand and kept aside.
+#pragma once
+
+#include <cstdint>
+#include <list>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "ommx/status.h"
+
+namespace ommx::spirv {
+
+// Enumerants the packaged SPIR-V headers predate.
+inline constexpr uint32_t kCapabilityRayTracingOpacityMicromap = 5381;
+inline constexpr uint32_t kCapabilityRayTracingOpacityMicromapExecutionMode = 6032;
+inline constexpr uint32_t kExecutionModeOpacityMicromapId = 6031;
+inline constexpr uint32_t kNoSourceOffset = UINT32_MAX;
+
+struct Instruction {
+  std::vector<uint32_t> words;     // the whole instruction, header word first
+  std::vector<uint16_t> idOperands;  // word indices (into `words`) that hold ids
+  uint16_t typeIndex = 0;          // word index of the result type, 0 if none
+  uint16_t resultIndex = 0;        // word index of the result id, 0 if none
+  uint32_t sourceOffset = kNoSourceOffset;  // word offset in the input module
+
+  uint32_t opcode() const { return words[0] & 0xFFFFu; }
+  uint32_t typeId() const { return typeIndex ? words[typeIndex] : 0; }
+  uint32_t resultId() const { return resultIndex ? words[resultIndex] : 0; }
+  // Operand words after the opcode, the type and the result.
+  uint32_t firstOperand() const {
+    return uint32_t(std::max(typeIndex, resultIndex)) + 1u;
+  }
+  uint32_t operand(uint32_t i) const { return words[firstOperand() + i]; }
+  uint32_t operandCount() const { return uint32_t(words.size()) - firstOperand(); }
+  void setWordCount() { words[0] = uint32_t(words.size()) << 16 | opcode(); }
+  std::string literalString(uint32_t wordIndex) const;
+};
+
+// The logical layout of a module (SPIR-V 2.4), one list per section.
+struct Module {
+  uint32_t version = 0;
+  uint32_t generator = 0;
+  uint32_t bound = 0;
+  uint32_t schema = 0;
+  std::list<Instruction> capabilities, extensions, extInstImports, memoryModel, entryPoints,
+      executionModes, debug, annotations, globals, functions;
+  // Instructions SPIRV-Tools could not parse, removed before parsing:
+  // OpCapability 6032 and OpExecutionModeId ... 6031.
+  std::vector<Instruction> opacityMicromapModeInstructions;
+
+  uint32_t takeId() { return bound++; }
+  std::vector<uint32_t> serialize() const;
+};
+
+// Parses `words` with precise errors (word offset, opcode, result id).
+Result<Module> parseModule(std::span<const uint32_t> words);
+
+// "OpFoo" for a known opcode, "Op<n>" otherwise.
+std::string opcodeName(uint32_t opcode);
+
+// "word 123 (OpFoo %45)": how errors name an instruction.
+std::string describe(const Instruction& inst);
+
+// Builds an instruction; ids must be flagged so remapping works.
+class InstructionBuilder {
+ public:
+  explicit InstructionBuilder(uint32_t opcode) { inst_.words.push_back(opcode); }
+  InstructionBuilder& type(uint32_t id) {
+    inst_.typeIndex = uint16_t(inst_.words.size());
+    return id_(id);
+  }
+  InstructionBuilder& result(uint32_t id) {
+    inst_.resultIndex = uint16_t(inst_.words.size());
+    return id_(id);
+  }
+  InstructionBuilder& id(uint32_t id) { return id_(id); }
+  InstructionBuilder& literal(uint32_t value) {
+    inst_.words.push_back(value);
+    return *this;
+  }
+  InstructionBuilder& string(const std::string& s);
+  Instruction build() {
+    inst_.setWordCount();
+    return std::move(inst_);
+  }
+
+ private:
+  InstructionBuilder& id_(uint32_t id) {
+    inst_.idOperands.push_back(uint16_t(inst_.words.size()));
+    inst_.words.push_back(id);
+    return *this;
+  }
+  Instruction inst_;
+};
+
+}  // namespace ommx::spirv

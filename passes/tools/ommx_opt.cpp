@@ -1,0 +1,162 @@
+// ommx-opt: lowers SPIR-V that uses opacity micromaps to plain ray queries,
+// in the conventions of spirv-opt.
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <iostream>
+#include <iterator>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "ommx/lower_opacity_micromap.h"
+
+namespace {
+
+const char* kUsage = R"(Usage: ommx-opt [options] <input.spv|-> -o <output.spv|->
+
+Rewrites ray queries that use VK_EXT/KHR_opacity_micromap (GLSL_EXT_opacity_micromap,
+GLSL_EXT_opacity_micromap_ray_query_mode) into plain VK_KHR_ray_query code that reads
+the micromaps from the ommx table buffer (docs/table-layout.md).
+
+Options:
+  -o <file|->                Output file ('-' for stdout). Required.
+  --mode=auto|ext|khr        Micromap semantics. auto (default): khr when the module
+                             declares OpacityMicromapIdKHR, ext otherwise.
+  --ommx-set <N>             Descriptor set of the table buffer
+                             (default: one past the highest set the module uses).
+  --ommx-binding <N>         Binding of the table buffer (default: 0).
+  --target-env <env>         vulkan1.2 (default) or vulkan1.3: validation rules.
+  --skip-validation          Do not run spirv-val on the output.
+  --print-stats              Print what was rewritten to stderr.
+  --help                     Print this help.
+  --version                  Print the version.
+Options taking a value accept '--opt value' and '--opt=value'.
+Exit status: 0 on success, 1 on any error.
+)";
+
+int fail(const std::string& message) {
+  std::fprintf(stderr, "%s\n", message.rfind("error:", 0) == 0 ? message.c_str()
+                                                              : ("error: " + message).c_str());
+  return 1;
+}
+
+std::optional<uint32_t> parseUint(const std::string& s) {
+  if (s.empty() || s.size() > 9 || s.find_first_not_of("0123456789") != std::string::npos)
+    return std::nullopt;
+  return uint32_t(std::stoul(s));
+}
+
+bool readInput(const std::string& path, std::vector<uint32_t>& words, std::string& error) {
+  std::vector<char> bytes;
+  if (path == "-") {
+    bytes.assign(std::istreambuf_iterator<char>(std::cin), std::istreambuf_iterator<char>());
+  } else {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) {
+      error = "cannot open input file '" + path + "'";
+      return false;
+    }
+    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  if (bytes.size() % 4) {
+    error = "input '" + path + "' is " + std::to_string(bytes.size()) +
+            " bytes, not a whole number of 32-bit words";
+    return false;
+  }
+  words.resize(bytes.size() / 4);
+  std::memcpy(words.data(), bytes.data(), bytes.size());
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  ommx::LoweringOptions options;
+  std::string input, output;
+  bool printStats = false;
+  std::vector<std::string> args(argv + 1, argv + argc);
+  for (size_t i = 0; i < args.size(); ++i) {
+    std::string arg = args[i], value;
+    const bool isOption = arg.size() > 1 && arg[0] == '-';
+    const size_t eq = arg.find('=');
+    if (isOption && eq != std::string::npos) {
+      value = arg.substr(eq + 1);
+      arg = arg.substr(0, eq);
+    }
+    auto takeValue = [&](std::string& out) {
+      if (eq != std::string::npos) return out = value, true;
+      if (i + 1 >= args.size()) return false;
+      out = args[++i];
+      return true;
+    };
+    if (arg == "--help" || arg == "-h") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    } else if (arg == "--version") {
+      std::printf("ommx-opt %s (SPIR-V lowering of VK_KHR/EXT_opacity_micromap)\n", OMMX_VERSION);
+      return 0;
+    } else if (arg == "-o") {
+      if (!takeValue(output)) return fail("-o needs a file name");
+    } else if (arg == "--mode") {
+      std::string m;
+      if (!takeValue(m)) return fail("--mode needs auto, ext or khr");
+      if (m == "auto") options.semantics = ommx::MicromapSemantics::kAuto;
+      else if (m == "ext") options.semantics = ommx::MicromapSemantics::kExt;
+      else if (m == "khr") options.semantics = ommx::MicromapSemantics::kKhr;
+      else return fail("--mode: unknown value '" + m + "' (expected auto, ext or khr)");
+    } else if (arg == "--ommx-set" || arg == "--ommx-binding") {
+      std::string v;
+      if (!takeValue(v)) return fail(arg + " needs a number");
+      auto n = parseUint(v);
+      if (!n) return fail(arg + ": '" + v + "' is not a non-negative integer");
+      (arg == "--ommx-set" ? options.tableSet : options.tableBinding) = *n;
+    } else if (arg == "--target-env") {
+      std::string env;
+      if (!takeValue(env)) return fail("--target-env needs vulkan1.2 or vulkan1.3");
+      if (env == "vulkan1.2") options.targetEnv = ommx::TargetEnv::kVulkan1_2;
+      else if (env == "vulkan1.3") options.targetEnv = ommx::TargetEnv::kVulkan1_3;
+      else return fail("--target-env: unsupported '" + env + "' (expected vulkan1.2 or vulkan1.3)");
+    } else if (arg == "--skip-validation") {
+      options.validate = false;
+    } else if (arg == "--print-stats") {
+      printStats = true;
+    } else if (isOption && arg != "-") {
+      return fail("unknown option '" + args[i] + "' (see --help)");
+    } else if (input.empty()) {
+      input = arg;
+    } else {
+      return fail("more than one input file ('" + input + "' and '" + arg + "')");
+    }
+  }
+  if (input.empty()) return fail("no input file (see --help)");
+  if (output.empty()) return fail("no output file: use -o <file> or -o -");
+
+  std::vector<uint32_t> words;
+  std::string error;
+  if (!readInput(input, words, error)) return fail(error);
+  auto result = ommx::lowerOpacityMicromaps(words, options);
+  if (!result) return fail(result.message());
+
+  const auto& s = result->stats;
+  if (printStats) {
+    std::fprintf(stderr,
+                 "ommx-opt: semantics %s; %u ray-query objects, %u initialize, %u proceed, %u other "
+                 "sites rewritten; %u extension declarations removed; ",
+                 ommx::toString(s.semantics), s.rayQueryObjects, s.initializeSites, s.proceedSites,
+                 s.otherSites, s.declarationsRemoved);
+    if (s.tableBound)
+      std::fprintf(stderr, "table buffer at set %u binding %u\n", s.tableSet, s.tableBinding);
+    else
+      std::fprintf(stderr, "no table buffer needed\n");
+  }
+  const auto& out = result->spirv;
+  if (output == "-") {
+    std::fwrite(out.data(), 4, out.size(), stdout);
+    return std::fflush(stdout) == 0 ? 0 : fail("cannot write to stdout");
+  }
+  std::ofstream file(output, std::ios::binary);
+  if (!file) return fail("cannot open output file '" + output + "'");
+  file.write(reinterpret_cast<const char*>(out.data()), std::streamsize(out.size() * 4));
+  return file.good() ? 0 : fail("cannot write output file '" + output + "'");
+}
