@@ -2,8 +2,9 @@
 add_library(ommx_core STATIC
   src/bird_curve.cpp
   src/micromap.cpp
-  src/opacity_rules.cpp)
-target_include_directories(ommx_core PUBLIC include)
+  src/opacity_rules.cpp
+  src/scene_tables.cpp)
+target_include_directories(ommx_core PUBLIC include ${OMMX_GLSL_DIR})
 target_link_libraries(ommx_core PUBLIC Vulkan::Headers)
 
 # ommx_vk: a small Vulkan device + compute + acceleration-structure helper

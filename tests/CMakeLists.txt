@@ -22,6 +22,14 @@ ommx_test(core_tests
 
 ommx_embed_shader(glsl_equivalence_h shaders/glsl_equivalence.comp kGlslEquivalenceSpv)
 ommx_embed_shader(ray_query_smoke_h shaders/ray_query_smoke.comp kRayQuerySmokeSpv)
+ommx_embed_shader(omm_shape_h shaders/omm_shape.comp kOmmShapeSpv)
+ommx_embed_shader(omm_shape_structured_h shaders/omm_shape_structured.comp kOmmShapeStructuredSpv)
+ommx_embed_shader(omm_shape_c1_h shaders/omm_shape.comp kOmmShapeConstOpaque2StateSpv
+  DEFINES "OMM_FLAGS=(gl_RayFlagsOpaqueEXT|gl_RayFlagsForceOpacityMicromap2StateEXT)")
+ommx_embed_shader(omm_shape_c2_h shaders/omm_shape.comp kOmmShapeConst2StateCullNoOpaqueSpv
+  DEFINES "OMM_FLAGS=(gl_RayFlagsCullNoOpaqueEXT|gl_RayFlagsForceOpacityMicromap2StateEXT)")
 ommx_test(gpu_tests
-  SOURCES gpu_glsl_equivalence_test.cpp gpu_ray_query_test.cpp ${glsl_equivalence_h} ${ray_query_smoke_h}
-  LIBS ommx_vk)
+  SOURCES gpu_glsl_equivalence_test.cpp gpu_ray_query_test.cpp gpu_lowering_test.cpp omm_harness.cpp
+          ${glsl_equivalence_h} ${ray_query_smoke_h} ${omm_shape_h} ${omm_shape_structured_h}
+          ${omm_shape_c1_h} ${omm_shape_c2_h}
+  LIBS ommx_vk ommx_passes)

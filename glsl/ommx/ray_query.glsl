@@ -21,14 +21,16 @@ uint ommxCandidateOutcome(rayQueryEXT q, uint rayFlags, bool micromapsEnabled, u
   bool triangle =
       rayQueryGetIntersectionTypeEXT(q, false) == gl_RayQueryCandidateIntersectionTriangleEXT;
   uint instanceFlags = ommxInstanceFlagsWord(instance, instanceCount);
-  if ((instanceFlags & OMMX_INSTANCE_NEEDS_LOOKUP) == 0u) {
+  uint geometry = ~0u;
+  if ((instanceFlags & OMMX_INSTANCE_NEEDS_LOOKUP) != 0u)
+    geometry = ommxGeometryRecord(instance, uint(rayQueryGetIntersectionGeometryIndexEXT(q, false)));
+  if (geometry == ~0u) {
     // No micromap and unchanged instance flags: the driver's opacity is
     // exact but for the ray flags it did not get. A triangle it returned is
     // non-opaque in its view.
     bool driverOpaque = !triangle && rayQueryGetIntersectionCandidateAABBOpaqueEXT(q);
     return ommxOverrideAndCull(driverOpaque, 0u, rayFlags);
   }
-  uint geometry = ommxGeometryRecord(instance, uint(rayQueryGetIntersectionGeometryIndexEXT(q, false)));
   if (!triangle) {
     bool opaque = (ommxWords[geometry + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_OPAQUE) != 0u;
     return ommxClassifyAabb(opaque, instanceFlags, rayFlags);

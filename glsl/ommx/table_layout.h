@@ -30,20 +30,22 @@
 #define OMMX_HEADER_TOTAL_WORDS 5u
 
 /* Instance record, indexed by rayQueryGetIntersectionInstanceIdEXT. */
-#define OMMX_INSTANCE_WORDS 2u
+#define OMMX_INSTANCE_WORDS 4u
 #define OMMX_INSTANCE_FLAGS 0u /* the application's VkGeometryInstanceFlagsKHR (low 8 bits) */
 #define OMMX_INSTANCE_GEOMETRIES 1u /* word offset of its BLAS's first geometry record */
+#define OMMX_INSTANCE_GEOMETRY_COUNT 2u /* geometries in its BLAS (bounds every lookup) */
 /* Set in OMMX_INSTANCE_FLAGS when the instance's BLAS has micromap geometry
  * (or the runtime changed the flags the driver sees): its candidates need the
  * geometry record. Without it, the driver's own view of opacity is exact. */
 #define OMMX_INSTANCE_NEEDS_LOOKUP 0x100u
 
 /* Geometry record, indexed by rayQueryGetIntersectionGeometryIndexEXT. */
-#define OMMX_GEOMETRY_WORDS 4u
+#define OMMX_GEOMETRY_WORDS 5u
 #define OMMX_GEOMETRY_FLAGS 0u
 #define OMMX_GEOMETRY_INDEX_DATA 1u    /* byte offset of the index data (INDEX_TYPE != NONE) */
 #define OMMX_GEOMETRY_BASE_TRIANGLE 2u /* baseTriangle */
 #define OMMX_GEOMETRY_MICROMAP 3u      /* word offset of the micromap's triangle records */
+#define OMMX_GEOMETRY_PRIMITIVE_COUNT 4u /* primitives (bounds the index read) */
 
 #define OMMX_GEOMETRY_OPAQUE 0x1u        /* the application's VK_GEOMETRY_OPAQUE_BIT_KHR */
 #define OMMX_GEOMETRY_HAS_MICROMAP 0x2u  /* an opacity micromap binding is attached */

@@ -27,11 +27,12 @@ uint ommxInstanceFlagsWord(uint instanceIndex, uint instanceCount) {
   return ommxWords[OMMX_HEADER_WORDS + instanceIndex * OMMX_INSTANCE_WORDS + OMMX_INSTANCE_FLAGS];
 }
 
-// The geometry record's word offset.
+// The geometry record's word offset, or ~0u when the instance's BLAS has no
+// such geometry (a BLAS the tables were not built for).
 uint ommxGeometryRecord(uint instanceIndex, uint geometryIndex) {
-  uint first = ommxWords[OMMX_HEADER_WORDS + instanceIndex * OMMX_INSTANCE_WORDS +
-                         OMMX_INSTANCE_GEOMETRIES];
-  return first + geometryIndex * OMMX_GEOMETRY_WORDS;
+  uint instance = OMMX_HEADER_WORDS + instanceIndex * OMMX_INSTANCE_WORDS;
+  if (geometryIndex >= ommxWords[instance + OMMX_INSTANCE_GEOMETRY_COUNT]) return ~0u;
+  return ommxWords[instance + OMMX_INSTANCE_GEOMETRIES] + geometryIndex * OMMX_GEOMETRY_WORDS;
 }
 
 // The raw micromap index of `primitive`, read as the geometry's index type
@@ -73,7 +74,8 @@ void ommxTriangleOpacity(uint geometry, uint primitive, vec2 bary, out bool micr
                          out uint state, out bool geometryOpaque) {
   uint flags = ommxWords[geometry + OMMX_GEOMETRY_FLAGS];
   geometryOpaque = (flags & OMMX_GEOMETRY_OPAQUE) != 0u;
-  micromapAttached = (flags & OMMX_GEOMETRY_HAS_MICROMAP) != 0u;
+  micromapAttached = (flags & OMMX_GEOMETRY_HAS_MICROMAP) != 0u &&
+                     primitive < ommxWords[geometry + OMMX_GEOMETRY_PRIMITIVE_COUNT];
   state = OMMX_STATE_TRANSPARENT;
   if (!micromapAttached) return;
   uint code = (flags & OMMX_GEOMETRY_INDEX_MASK) >> OMMX_GEOMETRY_INDEX_SHIFT;

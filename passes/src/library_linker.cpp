@@ -108,11 +108,31 @@ uint32_t LibraryLinker::importFunction(uint32_t function, const std::map<uint32_
 }
 
 std::vector<uint32_t> LibraryLinker::importFunctions(const std::vector<uint32_t>& functions,
-                                                    const std::map<uint32_t, uint32_t>& overrides) {
+                                                    const std::map<uint32_t, uint32_t>& overrides,
+                                                    const ParameterExpansion* expansion) {
   IdMap ids = overrides;
+  expansion_ = expansion;
   std::vector<uint32_t> out;
   for (uint32_t f : functions) out.push_back(importFunctionWith(f, ids));
+  expansion_ = nullptr;
   return out;
+}
+
+// OpFunction with its type rewritten for the expanded parameters.
+Instruction LibraryLinker::expandFunctionType(const Instruction& function, IdMap& ids) {
+  Instruction copy = remap(function, ids, true);
+  const Instruction* type = globals_.at(function.words[4]);
+  std::vector<uint32_t> params;
+  for (size_t i = 3; i < type->words.size(); ++i) {
+    if (type->words[i] == expansion_->parameterType) {
+      params.push_back(expansion_->rootType);
+      params.insert(params.end(), expansion_->indexTypes.begin(), expansion_->indexTypes.end());
+    } else {
+      params.push_back(map(type->words[i], ids));
+    }
+  }
+  copy.words[4] = target_.typeFunction(map(type->words[2], ids), params);
+  return copy;
 }
 
 uint32_t LibraryLinker::importFunctionWith(uint32_t function, IdMap& ids) {
@@ -122,7 +142,49 @@ uint32_t LibraryLinker::importFunctionWith(uint32_t function, IdMap& ids) {
   // Copy into a side list first: importing callees appends whole functions
   // to the target, which must not interleave with this one.
   std::list<Instruction> body;
+  std::map<uint32_t, std::vector<uint32_t>> expanded;  // library parameter -> root, indices
+  std::vector<Instruction> elementChains;  // rebuilt at the top of the first block
+  bool inEntryVariables = false;
   for (const Instruction* inst : functionBodies_.at(function)) {
+    const uint32_t op = inst->opcode();
+    if (inEntryVariables && op != SpvOpVariable) {
+      body.insert(body.end(), elementChains.begin(), elementChains.end());
+      inEntryVariables = false;
+    }
+    if (expansion_ && op == SpvOpFunction) {
+      body.push_back(expandFunctionType(*inst, ids));
+      continue;
+    }
+    if (expansion_ && op == SpvOpFunctionParameter && inst->typeId() == expansion_->parameterType) {
+      std::vector<uint32_t>& parts = expanded[inst->resultId()];
+      parts.push_back(target_.module().takeId());
+      body.push_back(InstructionBuilder(SpvOpFunctionParameter).type(expansion_->rootType).result(parts[0]).build());
+      for (uint32_t t : expansion_->indexTypes) {
+        parts.push_back(target_.module().takeId());
+        body.push_back(InstructionBuilder(SpvOpFunctionParameter).type(t).result(parts.back()).build());
+      }
+      InstructionBuilder chain(SpvOpAccessChain);
+      chain.type(expansion_->elementType).result(map(inst->resultId(), ids));
+      for (uint32_t part : parts) chain.id(part);
+      elementChains.push_back(chain.build());
+      continue;
+    }
+    if (op == SpvOpLabel && !elementChains.empty() && body.back().opcode() == SpvOpFunctionParameter)
+      inEntryVariables = true;
+    if (op == SpvOpFunctionCall && !expanded.empty()) {
+      InstructionBuilder call(SpvOpFunctionCall);
+      call.type(map(inst->words[1], ids)).result(map(inst->words[2], ids)).id(map(inst->words[3], ids));
+      for (size_t i = 4; i < inst->words.size(); ++i) {
+        auto e = expanded.find(inst->words[i]);
+        if (e == expanded.end()) {
+          call.id(map(inst->words[i], ids));
+        } else {
+          for (uint32_t part : e->second) call.id(part);
+        }
+      }
+      body.push_back(call.build());
+      continue;
+    }
     Instruction copy = remap(*inst, ids, true);
     if (inst->resultId()) copyDecorations(inst->resultId(), copy.resultId(), ids);
     body.push_back(std::move(copy));

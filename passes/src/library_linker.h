@@ -15,6 +15,17 @@
 
 namespace ommx::spirv {
 
+// A variant in which each parameter of type `parameterType` (a library
+// pointer type) is received as an array root plus indices instead: SPIR-V
+// without VariablePointers lets a function receive only a whole memory object
+// declaration, never an element of an array of them (e.g. of ray queries).
+struct ParameterExpansion {
+  uint32_t parameterType = 0;        // library id of the parameter's pointer type
+  uint32_t rootType = 0;             // target pointer-to-array type
+  std::vector<uint32_t> indexTypes;  // target integer types, one per index
+  uint32_t elementType = 0;          // target pointer type of the element
+};
+
 class LibraryLinker {
  public:
   LibraryLinker(ModuleBuilder& target, const Module& library);
@@ -27,7 +38,8 @@ class LibraryLinker {
   uint32_t importFunction(uint32_t function, const std::map<uint32_t, uint32_t>& overrides);
   // Several functions in one variant: shared callees are copied once.
   std::vector<uint32_t> importFunctions(const std::vector<uint32_t>& functions,
-                                        const std::map<uint32_t, uint32_t>& overrides);
+                                        const std::map<uint32_t, uint32_t>& overrides,
+                                        const ParameterExpansion* expansion = nullptr);
 
   // The target id of an imported library global variable (0 if not imported).
   uint32_t importedVariable(uint32_t libraryId) const;
@@ -39,6 +51,8 @@ class LibraryLinker {
   using IdMap = std::map<uint32_t, uint32_t>;
   uint32_t map(uint32_t id, IdMap& ids);
   uint32_t importFunctionWith(uint32_t function, IdMap& ids);
+  Instruction expandFunctionType(const Instruction& function, IdMap& ids);
+  const ParameterExpansion* expansion_ = nullptr;  // of the variant being imported
   uint32_t importGlobal(const Instruction& inst, IdMap& ids);
   void copyDecorations(uint32_t libraryId, uint32_t targetId, IdMap& ids);
   Instruction remap(const Instruction& inst, IdMap& ids, bool keepResult);

@@ -226,6 +226,7 @@ class Pass {
       const uint32_t shadow = builder_.addUnique(
           InstructionBuilder(SpvOpVariable).type(type).result(0).literal(var->words[3]).build());
       shadowOf_[var->resultId()] = shadow;
+      pathOf_[var->resultId()] = {var->resultId(), {}};
       newGlobals_.push_back(shadow);
       ++stats_.rayQueryObjects;
     }
@@ -252,6 +253,7 @@ class Pass {
           it = m_.functions.insert(
               std::next(it), InstructionBuilder(SpvOpFunctionParameter).type(type).result(shadow).build());
           shadowOf_[inst.resultId()] = shadow;
+          pathOf_[inst.resultId()] = {inst.resultId(), {}};
           params.push_back(type);
           signatureChanged = true;
           ++stats_.rayQueryObjects;
@@ -316,6 +318,7 @@ class Pass {
                                              .result(shadow)
                                              .literal(SpvStorageClassFunction)
                                              .build());
+      pathOf_[inst.resultId()] = {inst.resultId(), {}};
       ++stats_.rayQueryObjects;
     } else if (inst.opcode() == SpvOpAccessChain || inst.opcode() == SpvOpInBoundsAccessChain) {
       auto base = shadowOf_.find(inst.words[3]);
@@ -326,6 +329,9 @@ class Pass {
       b.type(type).result(shadow).id(base->second);
       for (size_t i = 4; i < inst.words.size(); ++i) b.id(inst.words[i]);
       m_.functions.insert(std::next(it), b.build());
+      RayQueryPath path = pathOf_[inst.words[3]];
+      path.indices.insert(path.indices.end(), inst.words.begin() + 4, inst.words.end());
+      pathOf_[inst.resultId()] = std::move(path);
     } else {
       return refuse(inst, "a ray-query pointer made by " + spirv::opcodeName(inst.opcode()) +
                               " cannot be followed (only variables, access chains and function "
@@ -360,17 +366,30 @@ class Pass {
     return {};
   }
 
+  // One copy of the helpers per kind of ray-query operand at the sites: per
+  // storage class (glslang uses Private; other compilers Function), and, for
+  // elements of ray-query arrays, per array type and index types, since an
+  // element can only be passed as its array and indices.
   void importHelpers() {
-    // One copy of the helpers per storage class that holds ray queries at a
-    // site (glslang uses Private; other compilers Function).
-    std::set<uint32_t> classes;
-    for (const Site& site : sites_) classes.insert(pointer(typeOf_[rayQueryOf(*site.inst)])->first);
     spirv::LibraryLinker linker(builder_, library_.module);
-    for (uint32_t sc : classes) {
-      const std::map<uint32_t, uint32_t> overrides = {
-          {library_.rayQueryPointerType, builder_.typePointer(sc, rayQueryType_)}};
-      auto ids = linker.importFunctions({library_.proceed, library_.aabbOpaque}, overrides);
-      helpers_[sc] = {ids[0], ids[1]};
+    for (const Site& site : sites_) {
+      const RayQueryPath& path = pathOf_.at(rayQueryOf(*site.inst));
+      VariantKey key{typeOf_[path.root], {}};
+      for (uint32_t index : path.indices) key.second.push_back(typeOf_[index]);
+      if (helpers_.count(key)) continue;
+      const std::vector<uint32_t> functions = {library_.proceed, library_.aabbOpaque};
+      std::vector<uint32_t> ids;
+      if (key.second.empty()) {
+        ids = linker.importFunctions(functions, {{library_.rayQueryPointerType, key.first}});
+      } else {
+        spirv::ParameterExpansion e;
+        e.parameterType = library_.rayQueryPointerType;
+        e.rootType = key.first;
+        e.indexTypes = key.second;
+        e.elementType = builder_.typePointer(pointer(key.first)->first, rayQueryType_);
+        ids = linker.importFunctions(functions, {}, &e);
+      }
+      helpers_[key] = {ids[0], ids[1]};
     }
     tableVariable_ = linker.importedVariable(library_.tableVariable);
     newGlobals_.push_back(tableVariable_);
@@ -396,6 +415,12 @@ class Pass {
   struct Helpers {
     uint32_t proceed, aabbOpaque;
   };
+  // A ray-query pointer as a memory object declaration and the indices into it.
+  struct RayQueryPath {
+    uint32_t root = 0;
+    std::vector<uint32_t> indices;
+  };
+  using VariantKey = std::pair<uint32_t, std::vector<uint32_t>>;  // root type, index types
   struct FunctionScratch {
     uint32_t flags = 0, enabled = 0;  // Function variables for the helpers' in-parameters
   };
@@ -476,9 +501,14 @@ class Pass {
     const uint32_t flags = m_.takeId();
     insertBefore(site, InstructionBuilder(SpvOpLoad).type(builder_.typeUint()).result(flags).id(shadow).build());
     insertBefore(site, InstructionBuilder(SpvOpStore).id(scratch.flags).id(flags).build());
-    const Helpers& h = helpers_.at(pointer(typeOf_[q])->first);
+    const RayQueryPath& path = pathOf_.at(q);
+    VariantKey key{typeOf_[path.root], {}};
+    for (uint32_t index : path.indices) key.second.push_back(typeOf_[index]);
+    const Helpers& h = helpers_.at(key);
     InstructionBuilder call(SpvOpFunctionCall);
-    call.type(resultType).result(result).id(proceed ? h.proceed : h.aabbOpaque).id(q).id(scratch.flags);
+    call.type(resultType).result(result).id(proceed ? h.proceed : h.aabbOpaque).id(path.root);
+    for (uint32_t index : path.indices) call.id(index);
+    call.id(scratch.flags);
     if (proceed) {
       insertBefore(site, InstructionBuilder(SpvOpStore).id(scratch.enabled).id(enabledValue(site)).build());
       call.id(scratch.enabled);
@@ -574,7 +604,8 @@ class Pass {
   std::set<uint32_t> changedFunctions_;
   std::vector<Site> sites_;
   std::vector<uint32_t> newGlobals_;
-  std::map<uint32_t, Helpers> helpers_;  // storage class -> helper copies
+  std::map<uint32_t, RayQueryPath> pathOf_;
+  std::map<VariantKey, Helpers> helpers_;
   std::map<uint32_t, FunctionScratch> scratch_;
   uint32_t tableVariable_ = 0;
   uint32_t enabledVariable_ = 0;

@@ -5,16 +5,22 @@
 namespace ommx::vk {
 namespace {
 
-// Destroys whatever was created, whichever way runCompute leaves.
-struct PipelineObjects {
-  VkDevice device;
+Status fail(const char* call, VkResult r) {
+  return Status::error(std::string(call) + " failed: " + resultName(r));
+}
+
+}  // namespace
+
+struct ComputePipeline::Objects {
+  Context* context = nullptr;
+  VkDevice device = VK_NULL_HANDLE;
   VkShaderModule module = VK_NULL_HANDLE;
   std::vector<VkDescriptorSetLayout> setLayouts;
   VkPipelineLayout layout = VK_NULL_HANDLE;
   VkPipeline pipeline = VK_NULL_HANDLE;
-  VkDescriptorPool pool = VK_NULL_HANDLE;
-  ~PipelineObjects() {
-    if (pool) vkDestroyDescriptorPool(device, pool, nullptr);
+  std::map<VkDescriptorType, uint32_t> typeCounts;
+  uint32_t pushConstantSize = 0;
+  ~Objects() {
     if (pipeline) vkDestroyPipeline(device, pipeline, nullptr);
     if (layout) vkDestroyPipelineLayout(device, layout, nullptr);
     for (auto l : setLayouts) vkDestroyDescriptorSetLayout(device, l, nullptr);
@@ -22,15 +28,17 @@ struct PipelineObjects {
   }
 };
 
-Status fail(const char* call, VkResult r) {
-  return Status::error(std::string(call) + " failed: " + resultName(r));
-}
+ComputePipeline::ComputePipeline(ComputePipeline&&) noexcept = default;
+ComputePipeline& ComputePipeline::operator=(ComputePipeline&&) noexcept = default;
+ComputePipeline::~ComputePipeline() = default;
 
-}  // namespace
-
-Status runCompute(Context& ctx, const ComputeDispatch& d) {
-  VkDevice dev = ctx.device();
-  PipelineObjects o{dev};
+Result<ComputePipeline> ComputePipeline::create(Context& ctx, const ComputeDispatch& d) {
+  ComputePipeline p;
+  p.o_ = std::make_unique<Objects>();
+  Objects& o = *p.o_;
+  o.context = &ctx;
+  o.device = ctx.device();
+  VkDevice dev = o.device;
 
   VkShaderModuleCreateInfo smci{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
   smci.codeSize = d.spirv.size_bytes();
@@ -44,6 +52,7 @@ Status runCompute(Context& ctx, const ComputeDispatch& d) {
   for (const DescriptorBinding& b : d.bindings) {
     sets[b.set].push_back({b.binding, b.type, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr});
     setCount = std::max(setCount, b.set + 1);
+    ++o.typeCounts[b.type];
   }
   for (uint32_t s = 0; s < setCount; ++s) {
     VkDescriptorSetLayoutCreateInfo lci{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
@@ -54,11 +63,12 @@ Status runCompute(Context& ctx, const ComputeDispatch& d) {
       return fail("vkCreateDescriptorSetLayout", r);
     o.setLayouts.push_back(l);
   }
-  VkPushConstantRange pcr{VK_SHADER_STAGE_COMPUTE_BIT, 0, uint32_t(d.pushConstants.size())};
+  o.pushConstantSize = uint32_t(d.pushConstants.size());
+  VkPushConstantRange pcr{VK_SHADER_STAGE_COMPUTE_BIT, 0, o.pushConstantSize};
   VkPipelineLayoutCreateInfo plci{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
   plci.setLayoutCount = uint32_t(o.setLayouts.size());
   plci.pSetLayouts = o.setLayouts.data();
-  plci.pushConstantRangeCount = d.pushConstants.empty() ? 0 : 1;
+  plci.pushConstantRangeCount = o.pushConstantSize ? 1 : 0;
   plci.pPushConstantRanges = &pcr;
   if (VkResult r = vkCreatePipelineLayout(dev, &plci, nullptr, &o.layout); r != VK_SUCCESS)
     return fail("vkCreatePipelineLayout", r);
@@ -81,26 +91,32 @@ Status runCompute(Context& ctx, const ComputeDispatch& d) {
   if (VkResult r = vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &cpci, nullptr, &o.pipeline);
       r != VK_SUCCESS)
     return fail("vkCreateComputePipelines", r);
+  return p;
+}
 
+Status ComputePipeline::dispatch(const ComputeDispatch& d) {
+  Objects& o = *o_;
+  VkDevice dev = o.device;
+  const uint32_t setCount = uint32_t(o.setLayouts.size());
+  VkDescriptorPool pool = VK_NULL_HANDLE;
   std::vector<VkDescriptorSet> descriptorSets(setCount);
   if (setCount) {
-    std::map<VkDescriptorType, uint32_t> typeCounts;
-    for (const DescriptorBinding& b : d.bindings) ++typeCounts[b.type];
     std::vector<VkDescriptorPoolSize> sizes;
-    for (auto [t, n] : typeCounts) sizes.push_back({t, n});
+    for (auto [t, n] : o.typeCounts) sizes.push_back({t, n});
     VkDescriptorPoolCreateInfo dpci{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
     dpci.maxSets = setCount;
     dpci.poolSizeCount = uint32_t(sizes.size());
     dpci.pPoolSizes = sizes.data();
-    if (VkResult r = vkCreateDescriptorPool(dev, &dpci, nullptr, &o.pool); r != VK_SUCCESS)
+    if (VkResult r = vkCreateDescriptorPool(dev, &dpci, nullptr, &pool); r != VK_SUCCESS)
       return fail("vkCreateDescriptorPool", r);
     VkDescriptorSetAllocateInfo dsai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
-    dsai.descriptorPool = o.pool;
+    dsai.descriptorPool = pool;
     dsai.descriptorSetCount = setCount;
     dsai.pSetLayouts = o.setLayouts.data();
-    if (VkResult r = vkAllocateDescriptorSets(dev, &dsai, descriptorSets.data()); r != VK_SUCCESS)
+    if (VkResult r = vkAllocateDescriptorSets(dev, &dsai, descriptorSets.data()); r != VK_SUCCESS) {
+      vkDestroyDescriptorPool(dev, pool, nullptr);
       return fail("vkAllocateDescriptorSets", r);
-
+    }
     std::vector<VkDescriptorBufferInfo> bufferInfos(d.bindings.size());
     std::vector<VkWriteDescriptorSetAccelerationStructureKHR> asInfos(d.bindings.size());
     std::vector<VkWriteDescriptorSet> writes;
@@ -125,7 +141,7 @@ Status runCompute(Context& ctx, const ComputeDispatch& d) {
     vkUpdateDescriptorSets(dev, uint32_t(writes.size()), writes.data(), 0, nullptr);
   }
 
-  return ctx.submitAndWait([&](VkCommandBuffer cmd) {
+  Status s = o.context->submitAndWait([&](VkCommandBuffer cmd) {
     vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, o.pipeline);
     if (setCount)
       vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, o.layout, 0, setCount,
@@ -141,6 +157,14 @@ Status runCompute(Context& ctx, const ComputeDispatch& d) {
     vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0,
                          1, &mb, 0, nullptr, 0, nullptr);
   });
+  if (pool) vkDestroyDescriptorPool(dev, pool, nullptr);
+  return s;
+}
+
+Status runCompute(Context& ctx, const ComputeDispatch& d) {
+  Result<ComputePipeline> p = ComputePipeline::create(ctx, d);
+  if (!p) return p.status();
+  return p->dispatch(d);
 }
 
 }  // namespace ommx::vk

@@ -5,6 +5,7 @@
 #include <vulkan/vulkan.h>
 
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -33,6 +34,27 @@ struct ComputeDispatch {
   std::vector<SpecializationValue> specialization;
   std::vector<uint8_t> pushConstants;
   uint32_t groupCountX = 1, groupCountY = 1, groupCountZ = 1;
+};
+
+// A compute pipeline built once and dispatched many times (lavapipe compiles
+// each pipeline with LLVM, which costs far more than a dispatch). The layout
+// comes from the first dispatch description: its bindings, specialization
+// and push-constant size.
+class ComputePipeline {
+ public:
+  static Result<ComputePipeline> create(Context& context, const ComputeDispatch& layout);
+  ComputePipeline(ComputePipeline&&) noexcept;
+  ComputePipeline& operator=(ComputePipeline&&) noexcept;
+  ~ComputePipeline();
+
+  // Binds `dispatch.bindings` (same set/binding/type as the layout), pushes
+  // its constants, dispatches and waits.
+  Status dispatch(const ComputeDispatch& dispatch);
+
+ private:
+  ComputePipeline() = default;
+  struct Objects;
+  std::unique_ptr<Objects> o_;
 };
 
 // Creates the pipeline, dispatches once, waits, destroys everything.

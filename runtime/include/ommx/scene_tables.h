@@ -1,0 +1,98 @@
+// The host side of the emulation for one scene: what the driver must be
+// given instead of the application's geometry and instance flags, and the
+// table buffer (glsl/ommx/table_layout.h) lowered shaders read.
+//
+// 1. Describe each BLAS's geometries as you would build them natively, with
+//    the VkAccelerationStructureTrianglesOpacityMicromapKHR fields where a
+//    micromap is attached -> EmulatedBlas. Build the driver's BLAS with
+//    driverGeometryFlags(g) in place of your geometry flags, geometries in
+//    the same order.
+// 2. Give your VkAccelerationStructureInstanceKHR array (extension flags
+//    0x10/0x20 included) and each instance's EmulatedBlas -> SceneTables.
+//    Build the driver's TLAS from driverInstances(), in the same order: a
+//    ray query's instance index is the table's key.
+// 3. Upload words() to the storage buffer the lowered shaders bind.
+#pragma once
+
+#include <vulkan/vulkan.h>
+
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "ommx/micromap.h"
+#include "ommx/status.h"
+#include "ommx/vk_khr_opacity_micromap.h"
+
+namespace ommx {
+
+struct GeometryDesc {
+  enum class Type { kTriangles, kAabbs };
+  Type type = Type::kTriangles;
+  uint32_t primitiveCount = 0;
+  VkGeometryFlagsKHR flags = 0;  // the application's flags (VK_GEOMETRY_OPAQUE_BIT_KHR, ...)
+  // VkAccelerationStructureTrianglesOpacityMicromapKHR, triangles only. The
+  // index data is read (and copied) when the EmulatedBlas is created.
+  std::optional<TrianglesOpacityMicromap> opacityMicromap;
+};
+
+class EmulatedBlas {
+ public:
+  // Validates every micromap index against its micromap. buildFlags are the
+  // BLAS build flags (ALLOW_DISABLE_OPACITY_MICROMAPS, ...).
+  static Result<EmulatedBlas> create(std::span<const GeometryDesc> geometries,
+                                     VkBuildAccelerationStructureFlagsKHR buildFlags = 0);
+
+  uint32_t geometryCount() const { return uint32_t(geometries_.size()); }
+  bool hasMicromaps() const;
+  VkBuildAccelerationStructureFlagsKHR buildFlags() const { return buildFlags_; }
+
+  // The flags the driver's BLAS must get for geometry g: micromap geometry
+  // is built non-opaque so traversal returns its candidates to the shader.
+  VkGeometryFlagsKHR driverGeometryFlags(uint32_t geometry) const;
+
+  // A BLAS update that replaces geometry g's micromap binding; allowed when
+  // built with ALLOW_OPACITY_MICROMAP_UPDATE (semantics.md 1). Rebuild the
+  // SceneTables afterwards.
+  Status updateOpacityMicromap(uint32_t geometry, const TrianglesOpacityMicromap& binding);
+
+  struct Geometry {
+    GeometryDesc::Type type;
+    uint32_t primitiveCount;
+    VkGeometryFlagsKHR flags;
+    bool hasMicromap = false;
+    uint32_t indexType = kIndexTypeNone;
+    std::vector<uint8_t> indices;  // densely packed copy of the application's index data
+    uint32_t baseTriangle = 0;
+    const Micromap* micromap = nullptr;
+  };
+  const std::vector<Geometry>& geometries() const { return geometries_; }
+
+ private:
+  static Status bind(Geometry& g, uint32_t index, const TrianglesOpacityMicromap& binding);
+  std::vector<Geometry> geometries_;
+  VkBuildAccelerationStructureFlagsKHR buildFlags_ = 0;
+};
+
+class SceneTables {
+ public:
+  // blases[i] is the EmulatedBlas of instances[i] (null: a BLAS without
+  // micromaps that the tables need not know).
+  static Result<SceneTables> build(std::span<const VkAccelerationStructureInstanceKHR> instances,
+                                   std::span<const EmulatedBlas* const> blases);
+
+  // The instances the driver's TLAS must be built from: the extension's
+  // flags removed, FORCE_OPAQUE removed where micromaps decide opacity.
+  const std::vector<VkAccelerationStructureInstanceKHR>& driverInstances() const {
+    return driverInstances_;
+  }
+  const std::vector<uint32_t>& words() const { return words_; }
+  uint64_t sizeBytes() const { return words_.size() * 4; }
+
+ private:
+  std::vector<VkAccelerationStructureInstanceKHR> driverInstances_;
+  std::vector<uint32_t> words_;
+};
+
+}  // namespace ommx

@@ -1,0 +1,182 @@
+// The lowering pass end to end on lavapipe: shaders written against
+// GL_EXT_opacity_micromap, compiled by glslang 12, lowered by ommx, traced
+// through micromap scenes; every ray's outcome must equal the C++ rules.
+#include <cstdint>
+#include <cstring>
+#include <random>
+
+#include "gpu_fixture.h"
+#include "kOmmShapeConst2StateCullNoOpaqueSpv.h"
+#include "kOmmShapeConstOpaque2StateSpv.h"
+#include "kOmmShapeSpv.h"
+#include "kOmmShapeStructuredSpv.h"
+#include "omm_harness.h"
+#include "ommx/lower_opacity_micromap.h"
+
+using namespace ommx;
+
+namespace {
+
+std::vector<uint32_t> lower(std::span<const uint32_t> spirv, MicromapSemantics semantics = MicromapSemantics::kAuto) {
+  LoweringOptions o;
+  o.semantics = semantics;
+  o.tableSet = 1;
+  o.tableBinding = 0;
+  auto r = lowerOpacityMicromaps(spirv, o);
+  EXPECT_TRUE(r.ok()) << r.message();
+  return r.ok() ? r->spirv : std::vector<uint32_t>{};
+}
+
+// A micromap of `count` triangles at `level` in `format` with random states.
+Micromap randomMicromap(std::mt19937& rng, uint32_t level, uint32_t format, uint32_t count = 1) {
+  const uint64_t bytes = triangleDataSize(level, format);
+  std::vector<uint8_t> data(bytes * count);
+  for (auto& b : data) b = uint8_t(rng());
+  std::vector<MicromapTriangleKHR> tris;
+  for (uint32_t i = 0; i < count; ++i)
+    tris.push_back({uint32_t(i * bytes), uint16_t(level), uint16_t(format)});
+  const MicromapUsageKHR usage{count, level, format};
+  auto m = Micromap::build({std::span(&usage, 1), tris.data(), 8, data});
+  EXPECT_TRUE(m.ok()) << m.message();
+  return std::move(*m);
+}
+
+std::vector<uint32_t> allRayFlagCombinations() {
+  std::vector<uint32_t> out;
+  for (uint32_t opacity : {0u, 0x1u, 0x2u, 0x40u, 0x80u})
+    for (uint32_t force2 : {0u, 0x400u})
+      for (uint32_t terminate : {0u, 0x4u}) out.push_back(opacity | force2 | terminate);
+  return out;
+}
+
+void expectAllMatch(const OmmReport& r) {
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
+  EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
+  // The cases are not degenerate: every outcome occurs.
+  EXPECT_GT(r.perOutcome[0], 0u);
+  EXPECT_GT(r.perOutcome[1], 0u);
+  EXPECT_GT(r.perOutcome[2], 0u);
+}
+
+// Every instance flag combination of semantics.md section 4 (FORCE_OPAQUE,
+// FORCE_NO_OPAQUE, FORCE_OPACITY_MICROMAP_2_STATE, DISABLE_OPACITY_MICROMAPS),
+// opaque and non-opaque geometry, 2- and 4-state micromaps at levels 0..8,
+// times every legal combination of the opacity ray flags with 0x400 and
+// TerminateOnFirstHit.
+std::vector<OmmTarget> flagMatrixTargets(const std::vector<Micromap>& micromaps, uint32_t pointLimit) {
+  std::vector<OmmTarget> targets;
+  for (const Micromap& m : micromaps)
+    for (uint32_t inst = 0; inst < 16; ++inst)
+      for (bool opaque : {false, true}) {
+        OmmTarget t;
+        t.geometry.primitiveCount = 1;
+        t.geometry.flags = opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
+        TrianglesOpacityMicromap b;
+        b.micromap = &m;
+        t.geometry.opacityMicromap = b;
+        t.instanceFlags = ((inst & 1) ? uint32_t(kInstanceForceOpaque) : 0u) | ((inst & 2) ? uint32_t(kInstanceForceNoOpaque) : 0u) |
+                          ((inst & 4) ? uint32_t(kInstanceForceOpacityMicromap2State) : 0u) |
+                          ((inst & 8) ? uint32_t(kInstanceDisableOpacityMicromaps) : 0u);
+        t.buildFlags = kBuildAllowDisableOpacityMicromaps;
+        t.points = microTriangleCentroids(m.triangles()[0].subdivisionLevel, pointLimit);
+        targets.push_back(std::move(t));
+      }
+  return targets;
+}
+
+}  // namespace
+
+class GpuLowering : public GpuTest {};
+
+TEST_F(GpuLowering, EveryFlagCombinationAtLevels0To8) {
+  std::mt19937 rng(11);
+  std::vector<Micromap> micromaps;
+  for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)})
+    for (uint32_t level = 0; level <= 8; ++level) micromaps.push_back(randomMicromap(rng, level, format));
+  const auto shader = lower(kOmmShapeSpv);
+  OmmRun run;
+  run.rayFlags = allRayFlagCombinations();
+  expectAllMatch(runOmmShape(ctx(), shader, flagMatrixTargets(micromaps, 16), run));
+}
+
+TEST_F(GpuLowering, StructuredProgramBehavesLikeTheSimpleShape) {
+  std::mt19937 rng(12);
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State), randomMicromap(rng, 2, kFormat2State)};
+  const auto shader = lower(kOmmShapeStructuredSpv);
+  OmmRun run;
+  run.rayFlags = allRayFlagCombinations();
+  expectAllMatch(runOmmShape(ctx(), shader, flagMatrixTargets(micromaps, 64), run));
+}
+
+TEST_F(GpuLowering, ConstantFlagsFoldedByGlslang) {
+  std::mt19937 rng(13);
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 4, kFormat4State), randomMicromap(rng, 3, kFormat2State)};
+  const auto targets = flagMatrixTargets(micromaps, 64);
+  OmmRun run;
+  run.rayFlags = {0x401};  // gl_RayFlagsOpaqueEXT | gl_RayFlagsForceOpacityMicromap2StateEXT
+  OmmReport a = runOmmShape(ctx(), lower(kOmmShapeConstOpaque2StateSpv), targets, run);
+  ASSERT_TRUE(a.error.empty()) << a.error;
+  for (const auto& m : a.firstMismatches) ADD_FAILURE() << m;
+  EXPECT_EQ(a.mismatches, 0u);
+  EXPECT_GT(a.perOutcome[2], 0u);
+  run.rayFlags = {0x480};  // gl_RayFlagsCullNoOpaqueEXT | gl_RayFlagsForceOpacityMicromap2StateEXT
+  OmmReport b = runOmmShape(ctx(), lower(kOmmShapeConst2StateCullNoOpaqueSpv), targets, run);
+  ASSERT_TRUE(b.error.empty()) << b.error;
+  for (const auto& m : b.firstMismatches) ADD_FAILURE() << m;
+  EXPECT_EQ(b.mismatches, 0u);
+  EXPECT_GT(b.perOutcome[0], 0u);
+}
+
+// Special indices through every index type, a null micromap, baseTriangle 1,
+// and plain geometry beside micromap geometry.
+TEST_F(GpuLowering, SpecialIndicesIndexTypesAndBaseTriangle) {
+  std::mt19937 rng(14);
+  const Micromap m = randomMicromap(rng, 3, kFormat4State, 3);
+  struct IndexCase {
+    uint32_t type;
+    uint32_t raw;
+    bool nullMicromap;
+    uint32_t base;
+  };
+  std::vector<IndexCase> cases;
+  for (uint32_t type : {uint32_t(kIndexTypeUint8), uint32_t(kIndexTypeUint16), uint32_t(kIndexTypeUint32)}) {
+    const uint32_t all = type == kIndexTypeUint8 ? 0xFFu : type == kIndexTypeUint16 ? 0xFFFFu : 0xFFFFFFFFu;
+    for (uint32_t s = 0; s < 4; ++s) {
+      cases.push_back({type, all - s, false, 0});
+      cases.push_back({type, all - s, true, 0});
+    }
+    cases.push_back({type, 1, false, 1});  // micromap triangle 2
+    cases.push_back({type, 0, false, 0});
+  }
+  cases.push_back({kIndexTypeNone, 0, false, 2});  // NONE: index = primitive 0, + base 2
+  std::vector<std::vector<uint8_t>> indexData(cases.size());
+  std::vector<OmmTarget> targets;
+  for (size_t c = 0; c < cases.size(); ++c)
+    for (uint32_t inst : {0u, uint32_t(kInstanceForceOpacityMicromap2State), uint32_t(kInstanceForceOpaque)}) {
+      indexData[c].resize(8);
+      std::memcpy(indexData[c].data(), &cases[c].raw, 4);
+      OmmTarget t;
+      t.geometry.primitiveCount = 1;
+      TrianglesOpacityMicromap b;
+      b.indexType = MicromapIndexType(cases[c].type);
+      b.indexData = indexData[c].data();
+      b.indexStride = indexTypeSize(cases[c].type) ? indexTypeSize(cases[c].type) : 0;
+      b.baseTriangle = cases[c].base;
+      b.micromap = cases[c].nullMicromap ? nullptr : &m;
+      t.geometry.opacityMicromap = b;
+      t.instanceFlags = inst;
+      t.points = microTriangleCentroids(3);
+      targets.push_back(std::move(t));
+    }
+  for (bool opaque : {false, true}) {  // plain geometry, no micromap
+    OmmTarget t;
+    t.geometry.primitiveCount = 1;
+    t.geometry.flags = opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
+    t.points = microTriangleCentroids(2);
+    targets.push_back(std::move(t));
+  }
+  OmmRun run;
+  run.rayFlags = allRayFlagCombinations();
+  expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeSpv), targets, run));
+}
