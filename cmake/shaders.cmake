@@ -8,6 +8,7 @@ function(ommx_embed_shader out_var source symbol)
   cmake_parse_arguments(ARG "" "" "DEFINES" ${ARGN})
   get_filename_component(abs ${source} ABSOLUTE)
   set(header ${CMAKE_CURRENT_BINARY_DIR}/shaders/${symbol}.h)
+  file(GLOB local_includes CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.glsl)
   set(defines)
   foreach(d IN LISTS ARG_DEFINES)
     list(APPEND defines -D${d})
@@ -19,7 +20,7 @@ function(ommx_embed_shader out_var source symbol)
     COMMAND sh -c "\"$0\" \"$@\" > \"${header}.log\" 2>&1 || { cat \"${header}.log\"; exit 1; }"
             ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 -I${OMMX_GLSL_DIR} ${defines}
             --vn ${symbol} -o ${header} ${abs}
-    DEPENDS ${abs} ${OMMX_GLSL_MODULES}
+    DEPENDS ${abs} ${OMMX_GLSL_MODULES} ${local_includes}
     COMMENT "glslangValidator ${source} -> ${symbol}"
     VERBATIM)
   set(${out_var} ${header} PARENT_SCOPE)

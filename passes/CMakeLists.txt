@@ -1,4 +1,6 @@
 find_package(SPIRV-Tools REQUIRED)
+find_package(Threads REQUIRED)  # glslang's package config needs it and does not ask
+find_package(glslang REQUIRED)
 
 # The GLSL helpers the pass links into shaders, compiled once at build time.
 ommx_embed_shader(lowering_library_h library/lowering_library.comp kOmmxLoweringLibrary)
@@ -17,3 +19,13 @@ target_link_libraries(ommx_passes PUBLIC ommx_core PRIVATE SPIRV-Tools-static)
 add_executable(ommx-opt tools/ommx_opt.cpp)
 target_link_libraries(ommx-opt PRIVATE ommx_passes)
 target_compile_definitions(ommx-opt PRIVATE OMMX_VERSION="${PROJECT_VERSION}")
+
+# The GLSL front door for GL_EXT_opacity_micromap_ray_query_mode.
+add_library(ommx_glsl STATIC src/glsl_frontend.cpp)
+target_include_directories(ommx_glsl PUBLIC include PRIVATE src)
+target_link_libraries(ommx_glsl PUBLIC ommx_passes
+  PRIVATE glslang::glslang glslang::SPIRV glslang::glslang-default-resource-limits)
+
+add_executable(ommx-glslc tools/ommx_glslc.cpp)
+target_link_libraries(ommx-glslc PRIVATE ommx_glsl)
+target_compile_definitions(ommx-glslc PRIVATE OMMX_VERSION="${PROJECT_VERSION}")

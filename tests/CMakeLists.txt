@@ -32,4 +32,6 @@ ommx_test(gpu_tests
   SOURCES gpu_glsl_equivalence_test.cpp gpu_ray_query_test.cpp gpu_lowering_test.cpp omm_harness.cpp
           ${glsl_equivalence_h} ${ray_query_smoke_h} ${omm_shape_h} ${omm_shape_structured_h}
           ${omm_shape_c1_h} ${omm_shape_c2_h}
-  LIBS ommx_vk ommx_passes)
+  LIBS ommx_vk ommx_passes ommx_glsl)
+target_compile_definitions(gpu_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
+                                             OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")

@@ -3,6 +3,8 @@
 // through micromap scenes; every ray's outcome must equal the C++ rules.
 #include <cstdint>
 #include <cstring>
+#include <fstream>
+#include <iterator>
 #include <random>
 
 #include "gpu_fixture.h"
@@ -11,6 +13,7 @@
 #include "kOmmShapeSpv.h"
 #include "kOmmShapeStructuredSpv.h"
 #include "omm_harness.h"
+#include "ommx/glsl_frontend.h"
 #include "ommx/lower_opacity_micromap.h"
 
 using namespace ommx;
@@ -179,4 +182,76 @@ TEST_F(GpuLowering, SpecialIndicesIndexTypesAndBaseTriangle) {
   OmmRun run;
   run.rayFlags = allRayFlagCombinations();
   expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeSpv), targets, run));
+}
+
+namespace {
+
+// Compiles a KHR-mode test shader with the ommx GLSL front door and lowers it.
+std::vector<uint32_t> compileAndLower(const std::string& file, LoweringStats* stats = nullptr) {
+  std::ifstream in(std::string(OMMX_TEST_SHADER_DIR) + "/" + file);
+  EXPECT_TRUE(in.good()) << file;
+  const std::string source((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  GlslCompileOptions co;
+  co.fileName = std::string(OMMX_TEST_SHADER_DIR) + "/" + file;
+  co.includeDirs = {OMMX_GLSL_DIR};
+  auto compiled = compileGlsl(source, co);
+  EXPECT_TRUE(compiled.ok()) << compiled.message();
+  if (!compiled) return {};
+  LoweringOptions o;
+  o.tableSet = 1;
+  o.tableBinding = 0;
+  auto lowered = lowerOpacityMicromaps(compiled->spirv, o);
+  EXPECT_TRUE(lowered.ok()) << lowered.message();
+  if (!lowered) return {};
+  EXPECT_EQ(lowered->stats.semantics, MicromapSemantics::kKhr);
+  if (stats) *stats = lowered->stats;
+  return lowered->spirv;
+}
+
+std::vector<OmmTarget> khrTargets(const std::vector<Micromap>& micromaps) {
+  return flagMatrixTargets(micromaps, 16);
+}
+
+}  // namespace
+
+// KHR semantics: micromaps apply only where OpacityMicromapIdKHR resolves
+// true. The spec constant keeps its SpecId through the lowering, so the
+// application still switches micromaps at pipeline creation; false falls back
+// to the geometry's opacity flags.
+TEST_F(GpuLowering, KhrSpecConstantSwitchesMicromapsAtPipelineCreation) {
+  std::mt19937 rng(21);
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State), randomMicromap(rng, 2, kFormat2State)};
+  const auto shader = compileAndLower("omm_shape_khr_spec.comp");
+  OmmRun on;
+  on.rayFlags = allRayFlagCombinations();
+  on.specialization = {{7, 1}};
+  on.micromapsEnabled = true;
+  expectAllMatch(runOmmShape(ctx(), shader, khrTargets(micromaps), on));
+  OmmRun off = on;
+  off.specialization = {{7, 0}};
+  off.micromapsEnabled = false;
+  expectAllMatch(runOmmShape(ctx(), shader, khrTargets(micromaps), off));
+  OmmRun unspecialized = off;  // the spec constant's default is false
+  unspecialized.specialization.clear();
+  expectAllMatch(runOmmShape(ctx(), shader, khrTargets(micromaps), unspecialized));
+}
+
+TEST_F(GpuLowering, KhrConstantTrueAndFalse) {
+  std::mt19937 rng(22);
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State)};
+  OmmRun run;
+  run.rayFlags = allRayFlagCombinations();
+  run.micromapsEnabled = true;
+  expectAllMatch(runOmmShape(ctx(), compileAndLower("omm_shape_khr_true.comp"), khrTargets(micromaps), run));
+  run.micromapsEnabled = false;
+  expectAllMatch(runOmmShape(ctx(), compileAndLower("omm_shape_khr_false.comp"), khrTargets(micromaps), run));
+}
+
+TEST_F(GpuLowering, ForcedKhrModeWithoutExecutionModeDisablesMicromaps) {
+  std::mt19937 rng(23);
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 2, kFormat4State)};
+  OmmRun run;
+  run.rayFlags = allRayFlagCombinations();
+  run.micromapsEnabled = false;
+  expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeSpv, MicromapSemantics::kKhr), khrTargets(micromaps), run));
 }

@@ -1,0 +1,140 @@
+// ommx-glslc: compiles GLSL that uses GL_EXT_opacity_micromap and
+// GL_EXT_opacity_micromap_ray_query_mode (which glslang 12 cannot) to the
+// SPIR-V a conforming compiler emits; with --lower, also lowers it.
+#include <cstdio>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+#include <string>
+
+#include "ommx/glsl_frontend.h"
+#include "ommx/lower_opacity_micromap.h"
+
+namespace {
+
+const char* kUsage = R"(Usage: ommx-glslc [options] <input.glsl> -o <output.spv|->
+
+Compiles GLSL (stage from the file extension: .comp .vert .frag .rgen .rchit .rmiss ...)
+with glslang, accepting GL_EXT_opacity_micromap_ray_query_mode:
+  layout(constant_id = N) gl_EnableOpacityMicromapEXT;   -> OpSpecConstantFalse, SpecId N
+  const bool gl_EnableOpacityMicromapEXT = true|false;    -> OpConstantTrue/False
+and emitting OpExecutionModeId OpacityMicromapIdKHR, capabilities 5381/6032 and the
+extension strings.
+
+Options:
+  -o <file|->            Output file. Required.
+  -S <stage>             Shader stage (comp, vert, frag, rgen, rchit, rmiss, ...).
+  -I<dir>, -I <dir>      Include directory (for #include "..." with GL_GOOGLE_include_directive).
+  -D<name>[=<value>]     Define a macro.
+  --target-env <env>     vulkan1.2 (default) or vulkan1.3.
+  --lower                Also run the ommx lowering pass (as ommx-opt) on the result;
+                         then --mode, --ommx-set, --ommx-binding, --skip-validation and
+                         --print-stats apply as in ommx-opt.
+  --help, --version
+)";
+
+int fail(const std::string& m) {
+  std::fprintf(stderr, "%s\n", m.rfind("error", 0) == 0 || m.find(": error") != std::string::npos
+                                   ? m.c_str()
+                                   : ("error: " + m).c_str());
+  return 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  ommx::GlslCompileOptions compile;
+  ommx::LoweringOptions lowering;
+  std::string input, output;
+  bool lower = false, printStats = false;
+  std::vector<std::string> args(argv + 1, argv + argc);
+  for (size_t i = 0; i < args.size(); ++i) {
+    std::string arg = args[i], value;
+    const size_t eq = arg.rfind("--", 0) == 0 ? arg.find('=') : std::string::npos;
+    if (eq != std::string::npos) {
+      value = arg.substr(eq + 1);
+      arg = arg.substr(0, eq);
+    }
+    auto take = [&](std::string& out) {
+      if (eq != std::string::npos) return out = value, true;
+      if (i + 1 >= args.size()) return false;
+      out = args[++i];
+      return true;
+    };
+    if (arg == "--help" || arg == "-h") {
+      std::fputs(kUsage, stdout);
+      return 0;
+    } else if (arg == "--version") {
+      std::printf("ommx-glslc %s (glslang 12 front end for GL_EXT_opacity_micromap_ray_query_mode)\n", OMMX_VERSION);
+      return 0;
+    } else if (arg == "-o") {
+      if (!take(output)) return fail("-o needs a file name");
+    } else if (arg == "-S") {
+      if (!take(compile.stage)) return fail("-S needs a stage");
+    } else if (arg.rfind("-I", 0) == 0) {
+      std::string dir = arg.substr(2);
+      if (dir.empty() && !take(dir)) return fail("-I needs a directory");
+      compile.includeDirs.push_back(dir);
+    } else if (arg.rfind("-D", 0) == 0 && arg.size() > 2) {
+      const std::string def = arg.substr(2);
+      const size_t e = def.find('=');
+      compile.defines.push_back({def.substr(0, e), e == std::string::npos ? "" : def.substr(e + 1)});
+    } else if (arg == "--target-env") {
+      std::string env;
+      if (!take(env)) return fail("--target-env needs vulkan1.2 or vulkan1.3");
+      if (env == "vulkan1.2") compile.targetEnv = lowering.targetEnv = ommx::TargetEnv::kVulkan1_2;
+      else if (env == "vulkan1.3") compile.targetEnv = lowering.targetEnv = ommx::TargetEnv::kVulkan1_3;
+      else return fail("--target-env: unsupported '" + env + "'");
+    } else if (arg == "--lower") {
+      lower = true;
+    } else if (arg == "--mode") {
+      std::string m;
+      if (!take(m)) return fail("--mode needs auto, ext or khr");
+      if (m == "auto") lowering.semantics = ommx::MicromapSemantics::kAuto;
+      else if (m == "ext") lowering.semantics = ommx::MicromapSemantics::kExt;
+      else if (m == "khr") lowering.semantics = ommx::MicromapSemantics::kKhr;
+      else return fail("--mode: unknown value '" + m + "'");
+    } else if (arg == "--ommx-set" || arg == "--ommx-binding") {
+      std::string v;
+      if (!take(v) || v.empty() || v.size() > 9 || v.find_first_not_of("0123456789") != std::string::npos)
+        return fail(arg + " needs a non-negative integer");
+      (arg == "--ommx-set" ? lowering.tableSet : lowering.tableBinding) = uint32_t(std::stoul(v));
+    } else if (arg == "--skip-validation") {
+      lowering.validate = false;
+    } else if (arg == "--print-stats") {
+      printStats = true;
+    } else if (arg.size() > 1 && arg[0] == '-') {
+      return fail("unknown option '" + args[i] + "' (see --help)");
+    } else if (input.empty()) {
+      input = arg;
+    } else {
+      return fail("more than one input file");
+    }
+  }
+  if (input.empty()) return fail("no input file (see --help)");
+  if (output.empty()) return fail("no output file: use -o <file> or -o -");
+  std::ifstream in(input, std::ios::binary);
+  if (!in) return fail("cannot open input file '" + input + "'");
+  const std::string source((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  compile.fileName = input;
+  auto compiled = ommx::compileGlsl(source, compile);
+  if (!compiled) return fail(compiled.message());
+  std::vector<uint32_t> words = compiled->spirv;
+  if (lower) {
+    auto lowered = ommx::lowerOpacityMicromaps(words, lowering);
+    if (!lowered) return fail(lowered.message());
+    words = lowered->spirv;
+    if (printStats) {
+      const auto& s = lowered->stats;
+      std::fprintf(stderr, "ommx-glslc: semantics %s; %u proceed, %u initialize sites; table at set %u binding %u\n",
+                   ommx::toString(s.semantics), s.proceedSites, s.initializeSites, s.tableSet, s.tableBinding);
+    }
+  }
+  if (output == "-") {
+    std::fwrite(words.data(), 4, words.size(), stdout);
+    return 0;
+  }
+  std::ofstream out(output, std::ios::binary);
+  out.write(reinterpret_cast<const char*>(words.data()), std::streamsize(words.size() * 4));
+  return out.good() ? 0 : fail("cannot write '" + output + "'");
+}
