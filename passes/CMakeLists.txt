@@ -29,3 +29,11 @@ target_link_libraries(ommx_glsl PUBLIC ommx_passes
 add_executable(ommx-glslc tools/ommx_glslc.cpp)
 target_link_libraries(ommx-glslc PRIVATE ommx_glsl)
 target_compile_definitions(ommx-glslc PRIVATE OMMX_VERSION="${PROJECT_VERSION}")
+
+# The coverage-guided fuzz target (clang only; scripts/fuzz.sh builds and runs it).
+option(OMMX_FUZZ "Build the libFuzzer target (needs clang)" OFF)
+if(OMMX_FUZZ)
+  add_executable(ommx-fuzz-lower fuzz/lower_fuzzer.cpp)
+  target_link_libraries(ommx-fuzz-lower PRIVATE ommx_passes)
+  target_link_options(ommx-fuzz-lower PRIVATE -fsanitize=fuzzer,address,undefined)
+endif()

@@ -35,3 +35,12 @@ ommx_test(gpu_tests
   LIBS ommx_vk ommx_passes ommx_glsl)
 target_compile_definitions(gpu_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                              OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
+
+ommx_test(lowering_tests SOURCES lowering_test.cpp LIBS ommx_glsl)
+target_compile_definitions(lowering_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
+                                                  OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
+
+# Coverage-guided fuzzing of the lowering for a bounded time (builds the
+# clang/libFuzzer target into build-fuzz/ first). A crash or hang fails it.
+add_test(NAME Fuzz.LoweringForOneMinute COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh 60)
+set_tests_properties(Fuzz.LoweringForOneMinute PROPERTIES TIMEOUT 900)

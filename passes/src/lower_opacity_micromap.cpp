@@ -263,6 +263,9 @@ class Pass {
       if (signatureChanged && (op == SpvOpLabel || op == SpvOpFunctionEnd)) {
         // The function now takes the shadows too.
         const Instruction* fnType = builder_.global(function->words[4]);
+        if (!fnType || fnType->opcode() != SpvOpTypeFunction)
+          return refuse(*function, "its function type %" + std::to_string(function->words[4]) +
+                                       " is not an OpTypeFunction");
         function->words[4] = builder_.typeFunction(fnType->words[2], params);
         changedFunctions_.insert(function->resultId());
         signatureChanged = false;
@@ -276,6 +279,11 @@ class Pass {
         continue;
       }
       if (isRayQueryOp(op)) {
+        if (function == m_.functions.end()) return refuse(inst, "ray-query instruction outside a function");
+        const uint32_t q = rayQueryOf(inst);
+        if (!shadowOf_.count(q))
+          return refuse(inst, "its ray-query operand %" + std::to_string(q) +
+                                  " is not a ray-query variable, array element or parameter");
         sites_.push_back({it, function});
         continue;
       }

@@ -224,6 +224,18 @@ Result<Module> parseModule(std::span<const uint32_t> words) {
     return Status::error(message);
   }
   spvDiagnosticDestroy(diagnostic);
+  // The pass relies on whole functions; spvBinaryParse does not check this.
+  const Instruction* open = nullptr;
+  for (const Instruction& inst : m.functions) {
+    if (inst.opcode() == SpvOpFunction) {
+      if (open) return Status::error("error: " + describe(*open) + ": function has no OpFunctionEnd");
+      open = &inst;
+    } else if (inst.opcode() == SpvOpFunctionEnd) {
+      if (!open) return Status::error("error: " + describe(inst) + ": OpFunctionEnd without OpFunction");
+      open = nullptr;
+    }
+  }
+  if (open) return Status::error("error: " + describe(*open) + ": function has no OpFunctionEnd");
   return m;
 }
 

@@ -1,0 +1,20 @@
+// libFuzzer target: any byte string handed to the lowering must give a
+// lowered module or an error, never a crash, a hang or undefined behaviour.
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+#include <vector>
+
+#include "ommx/lower_opacity_micromap.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  static const ommx::MicromapLowering lowering;
+  std::vector<uint32_t> words(size / 4);
+  if (!words.empty()) std::memcpy(words.data(), data, words.size() * 4);
+  ommx::LoweringOptions options;
+  // Validation would reject most mutants early; the pass itself is the target.
+  options.validate = (size % 2) == 0;
+  auto result = lowering.run(words, options);
+  if (!result.ok() && result.message().rfind("error: ", 0) != 0) __builtin_trap();
+  return 0;
+}
