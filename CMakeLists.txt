@@ -27,6 +27,7 @@ include(cmake/shaders.cmake)
 add_subdirectory(runtime)
 add_subdirectory(passes)
 add_subdirectory(samples)
+add_subdirectory(benchmarks)
 
 enable_testing()
 add_subdirectory(tests)

@@ -1,0 +1,4 @@
+find_package(benchmark REQUIRED)
+find_package(SPIRV-Tools-opt REQUIRED)
+add_executable(ommx-bench-lowering lowering_benchmark.cpp)
+target_link_libraries(ommx-bench-lowering PRIVATE ommx_glsl SPIRV-Tools-opt SPIRV-Tools-static benchmark::benchmark)
