@@ -26,6 +26,7 @@ include(cmake/shaders.cmake)
 
 add_subdirectory(runtime)
 add_subdirectory(passes)
+add_subdirectory(runtime/trace)
 add_subdirectory(samples)
 add_subdirectory(benchmarks)
 

@@ -25,3 +25,22 @@ function(ommx_embed_shader out_var source symbol)
     VERBATIM)
   set(${out_var} ${header} PARENT_SCOPE)
 endfunction()
+
+# ommx_embed_glslc(<out-var> <source> <symbol>): like ommx_embed_shader, but
+# compiled with ommx-glslc (for GL_EXT_opacity_micromap_ray_query_mode).
+function(ommx_embed_glslc out_var source symbol)
+  get_filename_component(abs ${source} ABSOLUTE)
+  set(dir ${CMAKE_CURRENT_BINARY_DIR}/shaders)
+  file(GLOB local_includes CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.glsl
+       ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.glsl)
+  add_custom_command(
+    OUTPUT ${dir}/${symbol}.h
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${dir}
+    COMMAND $<TARGET_FILE:ommx-glslc> -I${OMMX_GLSL_DIR} -o ${dir}/${symbol}.spv ${abs}
+    COMMAND ${CMAKE_COMMAND} -DINPUT=${dir}/${symbol}.spv -DOUTPUT=${dir}/${symbol}.h -DSYMBOL=${symbol}
+            -P ${CMAKE_SOURCE_DIR}/cmake/embed_binary.cmake
+    DEPENDS ${abs} ${OMMX_GLSL_MODULES} ${local_includes} ommx-glslc
+    COMMENT "ommx-glslc ${source} -> ${symbol}"
+    VERBATIM)
+  set(${out_var} ${dir}/${symbol}.h PARENT_SCOPE)
+endfunction()

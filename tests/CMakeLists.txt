@@ -44,3 +44,14 @@ target_compile_definitions(lowering_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_
 # clang/libFuzzer target into build-fuzz/ first). A crash or hang fails it.
 add_test(NAME Fuzz.LoweringForOneMinute COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh 60)
 set_tests_properties(Fuzz.LoweringForOneMinute PROPERTIES TIMEOUT 900)
+
+ommx_test(gpu_scene_tests SOURCES gpu_scene_test.cpp LIBS ommx_trace)
+target_compile_definitions(gpu_scene_tests PRIVATE OMMX_TEST_SCENE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenes")
+
+# ommx-trace --check on every scene in tests/scenes: device and reference agree.
+file(GLOB OMMX_TEST_SCENES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/scenes/*.json)
+foreach(scene IN LISTS OMMX_TEST_SCENES)
+  get_filename_component(name ${scene} NAME_WE)
+  add_test(NAME TraceCheck.${name} COMMAND $<TARGET_FILE:ommx-trace> ${scene} --check)
+  set_tests_properties(TraceCheck.${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
+endforeach()

@@ -77,8 +77,25 @@ size_t lineOf(const std::string& s, size_t offset) {
   return 1 + size_t(std::count(s.begin(), s.begin() + offset, '\n'));
 }
 
+// `s` with its comments blanked (newlines kept), so the spellings below are
+// not found inside comments.
+std::string withoutComments(const std::string& s) {
+  std::string out = s;
+  for (size_t i = 0; i + 1 < out.size(); ++i) {
+    if (out[i] == '/' && out[i + 1] == '/') {
+      const size_t end = out.find('\n', i);
+      blank(out, i, end == std::string::npos ? out.size() : end);
+    } else if (out[i] == '/' && out[i + 1] == '*') {
+      const size_t end = out.find("*/", i + 2);
+      blank(out, i, end == std::string::npos ? out.size() : end + 2);
+    }
+  }
+  return out;
+}
+
 // Takes the GL_EXT_opacity_micromap_ray_query_mode spellings out of `source`.
 Status extractRayQueryMode(std::string& source, const std::string& file, GlslCompileResult& out) {
+  std::string code = withoutComments(source);
   auto err = [&](size_t offset, const std::string& what) {
     return Status::error(file + ":" + std::to_string(lineOf(source, offset)) + ": error: " + what);
   };
@@ -90,30 +107,35 @@ Status extractRayQueryMode(std::string& source, const std::string& file, GlslCom
       R"(const[ \t]+bool[ \t]+gl_EnableOpacityMicromapEXT[ \t]*=[ \t]*(true|false)[ \t]*;)");
   static const std::regex anyUse(R"(gl_EnableOpacityMicromapEXT)");
 
+  // Matches are found in `code` and blanked in both.
+  auto cut = [&](size_t begin, size_t end) {
+    blank(source, begin, end);
+    blank(code, begin, end);
+  };
   std::smatch m;
-  if (std::regex_search(source, m, extension)) {
+  if (std::regex_search(code, m, extension)) {
     out.rayQueryMode = true;
-    blank(source, size_t(m.position(0)), size_t(m.position(0) + m.length(0)));
+    cut(size_t(m.position(0)), size_t(m.position(0) + m.length(0)));
   }
   size_t declarations = 0;
   for (const std::regex* r : {&specDecl, &constDecl}) {
-    while (std::regex_search(source, m, *r)) {
+    while (std::regex_search(code, m, *r)) {
       const size_t at = size_t(m.position(0));
       if (!out.rayQueryMode)
         return err(at, "gl_EnableOpacityMicromapEXT requires #extension "
                        "GL_EXT_opacity_micromap_ray_query_mode");
       if (++declarations > 1) return err(at, "gl_EnableOpacityMicromapEXT is declared twice");
       if (r == &specDecl) {
-        const unsigned long id = std::stoul(m[1].str());
+        const unsigned long id = m[1].str().size() > 10 ? ~0ul : std::stoul(m[1].str());
         if (id > 0x7FFFFFFFul) return err(at, "constant_id " + m[1].str() + " is too large");
         out.enableSpecId = uint32_t(id);
       } else {
         out.enableConstant = m[1].str() == "true";
       }
-      blank(source, at, at + size_t(m.length(0)));
+      cut(at, at + size_t(m.length(0)));
     }
   }
-  if (std::regex_search(source, m, anyUse))
+  if (std::regex_search(code, m, anyUse))
     return err(size_t(m.position(0)),
                "gl_EnableOpacityMicromapEXT must be declared bare, as "
                "'layout(constant_id = N) gl_EnableOpacityMicromapEXT;' or "
@@ -185,7 +207,7 @@ Result<GlslCompileResult> compileGlsl(const std::string& original, const GlslCom
   std::string source = original;
   if (Status s = extractRayQueryMode(source, options.fileName, result); !s) return s;
   static const std::regex micromapExt(R"(#[ \t]*extension[ \t]+GL_EXT_opacity_micromap[ \t]*:)");
-  const bool micromapExtension = std::regex_search(source, micromapExt);
+  const bool micromapExtension = std::regex_search(withoutComments(source), micromapExt);
 
   std::string preamble;
   for (const auto& [name, value] : options.defines)
