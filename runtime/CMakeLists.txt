@@ -13,7 +13,8 @@ target_link_libraries(ommx_core PUBLIC Vulkan::Headers)
 add_library(ommx_vk STATIC
   src/vk/context.cpp
   src/vk/acceleration_structure.cpp
-  src/vk/compute.cpp)
+  src/vk/compute.cpp
+  src/vk/table_buffer.cpp)
 target_include_directories(ommx_vk PUBLIC include)
 target_link_libraries(ommx_vk PUBLIC ommx_core Vulkan::Vulkan)
 target_compile_definitions(ommx_vk PRIVATE OMMX_LAVAPIPE_ICD="${OMMX_LAVAPIPE_ICD}")

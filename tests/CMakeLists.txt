@@ -18,6 +18,7 @@ endfunction()
 
 ommx_test(core_tests
   SOURCES bird_curve_test.cpp micromap_state_test.cpp opacity_rules_test.cpp micromap_build_test.cpp
+          runtime_test.cpp
   LIBS ommx_core)
 
 ommx_embed_shader(glsl_equivalence_h shaders/glsl_equivalence.comp kGlslEquivalenceSpv)

@@ -147,10 +147,10 @@ Scene randomScene(uint32_t seed, bool khr, bool enable) {
     ray.direction = {(unit(rng) - 0.5f) * 0.2f, (unit(rng) - 0.5f) * 0.2f, -1};
     ray.tMin = rng() % 8 == 0 ? 2.0f : 0.0f;
     ray.tMax = rng() % 8 == 0 ? 6.0f : 30.0f;
-    ray.flags = opacity[rng() % 5] | (rng() % 2 ? kRayForceOpacityMicromap2State : 0) |
-                (rng() % 6 == 0 ? kRayTerminateOnFirstHit : 0) | (rng() % 8 == 0 ? kRayCullBackFacingTriangles : 0) |
-                (rng() % 8 == 0 ? kRayCullFrontFacingTriangles : 0) | (rng() % 10 == 0 ? kRaySkipAabbs : 0) |
-                (rng() % 16 == 0 ? kRaySkipTriangles : 0);
+    auto maybe = [&](uint32_t oneIn, uint32_t flag) { return rng() % oneIn == 0 ? flag : 0u; };
+    ray.flags = opacity[rng() % 5] | maybe(2, kRayForceOpacityMicromap2State) | maybe(6, kRayTerminateOnFirstHit) |
+                maybe(8, kRayCullBackFacingTriangles) | maybe(8, kRayCullFrontFacingTriangles) |
+                maybe(10, kRaySkipAabbs) | maybe(16, kRaySkipTriangles);
     ray.cullMask = rng() % 6 == 0 ? 0xFD : 0xFF;
     ray.confirm = rng() % 2;
     s.rays.push_back(ray);

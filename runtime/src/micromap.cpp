@@ -183,6 +183,117 @@ Result<Micromap> Micromap::build(const MicromapBuildInput& input,
   return m;
 }
 
+namespace {
+
+// Serialized layout after the 32 version bytes (all little-endian):
+//   u64 serializedSize, u64 deserializedSize, u32 magic "OMXM", u32 format
+//   version, u32 flags (bit 0 lossy), u32 usageCount, u32 triangleCount,
+//   u32 dataSize, then usage records (12 bytes), triangle records (8 bytes),
+//   data.
+constexpr uint32_t kSerialMagic = 0x4D584D4Fu;  // "OMXM"
+constexpr uint32_t kSerialVersion = 1;
+constexpr size_t kSerialHeader = kMicromapVersionDataSize + 16 + 24;
+
+// A fixed 128-bit identifier from a string (FNV-1a, two lanes).
+void uuidOf(const char* text, uint8_t out[VK_UUID_SIZE]) {
+  uint64_t a = 0xcbf29ce484222325ull, b = 0x84222325cbf29ce4ull;
+  for (const char* c = text; *c; ++c) {
+    a = (a ^ uint8_t(*c)) * 0x100000001b3ull;
+    b = (b ^ uint8_t(*c)) * 0x100000001b3ull ^ (a >> 29);
+  }
+  std::memcpy(out, &a, 8);
+  std::memcpy(out + 8, &b, 8);
+}
+
+template <class T>
+void put(std::vector<uint8_t>& out, T v) {
+  const size_t at = out.size();
+  out.resize(at + sizeof(T));
+  std::memcpy(out.data() + at, &v, sizeof(T));
+}
+
+}  // namespace
+
+void emulationVersionData(uint8_t versionData[kMicromapVersionDataSize]) {
+  uuidOf("ommx opacity micromap emulation", versionData);
+  uuidOf("ommx micromap serialization 1", versionData + VK_UUID_SIZE);
+}
+
+MicromapCompatibility micromapCompatibility(const uint8_t versionData[kMicromapVersionDataSize]) {
+  uint8_t ours[kMicromapVersionDataSize];
+  emulationVersionData(ours);
+  return std::memcmp(ours, versionData, kMicromapVersionDataSize) == 0 ? MicromapCompatibility::kCompatible
+                                                                       : MicromapCompatibility::kIncompatible;
+}
+
+uint64_t Micromap::serializedSize() const {
+  return kSerialHeader + usage_.size() * sizeof(MicromapUsageKHR) + triangles_.size() * 8 + data_.size();
+}
+
+std::vector<uint8_t> Micromap::serialize() const {
+  std::vector<uint8_t> out(kMicromapVersionDataSize);
+  emulationVersionData(out.data());
+  put<uint64_t>(out, serializedSize());
+  put<uint64_t>(out, size());
+  put<uint32_t>(out, kSerialMagic);
+  put<uint32_t>(out, kSerialVersion);
+  put<uint32_t>(out, lossy_ ? 1u : 0u);
+  put<uint32_t>(out, uint32_t(usage_.size()));
+  put<uint32_t>(out, uint32_t(triangles_.size()));
+  put<uint32_t>(out, uint32_t(data_.size()));
+  for (const auto& u : usage_) put(out, u);
+  for (const auto& t : triangles_) put(out, t);
+  out.insert(out.end(), data_.begin(), data_.end());
+  return out;
+}
+
+Result<Micromap> Micromap::deserialize(std::span<const uint8_t> bytes,
+                                       const PhysicalDeviceOpacityMicromapPropertiesKHR& limits) {
+  if (bytes.size() < kSerialHeader)
+    return Status::error("serialized micromap: " + std::to_string(bytes.size()) + " bytes, the header alone needs " +
+                         std::to_string(kSerialHeader));
+  if (micromapCompatibility(bytes.data()) != MicromapCompatibility::kCompatible)
+    return Status::error("serialized micromap: driver/compatibility UUIDs do not match this emulation "
+                         "(VK_ACCELERATION_STRUCTURE_COMPATIBILITY_INCOMPATIBLE_KHR)");
+  auto get = [&](size_t at, auto& v) { std::memcpy(&v, bytes.data() + at, sizeof(v)); };
+  uint64_t serialized, deserialized;
+  uint32_t magic, version, flags, usageCount, triangleCount, dataSize;
+  size_t at = kMicromapVersionDataSize;
+  get(at, serialized), at += 8;
+  get(at, deserialized), at += 8;
+  get(at, magic), at += 4;
+  get(at, version), at += 4;
+  get(at, flags), at += 4;
+  get(at, usageCount), at += 4;
+  get(at, triangleCount), at += 4;
+  get(at, dataSize), at += 4;
+  if (magic != kSerialMagic || version != kSerialVersion)
+    return Status::error("serialized micromap: not an ommx micromap of format version 1");
+  const uint64_t expected = kSerialHeader + uint64_t(usageCount) * sizeof(MicromapUsageKHR) +
+                            uint64_t(triangleCount) * 8 + dataSize;
+  if (serialized != expected || bytes.size() < expected)
+    return Status::error("serialized micromap: the header describes " + std::to_string(expected) +
+                         " bytes (serializedSize " + std::to_string(serialized) + ") but " +
+                         std::to_string(bytes.size()) + " are given");
+  std::vector<MicromapUsageKHR> usage(usageCount);
+  std::memcpy(usage.data(), bytes.data() + at, usage.size() * sizeof(MicromapUsageKHR));
+  at += usage.size() * sizeof(MicromapUsageKHR);
+  const uint8_t* records = bytes.data() + at;
+  at += size_t(triangleCount) * 8;
+  MicromapBuildInput input{usage, records, 8, bytes.subspan(at, dataSize), (flags & 1u) != 0};
+  uint64_t triangles = 0;
+  for (const auto& u : usage) triangles += u.count;
+  if (triangles != triangleCount)
+    return Status::error("serialized micromap: the histogram counts " + std::to_string(triangles) +
+                         " triangles but " + std::to_string(triangleCount) + " records are stored");
+  auto m = Micromap::build(input, limits);
+  if (!m) return Status::error("serialized micromap: " + m.message());
+  if (m->size() != deserialized)
+    return Status::error("serialized micromap: deserializedSize " + std::to_string(deserialized) +
+                         " does not match the contents (" + std::to_string(m->size()) + ")");
+  return m;
+}
+
 MicromapState Micromap::stateAt(uint32_t triangle, float u, float v) const {
   return state(triangle, birdCurveIndex(u, v, triangles_[triangle].subdivisionLevel));
 }

@@ -188,6 +188,11 @@ Result<SceneTables> SceneTables::build(std::span<const VkAccelerationStructureIn
     const uint32_t flags = instances[i].flags;
     const EmulatedBlas* blas = blases[i];
     const bool lookup = blas && blasRecords.count(blas);
+    if (lookup && (flags & kInstanceDisableOpacityMicromaps) &&
+        !(blas->buildFlags() & kBuildAllowDisableOpacityMicromaps))
+      return Status::error("instances[" + std::to_string(i) +
+                           "]: DISABLE_OPACITY_MICROMAPS needs a BLAS built with "
+                           "ALLOW_DISABLE_OPACITY_MICROMAPS");
     uint32_t* rec = &w[OMMX_HEADER_WORDS + i * OMMX_INSTANCE_WORDS];
     rec[OMMX_INSTANCE_FLAGS] = (flags & 0xFFu) | (lookup ? OMMX_INSTANCE_NEEDS_LOOKUP : 0u);
     if (lookup) {

@@ -91,11 +91,11 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
   auto tlas = buildTopLevel(ctx, d.tables_.driverInstances());
   if (!tlas) return tlas.status();
   d.tlas_ = std::move(*tlas);
-  auto tb = ctx.createBuffer(d.tables_.words().data(), d.tables_.sizeBytes(), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  if (VkResult r = d.tableBuffer_.upload(ctx.physicalDevice(), ctx.device(), d.tables_); r != VK_SUCCESS)
+    return Status::error("TableBuffer::upload failed: " + resultName(r));
   auto ai = ctx.createBuffer(aabbIndex.data(), aabbIndex.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto ab = ctx.createBuffer(boxes.data(), boxes.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-  if (!tb || !ai || !ab) return Status::error("buffer allocation failed");
-  d.tableBuffer_ = std::move(*tb);
+  if (!ai || !ab) return Status::error("buffer allocation failed");
   d.aabbIndex_ = std::move(*ai);
   d.aabbs_ = std::move(*ab);
   return d;
@@ -151,7 +151,7 @@ Result<std::vector<RayTrace>> traceOnDevice(Context& ctx, const Scene& scene, st
                 {0, 3, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, candBuf->handle()},
                 {0, 4, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->aabbIndex().handle()},
                 {0, 5, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->aabbs().handle()},
-                {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->tableBuffer().handle()}};
+                {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->tableBuffer().buffer()}};
   if (scene.khr) d.specialization = {{0, scene.enableOpacityMicromap ? 1u : 0u}};
   const uint32_t pc[2] = {n, maxCandidates};
   d.pushConstants.resize(8);

@@ -44,6 +44,19 @@ Result<MicromapBuildSizes> micromapBuildSizes(
     std::span<const MicromapUsageKHR> usageCounts,
     const PhysicalDeviceOpacityMicromapPropertiesKHR& limits = emulatedMicromapProperties());
 
+// The first 32 bytes of a serialized micromap, as for acceleration
+// structures (VkAccelerationStructureVersionInfoKHR::pVersionData).
+inline constexpr size_t kMicromapVersionDataSize = 2 * VK_UUID_SIZE;
+
+enum class MicromapCompatibility { kCompatible, kIncompatible };
+
+// The shape of vkGetDeviceAccelerationStructureCompatibilityKHR for
+// micromaps: can serialized data with this version header be deserialized?
+MicromapCompatibility micromapCompatibility(const uint8_t versionData[kMicromapVersionDataSize]);
+
+// The driver and compatibility UUIDs this build of the emulation writes.
+void emulationVersionData(uint8_t versionData[kMicromapVersionDataSize]);
+
 class Micromap {
  public:
   static Result<Micromap> build(
@@ -57,6 +70,23 @@ class Micromap {
   std::span<const MicromapUsageKHR> usageCounts() const { return usage_; }
   bool lossy() const { return lossy_; }
   uint64_t size() const { return triangles_.size() * sizeof(MicromapTriangleKHR) + data_.size(); }
+
+  // VK_COPY_ACCELERATION_STRUCTURE_MODE_CLONE / _COMPACT. The stored form is
+  // already dense, so the compacted size equals size().
+  Micromap clone() const { return *this; }
+  Micromap compact() const { return *this; }
+  uint64_t compactedSize() const { return size(); }
+
+  // Serialization (the shape of vkCmdCopyAccelerationStructureToMemoryKHR):
+  // a header with the driver and compatibility UUIDs and both sizes, then
+  // the histogram, the records and the data.
+  uint64_t serializedSize() const;
+  std::vector<uint8_t> serialize() const;
+  // Refuses data from an incompatible emulation, truncated or inconsistent
+  // data; the contents are validated as by build().
+  static Result<Micromap> deserialize(std::span<const uint8_t> bytes,
+                                      const PhysicalDeviceOpacityMicromapPropertiesKHR& limits =
+                                          emulatedMicromapProperties());
 
   // Precondition: triangle < triangleCount(), microIndex < 4^level.
   MicromapState state(uint32_t triangle, uint32_t microIndex) const {

@@ -12,6 +12,7 @@
 #include "ommx/vk/acceleration_structure.h"
 #include "ommx/vk/compute.h"
 #include "ommx/vk/context.h"
+#include "ommx/vk/table_buffer.h"
 
 namespace ommx::vk {
 
@@ -20,7 +21,7 @@ class DeviceScene {
   static Result<DeviceScene> build(Context& context, const Scene& scene);
 
   VkAccelerationStructureKHR tlas() const { return tlas_.handle(); }
-  const Buffer& tableBuffer() const { return tableBuffer_; }
+  const TableBuffer& tableBuffer() const { return tableBuffer_; }
   const SceneTables& tables() const { return tables_; }
   // For shaders that need the boxes (ommx-trace's AABB policy).
   const Buffer& aabbIndex() const { return aabbIndex_; }
@@ -33,7 +34,8 @@ class DeviceScene {
   std::vector<AccelerationStructure> blases_;
   AccelerationStructure tlas_;
   SceneTables tables_;
-  Buffer tableBuffer_, aabbIndex_, aabbs_;
+  TableBuffer tableBuffer_;
+  Buffer aabbIndex_, aabbs_;
 };
 
 // Traces every ray of `scene` with ommx-trace's shader interface (the
