@@ -10,6 +10,7 @@
 #include "gpu_fixture.h"
 #include "kOmmShapeConst2StateCullNoOpaqueSpv.h"
 #include "kOmmShapeConstOpaque2StateSpv.h"
+#include "kHandLookupSpv.h"
 #include "kOmmShapeSpv.h"
 #include "kOmmShapeStructuredSpv.h"
 #include "omm_harness.h"
@@ -254,4 +255,82 @@ TEST_F(GpuLowering, ForcedKhrModeWithoutExecutionModeDisablesMicromaps) {
   run.rayFlags = allRayFlagCombinations();
   run.micromapsEnabled = false;
   expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeSpv, MicromapSemantics::kKhr), khrTargets(micromaps), run));
+}
+
+// Levels 9..12 (the conformance suite probes up to 15): every micro-triangle
+// at 9 and 10, an even spread of 2^16 at 11 and 12, 2- and 4-state, lossy
+// builds among them (the emulation substitutes nothing, which the spec
+// allows, so the exact answer is expected).
+TEST_F(GpuLowering, HighLevelsEveryMicroTriangle) {
+  std::mt19937 rng(31);
+  const auto shader = lower(kOmmShapeSpv);
+  for (uint32_t level = 9; level <= 12; ++level) {
+    std::vector<Micromap> micromaps;
+    for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)}) {
+      const uint64_t bytes = triangleDataSize(level, format);
+      std::vector<uint8_t> data(bytes);
+      for (auto& b : data) b = uint8_t(rng());
+      const MicromapTriangleKHR tri{0, uint16_t(level), uint16_t(format)};
+      const MicromapUsageKHR usage{1, level, format};
+      auto m = Micromap::build({std::span(&usage, 1), &tri, 8, data, level % 2 == 0});
+      ASSERT_TRUE(m.ok()) << m.message();
+      micromaps.push_back(std::move(*m));
+    }
+    std::vector<OmmTarget> targets;
+    for (const Micromap& m : micromaps)
+      for (uint32_t inst : {0u, uint32_t(kInstanceForceOpacityMicromap2State)}) {
+        OmmTarget t;
+        t.geometry.primitiveCount = 1;
+        t.geometry.opacityMicromap = TrianglesOpacityMicromap{kIndexTypeNone, nullptr, 0, 0, &m};
+        t.instanceFlags = inst;
+        t.points = microTriangleCentroids(level, level <= 10 ? ~0u : 1u << 16);
+        targets.push_back(std::move(t));
+      }
+    OmmRun run;
+    run.rayFlags = {0u};
+    OmmReport r = runOmmShape(ctx(), shader, targets, run);
+    ASSERT_TRUE(r.error.empty()) << r.error;
+    for (const auto& m : r.firstMismatches) ADD_FAILURE() << "level " << level << ": " << m;
+    EXPECT_EQ(r.mismatches, 0u) << "level " << level << ", " << r.rays << " rays";
+    EXPECT_GT(r.perOutcome[0], 0u);
+    EXPECT_GT(r.perOutcome[1], 0u);
+    EXPECT_GT(r.perOutcome[2], 0u);
+  }
+}
+
+// The include's table lookup used by hand, without the pass: the state it
+// reports for each candidate is the micromap's state at the hit.
+TEST_F(GpuLowering, HandWrittenShaderReadsCandidateStates) {
+  std::mt19937 rng(41);
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 4, kFormat4State), randomMicromap(rng, 3, kFormat2State)};
+  std::vector<OmmTarget> targets;
+  for (const Micromap& m : micromaps) {
+    OmmTarget t;
+    t.geometry.primitiveCount = 1;
+    t.geometry.opacityMicromap = TrianglesOpacityMicromap{kIndexTypeNone, nullptr, 0, 0, &m};
+    t.points = microTriangleCentroids(m.triangles()[0].subdivisionLevel);
+    targets.push_back(std::move(t));
+  }
+  OmmTarget plain;  // no micromap: the lookup says so
+  plain.geometry.primitiveCount = 1;
+  plain.points = microTriangleCentroids(1);
+  targets.push_back(plain);
+  OmmRun run;
+  run.rayFlags = {0};
+  std::vector<uint32_t> expected;
+  for (const auto& t : targets)
+    for (const auto& p : t.points)
+      expected.push_back(t.geometry.opacityMicromap
+                             ? 1u + uint32_t(t.geometry.opacityMicromap->micromap->stateAt(0, p[0], p[1]))
+                             : 0u);
+  std::vector<uint32_t> got;
+  OmmReport r = runOmmShape(ctx(), std::span<const uint32_t>(kHandLookupSpv), targets, run, &got);
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  ASSERT_EQ(got.size(), expected.size());
+  uint32_t states[5] = {};
+  for (size_t i = 0; i < got.size(); ++i) {
+    ASSERT_EQ(got[i], expected[i]) << "ray " << i;
+    ++states[std::min(got[i], 4u)];
+  }
+  for (uint32_t s = 0; s < 5; ++s) EXPECT_GT(states[s], 0u) << "state " << s;
 }

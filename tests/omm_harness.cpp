@@ -1,5 +1,6 @@
 #include "omm_harness.h"
 
+#include <algorithm>
 #include <cstring>
 #include <sstream>
 
@@ -53,7 +54,7 @@ uint32_t expectedResult(const OmmTarget& t, std::array<float, 2> p, uint32_t ray
 }  // namespace
 
 OmmReport runOmmShape(vk::Context& ctx, std::span<const uint32_t> lowered,
-                      const std::vector<OmmTarget>& targets, const OmmRun& run) {
+                      const std::vector<OmmTarget>& targets, const OmmRun& run, std::vector<uint32_t>* raw) {
   OmmReport report;
   auto fail = [&](const std::string& e) {
     report.error = e;
@@ -116,10 +117,17 @@ OmmReport runOmmShape(vk::Context& ctx, std::span<const uint32_t> lowered,
   const uint32_t count = uint32_t(rays.size());
   d.pushConstants.resize(4);
   std::memcpy(d.pushConstants.data(), &count, 4);
-  d.groupCountX = (count + 63) / 64;
+  // Rows of at most 4096 groups: maxComputeWorkGroupCount[0] may be 65535.
+  const uint32_t groups = (count + 63) / 64;
+  d.groupCountX = std::min(groups, 4096u);
+  d.groupCountY = (groups + 4095) / 4096;
   if (Status s = vk::runCompute(ctx, d); !s) return fail(s.message());
 
   const uint32_t* got = resultBuf->as<uint32_t>();
+  if (raw) {
+    raw->assign(got, got + rays.size());
+    return report;
+  }
   size_t ray = 0;
   for (size_t k = 0; k < targets.size(); ++k)
     for (const auto& p : targets[k].points)

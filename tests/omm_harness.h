@@ -41,5 +41,7 @@ std::vector<std::array<float, 2>> microTriangleCentroids(uint32_t level, uint32_
 
 // `lowered` must be tests/shaders/omm_shape.comp after the lowering pass, with
 // its table buffer at set 1 binding 0.
+// `raw`, when given, receives every ray's result word.
 OmmReport runOmmShape(ommx::vk::Context& ctx, std::span<const uint32_t> lowered,
-                      const std::vector<OmmTarget>& targets, const OmmRun& run);
+                      const std::vector<OmmTarget>& targets, const OmmRun& run,
+                      std::vector<uint32_t>* raw = nullptr);

@@ -71,4 +71,22 @@ bool ommxCandidateAabbOpaque(rayQueryEXT q, uint rayFlags) {
          OMMX_OUTCOME_OPAQUE;
 }
 
+// For shaders written by hand (debug views, custom traversal): the micromap
+// state of the current candidate. False when the candidate is an AABB or its
+// geometry has no micromap (then `state` is undefined); for a special index,
+// the state it stands for.
+bool ommxCandidateMicromapState(rayQueryEXT q, out uint state) {
+  state = OMMX_STATE_TRANSPARENT;
+  if (rayQueryGetIntersectionTypeEXT(q, false) != gl_RayQueryCandidateIntersectionTriangleEXT) return false;
+  uint instance = uint(rayQueryGetIntersectionInstanceIdEXT(q, false));
+  uint flags = ommxInstanceFlagsWord(instance, ommxWords[OMMX_HEADER_INSTANCE_COUNT]);
+  if ((flags & OMMX_INSTANCE_NEEDS_LOOKUP) == 0u) return false;
+  uint geometry = ommxGeometryRecord(instance, uint(rayQueryGetIntersectionGeometryIndexEXT(q, false)));
+  if (geometry == ~0u) return false;
+  bool attached, geometryOpaque;
+  ommxTriangleOpacity(geometry, uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false)),
+                      rayQueryGetIntersectionBarycentricsEXT(q, false), attached, state, geometryOpaque);
+  return attached;
+}
+
 #endif  // OMMX_RAY_QUERY_GLSL

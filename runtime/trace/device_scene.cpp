@@ -1,5 +1,6 @@
 #include "ommx/vk/device_scene.h"
 
+#include <algorithm>
 #include <cstring>
 
 #include "kTraceExtSpv.h"
@@ -156,7 +157,10 @@ Result<std::vector<RayTrace>> traceOnDevice(Context& ctx, const Scene& scene, st
   const uint32_t pc[2] = {n, maxCandidates};
   d.pushConstants.resize(8);
   std::memcpy(d.pushConstants.data(), pc, 8);
-  d.groupCountX = (n + 63) / 64;
+  // Rows of at most 4096 groups: maxComputeWorkGroupCount[0] may be 65535.
+  const uint32_t groups = (n + 63) / 64;
+  d.groupCountX = std::min(groups, 4096u);
+  d.groupCountY = (groups + 4095) / 4096;
   if (n)
     if (Status s = runCompute(ctx, d); !s) return s;
 

@@ -59,7 +59,8 @@ float aabbEntry(rayQueryEXT q, float tMin) {
 }
 
 void main() {
-  uint i = gl_GlobalInvocationID.x;
+  // Large ray counts are dispatched as rows of gl_NumWorkGroups.x groups.
+  uint i = gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x;
   if (i >= pc.rayCount) return;
   Ray r = rays[i];
   rayQueryEXT q;

@@ -8,7 +8,8 @@ layout(set = 0, binding = 2, std430) writeonly buffer Results { uint results[]; 
 layout(push_constant) uniform P { uint count; } pc;
 
 void main() {
-  uint i = gl_GlobalInvocationID.x;
+  // Large ray counts are dispatched as rows of gl_NumWorkGroups.x groups.
+  uint i = gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x;
   if (i >= pc.count) return;
   Ray r = rays[i];
   rayQueryEXT q;

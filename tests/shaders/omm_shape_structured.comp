@@ -36,7 +36,8 @@ uint classify(rayQueryEXT q, uint expectedFlags) {
 }
 
 void main() {
-  uint i = gl_GlobalInvocationID.x;
+  // Large ray counts are dispatched as rows of gl_NumWorkGroups.x groups.
+  uint i = gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x;
   if (i >= pc.count) return;
   Ray r = rays[i];
   rayQueryEXT local;
