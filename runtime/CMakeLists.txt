@@ -4,7 +4,8 @@ add_library(ommx_core STATIC
   src/micromap.cpp
   src/opacity_rules.cpp
   src/scene_tables.cpp
-  src/reference.cpp)
+  src/reference.cpp
+  src/bake.cpp)
 target_include_directories(ommx_core PUBLIC include ${OMMX_GLSL_DIR})
 target_link_libraries(ommx_core PUBLIC Vulkan::Headers)
 

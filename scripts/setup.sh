@@ -12,7 +12,7 @@ PACKAGES=(
   spirv-tools spirv-headers
   libvulkan-dev vulkan-validationlayers
   libgtest-dev libgmock-dev libbenchmark-dev
-  nlohmann-json3-dev
+  nlohmann-json3-dev libtinygltf-dev libstb-dev
   clang-14 libclang-rt-14-dev
 )
 BACKPORTS_PACKAGES=(mesa-vulkan-drivers)
