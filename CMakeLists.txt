@@ -27,6 +27,7 @@ include(cmake/shaders.cmake)
 add_subdirectory(runtime)
 add_subdirectory(passes)
 add_subdirectory(runtime/trace)
+add_subdirectory(runtime/assets)
 add_subdirectory(samples)
 add_subdirectory(benchmarks)
 

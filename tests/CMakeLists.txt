@@ -1,4 +1,5 @@
 find_package(GTest REQUIRED)
+find_package(nlohmann_json REQUIRED)
 include(GoogleTest)
 
 set(OMMX_TESTDATA_DIR ${CMAKE_SOURCE_DIR}/../shared/testdata CACHE PATH "shared test data")
@@ -18,7 +19,7 @@ endfunction()
 
 ommx_test(core_tests
   SOURCES bird_curve_test.cpp micromap_state_test.cpp opacity_rules_test.cpp micromap_build_test.cpp
-          runtime_test.cpp
+          runtime_test.cpp bake_test.cpp
   LIBS ommx_core)
 
 ommx_embed_shader(glsl_equivalence_h shaders/glsl_equivalence.comp kGlslEquivalenceSpv)
@@ -57,3 +58,9 @@ foreach(scene IN LISTS OMMX_TEST_SCENES)
   add_test(NAME TraceCheck.${name} COMMAND $<TARGET_FILE:ommx-trace> ${scene} --check)
   set_tests_properties(TraceCheck.${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
 endforeach()
+
+ommx_test(gltf_tests SOURCES gltf_test.cpp LIBS ommx_assets)
+target_include_directories(gltf_tests PRIVATE /usr/include/stb)
+target_link_libraries(gltf_tests PRIVATE nlohmann_json::nlohmann_json stb)
+target_compile_definitions(gltf_tests PRIVATE OMMX_BAKE_TOOL="$<TARGET_FILE:ommx-bake>")
+add_dependencies(gltf_tests ommx-bake)
