@@ -1,104 +1,394 @@
-// ommx-demo: creates a lavapipe device, builds a small scene (an opaque
-// backdrop, a non-opaque "alpha-tested" card and a procedural box), traces one
-// ray query per pixel in a compute shader and prints what every ray found.
-#include <cstdint>
+// ommx-demo: alpha-tested foliage on lavapipe, three ways.
+//
+// A procedural field of leaf cards (a baked 4-state micromap each) in front
+// of a backdrop, rendered by one compute shader written against
+// GL_EXT_opacity_micromap and lowered by ommx, with primary rays and one
+// TerminateOnFirstHit shadow ray per hit:
+//   alpha test    no micromaps; every card candidate reaches the shader, which
+//                 interpolates UVs, samples the alpha texture and confirms;
+//   ommx          the micromaps emulated; only unknown micro-triangles reach
+//                 the shader's alpha test;
+//   opaque floor  the cards opaque: a wrong picture, the speed native
+//                 hardware approaches for fully known micro-triangles.
+// Writes PNGs, checks that alpha test and ommx give identical images, counts
+// the pixels the forced 2-state variant changes, and prints rays per second.
+#include <stb_image_write.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
-#include <map>
+#include <cstring>
+#include <filesystem>
+#include <random>
+#include <string>
 #include <vector>
 
-#include "kDemoTraceSpv.h"
+#include "kFoliageSpv.h"
+#include "ommx/bake.h"
+#include "ommx/lower_opacity_micromap.h"
+#include "ommx/scene_tables.h"
 #include "ommx/vk/acceleration_structure.h"
 #include "ommx/vk/compute.h"
+#include "ommx/vk/table_buffer.h"
 
-using namespace ommx::vk;
+using namespace ommx;
 
 namespace {
 
-struct Hit {
-  uint32_t kind, instance, primitive;
-  float t;
-  uint32_t candidates, pad[3];
+struct Config {
+  uint32_t width = 480, height = 270;
+  uint32_t layers = 6, cardsPerLayer = 220;
+  uint32_t level = 5;
+  uint32_t alphaSize = 256;
+  int repetitions = 5;
+  bool benchmark = false;
+  std::string out = "demo-output";
 };
 
-GeometryData quad(float x0, float y0, float x1, float y1, float z, VkGeometryFlagsKHR flags) {
-  GeometryData g;
-  g.triangles.vertices = {x0, y0, z, x1, y0, z, x0, y1, z, x1, y1, z};
-  g.triangles.indices = {0, 1, 2, 1, 3, 2};
-  g.triangles.flags = flags;
+struct Params {
+  float eye[4], forward[4], right[4], up[4], light[4];
+  uint32_t width, height, extraRayFlags, alphaSize;
+};
+
+// A leaf: a pointed ellipse along v with a serrated rim, a midrib gap and
+// two holes; soft-edged over about a texel, as textures are.
+AlphaImage leafTexture(uint32_t n) {
+  AlphaImage img;
+  img.width = img.height = n;
+  img.alpha.resize(size_t(n) * n);
+  for (uint32_t y = 0; y < n; ++y)
+    for (uint32_t x = 0; x < n; ++x) {
+      const double u = (x + 0.5) / n, v = (y + 0.5) / n;
+      const double profile = 0.44 * std::pow(std::sin(M_PI * std::clamp(v * 1.05 - 0.02, 0.0, 1.0)), 0.75) *
+                             (1 + 0.07 * std::sin(v * 48));
+      double d = profile - std::fabs(u - 0.5);                          // > 0 inside the blade
+      d = std::min(d, std::hypot(u - 0.38, v - 0.55) - 0.045);           // holes
+      d = std::min(d, std::max(std::hypot(u - 0.6, v - 0.35) - 0.035, -1.0));
+      if (std::fabs(u - 0.5) < 0.006 && v > 0.1 && v < 0.8) d = std::min(d, -0.002);  // midrib slit
+      img.alpha[size_t(y) * n + x] = float(std::clamp(0.5 + d * n / 1.5, 0.0, 1.0));
+    }
+  return img;
+}
+
+struct Cards {
+  std::vector<float> positions;  // xyz per vertex, 3 vertices per triangle
+  std::vector<float> uvs;        // uv per vertex
+};
+
+Cards makeCards(const Config& c, std::mt19937& rng) {
+  Cards cards;
+  std::uniform_real_distribution<float> unit(0, 1);
+  for (uint32_t layer = 0; layer < c.layers; ++layer)
+    for (uint32_t k = 0; k < c.cardsPerLayer; ++k) {
+      const float z = 2.0f + layer * 1.1f + unit(rng) * 0.8f;
+      const float x = -4.5f + unit(rng) * 9.0f, y = 0.1f + unit(rng) * 2.6f;
+      const float size = 0.7f + unit(rng) * 0.7f;
+      const float yaw = (unit(rng) - 0.5f) * 1.4f, tilt = (unit(rng) - 0.5f) * 0.8f;
+      const float rx = std::cos(yaw) * size, rz = std::sin(yaw) * size;  // card's u axis
+      const float ux = std::sin(tilt) * size, uy = std::cos(tilt) * size;  // card's v axis
+      auto corner = [&](float a, float b) {
+        return std::array<float, 3>{x + (a - 0.5f) * rx + b * ux, y + b * uy, z + (a - 0.5f) * rz};
+      };
+      const std::array<float, 3> p[4] = {corner(0, 0), corner(1, 0), corner(0, 1), corner(1, 1)};
+      const float uv[4][2] = {{0, 1}, {1, 1}, {0, 0}, {1, 0}};  // texture v runs down the image
+      for (int tri : {0, 1}) {
+        const int idx[2][3] = {{0, 1, 2}, {1, 3, 2}};
+        for (int v : idx[tri]) {
+          cards.positions.insert(cards.positions.end(), p[v].begin(), p[v].end());
+          cards.uvs.insert(cards.uvs.end(), {uv[v][0], uv[v][1]});
+        }
+      }
+    }
+  return cards;
+}
+
+vk::GeometryData quad(std::array<float, 3> a, std::array<float, 3> b, std::array<float, 3> c, std::array<float, 3> d) {
+  vk::GeometryData g;
+  for (const auto& p : {a, b, c, b, d, c}) g.triangles.vertices.insert(g.triangles.vertices.end(), p.begin(), p.end());
+  g.triangles.flags = VK_GEOMETRY_OPAQUE_BIT_KHR;
   return g;
 }
 
-int fail(const std::string& what) {
-  std::fprintf(stderr, "ommx-demo: %s\n", what.c_str());
+// One way of rendering: its driver acceleration structures and tables.
+struct Mode {
+  const char* name;
+  const char* file;
+  vk::AccelerationStructure cardsBlas, environmentBlas, tlas;
+  SceneTables tables;
+  vk::TableBuffer tableBuffer;
+  std::vector<double> times;
+  std::vector<uint32_t> pixels;
+  uint64_t rays = 0, candidates = 0, fetches = 0;
+};
+
+enum class CardKind { kAlphaTested, kMicromap, kOpaque };
+
+Status buildMode(vk::Context& ctx, Mode& mode, CardKind kind, const Cards& cards, const Config& c,
+                 const BakeResult* bake, const Micromap* micromap) {
+  GeometryDesc desc;
+  desc.primitiveCount = uint32_t(cards.positions.size() / 9);
+  desc.flags = kind == CardKind::kOpaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
+  if (kind == CardKind::kMicromap) desc.opacityMicromap = bake->binding(micromap);
+  auto emulated = EmulatedBlas::create(std::span(&desc, 1));
+  if (!emulated) return emulated.status();
+  vk::GeometryData g;
+  g.triangles.vertices = cards.positions;
+  g.triangles.flags = emulated->driverGeometryFlags(0);
+  auto blas = vk::buildBottomLevel(ctx, std::span(&g, 1));
+  if (!blas) return blas.status();
+  mode.cardsBlas = std::move(*blas);
+  const float far = 2.0f + c.layers * 1.1f + 1.5f;
+  vk::GeometryData env[2] = {quad({-30, 0, -5}, {30, 0, -5}, {-30, 0, far}, {30, 0, far}),
+                             quad({-30, 0, far}, {30, 0, far}, {-30, 12, far}, {30, 12, far})};
+  auto envBlas = vk::buildBottomLevel(ctx, env);
+  if (!envBlas) return envBlas.status();
+  mode.environmentBlas = std::move(*envBlas);
+  VkAccelerationStructureInstanceKHR inst[2]{};
+  inst[0].transform = inst[1].transform = vk::identityTransform();
+  inst[0].mask = inst[1].mask = 0xFF;
+  inst[0].instanceCustomIndex = 1;  // CARDS in the shader
+  inst[0].accelerationStructureReference = mode.cardsBlas.address();
+  inst[1].accelerationStructureReference = mode.environmentBlas.address();
+  const EmulatedBlas* blases[2] = {&*emulated, nullptr};
+  auto tables = SceneTables::build(inst, blases);
+  if (!tables) return tables.status();
+  mode.tables = std::move(*tables);
+  auto tlas = vk::buildTopLevel(ctx, mode.tables.driverInstances());
+  if (!tlas) return tlas.status();
+  mode.tlas = std::move(*tlas);
+  if (VkResult r = mode.tableBuffer.upload(ctx.physicalDevice(), ctx.device(), mode.tables); r != VK_SUCCESS)
+    return Status::error("TableBuffer::upload: " + vk::resultName(r));
+  return {};
+}
+
+struct Renderer {
+  vk::Context& ctx;
+  vk::ComputePipeline pipeline;
+  vk::Buffer uvs, alpha, image, stats;
+  Params params{};
+  uint32_t pixels;
+
+  vk::ComputeDispatch dispatchFor(const Mode& m, uint32_t extraFlags) {
+    vk::ComputeDispatch d;
+    d.bindings = {{0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, m.tlas.handle()},
+                  {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, uvs.handle()},
+                  {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, alpha.handle()},
+                  {0, 3, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, image.handle()},
+                  {0, 4, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, stats.handle()},
+                  {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, m.tableBuffer.buffer()}};
+    Params p = params;
+    p.extraRayFlags = extraFlags;
+    d.pushConstants.resize(sizeof p);
+    std::memcpy(d.pushConstants.data(), &p, sizeof p);
+    d.groupCountX = (params.width + 7) / 8;
+    d.groupCountY = (params.height + 7) / 8;
+    return d;
+  }
+
+  Result<double> render(Mode& m, uint32_t extraFlags, bool keep) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (Status s = pipeline.dispatch(dispatchFor(m, extraFlags)); !s) return s;
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (keep) {
+      m.pixels.assign(image.as<uint32_t>(), image.as<uint32_t>() + pixels);
+      m.rays = m.candidates = m.fetches = 0;
+      const uint32_t* s = stats.as<uint32_t>();
+      for (uint32_t i = 0; i < pixels; ++i) {
+        m.candidates += s[4 * i];
+        m.fetches += s[4 * i + 1];
+        m.rays += s[4 * i + 2];
+      }
+    }
+    return seconds;
+  }
+};
+
+int fail(const std::string& m) {
+  std::fprintf(stderr, "ommx-demo: %s\n", m.c_str());
   return 1;
+}
+
+struct RowResult {
+  double msAlpha, msOmmx, msOpaque;
+  double candidatesPerRayAlpha, candidatesPerRayOmmx, fetchesPerRayAlpha, fetchesPerRayOmmx;
+  bool identical;
+  uint64_t twoStateDiff;
+  uint64_t micromapBytes, tableBytes, textureBytes;
+  double bakeSeconds;
+  uint64_t rays;
+};
+
+Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, const Config& c, bool write) {
+  std::mt19937 rng(20261212);
+  const AlphaImage leaf = leafTexture(c.alphaSize);
+  const Cards cards = makeCards(c, rng);
+
+  // Bake the cards' micromap, as an asset pipeline would (ommx-bake).
+  AlphaTest test;  // bilinear, clamp, opaque where alpha > 0.5
+  test.margin = 1e-3f;  // the shader's fp32 UV interpolation must never contradict the bake
+  BakeOptions bo;
+  bo.subdivisionLevel = c.level;
+  const auto bakeStart = std::chrono::steady_clock::now();
+  auto bake = bakeOpacityMicromap({cards.uvs, {}, {}, std::span(&leaf, 1)}, test, bo);
+  if (!bake) return bake.status();
+  const double bakeSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - bakeStart).count();
+  auto micromap = bake->micromap();
+  if (!micromap) return micromap.status();
+
+  Mode modes[3] = {{"alpha test", "alpha_test.png"}, {"ommx", "ommx.png"}, {"opaque floor", "opaque_floor.png"}};
+  const CardKind kinds[3] = {CardKind::kAlphaTested, CardKind::kMicromap, CardKind::kOpaque};
+  for (int i = 0; i < 3; ++i)
+    if (Status s = buildMode(ctx, modes[i], kinds[i], cards, c, &*bake, &*micromap); !s) return s;
+
+  LoweringOptions lo;
+  lo.tableSet = 1;
+  lo.tableBinding = 0;
+  auto lowered = lowering.run(kFoliageSpv, lo);
+  if (!lowered) return lowered.status();
+  const uint32_t pixels = c.width * c.height;
+  auto uvs = ctx.createBuffer(cards.uvs.data(), cards.uvs.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto alpha = ctx.createBuffer(leaf.alpha.data(), leaf.alpha.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto image = ctx.createBuffer(pixels * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto stats = ctx.createBuffer(size_t(pixels) * 16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  if (!uvs || !alpha || !image || !stats) return Status::error("buffer allocation failed");
+  Renderer r{ctx, {}, std::move(*uvs), std::move(*alpha), std::move(*image), std::move(*stats), {}, pixels};
+  const float eye[3] = {0.0f, 1.5f, -1.5f}, target[3] = {0.0f, 1.2f, 6.0f};
+  float f[3] = {target[0] - eye[0], target[1] - eye[1], target[2] - eye[2]};
+  const float fl = std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
+  for (float& x : f) x /= fl;
+  float right[3] = {f[2], 0, -f[0]};
+  const float rl = std::sqrt(right[0] * right[0] + right[2] * right[2]);
+  right[0] /= rl, right[2] /= rl;
+  const float up[3] = {f[1] * right[2] - f[2] * right[1], f[2] * right[0] - f[0] * right[2], f[0] * right[1] - f[1] * right[0]};
+  const float light[3] = {0.35f, 0.85f, -0.4f};
+  r.params = {{eye[0], eye[1], eye[2], 0}, {f[0], f[1], f[2], std::tan(0.5f * 1.05f)}, {right[0], right[1], right[2], 0},
+              {up[0], up[1], up[2], 0}, {light[0], light[1], light[2], 0}, c.width, c.height, 0, c.alphaSize};
+  vk::ComputeDispatch layout = r.dispatchFor(modes[0], 0);
+  layout.spirv = lowered->spirv;
+  auto pipeline = vk::ComputePipeline::create(ctx, layout);
+  if (!pipeline) return pipeline.status();
+  r.pipeline = std::move(*pipeline);
+
+  // One untimed render per mode for the pictures and the counters, plus the
+  // forced 2-state variant of ommx.
+  for (Mode& m : modes)
+    if (auto t = r.render(m, 0, true); !t) return t.status();
+  Mode twoState{"ommx, forced 2-state", "ommx_2state.png"};
+  auto t2 = r.render(modes[1], 0x400 /* gl_RayFlagsForceOpacityMicromap2StateEXT */, false);
+  if (!t2) return t2.status();
+  twoState.pixels.assign(r.image.as<uint32_t>(), r.image.as<uint32_t>() + pixels);
+
+  // Timed renders, the modes interleaved (rotating order), medians.
+  for (int rep = 0; rep < c.repetitions; ++rep)
+    for (int k = 0; k < 3; ++k) {
+      Mode& m = modes[(k + rep) % 3];
+      auto t = r.render(m, 0, false);
+      if (!t) return t.status();
+      m.times.push_back(*t);
+    }
+  auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
+
+  RowResult out{};
+  out.msAlpha = 1e3 * median(modes[0].times);
+  out.msOmmx = 1e3 * median(modes[1].times);
+  out.msOpaque = 1e3 * median(modes[2].times);
+  out.rays = modes[0].rays;
+  out.candidatesPerRayAlpha = double(modes[0].candidates) / double(modes[0].rays);
+  out.candidatesPerRayOmmx = double(modes[1].candidates) / double(modes[1].rays);
+  out.fetchesPerRayAlpha = double(modes[0].fetches) / double(modes[0].rays);
+  out.fetchesPerRayOmmx = double(modes[1].fetches) / double(modes[1].rays);
+  out.identical = modes[0].pixels == modes[1].pixels;
+  for (uint32_t i = 0; i < pixels; ++i) out.twoStateDiff += twoState.pixels[i] != modes[0].pixels[i];
+  out.micromapBytes = micromap->size() + bake->indices.size();
+  out.tableBytes = modes[1].tables.sizeBytes();
+  out.textureBytes = uint64_t(c.alphaSize) * c.alphaSize;  // as an 8-bit alpha channel
+  out.bakeSeconds = bakeSeconds;
+
+  if (write) {
+    std::filesystem::create_directories(c.out);
+    for (const Mode* m : {&modes[0], &modes[1], &modes[2], &twoState}) {
+      const std::string path = c.out + "/" + m->file;
+      if (!stbi_write_png(path.c_str(), int(c.width), int(c.height), 4, m->pixels.data(), int(c.width) * 4))
+        return Status::error("cannot write " + path);
+    }
+    std::printf("micromap: %s\n", bake->stats.summary().c_str());
+  }
+  for (const auto& msg : ctx.validationMessages()) std::fprintf(stderr, "validation: %s\n", msg.c_str());
+  if (!ctx.validationMessages().empty()) return Status::error("the validation layer reported problems");
+  return out;
+}
+
+void printTable(const Config& c, const RowResult& r) {
+  const double mrays = double(r.rays) / 1e6;
+  std::printf("\n%ux%u, %u layers of %u leaf cards, micromap level %u (4-state); %llu rays per frame\n", c.width,
+              c.height, c.layers, c.cardsPerLayer, c.level, (unsigned long long)r.rays);
+  std::printf("%-14s %10s %10s %12s %12s %15s %16s\n", "mode", "ms/frame", "Mrays/s", "vs alpha", "vs opaque",
+              "candidates/ray", "alpha fetch/ray");
+  std::printf("%-14s %10.1f %10.2f %11.2fx %11.2fx %15.2f %16.2f\n", "alpha test", r.msAlpha, mrays / (r.msAlpha / 1e3),
+              1.0, r.msOpaque / r.msAlpha, r.candidatesPerRayAlpha, r.fetchesPerRayAlpha);
+  std::printf("%-14s %10.1f %10.2f %11.2fx %11.2fx %15.2f %16.2f\n", "ommx", r.msOmmx, mrays / (r.msOmmx / 1e3),
+              r.msAlpha / r.msOmmx, r.msOpaque / r.msOmmx, r.candidatesPerRayOmmx, r.fetchesPerRayOmmx);
+  std::printf("%-14s %10.1f %10.2f %11.2fx %11.2fx %15s %16s\n", "opaque floor", r.msOpaque, mrays / (r.msOpaque / 1e3),
+              r.msAlpha / r.msOpaque, 1.0, "-", "-");
+  std::printf("images: alpha test and ommx %s; forced 2-state changes %llu of %u pixels\n",
+              r.identical ? "IDENTICAL" : "DIFFER", (unsigned long long)r.twoStateDiff, c.width * c.height);
+  std::printf("memory: micromap %llu bytes + tables %llu bytes vs alpha texture %llu bytes (8-bit); bake %.3f s\n",
+              (unsigned long long)r.micromapBytes, (unsigned long long)r.tableBytes, (unsigned long long)r.textureBytes,
+              r.bakeSeconds);
 }
 
 }  // namespace
 
-int main() {
-  auto ctx = Context::create();
-  if (!ctx) return fail(ctx.message());
-  Context& c = **ctx;
-  std::printf("device: %s (%s)\n", c.deviceName().c_str(), c.driverInfo().c_str());
-
-  GeometryData backdrop = quad(-1.8f, -1.8f, 1.8f, 1.8f, 0.0f, VK_GEOMETRY_OPAQUE_BIT_KHR);
-  GeometryData card = quad(-1.2f, -0.6f, 0.6f, 1.2f, 0.0f, 0);  // non-opaque: the shader decides
-  GeometryData box;
-  box.type = GeometryData::Type::kAabbs;
-  box.aabbs.aabbs = {{0.7f, -1.4f, 0.0f, 1.5f, -0.4f, 1.0f}};
-  auto blasBackdrop = buildBottomLevel(c, std::span(&backdrop, 1));
-  auto blasCard = buildBottomLevel(c, std::span(&card, 1));
-  auto blasBox = buildBottomLevel(c, std::span(&box, 1));
-  if (!blasBackdrop || !blasCard || !blasBox)
-    return fail("BLAS build: " + blasBackdrop.message() + blasCard.message() + blasBox.message());
-
-  std::vector<VkAccelerationStructureInstanceKHR> instances(3);
-  const AccelerationStructure* blases[3] = {&*blasBackdrop, &*blasCard, &*blasBox};
-  for (uint32_t i = 0; i < 3; ++i) {
-    instances[i].transform = identityTransform();
-    instances[i].mask = 0xFF;
-    instances[i].accelerationStructureReference = blases[i]->address();
-  }
-  instances[1].transform.matrix[2][3] = 2.0f;  // the card floats above the backdrop
-  auto tlas = buildTopLevel(c, instances);
-  if (!tlas) return fail("TLAS build: " + tlas.message());
-
-  const uint32_t width = 48, height = 24;
-  auto hits = c.createBuffer(sizeof(Hit) * width * height, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-  if (!hits) return fail(hits.message());
-  ComputeDispatch d;
-  d.spirv = kDemoTraceSpv;
-  d.bindings = {{0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, tlas->handle()},
-                {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, hits->handle()}};
-  const uint32_t pc[2] = {width, height};
-  d.pushConstants.assign(reinterpret_cast<const uint8_t*>(pc), reinterpret_cast<const uint8_t*>(pc + 2));
-  d.groupCountX = (width + 7) / 8;
-  d.groupCountY = (height + 7) / 8;
-  if (auto s = runCompute(c, d); !s) return fail(s.message());
-
-  // Print the picture top row first: '.' miss, '#' backdrop, 'o' card, 'B' box.
-  const Hit* h = hits->as<Hit>();
-  std::map<char, int> counts;
-  uint64_t candidates = 0;
-  std::printf("\n");
-  for (int y = int(height) - 1; y >= 0; --y) {
-    for (uint32_t x = 0; x < width; ++x) {
-      const Hit& r = h[y * width + x];
-      char ch = r.kind == 0 ? '.' : r.instance == 0 ? '#' : r.instance == 1 ? 'o' : 'B';
-      ++counts[ch];
-      candidates += r.candidates;
-      std::putchar(ch);
+int main(int argc, char** argv) {
+  Config c;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto next = [&] { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
+    if (a == "--benchmark") c.benchmark = true;
+    else if (a == "--width") c.width = uint32_t(std::stoul(next()));
+    else if (a == "--height") c.height = uint32_t(std::stoul(next()));
+    else if (a == "--layers") c.layers = uint32_t(std::stoul(next()));
+    else if (a == "--level") c.level = uint32_t(std::stoul(next()));
+    else if (a == "--repetitions") c.repetitions = std::max(1, std::stoi(next()));
+    else if (a == "--out") c.out = next();
+    else if (a == "--help" || a == "-h") {
+      std::puts("Usage: ommx-demo [--width N] [--height N] [--layers N] [--level N] [--repetitions N] [--out DIR] [--benchmark]");
+      return 0;
+    } else {
+      return fail("unknown option '" + a + "' (see --help)");
     }
-    std::putchar('\n');
   }
-  std::printf("\n%u rays: %d missed, %d hit the backdrop, %d the card, %d the box; %.2f candidates"
-              " returned to the shader per ray\n",
-              width * height, counts['.'], counts['#'], counts['o'], counts['B'],
-              double(candidates) / (width * height));
-  const Hit& centre = h[(height / 2) * width + width / 4];
-  std::printf("ray (%u,%u): kind %u instance %u primitive %u t %.3f\n", width / 4, height / 2,
-              centre.kind, centre.instance, centre.primitive, centre.t);
-  auto messages = c.validationMessages();
-  for (const auto& m : messages) std::fprintf(stderr, "validation: %s\n", m.c_str());
-  return messages.empty() ? 0 : 1;
+  auto ctx = vk::Context::create();
+  if (!ctx) return fail(ctx.message());
+  std::printf("device: %s (%s)\n", (*ctx)->deviceName().c_str(), (*ctx)->driverInfo().c_str());
+  const MicromapLowering lowering;
+  if (!c.benchmark) {
+    auto row = runScene(**ctx, lowering, c, true);
+    if (!row) return fail(row.message());
+    printTable(c, *row);
+    std::printf("pictures: %s/{alpha_test,ommx,opaque_floor,ommx_2state}.png\n", c.out.c_str());
+    return row->identical ? 0 : 1;
+  }
+  // The benchmark: how the cost grows with layer depth and micromap level.
+  bool allIdentical = true;
+  std::printf("\n%7s %6s %10s %10s %10s %10s %10s %12s %12s %9s\n", "layers", "level", "alpha ms", "ommx ms",
+              "opaque ms", "ommx/alpha", "ommx/opq", "cand/ray a", "cand/ray o", "identical");
+  for (uint32_t layers : {2u, 4u, 8u})
+    for (uint32_t level : {3u, 5u, 7u}) {
+      Config k = c;
+      k.layers = layers;
+      k.level = level;
+      auto row = runScene(**ctx, lowering, k, false);
+      if (!row) return fail(row.message());
+      allIdentical &= row->identical;
+      std::printf("%7u %6u %10.1f %10.1f %10.1f %9.2fx %9.2fx %12.2f %12.2f %9s\n", layers, level, row->msAlpha,
+                  row->msOmmx, row->msOpaque, row->msAlpha / row->msOmmx, row->msOmmx / row->msOpaque,
+                  row->candidatesPerRayAlpha, row->candidatesPerRayOmmx, row->identical ? "yes" : "NO");
+    }
+  std::printf("(ommx/alpha: speed-up of ommx over shader alpha testing; ommx/opq: ommx time over the opaque floor)\n");
+  return allIdentical ? 0 : 1;
 }

@@ -28,6 +28,7 @@ struct ComputePipeline::Objects {
   }
 };
 
+ComputePipeline::ComputePipeline() = default;
 ComputePipeline::ComputePipeline(ComputePipeline&&) noexcept = default;
 ComputePipeline& ComputePipeline::operator=(ComputePipeline&&) noexcept = default;
 ComputePipeline::~ComputePipeline() = default;

@@ -43,6 +43,7 @@ struct ComputeDispatch {
 class ComputePipeline {
  public:
   static Result<ComputePipeline> create(Context& context, const ComputeDispatch& layout);
+  ComputePipeline();  // empty: create() makes a usable one
   ComputePipeline(ComputePipeline&&) noexcept;
   ComputePipeline& operator=(ComputePipeline&&) noexcept;
   ~ComputePipeline();
@@ -52,7 +53,6 @@ class ComputePipeline {
   Status dispatch(const ComputeDispatch& dispatch);
 
  private:
-  ComputePipeline() = default;
   struct Objects;
   std::unique_ptr<Objects> o_;
 };
