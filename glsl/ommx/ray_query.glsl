@@ -35,6 +35,12 @@ uint ommxCandidateOutcome(rayQueryEXT q, uint rayFlags, bool micromapsEnabled, u
     bool opaque = (ommxWords[geometry + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_OPAQUE) != 0u;
     return ommxClassifyAabb(opaque, instanceFlags, rayFlags);
   }
+  uint geometryFlags = ommxWords[geometry + OMMX_GEOMETRY_FLAGS];
+  if ((geometryFlags & OMMX_GEOMETRY_IS_PIECES) != 0u) {
+    // Split geometry: the piece carries its state; transparent pieces do not exist.
+    uint piece = ommxPieceRecord(geometry, uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false)));
+    return ommxClassifyTriangle(true, ommxPieceState(piece), false, instanceFlags, rayFlags);
+  }
   bool attached, geometryOpaque;
   uint state;
   ommxTriangleOpacity(geometry, uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false)),
@@ -42,6 +48,66 @@ uint ommxCandidateOutcome(rayQueryEXT q, uint rayFlags, bool micromapsEnabled, u
                       geometryOpaque);
   return ommxClassifyTriangle(attached && micromapsEnabled, state, geometryOpaque, instanceFlags,
                               rayFlags);
+}
+
+// ---- The application's view of split geometry --------------------------------
+// The pass replaces rayQueryGetIntersection{GeometryIndex,PrimitiveIndex,
+// Barycentrics}EXT(q, committed) by these. Hits of instances without split
+// geometry cost one table read.
+
+// The geometry record of a hit on split geometry, or ~0u.
+uint ommxRemapRecord(uint instance, uint geometryIndex) {
+  uint flags = ommxInstanceFlagsWord(instance, ommxWords[OMMX_HEADER_INSTANCE_COUNT]);
+  if ((flags & OMMX_INSTANCE_REMAPS) == 0u) return ~0u;
+  return ommxGeometryRecord(instance, geometryIndex);
+}
+
+int ommxAppGeometryIndex(uint instance, int geometryIndex) {
+  uint record = ommxRemapRecord(instance, uint(geometryIndex));
+  return record == ~0u ? geometryIndex : int(ommxWords[record + OMMX_GEOMETRY_APP_GEOMETRY]);
+}
+
+int ommxAppPrimitiveIndex(uint instance, int geometryIndex, int primitive) {
+  uint record = ommxRemapRecord(instance, uint(geometryIndex));
+  if (record == ~0u || (ommxWords[record + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_IS_PIECES) == 0u) return primitive;
+  return int(ommxWords[ommxPieceRecord(record, uint(primitive)) + OMMX_PIECE_APP_PRIMITIVE]);
+}
+
+vec2 ommxAppBarycentrics(uint instance, int geometryIndex, int primitive, vec2 b) {
+  uint record = ommxRemapRecord(instance, uint(geometryIndex));
+  if (record == ~0u || (ommxWords[record + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_IS_PIECES) == 0u) return b;
+  return ommxPieceToApp(ommxPieceRecord(record, uint(primitive)), b);
+}
+
+int ommxCandidateGeometryIndex(rayQueryEXT q) {
+  return ommxAppGeometryIndex(uint(rayQueryGetIntersectionInstanceIdEXT(q, false)),
+                              rayQueryGetIntersectionGeometryIndexEXT(q, false));
+}
+int ommxCommittedGeometryIndex(rayQueryEXT q) {
+  return ommxAppGeometryIndex(uint(rayQueryGetIntersectionInstanceIdEXT(q, true)),
+                              rayQueryGetIntersectionGeometryIndexEXT(q, true));
+}
+int ommxCandidatePrimitiveIndex(rayQueryEXT q) {
+  return ommxAppPrimitiveIndex(uint(rayQueryGetIntersectionInstanceIdEXT(q, false)),
+                               rayQueryGetIntersectionGeometryIndexEXT(q, false),
+                               rayQueryGetIntersectionPrimitiveIndexEXT(q, false));
+}
+int ommxCommittedPrimitiveIndex(rayQueryEXT q) {
+  return ommxAppPrimitiveIndex(uint(rayQueryGetIntersectionInstanceIdEXT(q, true)),
+                               rayQueryGetIntersectionGeometryIndexEXT(q, true),
+                               rayQueryGetIntersectionPrimitiveIndexEXT(q, true));
+}
+vec2 ommxCandidateBarycentrics(rayQueryEXT q) {
+  return ommxAppBarycentrics(uint(rayQueryGetIntersectionInstanceIdEXT(q, false)),
+                             rayQueryGetIntersectionGeometryIndexEXT(q, false),
+                             rayQueryGetIntersectionPrimitiveIndexEXT(q, false),
+                             rayQueryGetIntersectionBarycentricsEXT(q, false));
+}
+vec2 ommxCommittedBarycentrics(rayQueryEXT q) {
+  return ommxAppBarycentrics(uint(rayQueryGetIntersectionInstanceIdEXT(q, true)),
+                             rayQueryGetIntersectionGeometryIndexEXT(q, true),
+                             rayQueryGetIntersectionPrimitiveIndexEXT(q, true),
+                             rayQueryGetIntersectionBarycentricsEXT(q, true));
 }
 
 // rayQueryProceedEXT with micromaps: true exactly for the candidates a native
@@ -83,6 +149,10 @@ bool ommxCandidateMicromapState(rayQueryEXT q, out uint state) {
   if ((flags & OMMX_INSTANCE_NEEDS_LOOKUP) == 0u) return false;
   uint geometry = ommxGeometryRecord(instance, uint(rayQueryGetIntersectionGeometryIndexEXT(q, false)));
   if (geometry == ~0u) return false;
+  if ((ommxWords[geometry + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_IS_PIECES) != 0u) {
+    state = ommxPieceState(ommxPieceRecord(geometry, uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false))));
+    return true;
+  }
   bool attached, geometryOpaque;
   ommxTriangleOpacity(geometry, uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false)),
                       rayQueryGetIntersectionBarycentricsEXT(q, false), attached, state, geometryOpaque);

@@ -38,24 +38,40 @@
  * (or the runtime changed the flags the driver sees): its candidates need the
  * geometry record. Without it, the driver's own view of opacity is exact. */
 #define OMMX_INSTANCE_NEEDS_LOOKUP 0x100u
+/* Set when the BLAS has split micromap geometry (EmulatedBlas::Options::
+ * splitMicromapGeometry): the driver's geometry and primitive indices and
+ * barycentrics of its hits are mapped back to the application's. */
+#define OMMX_INSTANCE_REMAPS 0x200u
 
-/* Geometry record, indexed by rayQueryGetIntersectionGeometryIndexEXT. */
-#define OMMX_GEOMETRY_WORDS 5u
+/* Geometry record, indexed by the driver's geometry index
+ * (rayQueryGetIntersectionGeometryIndexEXT before remapping). */
+#define OMMX_GEOMETRY_WORDS 7u
 #define OMMX_GEOMETRY_FLAGS 0u
 #define OMMX_GEOMETRY_INDEX_DATA 1u    /* byte offset of the index data (INDEX_TYPE != NONE) */
 #define OMMX_GEOMETRY_BASE_TRIANGLE 2u /* baseTriangle */
 #define OMMX_GEOMETRY_MICROMAP 3u      /* word offset of the micromap's triangle records */
 #define OMMX_GEOMETRY_PRIMITIVE_COUNT 4u /* primitives (bounds the index read) */
+#define OMMX_GEOMETRY_APP_GEOMETRY 5u  /* the application's geometry index */
+#define OMMX_GEOMETRY_PIECES 6u        /* split geometry: word offset of its piece records */
 
 #define OMMX_GEOMETRY_OPAQUE 0x1u        /* the application's VK_GEOMETRY_OPAQUE_BIT_KHR */
 #define OMMX_GEOMETRY_HAS_MICROMAP 0x2u  /* an opacity micromap binding is attached */
 #define OMMX_GEOMETRY_IS_AABBS 0x4u
+#define OMMX_GEOMETRY_IS_PIECES 0x8u     /* driver geometry made of pieces of an application triangle */
 #define OMMX_GEOMETRY_INDEX_SHIFT 4u     /* bits 4..5: index type code */
 #define OMMX_GEOMETRY_INDEX_MASK 0x30u
 #define OMMX_INDEX_CODE_NONE 0u
 #define OMMX_INDEX_CODE_UINT8 1u
 #define OMMX_INDEX_CODE_UINT16 2u
 #define OMMX_INDEX_CODE_UINT32 3u
+
+/* Piece record of split geometry (2 words per driver primitive): the
+ * application's primitive, and the piece's place in it: a bird-curve
+ * sub-triangle given by its lattice cell (iu, iv), orientation and level,
+ * plus its micromap state. */
+#define OMMX_PIECE_WORDS 2u
+#define OMMX_PIECE_APP_PRIMITIVE 0u
+#define OMMX_PIECE_CELL 1u /* iu | iv << 12 | upright << 24 | level << 25 | state << 29 */
 
 /* Micromap triangle record (VkMicromapTriangleKHR, re-based). */
 #define OMMX_TRIANGLE_WORDS 2u

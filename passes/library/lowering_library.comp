@@ -17,4 +17,7 @@ void main() {
   uint flags = ommxLibrarySink[0];
   ommxLibrarySink[1] = ommxRayQueryProceed(q, flags, flags != 0u) ? 1u : 0u;
   ommxLibrarySink[2] = ommxCandidateAabbOpaque(q, flags) ? 1u : 0u;
+  ommxLibrarySink[3] = uint(ommxCandidateGeometryIndex(q) + ommxCommittedGeometryIndex(q) +
+                            ommxCandidatePrimitiveIndex(q) + ommxCommittedPrimitiveIndex(q));
+  ommxLibrarySink[4] = floatBitsToUint(dot(ommxCandidateBarycentrics(q), ommxCommittedBarycentrics(q)));
 }

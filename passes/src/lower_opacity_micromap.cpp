@@ -44,6 +44,10 @@ struct MicromapLowering::Library {
   Module module;
   uint32_t proceed = 0;     // ommxRayQueryProceed(rayQueryEXT, uint, bool)
   uint32_t aabbOpaque = 0;  // ommxCandidateAabbOpaque(rayQueryEXT, uint)
+  // The application's view of split geometry, [candidate, committed]:
+  uint32_t geometryIndex[2] = {0, 0};   // ommx{Candidate,Committed}GeometryIndex(rayQueryEXT)
+  uint32_t primitiveIndex[2] = {0, 0};  // ommx{Candidate,Committed}PrimitiveIndex(rayQueryEXT)
+  uint32_t barycentrics[2] = {0, 0};    // ommx{Candidate,Committed}Barycentrics(rayQueryEXT)
   uint32_t rayQueryPointerType = 0;  // the helpers' ray-query parameter type (Private)
   uint32_t tableVariable = 0;
 };
@@ -385,7 +389,10 @@ class Pass {
       VariantKey key{typeOf_[path.root], {}};
       for (uint32_t index : path.indices) key.second.push_back(typeOf_[index]);
       if (helpers_.count(key)) continue;
-      const std::vector<uint32_t> functions = {library_.proceed, library_.aabbOpaque};
+      const std::vector<uint32_t> functions = {
+          library_.proceed,           library_.aabbOpaque,        library_.geometryIndex[0],
+          library_.geometryIndex[1],  library_.primitiveIndex[0], library_.primitiveIndex[1],
+          library_.barycentrics[0],   library_.barycentrics[1]};
       std::vector<uint32_t> ids;
       if (key.second.empty()) {
         ids = linker.importFunctions(functions, {{library_.rayQueryPointerType, key.first}});
@@ -397,7 +404,11 @@ class Pass {
         e.elementType = builder_.typePointer(pointer(key.first)->first, rayQueryType_);
         ids = linker.importFunctions(functions, {}, &e);
       }
-      helpers_[key] = {ids[0], ids[1]};
+      Helpers& h = helpers_[key];
+      h.proceed = ids[0], h.aabbOpaque = ids[1];
+      h.geometryIndex[0] = ids[2], h.geometryIndex[1] = ids[3];
+      h.primitiveIndex[0] = ids[4], h.primitiveIndex[1] = ids[5];
+      h.barycentrics[0] = ids[6], h.barycentrics[1] = ids[7];
     }
     tableVariable_ = linker.importedVariable(library_.tableVariable);
     newGlobals_.push_back(tableVariable_);
@@ -421,7 +432,8 @@ class Pass {
     InstIt function;
   };
   struct Helpers {
-    uint32_t proceed, aabbOpaque;
+    uint32_t proceed = 0, aabbOpaque = 0;
+    uint32_t geometryIndex[2] = {0, 0}, primitiveIndex[2] = {0, 0}, barycentrics[2] = {0, 0};
   };
   // A ray-query pointer as a memory object declaration and the indices into it.
   struct RayQueryPath {
@@ -449,6 +461,11 @@ class Pass {
           rewriteHelperCall(site, shadow->second, false);
           break;
         case SpvOpRayQueryGetRayFlagsKHR: rewriteGetRayFlags(site, shadow->second); break;
+        case SpvOpRayQueryGetIntersectionGeometryIndexKHR:
+        case SpvOpRayQueryGetIntersectionPrimitiveIndexKHR:
+        case SpvOpRayQueryGetIntersectionBarycentricsKHR:
+          if (Status s = rewriteHitAttribute(site); !s) return s;
+          break;
         default: break;  // the driver's answer is the native one
       }
     }
@@ -497,6 +514,48 @@ class Pass {
       *site.inst = InstructionBuilder(SpvOpBitcast).type(resultType).result(result).id(loaded).build();
     }
     ++stats_.otherSites;
+  }
+
+  // Geometry index, primitive index and barycentrics of a hit: split
+  // geometry reports the application's values through the tables.
+  Status rewriteHitAttribute(Site& site) {
+    Instruction& inst = *site.inst;
+    const Instruction* committed = builder_.global(inst.words[4]);
+    if (!committed || committed->opcode() != SpvOpConstant || committed->words[3] > 1)
+      return refuse(inst, "the Intersection operand must be the constant 0 or 1");
+    const uint32_t which = committed->words[3];
+    const RayQueryPath& path = pathOf_.at(rayQueryOf(inst));
+    VariantKey key{typeOf_[path.root], {}};
+    for (uint32_t index : path.indices) key.second.push_back(typeOf_[index]);
+    const Helpers& h = helpers_.at(key);
+    uint32_t helper, helperType;
+    switch (inst.opcode()) {
+      case SpvOpRayQueryGetIntersectionGeometryIndexKHR: helper = h.geometryIndex[which]; break;
+      case SpvOpRayQueryGetIntersectionPrimitiveIndexKHR: helper = h.primitiveIndex[which]; break;
+      default: helper = h.barycentrics[which]; break;
+    }
+    helperType = functionReturnType(helper);
+    const uint32_t resultType = inst.typeId(), result = inst.resultId();
+    const bool cast = helperType != resultType;  // e.g. a uint result where the helper returns int
+    InstructionBuilder call(SpvOpFunctionCall);
+    const uint32_t callResult = cast ? m_.takeId() : result;
+    call.type(helperType).result(callResult).id(helper).id(path.root);
+    for (uint32_t index : path.indices) call.id(index);
+    if (cast) {
+      insertBefore(site, call.build());
+      *site.inst = InstructionBuilder(SpvOpBitcast).type(resultType).result(result).id(callResult).build();
+    } else {
+      *site.inst = call.build();
+    }
+    ++stats_.otherSites;
+    return {};
+  }
+
+  uint32_t functionReturnType(uint32_t function) {
+    if (returnTypes_.empty())
+      for (const Instruction& inst : m_.functions)
+        if (inst.opcode() == SpvOpFunction) returnTypes_[inst.resultId()] = inst.typeId();
+    return returnTypes_[function];
   }
 
   // Proceed and CandidateAABBOpaque become calls of the linked helpers.
@@ -613,6 +672,7 @@ class Pass {
   std::vector<Site> sites_;
   std::vector<uint32_t> newGlobals_;
   std::map<uint32_t, RayQueryPath> pathOf_;
+  std::map<uint32_t, uint32_t> returnTypes_;  // function -> return type, filled after the import
   std::map<VariantKey, Helpers> helpers_;
   std::map<uint32_t, FunctionScratch> scratch_;
   uint32_t tableVariable_ = 0;
@@ -644,6 +704,13 @@ MicromapLowering::MicromapLowering() {
   spirv::LibraryLinker index(b, lib->module);
   lib->proceed = index.findFunction("ommxRayQueryProceed");
   lib->aabbOpaque = index.findFunction("ommxCandidateAabbOpaque");
+  const char* kinds[2] = {"Candidate", "Committed"};
+  for (int c = 0; c < 2; ++c) {
+    lib->geometryIndex[c] = index.findFunction(std::string("ommx") + kinds[c] + "GeometryIndex");
+    lib->primitiveIndex[c] = index.findFunction(std::string("ommx") + kinds[c] + "PrimitiveIndex");
+    lib->barycentrics[c] = index.findFunction(std::string("ommx") + kinds[c] + "Barycentrics");
+    if (!lib->geometryIndex[c] || !lib->primitiveIndex[c] || !lib->barycentrics[c]) std::abort();
+  }
   for (const Instruction& inst : lib->module.functions)
     if (inst.opcode() == SpvOpFunctionParameter && inst.resultIndex) {
       const Instruction* t = b.global(inst.typeId());
