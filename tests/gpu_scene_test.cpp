@@ -66,7 +66,7 @@ Micromap randomMicromap(std::mt19937& rng, uint32_t triangles, uint32_t maxLevel
 }
 
 // A random scene whose rays all travel down -z through layers of geometry.
-Scene randomScene(uint32_t seed, bool khr, bool enable) {
+Scene randomScene(uint32_t seed, bool khr, bool enable, bool split = false) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> unit(0.0f, 1.0f);
   Scene s;
@@ -77,6 +77,7 @@ Scene randomScene(uint32_t seed, bool khr, bool enable) {
   for (int b = 0; b < 4; ++b) {
     SceneBlas blas;
     blas.buildFlags = kBuildAllowDisableOpacityMicromaps;
+    blas.splitMicromapGeometry = split;
     const int geometries = 1 + int(rng() % 3);
     for (int g = 0; g < geometries; ++g) {
       SceneGeometry geo;
@@ -136,6 +137,7 @@ Scene randomScene(uint32_t seed, bool khr, bool enable) {
     const float a = unit(rng) * 6.2831853f, c = std::cos(a), sn = std::sin(a);
     inst.transform = {{{c, -sn, 0, unit(rng) * 4}, {sn, c, 0, unit(rng) * 4}, {0, 0, 1, -float(i % 6) * 2.5f}}};
     inst.flags = rng() % 64;
+    if (split) inst.flags &= ~kInstanceDisableOpacityMicromaps;  // a split BLAS cannot honour it
     if (inst.flags & kInstanceForceOpaque && inst.flags & kInstanceForceNoOpaque) inst.flags &= ~kInstanceForceNoOpaque;
     inst.mask = rng() % 8 == 0 ? 0x2 : 0xFF;
     s.instances.push_back(inst);
@@ -183,7 +185,9 @@ TEST_F(GpuScene, RandomScenesAgreeWithTheReference) {
     expectConforms(ctx(), randomScene(seed, false, true), "ext scene " + std::to_string(seed), &rays, &tally);
   expectConforms(ctx(), randomScene(7, true, true), "khr scene, micromaps on", &rays, &tally);
   expectConforms(ctx(), randomScene(8, true, false), "khr scene, micromaps off", &rays, &tally);
-  EXPECT_EQ(rays, 6u * 4096u);
+  for (uint32_t seed = 11; seed <= 13; ++seed)
+    expectConforms(ctx(), randomScene(seed, false, true, true), "split scene " + std::to_string(seed), &rays, &tally);
+  EXPECT_EQ(rays, 9u * 4096u);
   // Not degenerate: every outcome is common, hits of both kinds are committed.
   for (int o = 0; o < 4; ++o) EXPECT_GT(tally.outcomes[o], 1000u) << toString(CandidateOutcome(o));
   EXPECT_GT(tally.aabbs, 500u);

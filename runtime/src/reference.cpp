@@ -225,6 +225,10 @@ std::string checkRay(const Scene& scene, uint32_t index, const RayTrace& device)
                                (c->type == 1 ? (c->outcome == CandidateOutcome::kOpaque || ray.confirm) : ray.confirm)));
     if (!acceptable)
       problems << "  committed " << (c ? describe(scene, *c) : "a hit the scene does not have") << "\n";
+    else if (c->type == 1 && (std::fabs(got.u - c->u) > 1e-3 || std::fabs(got.v - c->v) > 1e-3 ||
+                              std::fabs(got.t - c->t) > tTol + 1e-4 * std::fabs(c->t)))
+      problems << "  committed barycentrics (" << got.u << ", " << got.v << ") t " << got.t << " for "
+               << describe(scene, *c) << "\n";
     else if (!terminate && want.type && !c->ambiguous && got.t > want.t + tTol) {
       const ReferenceCandidate* w = find(want.type, want.instance, want.geometry, want.primitive);
       if (!w || !w->ambiguous)

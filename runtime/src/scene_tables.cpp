@@ -4,6 +4,7 @@
 #include <map>
 #include <string>
 
+#include "ommx/bird_curve.h"
 #include "ommx/table_layout.h"
 
 namespace ommx {
@@ -66,9 +67,11 @@ Status EmulatedBlas::bind(Geometry& g, uint32_t index, const TrianglesOpacityMic
 }
 
 Result<EmulatedBlas> EmulatedBlas::create(std::span<const GeometryDesc> geometries,
-                                          VkBuildAccelerationStructureFlagsKHR buildFlags) {
+                                          VkBuildAccelerationStructureFlagsKHR buildFlags,
+                                          const EmulatedBlasOptions& options) {
   EmulatedBlas blas;
   blas.buildFlags_ = buildFlags;
+  blas.split_ = options.splitMicromapGeometry;
   for (uint32_t i = 0; i < geometries.size(); ++i) {
     const GeometryDesc& d = geometries[i];
     Geometry g{d.type, d.primitiveCount, d.flags};
@@ -76,7 +79,104 @@ Result<EmulatedBlas> EmulatedBlas::create(std::span<const GeometryDesc> geometri
       if (Status s = bind(g, i, *d.opacityMicromap); !s) return s;
     blas.geometries_.push_back(std::move(g));
   }
+  if (Status s = blas.makeDriverGeometries(geometries); !s) return s;
   return blas;
+}
+
+namespace {
+
+constexpr uint8_t kMixed = 0xFF;
+
+// The micromap triangle's states merged bottom-up along the bird curve (a
+// node's children are 4k..4k+3 one level down): every maximal uniform
+// sub-triangle that is not transparent becomes a piece.
+uint8_t collectPieces(const Micromap& m, uint32_t triangle, uint32_t level, uint32_t node, uint32_t maxLevel,
+                      std::vector<std::pair<uint32_t, uint8_t>>& out) {
+  if (level == maxLevel) return uint8_t(m.state(triangle, node));
+  uint8_t child[4];
+  for (uint32_t c = 0; c < 4; ++c) child[c] = collectPieces(m, triangle, level + 1, 4 * node + c, maxLevel, out);
+  if (child[0] != kMixed && child[0] == child[1] && child[0] == child[2] && child[0] == child[3]) return child[0];
+  for (uint32_t c = 0; c < 4; ++c)
+    if (child[c] != kMixed && child[c] != uint8_t(MicromapState::kTransparent))
+      out.push_back({(level + 1) << 25 | (4 * node + c), child[c]});  // (level, index) packed for now
+  return kMixed;
+}
+
+uint32_t cellWord(uint32_t level, uint32_t index, uint8_t state) {
+  const MicroTriangleCell c = birdCurveCell(index, level);
+  return c.iu | c.iv << 12 | uint32_t(c.upright) << 24 | level << 25 | uint32_t(state) << 29;
+}
+
+}  // namespace
+
+Status EmulatedBlas::makeDriverGeometries(std::span<const GeometryDesc> descs) {
+  driver_.clear();
+  std::map<std::pair<const Micromap*, uint32_t>, std::vector<std::pair<uint32_t, uint8_t>>> cache;
+  for (uint32_t gi = 0; gi < geometries_.size(); ++gi) {
+    const Geometry& g = geometries_[gi];
+    if (!split_ || !g.hasMicromap) {
+      DriverGeometry d;
+      d.appGeometry = gi;
+      d.flags = driverGeometryFlags(gi);
+      driver_.push_back(std::move(d));
+      continue;
+    }
+    const GeometryDesc& desc = descs[gi];
+    const size_t needed = desc.indices.empty() ? size_t(g.primitiveCount) * 9 : 0;
+    if (desc.positions.empty() || (needed && desc.positions.size() < needed) ||
+        (!desc.indices.empty() && desc.indices.size() < size_t(g.primitiveCount) * 3))
+      return Status::error(at(gi) + ": splitMicromapGeometry needs the triangles' positions (and indices, if indexed)");
+    DriverGeometry opaque, unknown;
+    opaque.kind = DriverGeometry::Kind::kOpaquePieces;
+    unknown.kind = DriverGeometry::Kind::kUnknownPieces;
+    opaque.appGeometry = unknown.appGeometry = gi;
+    opaque.flags = g.flags | VK_GEOMETRY_OPAQUE_BIT_KHR;
+    unknown.flags = g.flags & ~VkGeometryFlagsKHR(VK_GEOMETRY_OPAQUE_BIT_KHR);
+    const uint32_t indexSize = indexTypeSize(g.indexType);
+    for (uint32_t p = 0; p < g.primitiveCount; ++p) {
+      uint32_t raw = p;
+      if (indexSize) {
+        raw = 0;
+        std::memcpy(&raw, g.indices.data() + size_t(p) * indexSize, indexSize);
+      }
+      std::vector<std::pair<uint32_t, uint8_t>> special;
+      const std::vector<std::pair<uint32_t, uint8_t>>* pieces;
+      if (auto s = specialIndexState(raw, g.indexType)) {
+        if (*s != MicromapState::kTransparent) special.push_back({0, uint8_t(*s)});
+        pieces = &special;
+      } else {
+        const uint32_t tri = raw + g.baseTriangle;
+        auto [it, added] = cache.try_emplace({g.micromap, tri});
+        if (added) {
+          const uint32_t level = g.micromap->triangles()[tri].subdivisionLevel;
+          const uint8_t root = collectPieces(*g.micromap, tri, 0, 0, level, it->second);
+          if (root != kMixed && root != uint8_t(MicromapState::kTransparent)) it->second.push_back({0, root});
+        }
+        pieces = &it->second;
+      }
+      // The application triangle's corners.
+      float v[3][3];
+      for (int k = 0; k < 3; ++k) {
+        const size_t vertex = desc.indices.empty() ? size_t(p) * 3 + k : desc.indices[size_t(p) * 3 + k];
+        if (vertex * 3 + 2 >= desc.positions.size())
+          return Status::error(at(gi) + ": vertex " + std::to_string(vertex) + " of triangle " + std::to_string(p) +
+                               " is past the positions");
+        for (int c = 0; c < 3; ++c) v[k][c] = desc.positions[vertex * 3 + c];
+      }
+      for (const auto& [packed, state] : *pieces) {
+        const uint32_t level = packed >> 25, index = packed & 0x1FFFFFFu;
+        DriverGeometry& target = state == uint8_t(MicromapState::kOpaque) ? opaque : unknown;
+        for (const Barycentric& b : microTriangleVertices(index, level))
+          for (int c = 0; c < 3; ++c)
+            target.positions.push_back(float(v[0][c] + b.u * (double(v[1][c]) - v[0][c]) + b.v * (double(v[2][c]) - v[0][c])));
+        target.pieces.push_back(p);
+        target.pieces.push_back(cellWord(level, index, state));
+      }
+    }
+    driver_.push_back(std::move(opaque));
+    driver_.push_back(std::move(unknown));
+  }
+  return {};
 }
 
 bool EmulatedBlas::hasMicromaps() const {
@@ -96,6 +196,9 @@ Status EmulatedBlas::updateOpacityMicromap(uint32_t geometry,
     return Status::error(at(geometry) +
                          ": replacing a micromap needs a BLAS built with "
                          "ALLOW_OPACITY_MICROMAP_UPDATE");
+  if (split_)
+    return Status::error(at(geometry) +
+                         ": a BLAS with split micromap geometry is rebuilt, not updated, when its micromap changes");
   if (geometry >= geometries_.size())
     return Status::error(at(geometry) + ": the BLAS has only " +
                          std::to_string(geometries_.size()) + " geometries");
@@ -130,14 +233,27 @@ Result<SceneTables> SceneTables::build(std::span<const VkAccelerationStructureIn
   };
   std::vector<Pending> pending;
   uint32_t geometryCount = 0;
+  std::vector<std::pair<uint32_t, const DriverGeometry*>> piecesToWrite;
   for (const EmulatedBlas* blas : blases) {
     if (!blas || !blas->hasMicromaps() || blasRecords.count(blas)) continue;
     blasRecords[blas] = uint32_t(w.size());
-    for (const auto& g : blas->geometries()) {
-      pending.push_back({uint32_t(w.size()), &g});
+    for (const DriverGeometry& d : blas->driverGeometries()) {
+      const uint32_t record = uint32_t(w.size());
       w.resize(w.size() + OMMX_GEOMETRY_WORDS, 0);
+      w[record + OMMX_GEOMETRY_APP_GEOMETRY] = d.appGeometry;
+      if (d.kind == DriverGeometry::Kind::kPlain)
+        pending.push_back({record, &blas->geometries()[d.appGeometry]});
+      else
+        piecesToWrite.push_back({record, &d});
       ++geometryCount;
     }
+  }
+  for (const auto& [record, d] : piecesToWrite) {
+    w[record + OMMX_GEOMETRY_FLAGS] = OMMX_GEOMETRY_IS_PIECES | OMMX_GEOMETRY_HAS_MICROMAP |
+                                      ((d->flags & VK_GEOMETRY_OPAQUE_BIT_KHR) ? OMMX_GEOMETRY_OPAQUE : 0u);
+    w[record + OMMX_GEOMETRY_PRIMITIVE_COUNT] = d->primitiveCount();
+    w[record + OMMX_GEOMETRY_PIECES] = uint32_t(w.size());
+    w.insert(w.end(), d->pieces.begin(), d->pieces.end());
   }
   w[OMMX_HEADER_GEOMETRY_COUNT] = geometryCount;
 
@@ -194,10 +310,15 @@ Result<SceneTables> SceneTables::build(std::span<const VkAccelerationStructureIn
                            "]: DISABLE_OPACITY_MICROMAPS needs a BLAS built with "
                            "ALLOW_DISABLE_OPACITY_MICROMAPS");
     uint32_t* rec = &w[OMMX_HEADER_WORDS + i * OMMX_INSTANCE_WORDS];
-    rec[OMMX_INSTANCE_FLAGS] = (flags & 0xFFu) | (lookup ? OMMX_INSTANCE_NEEDS_LOOKUP : 0u);
+    if (lookup && blas->split() && (flags & kInstanceDisableOpacityMicromaps))
+      return Status::error("instances[" + std::to_string(i) +
+                           "]: DISABLE_OPACITY_MICROMAPS cannot be honoured by a BLAS with split micromap "
+                           "geometry; give this instance an EmulatedBlas without splitMicromapGeometry");
+    rec[OMMX_INSTANCE_FLAGS] = (flags & 0xFFu) | (lookup ? OMMX_INSTANCE_NEEDS_LOOKUP : 0u) |
+                               (lookup && blas->split() ? OMMX_INSTANCE_REMAPS : 0u);
     if (lookup) {
       rec[OMMX_INSTANCE_GEOMETRIES] = blasRecords[blas];
-      rec[OMMX_INSTANCE_GEOMETRY_COUNT] = blas->geometryCount();
+      rec[OMMX_INSTANCE_GEOMETRY_COUNT] = uint32_t(blas->driverGeometries().size());
     }
     // The driver must not commit candidates the micromap says to ignore.
     uint32_t driverFlags = flags & ~kExtensionInstanceFlags;

@@ -59,13 +59,28 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
       }
       driver.push_back(std::move(data));
     }
-    auto emulated = EmulatedBlas::create(descs, sb.buildFlags);
+    // Positions for split micromap geometry (the runtime cuts the driver's geometry).
+    std::vector<std::vector<float>> flat(sb.geometries.size());
+    for (size_t g = 0; g < sb.geometries.size(); ++g) {
+      for (const auto& v : sb.geometries[g].vertices) flat[g].insert(flat[g].end(), v.begin(), v.end());
+      descs[g].positions = flat[g];
+      descs[g].indices = sb.geometries[g].indices;
+    }
+    auto emulated = EmulatedBlas::create(descs, sb.buildFlags, {sb.splitMicromapGeometry});
     if (!emulated) return Status::error("blases[" + std::to_string(b) + "]." + emulated.message());
     d.emulated_.push_back(std::move(*emulated));
-    for (size_t g = 0; g < driver.size(); ++g) {
-      const VkGeometryFlagsKHR flags = d.emulated_.back().driverGeometryFlags(uint32_t(g));
-      (driver[g].type == GeometryData::Type::kAabbs ? driver[g].aabbs.flags : driver[g].triangles.flags) = flags;
+    std::vector<GeometryData> perDriver;
+    for (const DriverGeometry& dg : d.emulated_.back().driverGeometries()) {
+      GeometryData data;
+      if (dg.kind == DriverGeometry::Kind::kPlain) {
+        data = driver[dg.appGeometry];
+      } else {
+        data.triangles.vertices = dg.positions;
+      }
+      (data.type == GeometryData::Type::kAabbs ? data.aabbs.flags : data.triangles.flags) = dg.flags;
+      perDriver.push_back(std::move(data));
     }
+    driver = std::move(perDriver);
     auto built = buildBottomLevel(ctx, driver);
     if (!built) return Status::error("blases[" + std::to_string(b) + "]: " + built.message());
     d.blases_.push_back(std::move(*built));

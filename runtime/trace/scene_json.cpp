@@ -229,6 +229,7 @@ Result<Scene> parseSceneJson(const std::string& text) {
       const Reader b = blases.at(i);
       SceneBlas blas;
       if (b.has("flags")) blas.buildFlags = b.at("flags").flags(kBuildFlags);
+      if (b.has("splitMicromapGeometry")) blas.splitMicromapGeometry = b.at("splitMicromapGeometry").boolean();
       const Reader gs = b.at("geometries");
       for (size_t k = 0; k < gs.size(); ++k) blas.geometries.push_back(readGeometry(gs.at(k)));
       s.blases.push_back(std::move(blas));

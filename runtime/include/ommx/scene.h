@@ -43,6 +43,7 @@ struct SceneGeometry {
 
 struct SceneBlas {
   uint32_t buildFlags = 0;
+  bool splitMicromapGeometry = false;  // EmulatedBlasOptions::splitMicromapGeometry
   std::vector<SceneGeometry> geometries;
 };
 

@@ -35,6 +35,35 @@ struct GeometryDesc {
   // VkAccelerationStructureTrianglesOpacityMicromapKHR, triangles only. The
   // index data is read (and copied) when the EmulatedBlas is created.
   std::optional<TrianglesOpacityMicromap> opacityMicromap;
+  // Split micromap geometry only: the triangles' positions (xyz floats) and
+  // optional indices, from which the runtime makes the driver's geometry.
+  std::span<const float> positions;
+  std::span<const uint32_t> indices;
+};
+
+struct EmulatedBlasOptions {
+  // Performance mode: each micromap geometry is handed to the driver as two
+  // geometries cut from it along the micromap: its opaque parts (built
+  // opaque, so traversal commits them without the shader) and its unknown
+  // parts (non-opaque); transparent parts are left out. Lowered shaders map
+  // hits back to the application's geometry, primitive and barycentrics.
+  // Needs positions in the GeometryDesc. Instances using such a BLAS cannot
+  // use DISABLE_OPACITY_MICROMAPS, and a false OpacityMicromapIdKHR traces
+  // the cut geometry (the undefined behaviour semantics.md section 5 allows).
+  bool splitMicromapGeometry = false;
+};
+
+// One geometry of the BLAS the driver builds.
+struct DriverGeometry {
+  enum class Kind { kPlain, kOpaquePieces, kUnknownPieces };
+  Kind kind = Kind::kPlain;
+  uint32_t appGeometry = 0;       // the application's geometry it comes from
+  VkGeometryFlagsKHR flags = 0;   // what the driver must get
+  // Pieces only: the triangles (xyz per vertex, three vertices each) and,
+  // per triangle, the piece record words (OMMX_PIECE_*).
+  std::vector<float> positions;
+  std::vector<uint32_t> pieces;
+  uint32_t primitiveCount() const { return uint32_t(pieces.size() / 2); }
 };
 
 class EmulatedBlas {
@@ -42,7 +71,8 @@ class EmulatedBlas {
   // Validates every micromap index against its micromap. buildFlags are the
   // BLAS build flags (ALLOW_DISABLE_OPACITY_MICROMAPS, ...).
   static Result<EmulatedBlas> create(std::span<const GeometryDesc> geometries,
-                                     VkBuildAccelerationStructureFlagsKHR buildFlags = 0);
+                                     VkBuildAccelerationStructureFlagsKHR buildFlags = 0,
+                                     const EmulatedBlasOptions& options = {});
 
   uint32_t geometryCount() const { return uint32_t(geometries_.size()); }
   bool hasMicromaps() const;
@@ -51,6 +81,11 @@ class EmulatedBlas {
   // The flags the driver's BLAS must get for geometry g: micromap geometry
   // is built non-opaque so traversal returns its candidates to the shader.
   VkGeometryFlagsKHR driverGeometryFlags(uint32_t geometry) const;
+
+  // The driver BLAS's geometries, in order. Without splitting, one plain
+  // entry per application geometry (build it from your data with `flags`).
+  const std::vector<DriverGeometry>& driverGeometries() const { return driver_; }
+  bool split() const { return split_; }
 
   // A BLAS update that replaces geometry g's micromap binding; allowed when
   // built with ALLOW_OPACITY_MICROMAP_UPDATE (semantics.md 1). Rebuild the
@@ -71,7 +106,10 @@ class EmulatedBlas {
 
  private:
   static Status bind(Geometry& g, uint32_t index, const TrianglesOpacityMicromap& binding);
+  Status makeDriverGeometries(std::span<const GeometryDesc> descs);
   std::vector<Geometry> geometries_;
+  std::vector<DriverGeometry> driver_;
+  bool split_ = false;
   VkBuildAccelerationStructureFlagsKHR buildFlags_ = 0;
 };
 
