@@ -43,6 +43,7 @@ struct Config {
   uint32_t alphaSize = 256;
   int repetitions = 5;
   bool benchmark = false;
+  bool split = false;  // EmulatedBlasOptions::splitMicromapGeometry for the ommx mode
   std::string out = "demo-output";
 };
 
@@ -120,6 +121,7 @@ struct Mode {
   std::vector<double> times;
   std::vector<uint32_t> pixels;
   uint64_t rays = 0, candidates = 0, fetches = 0;
+  size_t driverTriangles = 0;
 };
 
 enum class CardKind { kAlphaTested, kMicromap, kOpaque };
@@ -129,13 +131,23 @@ Status buildMode(vk::Context& ctx, Mode& mode, CardKind kind, const Cards& cards
   GeometryDesc desc;
   desc.primitiveCount = uint32_t(cards.positions.size() / 9);
   desc.flags = kind == CardKind::kOpaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
+  desc.positions = cards.positions;
   if (kind == CardKind::kMicromap) desc.opacityMicromap = bake->binding(micromap);
-  auto emulated = EmulatedBlas::create(std::span(&desc, 1));
+  EmulatedBlasOptions options;
+  options.splitMicromapGeometry = c.split;
+  auto emulated = EmulatedBlas::create(std::span(&desc, 1), 0, options);
   if (!emulated) return emulated.status();
-  vk::GeometryData g;
-  g.triangles.vertices = cards.positions;
-  g.triangles.flags = emulated->driverGeometryFlags(0);
-  auto blas = vk::buildBottomLevel(ctx, std::span(&g, 1));
+  // The driver's geometry: the cards themselves, or the pieces cut from them.
+  std::vector<vk::GeometryData> geometry;
+  for (const DriverGeometry& dg : emulated->driverGeometries()) {
+    vk::GeometryData g;
+    g.triangles.vertices = dg.kind == DriverGeometry::Kind::kPlain ? cards.positions : dg.positions;
+    g.triangles.flags = dg.flags;
+    geometry.push_back(std::move(g));
+  }
+  mode.driverTriangles = 0;
+  for (const auto& g : geometry) mode.driverTriangles += g.triangles.vertices.size() / 9;
+  auto blas = vk::buildBottomLevel(ctx, geometry);
   if (!blas) return blas.status();
   mode.cardsBlas = std::move(*blas);
   const float far = 2.0f + c.layers * 1.1f + 1.5f;
@@ -164,7 +176,9 @@ Status buildMode(vk::Context& ctx, Mode& mode, CardKind kind, const Cards& cards
 
 struct Renderer {
   vk::Context& ctx;
-  vk::ComputePipeline pipeline;
+  // The shader as compiled (what an application without micromaps runs: the
+  // alpha-test and opaque-floor modes), and lowered by ommx (the ommx mode).
+  vk::ComputePipeline plain, lowered;
   vk::Buffer uvs, alpha, image, stats;
   Params params{};
   uint32_t pixels;
@@ -186,9 +200,11 @@ struct Renderer {
     return d;
   }
 
-  Result<double> render(Mode& m, uint32_t extraFlags, bool keep) {
+  Result<double> render(Mode& m, uint32_t extraFlags, bool keep, bool useLowered) {
+    vk::ComputeDispatch d = dispatchFor(m, extraFlags);
+    if (!useLowered) d.bindings.pop_back();  // the plain shader has no table buffer
     const auto t0 = std::chrono::steady_clock::now();
-    if (Status s = pipeline.dispatch(dispatchFor(m, extraFlags)); !s) return s;
+    if (Status s = (useLowered ? lowered : plain).dispatch(d); !s) return s;
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (keep) {
       m.pixels.assign(image.as<uint32_t>(), image.as<uint32_t>() + pixels);
@@ -217,6 +233,7 @@ struct RowResult {
   uint64_t micromapBytes, tableBytes, textureBytes;
   double bakeSeconds;
   uint64_t rays;
+  size_t cardTriangles, driverTriangles;
 };
 
 Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, const Config& c, bool write) {
@@ -252,7 +269,7 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   auto image = ctx.createBuffer(pixels * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto stats = ctx.createBuffer(size_t(pixels) * 16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   if (!uvs || !alpha || !image || !stats) return Status::error("buffer allocation failed");
-  Renderer r{ctx, {}, std::move(*uvs), std::move(*alpha), std::move(*image), std::move(*stats), {}, pixels};
+  Renderer r{ctx, {}, {}, std::move(*uvs), std::move(*alpha), std::move(*image), std::move(*stats), {}, pixels};
   const float eye[3] = {0.0f, 1.5f, -1.5f}, target[3] = {0.0f, 1.2f, 6.0f};
   float f[3] = {target[0] - eye[0], target[1] - eye[1], target[2] - eye[2]};
   const float fl = std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
@@ -268,22 +285,28 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   layout.spirv = lowered->spirv;
   auto pipeline = vk::ComputePipeline::create(ctx, layout);
   if (!pipeline) return pipeline.status();
-  r.pipeline = std::move(*pipeline);
+  r.lowered = std::move(*pipeline);
+  layout.spirv = kFoliageSpv;  // valid without the extension as long as no ray gets 0x400
+  layout.bindings.pop_back();   // no table buffer
+  auto plainPipeline = vk::ComputePipeline::create(ctx, layout);
+  if (!plainPipeline) return plainPipeline.status();
+  r.plain = std::move(*plainPipeline);
 
   // One untimed render per mode for the pictures and the counters, plus the
   // forced 2-state variant of ommx.
-  for (Mode& m : modes)
-    if (auto t = r.render(m, 0, true); !t) return t.status();
+  for (int i = 0; i < 3; ++i)
+    if (auto t = r.render(modes[i], 0, true, i == 1); !t) return t.status();
   Mode twoState{"ommx, forced 2-state", "ommx_2state.png"};
-  auto t2 = r.render(modes[1], 0x400 /* gl_RayFlagsForceOpacityMicromap2StateEXT */, false);
+  auto t2 = r.render(modes[1], 0x400 /* gl_RayFlagsForceOpacityMicromap2StateEXT */, false, true);
   if (!t2) return t2.status();
   twoState.pixels.assign(r.image.as<uint32_t>(), r.image.as<uint32_t>() + pixels);
 
   // Timed renders, the modes interleaved (rotating order), medians.
   for (int rep = 0; rep < c.repetitions; ++rep)
     for (int k = 0; k < 3; ++k) {
-      Mode& m = modes[(k + rep) % 3];
-      auto t = r.render(m, 0, false);
+      const int i = (k + rep) % 3;
+      Mode& m = modes[i];
+      auto t = r.render(m, 0, false, i == 1);
       if (!t) return t.status();
       m.times.push_back(*t);
     }
@@ -307,6 +330,8 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   out.tableBytes = modes[1].tables.sizeBytes();
   out.textureBytes = uint64_t(c.alphaSize) * c.alphaSize;  // as an 8-bit alpha channel
   out.bakeSeconds = bakeSeconds;
+  out.cardTriangles = cards.positions.size() / 9;
+  out.driverTriangles = modes[1].driverTriangles;
 
   if (write) {
     std::filesystem::create_directories(c.out);
@@ -336,6 +361,9 @@ void printTable(const Config& c, const RowResult& r) {
               r.msAlpha / r.msOpaque, 1.0, "-", "-");
   std::printf("images: alpha test and ommx %s; forced 2-state changes %llu of %u pixels\n",
               r.identical ? "IDENTICAL" : "DIFFER", (unsigned long long)r.twoStateDiff, c.width * c.height);
+  std::printf("ommx mode: %s; the driver's card BLAS has %zu triangles for the %zu card triangles\n",
+              c.split ? "split micromap geometry" : "micromap geometry non-opaque, every candidate classified",
+              r.driverTriangles, r.cardTriangles);
   std::printf("memory: micromap %llu bytes + tables %llu bytes vs alpha texture %llu bytes (8-bit); bake %.3f s\n",
               (unsigned long long)r.micromapBytes, (unsigned long long)r.tableBytes, (unsigned long long)r.textureBytes,
               r.bakeSeconds);
@@ -355,8 +383,9 @@ int main(int argc, char** argv) {
     else if (a == "--level") c.level = uint32_t(std::stoul(next()));
     else if (a == "--repetitions") c.repetitions = std::max(1, std::stoi(next()));
     else if (a == "--out") c.out = next();
+    else if (a == "--split") c.split = true;
     else if (a == "--help" || a == "-h") {
-      std::puts("Usage: ommx-demo [--width N] [--height N] [--layers N] [--level N] [--repetitions N] [--out DIR] [--benchmark]");
+      std::puts("Usage: ommx-demo [--width N] [--height N] [--layers N] [--level N] [--repetitions N] [--out DIR] [--split] [--benchmark]");
       return 0;
     } else {
       return fail("unknown option '" + a + "' (see --help)");
