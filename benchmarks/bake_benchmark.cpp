@@ -58,8 +58,8 @@ int main(int argc, char** argv) {
     double seconds, unknownPercent;
   };
   const Anchor anchors[] = {{"circle", 0.66, 0.09}, {"noise", 1.05, 0.39}};
-  std::printf("%-7s %9s %9s %7s %9s %9s %9s %14s   %s\n", "input", "ommx s", "NV SDK s", "speedup", "opaque%",
-              "transp%", "unknown%", "contradictions", "(NV SDK unknown%)");
+  std::printf("%-7s %9s %9s %7s %9s %9s %9s %14s   %s\n", "input", "ommx s", "NV SDK s", "speedup",
+              "opaque%", "transp%", "unknown%", "contradictions", "(NV SDK unknown%)");
   int failures = 0;
   for (const Anchor& a : anchors) {
     AlphaImage image;
@@ -102,7 +102,8 @@ int main(int argc, char** argv) {
       const uint32_t* v = &mesh.indices[3 * t];
       const double u = mesh.uvs[2 * v[0]] + b1 * (mesh.uvs[2 * v[1]] - mesh.uvs[2 * v[0]]) +
                        b2 * (mesh.uvs[2 * v[2]] - mesh.uvs[2 * v[0]]);
-      const double w = mesh.uvs[2 * v[0] + 1] + b1 * (mesh.uvs[2 * v[1] + 1] - mesh.uvs[2 * v[0] + 1]) +
+      const double w = mesh.uvs[2 * v[0] + 1] +
+                       b1 * (mesh.uvs[2 * v[1] + 1] - mesh.uvs[2 * v[0] + 1]) +
                        b2 * (mesh.uvs[2 * v[2] + 1] - mesh.uvs[2 * v[0] + 1]);
       const bool passes = test.passes(sampleAlpha(image, test, u, w));
       const int64_t idx = result->signedIndices[t];
@@ -111,17 +112,19 @@ int main(int argc, char** argv) {
         state = MicromapState(-1 - idx);
       else
         state = micromap->stateAt(uint32_t(idx), float(b1), float(b2));
-      if ((state == MicromapState::kOpaque && !passes) || (state == MicromapState::kTransparent && passes))
+      if ((state == MicromapState::kOpaque && !passes) ||
+          (state == MicromapState::kTransparent && passes))
         ++contradictions;
     }
     const double unknown = 100 * (s.perState[2] + s.perState[3]) / n;
-    std::printf("%-7s %9.3f %9.2f %6.2fx %9.3f %9.3f %9.3f %14llu   (%.2f)\n", a.name, median, a.seconds,
-                a.seconds / median, 100 * s.perState[1] / n, 100 * s.perState[0] / n, unknown,
-                (unsigned long long)contradictions, a.unknownPercent);
+    std::printf("%-7s %9.3f %9.2f %6.2fx %9.3f %9.3f %9.3f %14llu   (%.2f)\n", a.name, median,
+                a.seconds, a.seconds / median, 100 * s.perState[1] / n, 100 * s.perState[0] / n,
+                unknown, (unsigned long long)contradictions, a.unknownPercent);
     std::printf("        %s\n", s.summary().c_str());
     failures += contradictions != 0;
   }
-  std::printf("(%d bakes per input, median; %llu random points per input; ommx threads: all cores)\n", runs,
-              (unsigned long long)points);
+  std::printf(
+      "(%d bakes per input, median; %llu random points per input; ommx threads: all cores)\n", runs,
+      (unsigned long long)points);
   return failures ? 1 : 0;
 }

@@ -16,24 +16,34 @@ namespace {
 
 std::string generateShader(int functions) {
   std::string s =
-      "#version 460\n#extension GL_EXT_ray_query : require\n#extension GL_EXT_opacity_micromap : require\n"
+      "#version 460\n#extension GL_EXT_ray_query : require\n#extension GL_EXT_opacity_micromap : "
+      "require\n"
       "layout(local_size_x = 64) in;\n"
       "layout(set = 0, binding = 0) uniform accelerationStructureEXT scene;\n"
       "layout(set = 0, binding = 1, std430) buffer Out { uint o[]; };\n"
       "layout(push_constant) uniform P { uint flags; } pc;\n";
   for (int k = 0; k < functions; ++k) {
     const std::string n = std::to_string(k);
-    s += "uint f" + n + "(vec3 origin, uint flags) {\n  rayQueryEXT q;\n"
-         "  rayQueryInitializeEXT(q, scene, flags" + std::string(k % 2 ? " | gl_RayFlagsForceOpacityMicromap2StateEXT" : "") +
-         ", 0xFF, origin + vec3(" + n + ".0), 0.0, vec3(0, 0, -1), 100.0);\n"
-         "  uint c = 0u;\n  while (rayQueryProceedEXT(q)) {\n    c += " + n + "u;\n"
-         "    if (rayQueryGetIntersectionTypeEXT(q, false) == gl_RayQueryCandidateIntersectionAABBEXT &&\n"
-         "        rayQueryGetIntersectionCandidateAABBOpaqueEXT(q)) rayQueryGenerateIntersectionEXT(q, 1.0);\n"
-         "    else if (c > 10u) rayQueryConfirmIntersectionEXT(q);\n  }\n"
-         "  return c + rayQueryGetRayFlagsEXT(q) + uint(rayQueryGetIntersectionTEXT(q, true));\n}\n";
+    s +=
+        "uint f" + n +
+        "(vec3 origin, uint flags) {\n  rayQueryEXT q;\n"
+        "  rayQueryInitializeEXT(q, scene, flags" +
+        std::string(k % 2 ? " | gl_RayFlagsForceOpacityMicromap2StateEXT" : "") +
+        ", 0xFF, origin + vec3(" + n +
+        ".0), 0.0, vec3(0, 0, -1), 100.0);\n"
+        "  uint c = 0u;\n  while (rayQueryProceedEXT(q)) {\n    c += " +
+        n +
+        "u;\n"
+        "    if (rayQueryGetIntersectionTypeEXT(q, false) == "
+        "gl_RayQueryCandidateIntersectionAABBEXT &&\n"
+        "        rayQueryGetIntersectionCandidateAABBOpaqueEXT(q)) "
+        "rayQueryGenerateIntersectionEXT(q, 1.0);\n"
+        "    else if (c > 10u) rayQueryConfirmIntersectionEXT(q);\n  }\n"
+        "  return c + rayQueryGetRayFlagsEXT(q) + uint(rayQueryGetIntersectionTEXT(q, true));\n}\n";
   }
   s += "void main() {\n  vec3 origin = vec3(gl_GlobalInvocationID);\n  uint sum = 0u;\n";
-  for (int k = 0; k < functions; ++k) s += "  sum += f" + std::to_string(k) + "(origin, pc.flags);\n";
+  for (int k = 0; k < functions; ++k)
+    s += "  sum += f" + std::to_string(k) + "(origin, pc.flags);\n";
   s += "  o[gl_GlobalInvocationID.x] = sum;\n}\n";
   return s;
 }
@@ -69,7 +79,12 @@ void BM_OmmxLowering(benchmark::State& state) {
   }
   state.counters["instructions"] = double(instructionCount(module()));
 }
-BENCHMARK(BM_OmmxLowering)->Arg(0)->Arg(1)->ArgName("validate")->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_OmmxLowering)
+    ->Arg(0)
+    ->Arg(1)
+    ->ArgName("validate")
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2.0);
 
 // spirv-opt -O, validating its input first as the command line does by
 // default (validate:1), or not.
@@ -80,11 +95,17 @@ void BM_SpirvOptO(benchmark::State& state) {
     std::vector<uint32_t> out;
     spvtools::OptimizerOptions options;
     options.set_run_validator(state.range(0) != 0);
-    if (!opt.Run(module().data(), module().size(), &out, options)) state.SkipWithError("spirv-opt failed");
+    if (!opt.Run(module().data(), module().size(), &out, options))
+      state.SkipWithError("spirv-opt failed");
     benchmark::DoNotOptimize(out);
   }
 }
-BENCHMARK(BM_SpirvOptO)->Arg(0)->Arg(1)->ArgName("validate")->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_SpirvOptO)
+    ->Arg(0)
+    ->Arg(1)
+    ->ArgName("validate")
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2.0);
 
 // Collects the mean real times to print the ratios at the end.
 class RatioReporter : public benchmark::ConsoleReporter {
@@ -100,7 +121,8 @@ class RatioReporter : public benchmark::ConsoleReporter {
 
 int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
-  std::printf("generated module: %zu instructions, %zu words\n", instructionCount(module()), module().size());
+  std::printf("generated module: %zu instructions, %zu words\n", instructionCount(module()),
+              module().size());
   RatioReporter reporter;
   benchmark::RunSpecifiedBenchmarks(&reporter);
   auto timeOf = [&](const std::string& prefix) {

@@ -61,10 +61,11 @@ AlphaImage leafTexture(uint32_t n) {
   for (uint32_t y = 0; y < n; ++y)
     for (uint32_t x = 0; x < n; ++x) {
       const double u = (x + 0.5) / n, v = (y + 0.5) / n;
-      const double profile = 0.44 * std::pow(std::sin(M_PI * std::clamp(v * 1.05 - 0.02, 0.0, 1.0)), 0.75) *
-                             (1 + 0.07 * std::sin(v * 48));
-      double d = profile - std::fabs(u - 0.5);                          // > 0 inside the blade
-      d = std::min(d, std::hypot(u - 0.38, v - 0.55) - 0.045);           // holes
+      const double profile =
+          0.44 * std::pow(std::sin(M_PI * std::clamp(v * 1.05 - 0.02, 0.0, 1.0)), 0.75) *
+          (1 + 0.07 * std::sin(v * 48));
+      double d = profile - std::fabs(u - 0.5);                  // > 0 inside the blade
+      d = std::min(d, std::hypot(u - 0.38, v - 0.55) - 0.045);  // holes
       d = std::min(d, std::max(std::hypot(u - 0.6, v - 0.35) - 0.035, -1.0));
       if (std::fabs(u - 0.5) < 0.006 && v > 0.1 && v < 0.8) d = std::min(d, -0.002);  // midrib slit
       img.alpha[size_t(y) * n + x] = float(std::clamp(0.5 + d * n / 1.5, 0.0, 1.0));
@@ -86,7 +87,7 @@ Cards makeCards(const Config& c, std::mt19937& rng) {
       const float x = -4.5f + unit(rng) * 9.0f, y = 0.1f + unit(rng) * 2.6f;
       const float size = 0.7f + unit(rng) * 0.7f;
       const float yaw = (unit(rng) - 0.5f) * 1.4f, tilt = (unit(rng) - 0.5f) * 0.8f;
-      const float rx = std::cos(yaw) * size, rz = std::sin(yaw) * size;  // card's u axis
+      const float rx = std::cos(yaw) * size, rz = std::sin(yaw) * size;    // card's u axis
       const float ux = std::sin(tilt) * size, uy = std::cos(tilt) * size;  // card's v axis
       auto corner = [&](float a, float b) {
         return std::array<float, 3>{x + (a - 0.5f) * rx + b * ux, y + b * uy, z + (a - 0.5f) * rz};
@@ -104,9 +105,11 @@ Cards makeCards(const Config& c, std::mt19937& rng) {
   return cards;
 }
 
-vk::GeometryData quad(std::array<float, 3> a, std::array<float, 3> b, std::array<float, 3> c, std::array<float, 3> d) {
+vk::GeometryData quad(std::array<float, 3> a, std::array<float, 3> b, std::array<float, 3> c,
+                      std::array<float, 3> d) {
   vk::GeometryData g;
-  for (const auto& p : {a, b, c, b, d, c}) g.triangles.vertices.insert(g.triangles.vertices.end(), p.begin(), p.end());
+  for (const auto& p : {a, b, c, b, d, c})
+    g.triangles.vertices.insert(g.triangles.vertices.end(), p.begin(), p.end());
   g.triangles.flags = VK_GEOMETRY_OPAQUE_BIT_KHR;
   return g;
 }
@@ -169,7 +172,8 @@ Status buildMode(vk::Context& ctx, Mode& mode, CardKind kind, const Cards& cards
   auto tlas = vk::buildTopLevel(ctx, mode.tables.driverInstances());
   if (!tlas) return tlas.status();
   mode.tlas = std::move(*tlas);
-  if (VkResult r = mode.tableBuffer.upload(ctx.physicalDevice(), ctx.device(), mode.tables); r != VK_SUCCESS)
+  if (VkResult r = mode.tableBuffer.upload(ctx.physicalDevice(), ctx.device(), mode.tables);
+      r != VK_SUCCESS)
     return Status::error("TableBuffer::upload: " + vk::resultName(r));
   return {};
 }
@@ -185,12 +189,13 @@ struct Renderer {
 
   vk::ComputeDispatch dispatchFor(const Mode& m, uint32_t extraFlags) {
     vk::ComputeDispatch d;
-    d.bindings = {{0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, m.tlas.handle()},
-                  {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, uvs.handle()},
-                  {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, alpha.handle()},
-                  {0, 3, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, image.handle()},
-                  {0, 4, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, stats.handle()},
-                  {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, m.tableBuffer.buffer()}};
+    d.bindings = {
+        {0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, m.tlas.handle()},
+        {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, uvs.handle()},
+        {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, alpha.handle()},
+        {0, 3, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, image.handle()},
+        {0, 4, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, stats.handle()},
+        {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, m.tableBuffer.buffer()}};
     Params p = params;
     p.extraRayFlags = extraFlags;
     d.pushConstants.resize(sizeof p);
@@ -205,7 +210,8 @@ struct Renderer {
     if (!useLowered) d.bindings.pop_back();  // the plain shader has no table buffer
     const auto t0 = std::chrono::steady_clock::now();
     if (Status s = (useLowered ? lowered : plain).dispatch(d); !s) return s;
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (keep) {
       m.pixels.assign(image.as<uint32_t>(), image.as<uint32_t>() + pixels);
       m.rays = m.candidates = m.fetches = 0;
@@ -236,24 +242,27 @@ struct RowResult {
   size_t cardTriangles, driverTriangles;
 };
 
-Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, const Config& c, bool write) {
+Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, const Config& c,
+                           bool write) {
   std::mt19937 rng(20261212);
   const AlphaImage leaf = leafTexture(c.alphaSize);
   const Cards cards = makeCards(c, rng);
 
   // Bake the cards' micromap, as an asset pipeline would (ommx-bake).
-  AlphaTest test;  // bilinear, clamp, opaque where alpha > 0.5
+  AlphaTest test;       // bilinear, clamp, opaque where alpha > 0.5
   test.margin = 1e-3f;  // the shader's fp32 UV interpolation must never contradict the bake
   BakeOptions bo;
   bo.subdivisionLevel = c.level;
   const auto bakeStart = std::chrono::steady_clock::now();
   auto bake = bakeOpacityMicromap({cards.uvs, {}, {}, std::span(&leaf, 1)}, test, bo);
   if (!bake) return bake.status();
-  const double bakeSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - bakeStart).count();
+  const double bakeSeconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - bakeStart).count();
   auto micromap = bake->micromap();
   if (!micromap) return micromap.status();
 
-  Mode modes[3] = {{"alpha test", "alpha_test.png"}, {"ommx", "ommx.png"}, {"opaque floor", "opaque_floor.png"}};
+  Mode modes[3] = {
+      {"alpha test", "alpha_test.png"}, {"ommx", "ommx.png"}, {"opaque floor", "opaque_floor.png"}};
   const CardKind kinds[3] = {CardKind::kAlphaTested, CardKind::kMicromap, CardKind::kOpaque};
   for (int i = 0; i < 3; ++i)
     if (Status s = buildMode(ctx, modes[i], kinds[i], cards, c, &*bake, &*micromap); !s) return s;
@@ -264,12 +273,16 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   auto lowered = lowering.run(kFoliageSpv, lo);
   if (!lowered) return lowered.status();
   const uint32_t pixels = c.width * c.height;
-  auto uvs = ctx.createBuffer(cards.uvs.data(), cards.uvs.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-  auto alpha = ctx.createBuffer(leaf.alpha.data(), leaf.alpha.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto uvs =
+      ctx.createBuffer(cards.uvs.data(), cards.uvs.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto alpha = ctx.createBuffer(leaf.alpha.data(), leaf.alpha.size() * 4,
+                                VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto image = ctx.createBuffer(pixels * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto stats = ctx.createBuffer(size_t(pixels) * 16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   if (!uvs || !alpha || !image || !stats) return Status::error("buffer allocation failed");
-  Renderer r{ctx, {}, {}, std::move(*uvs), std::move(*alpha), std::move(*image), std::move(*stats), {}, pixels};
+  Renderer r{
+      ctx, {},    {}, std::move(*uvs), std::move(*alpha), std::move(*image), std::move(*stats),
+      {},  pixels};
   const float eye[3] = {0.0f, 1.5f, -1.5f}, target[3] = {0.0f, 1.2f, 6.0f};
   float f[3] = {target[0] - eye[0], target[1] - eye[1], target[2] - eye[2]};
   const float fl = std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
@@ -277,17 +290,25 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   float right[3] = {f[2], 0, -f[0]};
   const float rl = std::sqrt(right[0] * right[0] + right[2] * right[2]);
   right[0] /= rl, right[2] /= rl;
-  const float up[3] = {f[1] * right[2] - f[2] * right[1], f[2] * right[0] - f[0] * right[2], f[0] * right[1] - f[1] * right[0]};
+  const float up[3] = {f[1] * right[2] - f[2] * right[1], f[2] * right[0] - f[0] * right[2],
+                       f[0] * right[1] - f[1] * right[0]};
   const float light[3] = {0.35f, 0.85f, -0.4f};
-  r.params = {{eye[0], eye[1], eye[2], 0}, {f[0], f[1], f[2], std::tan(0.5f * 1.05f)}, {right[0], right[1], right[2], 0},
-              {up[0], up[1], up[2], 0}, {light[0], light[1], light[2], 0}, c.width, c.height, 0, c.alphaSize};
+  r.params = {{eye[0], eye[1], eye[2], 0},
+              {f[0], f[1], f[2], std::tan(0.5f * 1.05f)},
+              {right[0], right[1], right[2], 0},
+              {up[0], up[1], up[2], 0},
+              {light[0], light[1], light[2], 0},
+              c.width,
+              c.height,
+              0,
+              c.alphaSize};
   vk::ComputeDispatch layout = r.dispatchFor(modes[0], 0);
   layout.spirv = lowered->spirv;
   auto pipeline = vk::ComputePipeline::create(ctx, layout);
   if (!pipeline) return pipeline.status();
   r.lowered = std::move(*pipeline);
   layout.spirv = kFoliageSpv;  // valid without the extension as long as no ray gets 0x400
-  layout.bindings.pop_back();   // no table buffer
+  layout.bindings.pop_back();  // no table buffer
   auto plainPipeline = vk::ComputePipeline::create(ctx, layout);
   if (!plainPipeline) return plainPipeline.status();
   r.plain = std::move(*plainPipeline);
@@ -325,7 +346,8 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   out.fetchesPerRayAlpha = double(modes[0].fetches) / double(modes[0].rays);
   out.fetchesPerRayOmmx = double(modes[1].fetches) / double(modes[1].rays);
   out.identical = modes[0].pixels == modes[1].pixels;
-  for (uint32_t i = 0; i < pixels; ++i) out.twoStateDiff += twoState.pixels[i] != modes[0].pixels[i];
+  for (uint32_t i = 0; i < pixels; ++i)
+    out.twoStateDiff += twoState.pixels[i] != modes[0].pixels[i];
   out.micromapBytes = micromap->size() + bake->indices.size();
   out.tableBytes = modes[1].tables.sizeBytes();
   out.textureBytes = uint64_t(c.alphaSize) * c.alphaSize;  // as an 8-bit alpha channel
@@ -337,36 +359,47 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
     std::filesystem::create_directories(c.out);
     for (const Mode* m : {&modes[0], &modes[1], &modes[2], &twoState}) {
       const std::string path = c.out + "/" + m->file;
-      if (!stbi_write_png(path.c_str(), int(c.width), int(c.height), 4, m->pixels.data(), int(c.width) * 4))
+      if (!stbi_write_png(path.c_str(), int(c.width), int(c.height), 4, m->pixels.data(),
+                          int(c.width) * 4))
         return Status::error("cannot write " + path);
     }
     std::printf("micromap: %s\n", bake->stats.summary().c_str());
   }
-  for (const auto& msg : ctx.validationMessages()) std::fprintf(stderr, "validation: %s\n", msg.c_str());
-  if (!ctx.validationMessages().empty()) return Status::error("the validation layer reported problems");
+  for (const auto& msg : ctx.validationMessages())
+    std::fprintf(stderr, "validation: %s\n", msg.c_str());
+  if (!ctx.validationMessages().empty())
+    return Status::error("the validation layer reported problems");
   return out;
 }
 
 void printTable(const Config& c, const RowResult& r) {
   const double mrays = double(r.rays) / 1e6;
-  std::printf("\n%ux%u, %u layers of %u leaf cards, micromap level %u (4-state); %llu rays per frame\n", c.width,
-              c.height, c.layers, c.cardsPerLayer, c.level, (unsigned long long)r.rays);
-  std::printf("%-14s %10s %10s %12s %12s %15s %16s\n", "mode", "ms/frame", "Mrays/s", "vs alpha", "vs opaque",
-              "candidates/ray", "alpha fetch/ray");
-  std::printf("%-14s %10.1f %10.2f %11.2fx %11.2fx %15.2f %16.2f\n", "alpha test", r.msAlpha, mrays / (r.msAlpha / 1e3),
-              1.0, r.msOpaque / r.msAlpha, r.candidatesPerRayAlpha, r.fetchesPerRayAlpha);
-  std::printf("%-14s %10.1f %10.2f %11.2fx %11.2fx %15.2f %16.2f\n", "ommx", r.msOmmx, mrays / (r.msOmmx / 1e3),
-              r.msAlpha / r.msOmmx, r.msOpaque / r.msOmmx, r.candidatesPerRayOmmx, r.fetchesPerRayOmmx);
-  std::printf("%-14s %10.1f %10.2f %11.2fx %11.2fx %15s %16s\n", "opaque floor", r.msOpaque, mrays / (r.msOpaque / 1e3),
-              r.msAlpha / r.msOpaque, 1.0, "-", "-");
+  std::printf(
+      "\n%ux%u, %u layers of %u leaf cards, micromap level %u (4-state); %llu rays per frame\n",
+      c.width, c.height, c.layers, c.cardsPerLayer, c.level, (unsigned long long)r.rays);
+  std::printf("%-14s %10s %10s %12s %12s %15s %16s\n", "mode", "ms/frame", "Mrays/s", "vs alpha",
+              "vs opaque", "candidates/ray", "alpha fetch/ray");
+  std::printf("%-14s %10.1f %10.2f %11.2fx %11.2fx %15.2f %16.2f\n", "alpha test", r.msAlpha,
+              mrays / (r.msAlpha / 1e3), 1.0, r.msOpaque / r.msAlpha, r.candidatesPerRayAlpha,
+              r.fetchesPerRayAlpha);
+  std::printf("%-14s %10.1f %10.2f %11.2fx %11.2fx %15.2f %16.2f\n", "ommx", r.msOmmx,
+              mrays / (r.msOmmx / 1e3), r.msAlpha / r.msOmmx, r.msOpaque / r.msOmmx,
+              r.candidatesPerRayOmmx, r.fetchesPerRayOmmx);
+  std::printf("%-14s %10.1f %10.2f %11.2fx %11.2fx %15s %16s\n", "opaque floor", r.msOpaque,
+              mrays / (r.msOpaque / 1e3), r.msAlpha / r.msOpaque, 1.0, "-", "-");
   std::printf("images: alpha test and ommx %s; forced 2-state changes %llu of %u pixels\n",
-              r.identical ? "IDENTICAL" : "DIFFER", (unsigned long long)r.twoStateDiff, c.width * c.height);
-  std::printf("ommx mode: %s; the driver's card BLAS has %zu triangles for the %zu card triangles\n",
-              c.split ? "split micromap geometry" : "micromap geometry non-opaque, every candidate classified",
-              r.driverTriangles, r.cardTriangles);
-  std::printf("memory: micromap %llu bytes + tables %llu bytes vs alpha texture %llu bytes (8-bit); bake %.3f s\n",
-              (unsigned long long)r.micromapBytes, (unsigned long long)r.tableBytes, (unsigned long long)r.textureBytes,
-              r.bakeSeconds);
+              r.identical ? "IDENTICAL" : "DIFFER", (unsigned long long)r.twoStateDiff,
+              c.width * c.height);
+  std::printf(
+      "ommx mode: %s; the driver's card BLAS has %zu triangles for the %zu card triangles\n",
+      c.split ? "split micromap geometry"
+              : "micromap geometry non-opaque, every candidate classified",
+      r.driverTriangles, r.cardTriangles);
+  std::printf(
+      "memory: micromap %llu bytes + tables %llu bytes vs alpha texture %llu bytes (8-bit); bake "
+      "%.3f s\n",
+      (unsigned long long)r.micromapBytes, (unsigned long long)r.tableBytes,
+      (unsigned long long)r.textureBytes, r.bakeSeconds);
 }
 
 }  // namespace
@@ -376,16 +409,26 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&] { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
-    if (a == "--benchmark") c.benchmark = true;
-    else if (a == "--width") c.width = uint32_t(std::stoul(next()));
-    else if (a == "--height") c.height = uint32_t(std::stoul(next()));
-    else if (a == "--layers") c.layers = uint32_t(std::stoul(next()));
-    else if (a == "--level") c.level = uint32_t(std::stoul(next()));
-    else if (a == "--repetitions") c.repetitions = std::max(1, std::stoi(next()));
-    else if (a == "--out") c.out = next();
-    else if (a == "--split") c.split = true;
+    if (a == "--benchmark")
+      c.benchmark = true;
+    else if (a == "--width")
+      c.width = uint32_t(std::stoul(next()));
+    else if (a == "--height")
+      c.height = uint32_t(std::stoul(next()));
+    else if (a == "--layers")
+      c.layers = uint32_t(std::stoul(next()));
+    else if (a == "--level")
+      c.level = uint32_t(std::stoul(next()));
+    else if (a == "--repetitions")
+      c.repetitions = std::max(1, std::stoi(next()));
+    else if (a == "--out")
+      c.out = next();
+    else if (a == "--split")
+      c.split = true;
     else if (a == "--help" || a == "-h") {
-      std::puts("Usage: ommx-demo [--width N] [--height N] [--layers N] [--level N] [--repetitions N] [--out DIR] [--split] [--benchmark]");
+      std::puts(
+          "Usage: ommx-demo [--width N] [--height N] [--layers N] [--level N] [--repetitions N] "
+          "[--out DIR] [--split] [--benchmark]");
       return 0;
     } else {
       return fail("unknown option '" + a + "' (see --help)");
@@ -404,8 +447,9 @@ int main(int argc, char** argv) {
   }
   // The benchmark: how the cost grows with layer depth and micromap level.
   bool allIdentical = true;
-  std::printf("\n%7s %6s %10s %10s %10s %10s %10s %12s %12s %9s\n", "layers", "level", "alpha ms", "ommx ms",
-              "opaque ms", "ommx/alpha", "ommx/opq", "cand/ray a", "cand/ray o", "identical");
+  std::printf("\n%7s %6s %10s %10s %10s %10s %10s %12s %12s %9s\n", "layers", "level", "alpha ms",
+              "ommx ms", "opaque ms", "ommx/alpha", "ommx/opq", "cand/ray a", "cand/ray o",
+              "identical");
   for (uint32_t layers : {2u, 4u, 8u})
     for (uint32_t level : {3u, 5u, 7u}) {
       Config k = c;
@@ -414,10 +458,13 @@ int main(int argc, char** argv) {
       auto row = runScene(**ctx, lowering, k, false);
       if (!row) return fail(row.message());
       allIdentical &= row->identical;
-      std::printf("%7u %6u %10.1f %10.1f %10.1f %9.2fx %9.2fx %12.2f %12.2f %9s\n", layers, level, row->msAlpha,
-                  row->msOmmx, row->msOpaque, row->msAlpha / row->msOmmx, row->msOmmx / row->msOpaque,
-                  row->candidatesPerRayAlpha, row->candidatesPerRayOmmx, row->identical ? "yes" : "NO");
+      std::printf("%7u %6u %10.1f %10.1f %10.1f %9.2fx %9.2fx %12.2f %12.2f %9s\n", layers, level,
+                  row->msAlpha, row->msOmmx, row->msOpaque, row->msAlpha / row->msOmmx,
+                  row->msOmmx / row->msOpaque, row->candidatesPerRayAlpha,
+                  row->candidatesPerRayOmmx, row->identical ? "yes" : "NO");
     }
-  std::printf("(ommx/alpha: speed-up of ommx over shader alpha testing; ommx/opq: ommx time over the opaque floor)\n");
+  std::printf(
+      "(ommx/alpha: speed-up of ommx over shader alpha testing; ommx/opq: ommx time over the "
+      "opaque floor)\n");
   return allIdentical ? 0 : 1;
 }

@@ -22,8 +22,8 @@ AlphaImage randomImage(std::mt19937& rng, uint32_t w, uint32_t h) {
 
 // Every micro-triangle decided opaque (transparent) must pass (fail) the
 // alpha test at random points, corners and edge midpoints of it.
-uint64_t contradictions(const BakeMesh& mesh, const AlphaTest& test, const BakeResult& r, std::mt19937& rng,
-                        uint64_t& checked) {
+uint64_t contradictions(const BakeMesh& mesh, const AlphaTest& test, const BakeResult& r,
+                        std::mt19937& rng, uint64_t& checked) {
   auto micromap = r.micromap();
   EXPECT_TRUE(micromap.ok()) << micromap.message();
   std::uniform_real_distribution<double> unit(0, 1);
@@ -40,7 +40,8 @@ uint64_t contradictions(const BakeMesh& mesh, const AlphaTest& test, const BakeR
     const uint64_t micro = microTriangleCount(level);
     for (uint32_t m = 0; m < micro; ++m) {
       const int64_t code = r.signedIndices[t];
-      const MicromapState state = code < 0 ? MicromapState(-1 - code) : micromap->state(uint32_t(code), m);
+      const MicromapState state =
+          code < 0 ? MicromapState(-1 - code) : micromap->state(uint32_t(code), m);
       if (state != MicromapState::kOpaque && state != MicromapState::kTransparent) continue;
       const auto v = microTriangleVertices(m, level);
       auto check = [&](double b1, double b2) {
@@ -57,7 +58,8 @@ uint64_t contradictions(const BakeMesh& mesh, const AlphaTest& test, const BakeR
       for (int s = 0; s < 4; ++s) {
         double a = unit(rng), b = unit(rng);
         if (a + b > 1) a = 1 - a, b = 1 - b;
-        check(v[0].u + a * (v[1].u - v[0].u) + b * (v[2].u - v[0].u), v[0].v + a * (v[1].v - v[0].v) + b * (v[2].v - v[0].v));
+        check(v[0].u + a * (v[1].u - v[0].u) + b * (v[2].u - v[0].u),
+              v[0].v + a * (v[1].v - v[0].v) + b * (v[2].v - v[0].v));
       }
     }
   }
@@ -70,26 +72,27 @@ TEST(Bake, ConservativeOnRandomTexturesEveryFilterAndAddressMode) {
   std::mt19937 rng(5);
   uint64_t checked = 0, unknown = 0, micro = 0;
   for (TextureFilter filter : {TextureFilter::kBilinear, TextureFilter::kNearest})
-    for (TextureAddress address : {TextureAddress::kClampToEdge, TextureAddress::kRepeat, TextureAddress::kMirroredRepeat,
-                                   TextureAddress::kClampToBorder})
-      for (AlphaCompare compare : {AlphaCompare::kGreater, AlphaCompare::kGreaterEqual, AlphaCompare::kLess,
-                                   AlphaCompare::kLessEqual}) {
+    for (TextureAddress address : {TextureAddress::kClampToEdge, TextureAddress::kRepeat,
+                                   TextureAddress::kMirroredRepeat, TextureAddress::kClampToBorder})
+      for (AlphaCompare compare : {AlphaCompare::kGreater, AlphaCompare::kGreaterEqual,
+                                   AlphaCompare::kLess, AlphaCompare::kLessEqual}) {
         const AlphaImage image = randomImage(rng, 4 + rng() % 13, 4 + rng() % 13);
         // UV layouts: inside [0,1], far outside, tiny, degenerate (a line and
         // a point), mirrored (clockwise), huge.
-        std::vector<float> uvs = {0.1f, 0.1f, 0.9f, 0.2f, 0.3f, 0.8f,      // plain
-                                  -1.3f, 0.4f, 2.2f, -0.7f, 0.5f, 1.9f,    // outside [0,1]
-                                  0.5f, 0.5f, 0.5001f, 0.5f, 0.5f, 0.5001f,  // tiny
-                                  0.2f, 0.2f, 0.8f, 0.8f, 0.5f, 0.5f,      // degenerate: a line
-                                  0.3f, 0.6f, 0.3f, 0.6f, 0.3f, 0.6f,      // degenerate: a point
-                                  0.9f, 0.1f, 0.1f, 0.1f, 0.5f, 0.9f,      // mirrored winding
-                                  -3.0f, -3.0f, 4.0f, -3.0f, -3.0f, 4.0f};  // huge
+        std::vector<float> uvs = {0.1f,  0.1f,  0.9f,    0.2f,  0.3f,  0.8f,     // plain
+                                  -1.3f, 0.4f,  2.2f,    -0.7f, 0.5f,  1.9f,     // outside [0,1]
+                                  0.5f,  0.5f,  0.5001f, 0.5f,  0.5f,  0.5001f,  // tiny
+                                  0.2f,  0.2f,  0.8f,    0.8f,  0.5f,  0.5f,  // degenerate: a line
+                                  0.3f,  0.6f,  0.3f,    0.6f,  0.3f,  0.6f,  // degenerate: a point
+                                  0.9f,  0.1f,  0.1f,    0.1f,  0.5f,  0.9f,  // mirrored winding
+                                  -3.0f, -3.0f, 4.0f,    -3.0f, -3.0f, 4.0f};  // huge
         std::uniform_real_distribution<float> wide(-1.5f, 2.5f);
         for (int k = 0; k < 6 * 4; ++k) uvs.push_back(wide(rng));
         AlphaTest test;
         test.filter = filter;
         test.addressU = address;
-        test.addressV = address == TextureAddress::kRepeat ? TextureAddress::kMirroredRepeat : address;
+        test.addressV =
+            address == TextureAddress::kRepeat ? TextureAddress::kMirroredRepeat : address;
         test.compare = compare;
         test.cutoff = 0.3f + 0.4f * std::uniform_real_distribution<float>(0, 1)(rng);
         test.border = 0.75f;
@@ -100,7 +103,8 @@ TEST(Bake, ConservativeOnRandomTexturesEveryFilterAndAddressMode) {
         auto r = bakeOpacityMicromap(mesh, test, options);
         ASSERT_TRUE(r.ok()) << r.message();
         EXPECT_EQ(contradictions(mesh, test, *r, rng, checked), 0u)
-            << "filter " << int(filter) << " address " << int(address) << " compare " << int(compare);
+            << "filter " << int(filter) << " address " << int(address) << " compare "
+            << int(compare);
         unknown += r->stats.perState[2] + r->stats.perState[3];
         micro += r->stats.microTriangles;
       }
@@ -117,7 +121,8 @@ TEST(Bake, UniformTexturesBecomeSpecialIndices) {
     ASSERT_TRUE(r.ok()) << r.message();
     EXPECT_EQ(r->stats.specialTriangles, 2u);
     EXPECT_TRUE(r->triangles.empty());
-    for (int64_t i : r->signedIndices) EXPECT_EQ(i, img == &opaque ? -2 : -1);  // FULLY_OPAQUE / FULLY_TRANSPARENT
+    for (int64_t i : r->signedIndices)
+      EXPECT_EQ(i, img == &opaque ? -2 : -1);  // FULLY_OPAQUE / FULLY_TRANSPARENT
     EXPECT_EQ(r->indexType, kIndexTypeUint8);
     EXPECT_EQ(r->indices[0], img == &opaque ? 0xFE : 0xFF);
   }
@@ -135,7 +140,8 @@ TEST(Bake, TwoStateResolvesUnknownsByTheRule) {
   ASSERT_TRUE(r4.ok());
   ASSERT_GT(r4->stats.perState[2] + r4->stats.perState[3], 0u) << "the case needs unknowns";
   auto m4 = r4->micromap();
-  for (UnknownResolution rule : {UnknownResolution::kOpaque, UnknownResolution::kTransparent, UnknownResolution::kMajority}) {
+  for (UnknownResolution rule : {UnknownResolution::kOpaque, UnknownResolution::kTransparent,
+                                 UnknownResolution::kMajority}) {
     BakeOptions two = four;
     two.format = kFormat2State;
     two.resolve2State = rule;
@@ -152,7 +158,8 @@ TEST(Bake, TwoStateResolvesUnknownsByTheRule) {
       } else if (rule == UnknownResolution::kTransparent) {
         EXPECT_EQ(s2, MicromapState::kTransparent);
       } else {  // majority: the side the unknown leaned to
-        EXPECT_EQ(s2, s4 == MicromapState::kUnknownOpaque ? MicromapState::kOpaque : MicromapState::kTransparent);
+        EXPECT_EQ(s2, s4 == MicromapState::kUnknownOpaque ? MicromapState::kOpaque
+                                                          : MicromapState::kTransparent);
       }
     }
   }
@@ -164,8 +171,9 @@ TEST(Bake, DeduplicatesUvsAndStates) {
   // Triangle 1 repeats triangle 0's UVs; triangle 2 is a copy shifted by a
   // whole texture period under repeat addressing (same states, other UVs;
   // dyadic UVs so the shift is exact in float).
-  const std::vector<float> uvs = {0.125f, 0.125f, 0.875f, 0.25f, 0.375f, 0.75f, 0.125f, 0.125f, 0.875f, 0.25f,
-                                  0.375f, 0.75f, 1.125f, 0.125f, 1.875f, 0.25f, 1.375f, 0.75f};
+  const std::vector<float> uvs = {0.125f, 0.125f, 0.875f, 0.25f, 0.375f, 0.75f,
+                                  0.125f, 0.125f, 0.875f, 0.25f, 0.375f, 0.75f,
+                                  1.125f, 0.125f, 1.875f, 0.25f, 1.375f, 0.75f};
   AlphaTest test;
   test.filter = TextureFilter::kNearest;
   test.addressU = test.addressV = TextureAddress::kRepeat;
@@ -203,7 +211,8 @@ TEST(Bake, AutomaticLevelsAndBudget) {
   o.memoryBudget = 1;
   auto impossible = bakeOpacityMicromap(mesh, AlphaTest{}, o);
   ASSERT_FALSE(impossible.ok());
-  EXPECT_NE(impossible.message().find("memory budget of 1 bytes"), std::string::npos) << impossible.message();
+  EXPECT_NE(impossible.message().find("memory budget of 1 bytes"), std::string::npos)
+      << impossible.message();
 }
 
 TEST(Bake, ReportsProgressAndCancels) {
@@ -240,12 +249,16 @@ TEST(Bake, RejectsBadInput) {
   BakeMesh ok{uvs, {}, {}, std::span(&image, 1)};
   AlphaTest mip;
   mip.mipLevel = 2;
-  EXPECT_NE(bakeOpacityMicromap(ok, mip, {}).message().find("samples mip level 2 but the texture has 1 levels"),
+  EXPECT_NE(bakeOpacityMicromap(ok, mip, {})
+                .message()
+                .find("samples mip level 2 but the texture has 1 levels"),
             std::string::npos);
   BakeOptions deep;
   deep.subdivisionLevel = 13;
-  EXPECT_NE(bakeOpacityMicromap(ok, AlphaTest{}, deep).message().find("level 13"), std::string::npos);
+  EXPECT_NE(bakeOpacityMicromap(ok, AlphaTest{}, deep).message().find("level 13"),
+            std::string::npos);
   const std::vector<float> nan = {0, 0, 1, 0, 0, std::nanf("")};
   BakeMesh nanMesh{nan, {}, {}, std::span(&image, 1)};
-  EXPECT_EQ(bakeOpacityMicromap(nanMesh, AlphaTest{}, {}).message(), "bake: UV of vertex 2 is not finite");
+  EXPECT_EQ(bakeOpacityMicromap(nanMesh, AlphaTest{}, {}).message(),
+            "bake: UV of vertex 2 is not finite");
 }

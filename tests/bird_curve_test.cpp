@@ -31,7 +31,8 @@ std::vector<Vector> loadVectors() {
     Vector v{};
     v.line = line;
     ss >> std::dec >> v.level >> std::hex >> v.uBits >> v.vBits >> std::dec >> v.index;
-    if (!ss) ADD_FAILURE() << "bird_curve_vectors.txt:" << line << ": cannot parse '" << text << "'";
+    if (!ss)
+      ADD_FAILURE() << "bird_curve_vectors.txt:" << line << ": cannot parse '" << text << "'";
     out.push_back(v);
   }
   return out;
@@ -95,7 +96,8 @@ TEST(BirdCurve, MicroTrianglesTileTheBaseTriangle) {
       ASSERT_LE(c.iu + c.iv + (c.upright ? 0u : 1u), n - 1) << "level " << level << " index " << i;
       ASSERT_TRUE(cells.insert({c.iu, c.iv, c.upright}).second) << "duplicate cell, index " << i;
       const auto v = microTriangleVertices(c, level);
-      const double a2 = (v[1].u - v[0].u) * (v[2].v - v[0].v) - (v[2].u - v[0].u) * (v[1].v - v[0].v);
+      const double a2 =
+          (v[1].u - v[0].u) * (v[2].v - v[0].v) - (v[2].u - v[0].u) * (v[1].v - v[0].v);
       ASSERT_GT(a2, 0) << "not counter-clockwise, index " << i;
       area += a2 / 2;
       for (int e = 0; e < 3; ++e) {

@@ -5,10 +5,10 @@
 #define TINYGLTF_NO_INCLUDE_STB_IMAGE
 #define TINYGLTF_NO_INCLUDE_STB_IMAGE_WRITE
 #include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 #include <stb_image.h>
 #include <stb_image_write.h>
 #include <tiny_gltf.h>
+#include <nlohmann/json.hpp>
 
 #include <cmath>
 #include <cstdlib>
@@ -64,14 +64,27 @@ fs::path writeAsset(const fs::path& dir) {
         {{"buffer", 0}, {"byteOffset", posBytes}, {"byteLength", uvBytes}},
         {{"buffer", 0}, {"byteOffset", posBytes + uvBytes}, {"byteLength", idxBytes}}}},
       {"accessors",
-       {{{"bufferView", 0}, {"componentType", 5126}, {"count", 121}, {"type", "VEC3"}, {"min", {0, 0, 0}}, {"max", {1, 1, 0}}},
+       {{{"bufferView", 0},
+         {"componentType", 5126},
+         {"count", 121},
+         {"type", "VEC3"},
+         {"min", {0, 0, 0}},
+         {"max", {1, 1, 0}}},
         {{"bufferView", 1}, {"componentType", 5126}, {"count", 121}, {"type", "VEC2"}},
         {{"bufferView", 2}, {"componentType", 5123}, {"count", 600}, {"type", "SCALAR"}}}},
       {"images", {{{"uri", "leaf.png"}}}},
-      {"samplers", {{{"magFilter", 9729}, {"minFilter", 9729}, {"wrapS", 33071}, {"wrapT", 33071}}}},
+      {"samplers",
+       {{{"magFilter", 9729}, {"minFilter", 9729}, {"wrapS", 33071}, {"wrapT", 33071}}}},
       {"textures", {{{"source", 0}, {"sampler", 0}}}},
-      {"materials", {{{"alphaMode", "MASK"}, {"alphaCutoff", 0.5}, {"pbrMetallicRoughness", {{"baseColorTexture", {{"index", 0}}}}}}}},
-      {"meshes", {{{"primitives", {{{"attributes", {{"POSITION", 0}, {"TEXCOORD_0", 1}}}, {"indices", 2}, {"material", 0}}}}}}}};
+      {"materials",
+       {{{"alphaMode", "MASK"},
+         {"alphaCutoff", 0.5},
+         {"pbrMetallicRoughness", {{"baseColorTexture", {{"index", 0}}}}}}}},
+      {"meshes",
+       {{{"primitives",
+          {{{"attributes", {{"POSITION", 0}, {"TEXCOORD_0", 1}}},
+            {"indices", 2},
+            {"material", 0}}}}}}}};
   std::ofstream(dir / "leaf.gltf") << j.dump(1);
   return dir / "leaf.gltf";
 }
@@ -83,7 +96,8 @@ void expectSameMicromaps(const GltfMicromaps& a, const BakeResult& bake) {
   auto direct = bake.micromap();
   ASSERT_TRUE(direct.ok());
   ASSERT_EQ(m.triangleCount(), direct->triangleCount());
-  EXPECT_TRUE(std::equal(m.data().begin(), m.data().end(), direct->data().begin(), direct->data().end()));
+  EXPECT_TRUE(
+      std::equal(m.data().begin(), m.data().end(), direct->data().begin(), direct->data().end()));
   EXPECT_EQ(a.primitives[0].indices, bake.signedIndices);
 }
 
@@ -96,7 +110,8 @@ TEST(Gltf, BakeWriteReadRoundTrip) {
   ASSERT_TRUE(model.ok()) << model.message();
   // Bake as ommx-bake would: alpha from the image, glTF's >= cutoff, clamp, bilinear.
   const tinygltf::Image& img = model->images[0];
-  AlphaImage alpha = AlphaImage::fromUnorm8(uint32_t(img.width), uint32_t(img.height), img.image, 4, 3);
+  AlphaImage alpha =
+      AlphaImage::fromUnorm8(uint32_t(img.width), uint32_t(img.height), img.image, 4, 3);
   std::vector<float> uvs(242);
   const auto& uvView = model->bufferViews[1];
   std::memcpy(uvs.data(), model->buffers[0].data.data() + uvView.byteOffset, uvs.size() * 4);
@@ -132,8 +147,9 @@ TEST(Gltf, BakeWriteReadRoundTrip) {
   }
 
   // The command-line baker writes the same micromap.
-  const std::string cmd = std::string(OMMX_BAKE_TOOL) + " " + asset.string() + " -o " + (dir / "cli.gltf").string() +
-                          " --level 4 --quiet --debug-png " + (dir / "debug_").string();
+  const std::string cmd = std::string(OMMX_BAKE_TOOL) + " " + asset.string() + " -o " +
+                          (dir / "cli.gltf").string() + " --level 4 --quiet --debug-png " +
+                          (dir / "debug_").string();
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   auto cli = loadGltf((dir / "cli.gltf").string());
   ASSERT_TRUE(cli.ok()) << cli.message();
@@ -167,30 +183,69 @@ TEST(Gltf, MalformedExtensionsNameThePath) {
     EXPECT_NE(r.message().find(fragment), std::string::npos) << r.message();
   };
   using tinygltf::Value;
-  auto rootMap = [](tinygltf::Model& m) -> Value::Object { return m.extensions[kGltfExtension].Get("micromaps").Get(0).Get<Value::Object>(); };
+  auto rootMap = [](tinygltf::Model& m) -> Value::Object {
+    return m.extensions[kGltfExtension].Get("micromaps").Get(0).Get<Value::Object>();
+  };
   auto setRootMap = [](tinygltf::Model& m, Value::Object o) {
     Value::Object root = m.extensions[kGltfExtension].Get<Value::Object>();
     root["micromaps"] = Value(Value::Array{Value(o)});
     m.extensions[kGltfExtension] = Value(root);
   };
-  expectError([&](tinygltf::Model& m) { auto o = rootMap(m); o.erase("usageLevels"); setRootMap(m, o); },
-              "extensions.EXT_mesh_opacity_micromap.micromaps[0]: missing \"usageLevels\"");
-  expectError([&](tinygltf::Model& m) { auto o = rootMap(m); o["triangles"] = Value(99); setRootMap(m, o); },
-              "extensions.EXT_mesh_opacity_micromap.micromaps[0].triangles: bufferView 99 does not exist");
-  expectError([&](tinygltf::Model& m) { auto o = rootMap(m); o["usageFormats"] = Value(Value::Array{Value(3)}); setRootMap(m, o); },
-              "micromaps[0]: usageCounts[0]: unknown format 3");
-  expectError([&](tinygltf::Model& m) { auto o = rootMap(m); o["usageCounts"] = Value(Value::Array{Value(1000)}); setRootMap(m, o); },
-              "micromaps[0].triangles: ");
+  expectError(
+      [&](tinygltf::Model& m) {
+        auto o = rootMap(m);
+        o.erase("usageLevels");
+        setRootMap(m, o);
+      },
+      "extensions.EXT_mesh_opacity_micromap.micromaps[0]: missing \"usageLevels\"");
+  expectError(
+      [&](tinygltf::Model& m) {
+        auto o = rootMap(m);
+        o["triangles"] = Value(99);
+        setRootMap(m, o);
+      },
+      "extensions.EXT_mesh_opacity_micromap.micromaps[0].triangles: bufferView 99 does not exist");
+  expectError(
+      [&](tinygltf::Model& m) {
+        auto o = rootMap(m);
+        o["usageFormats"] = Value(Value::Array{Value(3)});
+        setRootMap(m, o);
+      },
+      "micromaps[0]: usageCounts[0]: unknown format 3");
+  expectError(
+      [&](tinygltf::Model& m) {
+        auto o = rootMap(m);
+        o["usageCounts"] = Value(Value::Array{Value(1000)});
+        setRootMap(m, o);
+      },
+      "micromaps[0].triangles: ");
   auto prim = [](tinygltf::Model& m) -> Value::Object {
     return m.meshes[0].primitives[0].extensions[kGltfExtension].Get<Value::Object>();
   };
-  expectError([&](tinygltf::Model& m) { auto p = prim(m); p["micromap"] = Value(4); m.meshes[0].primitives[0].extensions[kGltfExtension] = Value(p); },
-              "meshes[0].primitives[0].extensions.EXT_mesh_opacity_micromap.micromap: 4 does not exist");
-  expectError([&](tinygltf::Model& m) { auto p = prim(m); p["micromapBaseTriangle"] = Value(100000); m.meshes[0].primitives[0].extensions[kGltfExtension] = Value(p); },
-              "micromapIndices[0]: ");
-  expectError([&](tinygltf::Model& m) { m.accessors.back().count = 7; }, "micromapIndices: 7 indices for a primitive of 200 triangles");
-  expectError([&](tinygltf::Model& m) { m.accessors.back().componentType = TINYGLTF_COMPONENT_TYPE_FLOAT; },
-              "micromapIndices: componentType 5126 is not an 8-, 16- or 32-bit integer");
-  expectError([&](tinygltf::Model& m) { auto p = prim(m); p.erase("micromapIndices"); m.meshes[0].primitives[0].extensions[kGltfExtension] = Value(p); },
-              "missing \"micromapIndices\"");
+  expectError(
+      [&](tinygltf::Model& m) {
+        auto p = prim(m);
+        p["micromap"] = Value(4);
+        m.meshes[0].primitives[0].extensions[kGltfExtension] = Value(p);
+      },
+      "meshes[0].primitives[0].extensions.EXT_mesh_opacity_micromap.micromap: 4 does not exist");
+  expectError(
+      [&](tinygltf::Model& m) {
+        auto p = prim(m);
+        p["micromapBaseTriangle"] = Value(100000);
+        m.meshes[0].primitives[0].extensions[kGltfExtension] = Value(p);
+      },
+      "micromapIndices[0]: ");
+  expectError([&](tinygltf::Model& m) { m.accessors.back().count = 7; },
+              "micromapIndices: 7 indices for a primitive of 200 triangles");
+  expectError(
+      [&](tinygltf::Model& m) { m.accessors.back().componentType = TINYGLTF_COMPONENT_TYPE_FLOAT; },
+      "micromapIndices: componentType 5126 is not an 8-, 16- or 32-bit integer");
+  expectError(
+      [&](tinygltf::Model& m) {
+        auto p = prim(m);
+        p.erase("micromapIndices");
+        m.meshes[0].primitives[0].extensions[kGltfExtension] = Value(p);
+      },
+      "missing \"micromapIndices\"");
 }

@@ -2,8 +2,8 @@
 // million generated inputs, lavapipe running glsl/ommx/micromap.glsl must
 // produce exactly what the C++ functions produce.
 #include <bit>
-#include <cstdint>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <random>
 
@@ -38,9 +38,12 @@ void pickBarycentrics(std::mt19937& rng, uint32_t level, float& u, float& v) {
   auto lattice = [&] {
     float x = float(rng() % ((1u << level) + 1)) / n;
     switch (rng() % 3) {
-      case 0: return x;
-      case 1: return std::nextafter(x, 2.0f);
-      default: return std::nextafter(x, -1.0f);
+      case 0:
+        return x;
+      case 1:
+        return std::nextafter(x, 2.0f);
+      default:
+        return std::nextafter(x, -1.0f);
     }
   };
   switch (rng() % 6) {
@@ -64,8 +67,8 @@ void pickBarycentrics(std::mt19937& rng, uint32_t level, float& u, float& v) {
       break;
     }
     default: {  // extremes
-      const float specials[] = {0.0f, -0.0f, 1.0f, 1e-30f, -1e-30f, 0.99999994f, 1.0000001f,
-                                2.0f, -1.0f, INFINITY, -INFINITY, 0.5f};
+      const float specials[] = {0.0f,       -0.0f, 1.0f,  1e-30f,   -1e-30f,   0.99999994f,
+                                1.0000001f, 2.0f,  -1.0f, INFINITY, -INFINITY, 0.5f};
       u = specials[rng() % std::size(specials)];
       v = specials[rng() % std::size(specials)];
       break;
@@ -84,9 +87,15 @@ Input makeInput(std::mt19937& rng, uint32_t i) {
   const uint32_t types[] = {kIndexTypeNone, kIndexTypeUint8, kIndexTypeUint16, kIndexTypeUint32};
   x.indexType = types[rng() % 4];
   switch (rng() % 3) {
-    case 0: x.rawIndex = 0xFFFFFFFFu - rng() % 6; break;
-    case 1: x.rawIndex = (rng() % 2 ? 0xFFFFu : 0xFFu) - rng() % 6; break;
-    default: x.rawIndex = rng(); break;
+    case 0:
+      x.rawIndex = 0xFFFFFFFFu - rng() % 6;
+      break;
+    case 1:
+      x.rawIndex = (rng() % 2 ? 0xFFFFu : 0xFFu) - rng() % 6;
+      break;
+    default:
+      x.rawIndex = rng();
+      break;
   }
   // Every flag combination of semantics.md section 4 is covered by cycling
   // through all 2^6 instance-flag and 2^11 ray-flag patterns, independently.
@@ -141,11 +150,11 @@ TEST_F(GpuTest, GlslModuleEqualsCppCoreOnAMillionInputs) {
     ruleCombos += 1;
     if (std::memcmp(&e, &o[i], sizeof e) != 0) {
       ++mismatches;
-      ADD_FAILURE() << "input " << i << ": level " << x.level << " u " << std::bit_cast<uint32_t>(x.u)
-                    << " v " << std::bit_cast<uint32_t>(x.v) << " -> GLSL {" << o[i].birdIndex << ", "
-                    << o[i].decodedState << ", " << o[i].special << ", " << o[i].outcomes
-                    << "} C++ {" << e.birdIndex << ", " << e.decodedState << ", " << e.special
-                    << ", " << e.outcomes << "}";
+      ADD_FAILURE() << "input " << i << ": level " << x.level << " u "
+                    << std::bit_cast<uint32_t>(x.u) << " v " << std::bit_cast<uint32_t>(x.v)
+                    << " -> GLSL {" << o[i].birdIndex << ", " << o[i].decodedState << ", "
+                    << o[i].special << ", " << o[i].outcomes << "} C++ {" << e.birdIndex << ", "
+                    << e.decodedState << ", " << e.special << ", " << e.outcomes << "}";
     }
   }
   EXPECT_EQ(mismatches, 0u);

@@ -8,9 +8,9 @@
 #include <random>
 
 #include "gpu_fixture.h"
+#include "kHandLookupSpv.h"
 #include "kOmmShapeConst2StateCullNoOpaqueSpv.h"
 #include "kOmmShapeConstOpaque2StateSpv.h"
-#include "kHandLookupSpv.h"
 #include "kOmmShapeSpv.h"
 #include "kOmmShapeStructuredSpv.h"
 #include "omm_harness.h"
@@ -21,7 +21,8 @@ using namespace ommx;
 
 namespace {
 
-std::vector<uint32_t> lower(std::span<const uint32_t> spirv, MicromapSemantics semantics = MicromapSemantics::kAuto) {
+std::vector<uint32_t> lower(std::span<const uint32_t> spirv,
+                            MicromapSemantics semantics = MicromapSemantics::kAuto) {
   LoweringOptions o;
   o.semantics = semantics;
   o.tableSet = 1;
@@ -68,7 +69,8 @@ void expectAllMatch(const OmmReport& r) {
 // opaque and non-opaque geometry, 2- and 4-state micromaps at levels 0..8,
 // times every legal combination of the opacity ray flags with 0x400 and
 // TerminateOnFirstHit.
-std::vector<OmmTarget> flagMatrixTargets(const std::vector<Micromap>& micromaps, uint32_t pointLimit) {
+std::vector<OmmTarget> flagMatrixTargets(const std::vector<Micromap>& micromaps,
+                                         uint32_t pointLimit) {
   std::vector<OmmTarget> targets;
   for (const Micromap& m : micromaps)
     for (uint32_t inst = 0; inst < 16; ++inst)
@@ -79,7 +81,8 @@ std::vector<OmmTarget> flagMatrixTargets(const std::vector<Micromap>& micromaps,
         TrianglesOpacityMicromap b;
         b.micromap = &m;
         t.geometry.opacityMicromap = b;
-        t.instanceFlags = ((inst & 1) ? uint32_t(kInstanceForceOpaque) : 0u) | ((inst & 2) ? uint32_t(kInstanceForceNoOpaque) : 0u) |
+        t.instanceFlags = ((inst & 1) ? uint32_t(kInstanceForceOpaque) : 0u) |
+                          ((inst & 2) ? uint32_t(kInstanceForceNoOpaque) : 0u) |
                           ((inst & 4) ? uint32_t(kInstanceForceOpacityMicromap2State) : 0u) |
                           ((inst & 8) ? uint32_t(kInstanceDisableOpacityMicromaps) : 0u);
         t.buildFlags = kBuildAllowDisableOpacityMicromaps;
@@ -97,7 +100,8 @@ TEST_F(GpuLowering, EveryFlagCombinationAtLevels0To8) {
   std::mt19937 rng(11);
   std::vector<Micromap> micromaps;
   for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)})
-    for (uint32_t level = 0; level <= 8; ++level) micromaps.push_back(randomMicromap(rng, level, format));
+    for (uint32_t level = 0; level <= 8; ++level)
+      micromaps.push_back(randomMicromap(rng, level, format));
   const auto shader = lower(kOmmShapeSpv);
   OmmRun run;
   run.rayFlags = allRayFlagCombinations();
@@ -106,7 +110,8 @@ TEST_F(GpuLowering, EveryFlagCombinationAtLevels0To8) {
 
 TEST_F(GpuLowering, StructuredProgramBehavesLikeTheSimpleShape) {
   std::mt19937 rng(12);
-  std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State), randomMicromap(rng, 2, kFormat2State)};
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State),
+                                     randomMicromap(rng, 2, kFormat2State)};
   const auto shader = lower(kOmmShapeStructuredSpv);
   OmmRun run;
   run.rayFlags = allRayFlagCombinations();
@@ -115,7 +120,8 @@ TEST_F(GpuLowering, StructuredProgramBehavesLikeTheSimpleShape) {
 
 TEST_F(GpuLowering, ConstantFlagsFoldedByGlslang) {
   std::mt19937 rng(13);
-  std::vector<Micromap> micromaps = {randomMicromap(rng, 4, kFormat4State), randomMicromap(rng, 3, kFormat2State)};
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 4, kFormat4State),
+                                     randomMicromap(rng, 3, kFormat2State)};
   const auto targets = flagMatrixTargets(micromaps, 64);
   OmmRun run;
   run.rayFlags = {0x401};  // gl_RayFlagsOpaqueEXT | gl_RayFlagsForceOpacityMicromap2StateEXT
@@ -144,8 +150,11 @@ TEST_F(GpuLowering, SpecialIndicesIndexTypesAndBaseTriangle) {
     uint32_t base;
   };
   std::vector<IndexCase> cases;
-  for (uint32_t type : {uint32_t(kIndexTypeUint8), uint32_t(kIndexTypeUint16), uint32_t(kIndexTypeUint32)}) {
-    const uint32_t all = type == kIndexTypeUint8 ? 0xFFu : type == kIndexTypeUint16 ? 0xFFFFu : 0xFFFFFFFFu;
+  for (uint32_t type :
+       {uint32_t(kIndexTypeUint8), uint32_t(kIndexTypeUint16), uint32_t(kIndexTypeUint32)}) {
+    const uint32_t all = type == kIndexTypeUint8    ? 0xFFu
+                         : type == kIndexTypeUint16 ? 0xFFFFu
+                                                    : 0xFFFFFFFFu;
     for (uint32_t s = 0; s < 4; ++s) {
       cases.push_back({type, all - s, false, 0});
       cases.push_back({type, all - s, true, 0});
@@ -157,7 +166,8 @@ TEST_F(GpuLowering, SpecialIndicesIndexTypesAndBaseTriangle) {
   std::vector<std::vector<uint8_t>> indexData(cases.size());
   std::vector<OmmTarget> targets;
   for (size_t c = 0; c < cases.size(); ++c)
-    for (uint32_t inst : {0u, uint32_t(kInstanceForceOpacityMicromap2State), uint32_t(kInstanceForceOpaque)}) {
+    for (uint32_t inst :
+         {0u, uint32_t(kInstanceForceOpacityMicromap2State), uint32_t(kInstanceForceOpaque)}) {
       indexData[c].resize(8);
       std::memcpy(indexData[c].data(), &cases[c].raw, 4);
       OmmTarget t;
@@ -221,7 +231,8 @@ std::vector<OmmTarget> khrTargets(const std::vector<Micromap>& micromaps) {
 // to the geometry's opacity flags.
 TEST_F(GpuLowering, KhrSpecConstantSwitchesMicromapsAtPipelineCreation) {
   std::mt19937 rng(21);
-  std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State), randomMicromap(rng, 2, kFormat2State)};
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State),
+                                     randomMicromap(rng, 2, kFormat2State)};
   const auto shader = compileAndLower("omm_shape_khr_spec.comp");
   OmmRun on;
   on.rayFlags = allRayFlagCombinations();
@@ -243,9 +254,11 @@ TEST_F(GpuLowering, KhrConstantTrueAndFalse) {
   OmmRun run;
   run.rayFlags = allRayFlagCombinations();
   run.micromapsEnabled = true;
-  expectAllMatch(runOmmShape(ctx(), compileAndLower("omm_shape_khr_true.comp"), khrTargets(micromaps), run));
+  expectAllMatch(
+      runOmmShape(ctx(), compileAndLower("omm_shape_khr_true.comp"), khrTargets(micromaps), run));
   run.micromapsEnabled = false;
-  expectAllMatch(runOmmShape(ctx(), compileAndLower("omm_shape_khr_false.comp"), khrTargets(micromaps), run));
+  expectAllMatch(
+      runOmmShape(ctx(), compileAndLower("omm_shape_khr_false.comp"), khrTargets(micromaps), run));
 }
 
 TEST_F(GpuLowering, ForcedKhrModeWithoutExecutionModeDisablesMicromaps) {
@@ -254,7 +267,8 @@ TEST_F(GpuLowering, ForcedKhrModeWithoutExecutionModeDisablesMicromaps) {
   OmmRun run;
   run.rayFlags = allRayFlagCombinations();
   run.micromapsEnabled = false;
-  expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeSpv, MicromapSemantics::kKhr), khrTargets(micromaps), run));
+  expectAllMatch(
+      runOmmShape(ctx(), lower(kOmmShapeSpv, MicromapSemantics::kKhr), khrTargets(micromaps), run));
 }
 
 // Levels 9..12 (the conformance suite probes up to 15): every micro-triangle
@@ -302,7 +316,8 @@ TEST_F(GpuLowering, HighLevelsEveryMicroTriangle) {
 // reports for each candidate is the micromap's state at the hit.
 TEST_F(GpuLowering, HandWrittenShaderReadsCandidateStates) {
   std::mt19937 rng(41);
-  std::vector<Micromap> micromaps = {randomMicromap(rng, 4, kFormat4State), randomMicromap(rng, 3, kFormat2State)};
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 4, kFormat4State),
+                                     randomMicromap(rng, 3, kFormat2State)};
   std::vector<OmmTarget> targets;
   for (const Micromap& m : micromaps) {
     OmmTarget t;
@@ -320,9 +335,10 @@ TEST_F(GpuLowering, HandWrittenShaderReadsCandidateStates) {
   std::vector<uint32_t> expected;
   for (const auto& t : targets)
     for (const auto& p : t.points)
-      expected.push_back(t.geometry.opacityMicromap
-                             ? 1u + uint32_t(t.geometry.opacityMicromap->micromap->stateAt(0, p[0], p[1]))
-                             : 0u);
+      expected.push_back(
+          t.geometry.opacityMicromap
+              ? 1u + uint32_t(t.geometry.opacityMicromap->micromap->stateAt(0, p[0], p[1]))
+              : 0u);
   std::vector<uint32_t> got;
   OmmReport r = runOmmShape(ctx(), std::span<const uint32_t>(kHandLookupSpv), targets, run, &got);
   ASSERT_TRUE(r.error.empty()) << r.error;

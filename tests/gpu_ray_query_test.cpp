@@ -52,14 +52,16 @@ TEST_F(GpuTest, RayQueriesFindTheGeometry) {
     // Every 4th ray skips the non-opaque card with CullNoOpaque.
     if (i % 4 == 3) rays[i].flags = 0x80;
   }
-  auto rayBuf = ctx().createBuffer(rays.data(), rays.size() * sizeof(Ray), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto rayBuf = ctx().createBuffer(rays.data(), rays.size() * sizeof(Ray),
+                                   VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto hitBuf = ctx().createBuffer(kRays * sizeof(Hit), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   ASSERT_TRUE(rayBuf.ok() && hitBuf.ok());
   ComputeDispatch d;
   d.spirv = kRayQuerySmokeSpv;
-  d.bindings = {{0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, tlas->handle()},
-                {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, rayBuf->handle()},
-                {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, hitBuf->handle()}};
+  d.bindings = {
+      {0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, tlas->handle()},
+      {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, rayBuf->handle()},
+      {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, hitBuf->handle()}};
   d.pushConstants.resize(4);
   std::memcpy(d.pushConstants.data(), &kRays, 4);
   d.groupCountX = kRays / 64;

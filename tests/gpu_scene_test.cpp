@@ -3,10 +3,10 @@
 // instances with transforms and flags, several geometries per BLAS, shared
 // micromaps, AABBs, rays with random flags).
 #include <cmath>
-#include <map>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
 #include <random>
 
 #include "gpu_fixture.h"
@@ -24,8 +24,8 @@ struct Tally {
   size_t aabbs = 0, committedTriangles = 0, committedAabbs = 0, ambiguous = 0;
 };
 
-void expectConforms(vk::Context& ctx, const Scene& scene, const std::string& name, size_t* checked = nullptr,
-                    Tally* tally = nullptr) {
+void expectConforms(vk::Context& ctx, const Scene& scene, const std::string& name,
+                    size_t* checked = nullptr, Tally* tally = nullptr) {
   if (tally)
     for (const SceneRay& ray : scene.rays) {
       const ReferenceRay ref = traceReference(scene, ray);
@@ -88,14 +88,17 @@ Scene randomScene(uint32_t seed, bool khr, bool enable, bool split = false) {
         const float sx = 0.5f + unit(rng) * 2, sy = 0.5f + unit(rng) * 2;
         const bool flip = rng() % 2;
         geo.vertices.push_back({x, y, z});
-        geo.vertices.push_back(flip ? std::array<float, 3>{x, y + sy, z} : std::array<float, 3>{x + sx, y, z});
-        geo.vertices.push_back(flip ? std::array<float, 3>{x + sx, y, z} : std::array<float, 3>{x, y + sy, z});
+        geo.vertices.push_back(flip ? std::array<float, 3>{x, y + sy, z}
+                                    : std::array<float, 3>{x + sx, y, z});
+        geo.vertices.push_back(flip ? std::array<float, 3>{x + sx, y, z}
+                                    : std::array<float, 3>{x, y + sy, z});
       }
       if (rng() % 4 != 0) {
         SceneMicromapBinding mb;
         const int which = int(rng() % 4);  // 3: a null micromap with special indices only
         mb.micromap = which == 3 ? -1 : which;
-        const uint32_t types[] = {kIndexTypeUint8, kIndexTypeUint16, kIndexTypeUint32, kIndexTypeNone};
+        const uint32_t types[] = {kIndexTypeUint8, kIndexTypeUint16, kIndexTypeUint32,
+                                  kIndexTypeNone};
         mb.indexType = which == 3 ? kIndexTypeUint16 : types[rng() % 4];
         const uint32_t available = which == 3 ? 0 : s.micromaps[size_t(which)].triangleCount();
         if (mb.indexType == kIndexTypeNone) {
@@ -135,10 +138,12 @@ Scene randomScene(uint32_t seed, bool khr, bool enable, bool split = false) {
     SceneInstance inst;
     inst.blas = i % 5;
     const float a = unit(rng) * 6.2831853f, c = std::cos(a), sn = std::sin(a);
-    inst.transform = {{{c, -sn, 0, unit(rng) * 4}, {sn, c, 0, unit(rng) * 4}, {0, 0, 1, -float(i % 6) * 2.5f}}};
+    inst.transform = {
+        {{c, -sn, 0, unit(rng) * 4}, {sn, c, 0, unit(rng) * 4}, {0, 0, 1, -float(i % 6) * 2.5f}}};
     inst.flags = rng() % 64;
     if (split) inst.flags &= ~kInstanceDisableOpacityMicromaps;  // a split BLAS cannot honour it
-    if (inst.flags & kInstanceForceOpaque && inst.flags & kInstanceForceNoOpaque) inst.flags &= ~kInstanceForceNoOpaque;
+    if (inst.flags & kInstanceForceOpaque && inst.flags & kInstanceForceNoOpaque)
+      inst.flags &= ~kInstanceForceNoOpaque;
     inst.mask = rng() % 8 == 0 ? 0x2 : 0xFF;
     s.instances.push_back(inst);
   }
@@ -150,9 +155,10 @@ Scene randomScene(uint32_t seed, bool khr, bool enable, bool split = false) {
     ray.tMin = rng() % 8 == 0 ? 2.0f : 0.0f;
     ray.tMax = rng() % 8 == 0 ? 6.0f : 30.0f;
     auto maybe = [&](uint32_t oneIn, uint32_t flag) { return rng() % oneIn == 0 ? flag : 0u; };
-    ray.flags = opacity[rng() % 5] | maybe(2, kRayForceOpacityMicromap2State) | maybe(6, kRayTerminateOnFirstHit) |
-                maybe(8, kRayCullBackFacingTriangles) | maybe(8, kRayCullFrontFacingTriangles) |
-                maybe(10, kRaySkipAabbs) | maybe(16, kRaySkipTriangles);
+    ray.flags = opacity[rng() % 5] | maybe(2, kRayForceOpacityMicromap2State) |
+                maybe(6, kRayTerminateOnFirstHit) | maybe(8, kRayCullBackFacingTriangles) |
+                maybe(8, kRayCullFrontFacingTriangles) | maybe(10, kRaySkipAabbs) |
+                maybe(16, kRaySkipTriangles);
     ray.cullMask = rng() % 6 == 0 ? 0xFD : 0xFF;
     ray.confirm = rng() % 2;
     s.rays.push_back(ray);
@@ -182,11 +188,13 @@ TEST_F(GpuScene, RandomScenesAgreeWithTheReference) {
   size_t rays = 0;
   Tally tally;
   for (uint32_t seed = 1; seed <= 4; ++seed)
-    expectConforms(ctx(), randomScene(seed, false, true), "ext scene " + std::to_string(seed), &rays, &tally);
+    expectConforms(ctx(), randomScene(seed, false, true), "ext scene " + std::to_string(seed),
+                   &rays, &tally);
   expectConforms(ctx(), randomScene(7, true, true), "khr scene, micromaps on", &rays, &tally);
   expectConforms(ctx(), randomScene(8, true, false), "khr scene, micromaps off", &rays, &tally);
   for (uint32_t seed = 11; seed <= 13; ++seed)
-    expectConforms(ctx(), randomScene(seed, false, true, true), "split scene " + std::to_string(seed), &rays, &tally);
+    expectConforms(ctx(), randomScene(seed, false, true, true),
+                   "split scene " + std::to_string(seed), &rays, &tally);
   EXPECT_EQ(rays, 9u * 4096u);
   // Not degenerate: every outcome is common, hits of both kinds are committed.
   for (int o = 0; o < 4; ++o) EXPECT_GT(tally.outcomes[o], 1000u) << toString(CandidateOutcome(o));
@@ -194,8 +202,10 @@ TEST_F(GpuScene, RandomScenesAgreeWithTheReference) {
   EXPECT_GT(tally.committedTriangles, 3000u);
   EXPECT_GT(tally.committedAabbs, 300u);
   EXPECT_LT(tally.ambiguous, rays / 50);
-  std::printf("reference candidates: %zu ignored, %zu culled, %zu opaque, %zu non-opaque (%zu AABB, %zu ambiguous); "
-              "committed %zu triangles, %zu AABBs\n",
-              tally.outcomes[0], tally.outcomes[1], tally.outcomes[2], tally.outcomes[3], tally.aabbs,
-              tally.ambiguous, tally.committedTriangles, tally.committedAabbs);
+  std::printf(
+      "reference candidates: %zu ignored, %zu culled, %zu opaque, %zu non-opaque (%zu AABB, %zu "
+      "ambiguous); "
+      "committed %zu triangles, %zu AABBs\n",
+      tally.outcomes[0], tally.outcomes[1], tally.outcomes[2], tally.outcomes[3], tally.aabbs,
+      tally.ambiguous, tally.committedTriangles, tally.committedAabbs);
 }

@@ -5,9 +5,9 @@
 #include <atomic>
 #include <fstream>
 #include <functional>
-#include <set>
 #include <iterator>
 #include <random>
+#include <set>
 #include <thread>
 
 #include "ommx/glsl_frontend.h"
@@ -17,7 +17,8 @@ using namespace ommx;
 
 namespace {
 
-std::vector<uint32_t> compileFile(const std::string& relative, TargetEnv env = TargetEnv::kVulkan1_2) {
+std::vector<uint32_t> compileFile(const std::string& relative,
+                                  TargetEnv env = TargetEnv::kVulkan1_2) {
   const std::string path = std::string(OMMX_TEST_SHADER_DIR) + "/" + relative;
   std::ifstream in(path);
   EXPECT_TRUE(in.good()) << path;
@@ -46,10 +47,13 @@ void expectNoTraceOfTheExtension(const std::vector<uint32_t>& w) {
       const std::string s(reinterpret_cast<const char*>(&w[at + 1]));
       EXPECT_EQ(s.find("opacity_micromap"), std::string::npos) << s;
     }
-    if (op == 331 /*OpExecutionModeId*/) EXPECT_NE(w[at + 2], 6031u) << "OpacityMicromapIdKHR survived";
-    if (op == 43 /*OpConstant*/ && count == 4 && (w[at + 3] & 0x400u)) uintConstantsWith0x400.insert(w[at + 2]);
+    if (op == 331 /*OpExecutionModeId*/)
+      EXPECT_NE(w[at + 2], 6031u) << "OpacityMicromapIdKHR survived";
+    if (op == 43 /*OpConstant*/ && count == 4 && (w[at + 3] & 0x400u))
+      uintConstantsWith0x400.insert(w[at + 2]);
     if (op == 4473 /*OpRayQueryInitializeKHR*/)
-      EXPECT_FALSE(uintConstantsWith0x400.count(w[at + 3])) << "flag 0x400 reaches OpRayQueryInitializeKHR";
+      EXPECT_FALSE(uintConstantsWith0x400.count(w[at + 3]))
+          << "flag 0x400 reaches OpRayQueryInitializeKHR";
     at += count;
   }
 }
@@ -61,9 +65,10 @@ Result<LoweringResult> lower(const std::vector<uint32_t>& spirv, LoweringOptions
 }  // namespace
 
 TEST(Lowering, EveryRayQueryStageLowersAndValidates) {
-  for (const char* file : {"stages/omm_stage.vert", "stages/omm_stage.frag", "stages/omm_stage.rgen",
-                           "stages/omm_stage.rchit", "stages/omm_stage.rmiss", "omm_shape.comp",
-                           "omm_shape_structured.comp", "omm_shape_khr_spec.comp"}) {
+  for (const char* file :
+       {"stages/omm_stage.vert", "stages/omm_stage.frag", "stages/omm_stage.rgen",
+        "stages/omm_stage.rchit", "stages/omm_stage.rmiss", "omm_shape.comp",
+        "omm_shape_structured.comp", "omm_shape_khr_spec.comp"}) {
     for (TargetEnv env : {TargetEnv::kVulkan1_2, TargetEnv::kVulkan1_3}) {
       SCOPED_TRACE(file);
       const auto input = compileFile(file, env);
@@ -85,7 +90,8 @@ TEST(Lowering, KhrSpecConstantKeepsItsSpecId) {
   bool found = false;
   const auto& w = r->spirv;
   for (size_t at = 5; at < w.size(); at += w[at] >> 16)
-    if ((w[at] & 0xFFFF) == 71 /*OpDecorate*/ && w[at + 2] == 1 /*SpecId*/ && w[at + 3] == 7) found = true;
+    if ((w[at] & 0xFFFF) == 71 /*OpDecorate*/ && w[at + 2] == 1 /*SpecId*/ && w[at + 3] == 7)
+      found = true;
   EXPECT_TRUE(found) << "SpecId 7 of gl_EnableOpacityMicromapEXT is gone";
 }
 
@@ -127,8 +133,9 @@ TEST(Lowering, TableBindingDefaultsAndCollisions) {
 
 TEST(Lowering, ModuleWithoutRayQueriesOrExtensionIsUnchanged) {
   // A plain compute shader: nothing to do, nothing added.
-  const std::string src = "#version 460\nlayout(local_size_x=1) in; layout(set=0,binding=0) buffer B { uint x; };\n"
-                          "void main() { x = 1u; }\n";
+  const std::string src =
+      "#version 460\nlayout(local_size_x=1) in; layout(set=0,binding=0) buffer B { uint x; };\n"
+      "void main() { x = 1u; }\n";
   GlslCompileOptions co;
   co.fileName = "plain.comp";
   auto compiled = compileGlsl(src, co);
@@ -188,7 +195,8 @@ TEST(Lowering, MalformedModulesGetPreciseErrors) {
       {"word count past the end", [](auto& w) { w.back() = (w.back() & 0xFFFFu) | 5u << 16; },
        "word count 5 runs past the end"},
       {"missing OpFunctionEnd", [](auto& w) { w.resize(w.size() - 1); }, "has no OpFunctionEnd"},
-      {"word count zero", [](auto& w) { w[5] &= 0xFFFFu; }, "word 5 (OpCapability): word count is 0"},
+      {"word count zero", [](auto& w) { w[5] &= 0xFFFFu; },
+       "word 5 (OpCapability): word count is 0"},
       {"unknown opcode", [](auto& w) { w[5] = (w[5] & 0xFFFF0000u) | 0x7FFF; }, "word 5"},
       {"id out of bound",
        [](auto& w) {
@@ -232,11 +240,21 @@ TEST(Lowering, SurvivesRandomCorruption) {
     for (int e = 0; e < edits; ++e) {
       const size_t at = rng() % w.size();
       switch (rng() % 5) {
-        case 0: w[at] ^= 1u << (rng() % 32); break;
-        case 1: w[at] = rng(); break;
-        case 2: w.resize(at); break;
-        case 3: w.insert(w.begin() + at, rng()); break;
-        default: w[at] = (w[at] & 0xFFFF0000u) | (rng() % 6100); break;
+        case 0:
+          w[at] ^= 1u << (rng() % 32);
+          break;
+        case 1:
+          w[at] = rng();
+          break;
+        case 2:
+          w.resize(at);
+          break;
+        case 3:
+          w.insert(w.begin() + at, rng());
+          break;
+        default:
+          w[at] = (w[at] & 0xFFFF0000u) | (rng() % 6100);
+          break;
       }
       if (w.empty()) break;
     }

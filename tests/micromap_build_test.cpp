@@ -22,9 +22,7 @@ struct Inputs {
     MicromapTriangleKHR t{offset, level, format};
     std::memcpy(records.data() + at, &t, sizeof t);
   }
-  MicromapBuildInput input() const {
-    return {usage, records.data(), stride, data, false};
-  }
+  MicromapBuildInput input() const { return {usage, records.data(), stride, data, false}; }
 };
 
 void expectError(const Result<Micromap>& r, const std::string& fragment) {
@@ -40,7 +38,8 @@ TEST(MicromapBuild, RepacksDataAndKeepsStates) {
   in.usage = {{1, 2, kFormat4State}, {1, 0, kFormat2State}};
   in.data.assign(64, 0);
   // A level-2 4-state triangle at byte 9, a level-0 2-state one at byte 3.
-  for (uint32_t i = 0; i < 16; ++i) encodeState(in.data.data(), 9, kFormat4State, i, MicromapState(i % 4));
+  for (uint32_t i = 0; i < 16; ++i)
+    encodeState(in.data.data(), 9, kFormat4State, i, MicromapState(i % 4));
   encodeState(in.data.data(), 3, kFormat2State, 0, MicromapState::kOpaque);
   in.add(9, 2, kFormat4State);
   in.add(3, 0, kFormat2State);
@@ -106,9 +105,10 @@ TEST(MicromapBuild, RejectsDataOutsideAndOverlap) {
   in.usage = {{1, 3, kFormat4State}};
   in.data.assign(20, 0);
   in.add(8, 3, kFormat4State);  // 16 bytes from 8: ends at 24 > 20
-  expectError(Micromap::build(in.input()),
-              "triangleArray[0]: data region [8, 24) of a level-3 4-state triangle lies outside the "
-              "20-byte data");
+  expectError(
+      Micromap::build(in.input()),
+      "triangleArray[0]: data region [8, 24) of a level-3 4-state triangle lies outside the "
+      "20-byte data");
   Inputs ov;
   ov.usage = {{2, 2, kFormat2State}};
   ov.data.assign(8, 0);
@@ -125,7 +125,8 @@ TEST(MicromapBuild, RejectsBadStride) {
   in.add(0, 0, kFormat2State);
   auto input = in.input();
   input.triangleArrayStride = 10;
-  expectError(Micromap::build(input), "triangleArrayStride 10 must be a multiple of 4 and at least 8");
+  expectError(Micromap::build(input),
+              "triangleArrayStride 10 must be a multiple of 4 and at least 8");
   input.triangleArrayStride = 4;
   expectError(Micromap::build(input), "triangleArrayStride 4");
 }

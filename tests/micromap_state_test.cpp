@@ -54,15 +54,15 @@ TEST(MicromapState, SpecialIndicesAreUnsignedCastsPerIndexType) {
     int expected;  // state, or -1 when not special
   };
   const Case cases[] = {
-      {0xFF, kIndexTypeUint8, 0},          {0xFE, kIndexTypeUint8, 1},
-      {0xFD, kIndexTypeUint8, 2},          {0xFC, kIndexTypeUint8, 3},
-      {0xFB, kIndexTypeUint8, -1},         {0x00, kIndexTypeUint8, -1},
-      {0xFFFF, kIndexTypeUint16, 0},       {0xFFFC, kIndexTypeUint16, 3},
-      {0xFFFB, kIndexTypeUint16, -1},      {0xFF, kIndexTypeUint16, -1},
-      {0xFFFFFFFF, kIndexTypeUint32, 0},   {0xFFFFFFFE, kIndexTypeUint32, 1},
-      {0xFFFFFFFD, kIndexTypeUint32, 2},   {0xFFFFFFFC, kIndexTypeUint32, 3},
-      {0xFFFFFFFB, kIndexTypeUint32, -1},  {0xFFFF, kIndexTypeUint32, -1},
-      {0xFFFFFFFF, kIndexTypeNone, -1},    {3, kIndexTypeNone, -1},
+      {0xFF, kIndexTypeUint8, 0},         {0xFE, kIndexTypeUint8, 1},
+      {0xFD, kIndexTypeUint8, 2},         {0xFC, kIndexTypeUint8, 3},
+      {0xFB, kIndexTypeUint8, -1},        {0x00, kIndexTypeUint8, -1},
+      {0xFFFF, kIndexTypeUint16, 0},      {0xFFFC, kIndexTypeUint16, 3},
+      {0xFFFB, kIndexTypeUint16, -1},     {0xFF, kIndexTypeUint16, -1},
+      {0xFFFFFFFF, kIndexTypeUint32, 0},  {0xFFFFFFFE, kIndexTypeUint32, 1},
+      {0xFFFFFFFD, kIndexTypeUint32, 2},  {0xFFFFFFFC, kIndexTypeUint32, 3},
+      {0xFFFFFFFB, kIndexTypeUint32, -1}, {0xFFFF, kIndexTypeUint32, -1},
+      {0xFFFFFFFF, kIndexTypeNone, -1},   {3, kIndexTypeNone, -1},
   };
   for (const Case& c : cases) {
     auto s = specialIndexState(c.raw, c.type);

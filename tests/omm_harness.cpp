@@ -45,16 +45,20 @@ uint32_t expectedResult(const OmmTarget& t, std::array<float, 2> p, uint32_t ray
       op.state = b.micromap->stateAt(raw + b.baseTriangle, p[0], p[1]);
   }
   switch (classifyTriangleCandidate(op, t.instanceFlags, rayFlags)) {
-    case CandidateOutcome::kNonOpaque: return 1;
-    case CandidateOutcome::kOpaque: return 2;
-    default: return 0;
+    case CandidateOutcome::kNonOpaque:
+      return 1;
+    case CandidateOutcome::kOpaque:
+      return 2;
+    default:
+      return 0;
   }
 }
 
 }  // namespace
 
 OmmReport runOmmShape(vk::Context& ctx, std::span<const uint32_t> lowered,
-                      const std::vector<OmmTarget>& targets, const OmmRun& run, std::vector<uint32_t>* raw) {
+                      const std::vector<OmmTarget>& targets, const OmmRun& run,
+                      std::vector<uint32_t>* raw) {
   OmmReport report;
   auto fail = [&](const std::string& e) {
     report.error = e;
@@ -100,7 +104,8 @@ OmmReport runOmmShape(vk::Context& ctx, std::span<const uint32_t> lowered,
         expected.push_back(expectedResult(targets[k], p, flags, run.micromapsEnabled));
       }
   report.rays = rays.size();
-  auto rayBuf = ctx.createBuffer(rays.data(), rays.size() * sizeof(Ray), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto rayBuf =
+      ctx.createBuffer(rays.data(), rays.size() * sizeof(Ray), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto resultBuf = ctx.createBuffer(rays.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto tableBuf = ctx.createBuffer(tables->words().data(), tables->sizeBytes(),
                                    VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
@@ -109,10 +114,11 @@ OmmReport runOmmShape(vk::Context& ctx, std::span<const uint32_t> lowered,
 
   vk::ComputeDispatch d;
   d.spirv = lowered;
-  d.bindings = {{0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, tlas->handle()},
-                {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, rayBuf->handle()},
-                {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, resultBuf->handle()},
-                {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, tableBuf->handle()}};
+  d.bindings = {
+      {0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, tlas->handle()},
+      {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, rayBuf->handle()},
+      {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, resultBuf->handle()},
+      {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, tableBuf->handle()}};
   d.specialization = run.specialization;
   const uint32_t count = uint32_t(rays.size());
   d.pushConstants.resize(4);

@@ -23,7 +23,7 @@ struct OmmTarget {
 
 struct OmmRun {
   std::vector<uint32_t> rayFlags;  // every point of every target is traced with each
-  bool micromapsEnabled = true;     // what the shader's semantics say (KHR mode false: off)
+  bool micromapsEnabled = true;    // what the shader's semantics say (KHR mode false: off)
   std::vector<ommx::vk::SpecializationValue> specialization;
 };
 

@@ -24,7 +24,8 @@ Base stateTable(S s, bool override2State) {
 
 // Sections 4.4 and 4.5: the opacity-affecting ray flag of a ray (at most one).
 const uint32_t kRayOpacityFlags[] = {0, kRayOpaque, kRayNoOpaque, kRayCullOpaque, kRayCullNoOpaque};
-// The instance overrides: none, FORCE_OPAQUE, FORCE_NO_OPAQUE, both (the later one, NO_OPAQUE, wins).
+// The instance overrides: none, FORCE_OPAQUE, FORCE_NO_OPAQUE, both (the later one, NO_OPAQUE,
+// wins).
 const uint32_t kInstanceOverrides[] = {0, kInstanceForceOpaque, kInstanceForceNoOpaque,
                                        kInstanceForceOpaque | kInstanceForceNoOpaque};
 
@@ -33,11 +34,16 @@ O expectedAfterOverrides(bool opaque, uint32_t instanceOverride, uint32_t rayFla
   if (instanceOverride == kInstanceForceOpaque) opaque = true;
   if (instanceOverride & kInstanceForceNoOpaque) opaque = false;
   switch (rayFlag) {
-    case kRayOpaque: return O::kOpaque;
-    case kRayNoOpaque: return O::kNonOpaque;
-    case kRayCullOpaque: return opaque ? O::kCulled : O::kNonOpaque;
-    case kRayCullNoOpaque: return opaque ? O::kOpaque : O::kCulled;
-    default: return opaque ? O::kOpaque : O::kNonOpaque;
+    case kRayOpaque:
+      return O::kOpaque;
+    case kRayNoOpaque:
+      return O::kNonOpaque;
+    case kRayCullOpaque:
+      return opaque ? O::kCulled : O::kNonOpaque;
+    case kRayCullNoOpaque:
+      return opaque ? O::kOpaque : O::kCulled;
+    default:
+      return opaque ? O::kOpaque : O::kNonOpaque;
   }
 }
 
@@ -55,13 +61,16 @@ TEST(OpacityRules, EveryFlagCombination) {
         for (uint32_t inst : kInstanceOverrides)
           for (bool inst2 : {false, true})
             for (bool disable : {false, true})
-              for (uint32_t facing : {0u, kInstanceTriangleFacingCullDisable | kInstanceTriangleFlipFacing})
+              for (uint32_t facing :
+                   {0u, kInstanceTriangleFacingCullDisable | kInstanceTriangleFlipFacing})
                 for (uint32_t rayFlag : kRayOpacityFlags)
                   for (bool ray2 : {false, true})
-                    for (uint32_t other : {0u, kRayTerminateOnFirstHit | kRayCullBackFacingTriangles |
-                                                   kRaySkipAabbs | kRaySkipClosestHitShader}) {
+                    for (uint32_t other :
+                         {0u, kRayTerminateOnFirstHit | kRayCullBackFacingTriangles |
+                                  kRaySkipAabbs | kRaySkipClosestHitShader}) {
                       const uint32_t instanceFlags =
-                          inst | facing | (inst2 ? uint32_t(kInstanceForceOpacityMicromap2State) : 0u) |
+                          inst | facing |
+                          (inst2 ? uint32_t(kInstanceForceOpacityMicromap2State) : 0u) |
                           (disable ? uint32_t(kInstanceDisableOpacityMicromaps) : 0u);
                       const uint32_t rayFlags =
                           rayFlag | other | (ray2 ? uint32_t(kRayForceOpacityMicromap2State) : 0u);
@@ -77,8 +86,8 @@ TEST(OpacityRules, EveryFlagCombination) {
                       TriangleOpacity op{attached, S(st), geomOpaque};
                       ASSERT_EQ(classifyTriangleCandidate(op, instanceFlags, rayFlags), expected)
                           << "attached " << attached << " state " << st << " geomOpaque "
-                          << geomOpaque << " instance 0x" << std::hex << instanceFlags
-                          << " ray 0x" << rayFlags;
+                          << geomOpaque << " instance 0x" << std::hex << instanceFlags << " ray 0x"
+                          << rayFlags;
                       ++checked;
                     }
   EXPECT_EQ(checked, 2 * 4 * 2 * 4 * 2 * 2 * 2 * 5 * 2 * 2);
@@ -95,18 +104,21 @@ TEST(OpacityRules, ConformanceShapes) {
   EXPECT_EQ(classifyTriangleCandidate(unknownT, 0, 0), O::kNonOpaque);
   EXPECT_EQ(classifyTriangleCandidate(unknownO, 0, 0), O::kNonOpaque);
   // ...unless forced to 2 states, by the instance or the ray.
-  EXPECT_EQ(classifyTriangleCandidate(unknownT, kInstanceForceOpacityMicromap2State, 0), O::kIgnored);
+  EXPECT_EQ(classifyTriangleCandidate(unknownT, kInstanceForceOpacityMicromap2State, 0),
+            O::kIgnored);
   EXPECT_EQ(classifyTriangleCandidate(unknownO, 0, kRayForceOpacityMicromap2State), O::kOpaque);
   // The ray's flag beats the instance's.
   EXPECT_EQ(classifyTriangleCandidate(unknownO, kInstanceForceOpaque, kRayNoOpaque), O::kNonOpaque);
   EXPECT_EQ(classifyTriangleCandidate(unknownT, kInstanceForceNoOpaque, kRayOpaque), O::kOpaque);
   // Disabled micromaps fall back to the geometry's flag.
-  EXPECT_EQ(classifyTriangleCandidate({true, S::kTransparent, true}, kInstanceDisableOpacityMicromaps, 0),
-            O::kOpaque);
+  EXPECT_EQ(
+      classifyTriangleCandidate({true, S::kTransparent, true}, kInstanceDisableOpacityMicromaps, 0),
+      O::kOpaque);
   // Culling after the overrides.
   EXPECT_EQ(classifyTriangleCandidate({true, S::kOpaque, false}, 0, kRayCullOpaque), O::kCulled);
   EXPECT_EQ(classifyTriangleCandidate(unknownO, 0, kRayCullNoOpaque), O::kCulled);
-  EXPECT_EQ(classifyTriangleCandidate(unknownO, kInstanceForceOpaque, kRayCullNoOpaque), O::kOpaque);
+  EXPECT_EQ(classifyTriangleCandidate(unknownO, kInstanceForceOpaque, kRayCullNoOpaque),
+            O::kOpaque);
 }
 
 TEST(OpacityRules, AabbsObeyOverridesAndCulls) {
@@ -116,8 +128,9 @@ TEST(OpacityRules, AabbsObeyOverridesAndCulls) {
   EXPECT_EQ(classifyAabbCandidate(true, kInstanceForceOpaque, kRayNoOpaque), O::kNonOpaque);
   EXPECT_EQ(classifyAabbCandidate(true, 0, kRayCullOpaque), O::kCulled);
   // Micromap flags do not touch AABBs.
-  EXPECT_EQ(classifyAabbCandidate(false, kInstanceDisableOpacityMicromaps | kInstanceForceOpacityMicromap2State,
-                                  kRayForceOpacityMicromap2State),
+  EXPECT_EQ(classifyAabbCandidate(
+                false, kInstanceDisableOpacityMicromaps | kInstanceForceOpacityMicromap2State,
+                kRayForceOpacityMicromap2State),
             O::kNonOpaque);
 }
 

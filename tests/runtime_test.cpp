@@ -14,7 +14,8 @@ namespace {
 
 Micromap smallMicromap(bool lossy = false) {
   const MicromapUsageKHR usage[] = {{2, 1, kFormat4State}, {1, 3, kFormat2State}};
-  const MicromapTriangleKHR tris[] = {{0, 1, kFormat4State}, {1, 1, kFormat4State}, {2, 3, kFormat2State}};
+  const MicromapTriangleKHR tris[] = {
+      {0, 1, kFormat4State}, {1, 1, kFormat4State}, {2, 3, kFormat2State}};
   std::vector<uint8_t> data = {0xE4, 0x1B, 1, 2, 3, 4, 5, 6, 7, 8};
   auto m = Micromap::build({usage, tris, 8, data, lossy});
   EXPECT_TRUE(m.ok()) << m.message();
@@ -73,13 +74,15 @@ TEST(Runtime, AttachingValidatesIndices) {
   auto bad = EmulatedBlas::create(std::span(&g, 1));
   ASSERT_FALSE(bad.ok());
   EXPECT_EQ(bad.message(),
-            "geometries[0].opacityMicromap: the index of triangle 3 is 3 (+ baseTriangle 0), past the micromap's 3 "
+            "geometries[0].opacityMicromap: the index of triangle 3 is 3 (+ baseTriangle 0), past "
+            "the micromap's 3 "
             "triangles");
   g.primitiveCount = 3;
   g.opacityMicromap->baseTriangle = 1;
   auto based = EmulatedBlas::create(std::span(&g, 1));
   ASSERT_FALSE(based.ok());
-  EXPECT_NE(based.message().find("the index of triangle 1 is 2 (+ baseTriangle 1)"), std::string::npos);
+  EXPECT_NE(based.message().find("the index of triangle 1 is 2 (+ baseTriangle 1)"),
+            std::string::npos);
   g.opacityMicromap->baseTriangle = 0;
   auto ok = EmulatedBlas::create(std::span(&g, 1));
   ASSERT_TRUE(ok.ok()) << ok.message();
@@ -88,12 +91,14 @@ TEST(Runtime, AttachingValidatesIndices) {
   g.opacityMicromap->micromap = nullptr;
   auto nullMap = EmulatedBlas::create(std::span(&g, 1));
   ASSERT_FALSE(nullMap.ok());
-  EXPECT_NE(nullMap.message().find("micromap is null but the index of triangle 0 is 0"), std::string::npos);
+  EXPECT_NE(nullMap.message().find("micromap is null but the index of triangle 0 is 0"),
+            std::string::npos);
 
   g.opacityMicromap = TrianglesOpacityMicromap{kIndexTypeUint16, indices, 3, 0, &m};
   auto stride = EmulatedBlas::create(std::span(&g, 1));
   ASSERT_FALSE(stride.ok());
-  EXPECT_NE(stride.message().find("indexStride 3 is not a non-zero multiple of the index size 2"), std::string::npos);
+  EXPECT_NE(stride.message().find("indexStride 3 is not a non-zero multiple of the index size 2"),
+            std::string::npos);
 
   GeometryDesc boxes;
   boxes.type = GeometryDesc::Type::kAabbs;
@@ -145,7 +150,8 @@ TEST(Runtime, TablesAndDriverInstances) {
   // The driver never sees 0x10/0x20, nor FORCE_OPAQUE where micromaps decide.
   EXPECT_EQ(t->driverInstances()[0].flags, 0u);
   EXPECT_EQ(t->driverInstances()[1].flags, 0u);
-  EXPECT_EQ(t->driverInstances()[2].flags, uint32_t(kInstanceForceOpaque | kInstanceTriangleFlipFacing));
+  EXPECT_EQ(t->driverInstances()[2].flags,
+            uint32_t(kInstanceForceOpaque | kInstanceTriangleFlipFacing));
   const auto& w = t->words();
   EXPECT_EQ(w[OMMX_HEADER_MAGIC], OMMX_TABLE_MAGIC);
   EXPECT_EQ(w[OMMX_HEADER_INSTANCE_COUNT], 3u);
@@ -153,12 +159,14 @@ TEST(Runtime, TablesAndDriverInstances) {
   const uint32_t* rec0 = &w[OMMX_HEADER_WORDS];
   EXPECT_EQ(rec0[OMMX_INSTANCE_FLAGS], inst[0].flags | OMMX_INSTANCE_NEEDS_LOOKUP);
   EXPECT_EQ(rec0[OMMX_INSTANCE_GEOMETRY_COUNT], 2u);
-  EXPECT_EQ(w[OMMX_HEADER_WORDS + 2 * OMMX_INSTANCE_WORDS + OMMX_INSTANCE_FLAGS], inst[2].flags);  // no lookup
+  EXPECT_EQ(w[OMMX_HEADER_WORDS + 2 * OMMX_INSTANCE_WORDS + OMMX_INSTANCE_FLAGS],
+            inst[2].flags);  // no lookup
   const uint32_t geo = rec0[OMMX_INSTANCE_GEOMETRIES];
   EXPECT_EQ(w[geo + OMMX_GEOMETRY_FLAGS], OMMX_GEOMETRY_OPAQUE | OMMX_GEOMETRY_HAS_MICROMAP);
   EXPECT_EQ(w[geo + OMMX_GEOMETRY_BASE_TRIANGLE], 2u);
   const uint32_t records = w[geo + OMMX_GEOMETRY_MICROMAP];
-  EXPECT_EQ(w[records + 2 * OMMX_TRIANGLE_WORDS + OMMX_TRIANGLE_LEVEL_FORMAT], 3u | uint32_t(kFormat2State) << 16);
+  EXPECT_EQ(w[records + 2 * OMMX_TRIANGLE_WORDS + OMMX_TRIANGLE_LEVEL_FORMAT],
+            3u | uint32_t(kFormat2State) << 16);
   EXPECT_EQ(w[geo + OMMX_GEOMETRY_WORDS + OMMX_GEOMETRY_FLAGS], OMMX_GEOMETRY_OPAQUE);
   EXPECT_EQ(w[OMMX_HEADER_TOTAL_WORDS], w.size());
 }
@@ -175,5 +183,7 @@ TEST(Runtime, DisableNeedsAllowDisable) {
   const EmulatedBlas* b = &*blas;
   auto t = SceneTables::build(std::span(&inst, 1), std::span(&b, 1));
   ASSERT_FALSE(t.ok());
-  EXPECT_EQ(t.message(), "instances[0]: DISABLE_OPACITY_MICROMAPS needs a BLAS built with ALLOW_DISABLE_OPACITY_MICROMAPS");
+  EXPECT_EQ(t.message(),
+            "instances[0]: DISABLE_OPACITY_MICROMAPS needs a BLAS built with "
+            "ALLOW_DISABLE_OPACITY_MICROMAPS");
 }

@@ -21,11 +21,11 @@ using spirv::InstructionBuilder;
 
 std::optional<EShLanguage> stageOf(const std::string& name) {
   static const std::pair<const char*, EShLanguage> stages[] = {
-      {"vert", EShLangVertex},        {"tesc", EShLangTessControl}, {"tese", EShLangTessEvaluation},
-      {"geom", EShLangGeometry},      {"frag", EShLangFragment},    {"comp", EShLangCompute},
-      {"rgen", EShLangRayGen},        {"rint", EShLangIntersect},   {"rahit", EShLangAnyHit},
-      {"rchit", EShLangClosestHit},   {"rmiss", EShLangMiss},       {"rcall", EShLangCallable},
-      {"task", EShLangTask},          {"mesh", EShLangMesh},
+      {"vert", EShLangVertex},      {"tesc", EShLangTessControl}, {"tese", EShLangTessEvaluation},
+      {"geom", EShLangGeometry},    {"frag", EShLangFragment},    {"comp", EShLangCompute},
+      {"rgen", EShLangRayGen},      {"rint", EShLangIntersect},   {"rahit", EShLangAnyHit},
+      {"rchit", EShLangClosestHit}, {"rmiss", EShLangMiss},       {"rcall", EShLangCallable},
+      {"task", EShLangTask},        {"mesh", EShLangMesh},
   };
   for (const auto& [n, s] : stages)
     if (name == n) return s;
@@ -38,7 +38,8 @@ class Includer : public glslang::TShader::Includer {
   explicit Includer(const std::vector<std::string>& dirs) : dirs_(dirs) {}
   IncludeResult* includeLocal(const char* name, const char* includer, size_t) override {
     std::vector<std::filesystem::path> candidates;
-    if (includer && *includer) candidates.push_back(std::filesystem::path(includer).parent_path() / name);
+    if (includer && *includer)
+      candidates.push_back(std::filesystem::path(includer).parent_path() / name);
     for (const auto& d : dirs_) candidates.push_back(std::filesystem::path(d) / name);
     return open(candidates);
   }
@@ -58,7 +59,8 @@ class Includer : public glslang::TShader::Includer {
     for (const auto& p : candidates) {
       std::ifstream in(p, std::ios::binary);
       if (!in) continue;
-      auto* text = new std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+      auto* text =
+          new std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
       return new IncludeResult(p.string(), text->data(), text->size(), text);
     }
     return nullptr;
@@ -122,8 +124,9 @@ Status extractRayQueryMode(std::string& source, const std::string& file, GlslCom
     while (std::regex_search(code, m, *r)) {
       const size_t at = size_t(m.position(0));
       if (!out.rayQueryMode)
-        return err(at, "gl_EnableOpacityMicromapEXT requires #extension "
-                       "GL_EXT_opacity_micromap_ray_query_mode");
+        return err(at,
+                   "gl_EnableOpacityMicromapEXT requires #extension "
+                   "GL_EXT_opacity_micromap_ray_query_mode");
       if (++declarations > 1) return err(at, "gl_EnableOpacityMicromapEXT is declared twice");
       if (r == &specDecl) {
         const unsigned long id = m[1].str().size() > 10 ? ~0ul : std::stoul(m[1].str());
@@ -144,7 +147,8 @@ Status extractRayQueryMode(std::string& source, const std::string& file, GlslCom
 }
 
 // Adds what glslang 12 leaves out of a module that uses the extensions.
-Result<std::vector<uint32_t>> completeModule(const std::vector<uint32_t>& words, bool micromapExtension,
+Result<std::vector<uint32_t>> completeModule(const std::vector<uint32_t>& words,
+                                             bool micromapExtension,
                                              const GlslCompileResult& mode) {
   auto parsed = spirv::parseModule(words);
   if (!parsed) return parsed.status();
@@ -171,9 +175,13 @@ Result<std::vector<uint32_t>> completeModule(const std::vector<uint32_t>& words,
   if (mode.enableSpecId || mode.enableConstant) {
     uint32_t value;
     if (mode.enableSpecId) {
-      value = b.addUnique(InstructionBuilder(SpvOpSpecConstantFalse).type(b.typeBool()).result(0).build());
-      m.annotations.push_back(
-          InstructionBuilder(SpvOpDecorate).id(value).literal(SpvDecorationSpecId).literal(*mode.enableSpecId).build());
+      value = b.addUnique(
+          InstructionBuilder(SpvOpSpecConstantFalse).type(b.typeBool()).result(0).build());
+      m.annotations.push_back(InstructionBuilder(SpvOpDecorate)
+                                  .id(value)
+                                  .literal(SpvDecorationSpecId)
+                                  .literal(*mode.enableSpecId)
+                                  .build());
     } else {
       value = b.constantBool(*mode.enableConstant);
     }
@@ -189,7 +197,8 @@ Result<std::vector<uint32_t>> completeModule(const std::vector<uint32_t>& words,
 
 }  // namespace
 
-Result<GlslCompileResult> compileGlsl(const std::string& original, const GlslCompileOptions& options) {
+Result<GlslCompileResult> compileGlsl(const std::string& original,
+                                      const GlslCompileOptions& options) {
   static std::once_flag init;
   std::call_once(init, [] { glslang::InitializeProcess(); });
 
@@ -220,8 +229,10 @@ Result<GlslCompileResult> compileGlsl(const std::string& original, const GlslCom
   shader.setPreamble(preamble.c_str());
   const bool v13 = options.targetEnv == TargetEnv::kVulkan1_3;
   shader.setEnvInput(glslang::EShSourceGlsl, *stage, glslang::EShClientVulkan, 100);
-  shader.setEnvClient(glslang::EShClientVulkan, v13 ? glslang::EShTargetVulkan_1_3 : glslang::EShTargetVulkan_1_2);
-  shader.setEnvTarget(glslang::EShTargetSpv, v13 ? glslang::EShTargetSpv_1_6 : glslang::EShTargetSpv_1_5);
+  shader.setEnvClient(glslang::EShClientVulkan,
+                      v13 ? glslang::EShTargetVulkan_1_3 : glslang::EShTargetVulkan_1_2);
+  shader.setEnvTarget(glslang::EShTargetSpv,
+                      v13 ? glslang::EShTargetSpv_1_6 : glslang::EShTargetSpv_1_5);
   Includer includer(options.includeDirs);
   const EShMessages messages = EShMessages(EShMsgSpvRules | EShMsgVulkanRules);
   if (!shader.parse(GetDefaultResources(), 460, false, messages, includer))

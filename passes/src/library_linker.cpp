@@ -83,7 +83,8 @@ uint32_t LibraryLinker::importGlobal(const Instruction& inst, IdMap& ids) {
   }
   Instruction copy = remap(inst, ids, false);
   const bool merge = ModuleBuilder::isDedupable(inst.opcode()) && !decorations_.count(libId);
-  const uint32_t id = merge ? target_.findOrAdd(std::move(copy)) : target_.addUnique(std::move(copy));
+  const uint32_t id =
+      merge ? target_.findOrAdd(std::move(copy)) : target_.addUnique(std::move(copy));
   if (!merge) copyDecorations(libId, id, ids);
   return id;
 }
@@ -102,14 +103,15 @@ uint32_t LibraryLinker::map(uint32_t id, IdMap& ids) {
   return fresh;
 }
 
-uint32_t LibraryLinker::importFunction(uint32_t function, const std::map<uint32_t, uint32_t>& overrides) {
+uint32_t LibraryLinker::importFunction(uint32_t function,
+                                       const std::map<uint32_t, uint32_t>& overrides) {
   IdMap ids = overrides;
   return importFunctionWith(function, ids);
 }
 
 std::vector<uint32_t> LibraryLinker::importFunctions(const std::vector<uint32_t>& functions,
-                                                    const std::map<uint32_t, uint32_t>& overrides,
-                                                    const ParameterExpansion* expansion) {
+                                                     const std::map<uint32_t, uint32_t>& overrides,
+                                                     const ParameterExpansion* expansion) {
   IdMap ids = overrides;
   expansion_ = expansion;
   std::vector<uint32_t> out;
@@ -143,7 +145,7 @@ uint32_t LibraryLinker::importFunctionWith(uint32_t function, IdMap& ids) {
   // to the target, which must not interleave with this one.
   std::list<Instruction> body;
   std::map<uint32_t, std::vector<uint32_t>> expanded;  // library parameter -> root, indices
-  std::vector<Instruction> elementChains;  // rebuilt at the top of the first block
+  std::vector<Instruction> elementChains;              // rebuilt at the top of the first block
   bool inEntryVariables = false;
   for (const Instruction* inst : functionBodies_.at(function)) {
     const uint32_t op = inst->opcode();
@@ -158,10 +160,14 @@ uint32_t LibraryLinker::importFunctionWith(uint32_t function, IdMap& ids) {
     if (expansion_ && op == SpvOpFunctionParameter && inst->typeId() == expansion_->parameterType) {
       std::vector<uint32_t>& parts = expanded[inst->resultId()];
       parts.push_back(target_.module().takeId());
-      body.push_back(InstructionBuilder(SpvOpFunctionParameter).type(expansion_->rootType).result(parts[0]).build());
+      body.push_back(InstructionBuilder(SpvOpFunctionParameter)
+                         .type(expansion_->rootType)
+                         .result(parts[0])
+                         .build());
       for (uint32_t t : expansion_->indexTypes) {
         parts.push_back(target_.module().takeId());
-        body.push_back(InstructionBuilder(SpvOpFunctionParameter).type(t).result(parts.back()).build());
+        body.push_back(
+            InstructionBuilder(SpvOpFunctionParameter).type(t).result(parts.back()).build());
       }
       InstructionBuilder chain(SpvOpAccessChain);
       chain.type(expansion_->elementType).result(map(inst->resultId(), ids));
@@ -169,11 +175,14 @@ uint32_t LibraryLinker::importFunctionWith(uint32_t function, IdMap& ids) {
       elementChains.push_back(chain.build());
       continue;
     }
-    if (op == SpvOpLabel && !elementChains.empty() && body.back().opcode() == SpvOpFunctionParameter)
+    if (op == SpvOpLabel && !elementChains.empty() &&
+        body.back().opcode() == SpvOpFunctionParameter)
       inEntryVariables = true;
     if (op == SpvOpFunctionCall && !expanded.empty()) {
       InstructionBuilder call(SpvOpFunctionCall);
-      call.type(map(inst->words[1], ids)).result(map(inst->words[2], ids)).id(map(inst->words[3], ids));
+      call.type(map(inst->words[1], ids))
+          .result(map(inst->words[2], ids))
+          .id(map(inst->words[3], ids));
       for (size_t i = 4; i < inst->words.size(); ++i) {
         auto e = expanded.find(inst->words[i]);
         if (e == expanded.end()) {
@@ -193,9 +202,8 @@ uint32_t LibraryLinker::importFunctionWith(uint32_t function, IdMap& ids) {
   if (auto n = names_.find(function); n != names_.end()) {
     // Names precede OpModuleProcessed in the debug section.
     auto& debug = target_.module().debug;
-    auto at = std::find_if(debug.begin(), debug.end(), [](const Instruction& i) {
-      return i.opcode() == SpvOpModuleProcessed;
-    });
+    auto at = std::find_if(debug.begin(), debug.end(),
+                           [](const Instruction& i) { return i.opcode() == SpvOpModuleProcessed; });
     debug.insert(at, InstructionBuilder(SpvOpName).id(newId).string(n->second).build());
   }
   return newId;

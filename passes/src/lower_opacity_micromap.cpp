@@ -18,17 +18,17 @@
 //   7. list the new globals in the entry points' interfaces and validate.
 #include "ommx/lower_opacity_micromap.h"
 
-#include <spirv-tools/libspirv.hpp>
 #include <spirv/unified1/spirv.h>
+#include <spirv-tools/libspirv.hpp>
 
 #include <algorithm>
 #include <map>
 #include <set>
 
 #include "kOmmxLoweringLibrary.h"
-#include "ommx/table_layout.h"
 #include "library_linker.h"
 #include "module_builder.h"
+#include "ommx/table_layout.h"
 #include "spirv_module.h"
 
 namespace ommx {
@@ -48,7 +48,7 @@ struct MicromapLowering::Library {
   uint32_t geometryIndex[2] = {0, 0};   // ommx{Candidate,Committed}GeometryIndex(rayQueryEXT)
   uint32_t primitiveIndex[2] = {0, 0};  // ommx{Candidate,Committed}PrimitiveIndex(rayQueryEXT)
   uint32_t barycentrics[2] = {0, 0};    // ommx{Candidate,Committed}Barycentrics(rayQueryEXT)
-  uint32_t rayQueryPointerType = 0;  // the helpers' ray-query parameter type (Private)
+  uint32_t rayQueryPointerType = 0;     // the helpers' ray-query parameter type (Private)
   uint32_t tableVariable = 0;
 };
 
@@ -103,14 +103,16 @@ class Pass {
   Status checkScope() {
     for (const Instruction& ep : m_.entryPoints)
       if (ep.words[1] == SpvExecutionModelAnyHitKHR)
-        return refuse(ep, "any-hit shaders are out of scope: ommx emulates micromaps for ray "
-                          "queries, not for ray tracing pipelines");
+        return refuse(ep,
+                      "any-hit shaders are out of scope: ommx emulates micromaps for ray "
+                      "queries, not for ray tracing pipelines");
     for (const Instruction& inst : m_.functions)
       if (inst.opcode() == SpvOpTraceRayKHR) {
         const Instruction* flags = builder_.global(inst.words[2]);
         if (flags && flags->opcode() == SpvOpConstant && (flags->words[3] & 0x400u))
-          return refuse(inst, "OpTraceRayKHR with ForceOpacityMicromap2State (0x400) is out of "
-                              "scope: ommx emulates micromaps for ray queries only");
+          return refuse(inst,
+                        "OpTraceRayKHR with ForceOpacityMicromap2State (0x400) is out of "
+                        "scope: ommx emulates micromaps for ray queries only");
       }
     return {};
   }
@@ -121,10 +123,12 @@ class Pass {
     for (const Instruction& e : m_.extensions)
       if (e.literalString(1) == "SPV_KHR_opacity_micromap") khrDeclared = true;
     MicromapSemantics s = options_.semantics;
-    if (s == MicromapSemantics::kAuto) s = khrDeclared ? MicromapSemantics::kKhr : MicromapSemantics::kExt;
+    if (s == MicromapSemantics::kAuto)
+      s = khrDeclared ? MicromapSemantics::kKhr : MicromapSemantics::kExt;
     stats_.semantics = s;
 
-    std::map<uint32_t, uint32_t> modeOperand;  // entry point function -> OpacityMicromapIdKHR operand
+    std::map<uint32_t, uint32_t>
+        modeOperand;  // entry point function -> OpacityMicromapIdKHR operand
     for (const Instruction& inst : m_.opacityMicromapModeInstructions) {
       if (inst.opcode() != SpvOpExecutionModeId) continue;
       const Instruction* value = builder_.global(inst.words[3]);
@@ -142,7 +146,8 @@ class Pass {
     }
     for (const Instruction& ep : m_.entryPoints) {
       const uint32_t fn = ep.words[2];
-      entryModeOperand_[fn] = s == MicromapSemantics::kKhr && modeOperand.count(fn) ? modeOperand[fn] : 0;
+      entryModeOperand_[fn] =
+          s == MicromapSemantics::kKhr && modeOperand.count(fn) ? modeOperand[fn] : 0;
     }
     return {};
   }
@@ -255,7 +260,8 @@ class Pass {
           const uint32_t type = shadowPointerType(inst.typeId());
           const uint32_t shadow = m_.takeId();
           it = m_.functions.insert(
-              std::next(it), InstructionBuilder(SpvOpFunctionParameter).type(type).result(shadow).build());
+              std::next(it),
+              InstructionBuilder(SpvOpFunctionParameter).type(type).result(shadow).build());
           shadowOf_[inst.resultId()] = shadow;
           pathOf_[inst.resultId()] = {inst.resultId(), {}};
           params.push_back(type);
@@ -283,7 +289,8 @@ class Pass {
         continue;
       }
       if (isRayQueryOp(op)) {
-        if (function == m_.functions.end()) return refuse(inst, "ray-query instruction outside a function");
+        if (function == m_.functions.end())
+          return refuse(inst, "ray-query instruction outside a function");
         const uint32_t q = rayQueryOf(inst);
         if (!shadowOf_.count(q))
           return refuse(inst, "its ray-query operand %" + std::to_string(q) +
@@ -390,9 +397,9 @@ class Pass {
       for (uint32_t index : path.indices) key.second.push_back(typeOf_[index]);
       if (helpers_.count(key)) continue;
       const std::vector<uint32_t> functions = {
-          library_.proceed,           library_.aabbOpaque,        library_.geometryIndex[0],
-          library_.geometryIndex[1],  library_.primitiveIndex[0], library_.primitiveIndex[1],
-          library_.barycentrics[0],   library_.barycentrics[1]};
+          library_.proceed,          library_.aabbOpaque,        library_.geometryIndex[0],
+          library_.geometryIndex[1], library_.primitiveIndex[0], library_.primitiveIndex[1],
+          library_.barycentrics[0],  library_.barycentrics[1]};
       std::vector<uint32_t> ids;
       if (key.second.empty()) {
         ids = linker.importFunctions(functions, {{library_.rayQueryPointerType, key.first}});
@@ -445,7 +452,9 @@ class Pass {
     uint32_t flags = 0, enabled = 0;  // Function variables for the helpers' in-parameters
   };
 
-  static uint32_t rayQueryOf(const Instruction& inst) { return inst.words[rayQueryOperandIndex(inst)]; }
+  static uint32_t rayQueryOf(const Instruction& inst) {
+    return inst.words[rayQueryOperandIndex(inst)];
+  }
 
   Status rewriteSites() {
     for (Site& site : sites_) {
@@ -455,30 +464,40 @@ class Pass {
       if (shadow == shadowOf_.end())
         return refuse(inst, "the ray query %" + std::to_string(q) + " has no known origin");
       switch (inst.opcode()) {
-        case SpvOpRayQueryInitializeKHR: rewriteInitialize(site, shadow->second); break;
-        case SpvOpRayQueryProceedKHR: rewriteHelperCall(site, shadow->second, true); break;
+        case SpvOpRayQueryInitializeKHR:
+          rewriteInitialize(site, shadow->second);
+          break;
+        case SpvOpRayQueryProceedKHR:
+          rewriteHelperCall(site, shadow->second, true);
+          break;
         case SpvOpRayQueryGetIntersectionCandidateAABBOpaqueKHR:
           rewriteHelperCall(site, shadow->second, false);
           break;
-        case SpvOpRayQueryGetRayFlagsKHR: rewriteGetRayFlags(site, shadow->second); break;
+        case SpvOpRayQueryGetRayFlagsKHR:
+          rewriteGetRayFlags(site, shadow->second);
+          break;
         case SpvOpRayQueryGetIntersectionGeometryIndexKHR:
         case SpvOpRayQueryGetIntersectionPrimitiveIndexKHR:
         case SpvOpRayQueryGetIntersectionBarycentricsKHR:
           if (Status s = rewriteHitAttribute(site); !s) return s;
           break;
-        default: break;  // the driver's answer is the native one
+        default:
+          break;  // the driver's answer is the native one
       }
     }
     return {};
   }
 
-  void insertBefore(const Site& site, Instruction inst) { m_.functions.insert(site.inst, std::move(inst)); }
+  void insertBefore(const Site& site, Instruction inst) {
+    m_.functions.insert(site.inst, std::move(inst));
+  }
 
   uint32_t asUint(const Site& site, uint32_t value) {
     const uint32_t uintType = builder_.typeUint();
     if (typeOf_[value] == uintType) return value;
     const uint32_t id = m_.takeId();
-    insertBefore(site, InstructionBuilder(SpvOpBitcast).type(uintType).result(id).id(value).build());
+    insertBefore(site,
+                 InstructionBuilder(SpvOpBitcast).type(uintType).result(id).id(value).build());
     return id;
   }
 
@@ -510,8 +529,10 @@ class Pass {
       *site.inst = InstructionBuilder(SpvOpLoad).type(uintType).result(result).id(shadow).build();
     } else {
       const uint32_t loaded = m_.takeId();
-      insertBefore(site, InstructionBuilder(SpvOpLoad).type(uintType).result(loaded).id(shadow).build());
-      *site.inst = InstructionBuilder(SpvOpBitcast).type(resultType).result(result).id(loaded).build();
+      insertBefore(site,
+                   InstructionBuilder(SpvOpLoad).type(uintType).result(loaded).id(shadow).build());
+      *site.inst =
+          InstructionBuilder(SpvOpBitcast).type(resultType).result(result).id(loaded).build();
     }
     ++stats_.otherSites;
   }
@@ -530,9 +551,15 @@ class Pass {
     const Helpers& h = helpers_.at(key);
     uint32_t helper, helperType;
     switch (inst.opcode()) {
-      case SpvOpRayQueryGetIntersectionGeometryIndexKHR: helper = h.geometryIndex[which]; break;
-      case SpvOpRayQueryGetIntersectionPrimitiveIndexKHR: helper = h.primitiveIndex[which]; break;
-      default: helper = h.barycentrics[which]; break;
+      case SpvOpRayQueryGetIntersectionGeometryIndexKHR:
+        helper = h.geometryIndex[which];
+        break;
+      case SpvOpRayQueryGetIntersectionPrimitiveIndexKHR:
+        helper = h.primitiveIndex[which];
+        break;
+      default:
+        helper = h.barycentrics[which];
+        break;
     }
     helperType = functionReturnType(helper);
     const uint32_t resultType = inst.typeId(), result = inst.resultId();
@@ -543,7 +570,8 @@ class Pass {
     for (uint32_t index : path.indices) call.id(index);
     if (cast) {
       insertBefore(site, call.build());
-      *site.inst = InstructionBuilder(SpvOpBitcast).type(resultType).result(result).id(callResult).build();
+      *site.inst =
+          InstructionBuilder(SpvOpBitcast).type(resultType).result(result).id(callResult).build();
     } else {
       *site.inst = call.build();
     }
@@ -566,7 +594,9 @@ class Pass {
     const uint32_t q = rayQueryOf(inst), resultType = inst.typeId(), result = inst.resultId();
     FunctionScratch& scratch = scratchFor(site.function);
     const uint32_t flags = m_.takeId();
-    insertBefore(site, InstructionBuilder(SpvOpLoad).type(builder_.typeUint()).result(flags).id(shadow).build());
+    insertBefore(
+        site,
+        InstructionBuilder(SpvOpLoad).type(builder_.typeUint()).result(flags).id(shadow).build());
     insertBefore(site, InstructionBuilder(SpvOpStore).id(scratch.flags).id(flags).build());
     const RayQueryPath& path = pathOf_.at(q);
     VariantKey key{typeOf_[path.root], {}};
@@ -577,7 +607,8 @@ class Pass {
     for (uint32_t index : path.indices) call.id(index);
     call.id(scratch.flags);
     if (proceed) {
-      insertBefore(site, InstructionBuilder(SpvOpStore).id(scratch.enabled).id(enabledValue(site)).build());
+      insertBefore(
+          site, InstructionBuilder(SpvOpStore).id(scratch.enabled).id(enabledValue(site)).build());
       call.id(scratch.enabled);
       ++stats_.proceedSites;
     } else {
@@ -593,11 +624,12 @@ class Pass {
     while (label->opcode() != SpvOpLabel) ++label;
     auto var = [&](uint32_t pointee) {
       const uint32_t id = m_.takeId();
-      m_.functions.insert(std::next(label), InstructionBuilder(SpvOpVariable)
-                                                .type(builder_.typePointer(SpvStorageClassFunction, pointee))
-                                                .result(id)
-                                                .literal(SpvStorageClassFunction)
-                                                .build());
+      m_.functions.insert(std::next(label),
+                          InstructionBuilder(SpvOpVariable)
+                              .type(builder_.typePointer(SpvStorageClassFunction, pointee))
+                              .result(id)
+                              .literal(SpvStorageClassFunction)
+                              .build());
       return id;
     };
     s.flags = var(builder_.typeUint());
@@ -620,8 +652,11 @@ class Pass {
     if (values.size() == 1) return *values.begin();
     if (!enabledVariable_) {
       const uint32_t ptr = builder_.typePointer(SpvStorageClassPrivate, builder_.typeBool());
-      enabledVariable_ = builder_.addUnique(
-          InstructionBuilder(SpvOpVariable).type(ptr).result(0).literal(SpvStorageClassPrivate).build());
+      enabledVariable_ = builder_.addUnique(InstructionBuilder(SpvOpVariable)
+                                                .type(ptr)
+                                                .result(0)
+                                                .literal(SpvStorageClassPrivate)
+                                                .build());
       newGlobals_.push_back(enabledVariable_);
       for (InstIt it = m_.functions.begin(); it != m_.functions.end(); ++it) {
         if (it->opcode() != SpvOpFunction || !entryModeOperand_.count(it->resultId())) continue;
@@ -630,11 +665,16 @@ class Pass {
         while (at->opcode() != SpvOpLabel) ++at;
         ++at;
         while (at->opcode() == SpvOpVariable) ++at;
-        m_.functions.insert(at, InstructionBuilder(SpvOpStore).id(enabledVariable_).id(value).build());
+        m_.functions.insert(at,
+                            InstructionBuilder(SpvOpStore).id(enabledVariable_).id(value).build());
       }
     }
     const uint32_t loaded = m_.takeId();
-    insertBefore(site, InstructionBuilder(SpvOpLoad).type(builder_.typeBool()).result(loaded).id(enabledVariable_).build());
+    insertBefore(site, InstructionBuilder(SpvOpLoad)
+                           .type(builder_.typeBool())
+                           .result(loaded)
+                           .id(enabledVariable_)
+                           .build());
     return loaded;
   }
 
@@ -687,9 +727,12 @@ spv_target_env toSpvEnv(TargetEnv env) {
 
 const char* toString(MicromapSemantics s) {
   switch (s) {
-    case MicromapSemantics::kAuto: return "auto";
-    case MicromapSemantics::kExt: return "ext";
-    case MicromapSemantics::kKhr: return "khr";
+    case MicromapSemantics::kAuto:
+      return "auto";
+    case MicromapSemantics::kExt:
+      return "ext";
+    case MicromapSemantics::kKhr:
+      return "khr";
   }
   return "?";
 }
@@ -715,7 +758,8 @@ MicromapLowering::MicromapLowering() {
     if (inst.opcode() == SpvOpFunctionParameter && inst.resultIndex) {
       const Instruction* t = b.global(inst.typeId());
       const Instruction* pointee = t ? b.global(t->words[3]) : nullptr;
-      if (pointee && pointee->opcode() == SpvOpTypeRayQueryKHR) lib->rayQueryPointerType = inst.typeId();
+      if (pointee && pointee->opcode() == SpvOpTypeRayQueryKHR)
+        lib->rayQueryPointerType = inst.typeId();
     }
   for (const Instruction& inst : lib->module.debug)
     if (inst.opcode() == SpvOpName && inst.literalString(2) == "ommxTablesBlockInstance")
@@ -724,7 +768,8 @@ MicromapLowering::MicromapLowering() {
     // glslang names an anonymous block instance ""; find the OmmxTables block's variable.
     uint32_t blockType = 0;
     for (const Instruction& inst : lib->module.debug)
-      if (inst.opcode() == SpvOpName && inst.literalString(2) == "OmmxTables") blockType = inst.words[1];
+      if (inst.opcode() == SpvOpName && inst.literalString(2) == "OmmxTables")
+        blockType = inst.words[1];
     for (const Instruction& inst : lib->module.globals)
       if (inst.opcode() == SpvOpVariable) {
         const Instruction* t = b.global(inst.typeId());
@@ -751,15 +796,15 @@ Result<LoweringResult> MicromapLowering::run(std::span<const uint32_t> spirv,
   if (options.validate) {
     spvtools::SpirvTools tools(toSpvEnv(options.targetEnv));
     std::string messages;
-    tools.SetMessageConsumer([&](spv_message_level_t, const char*, const spv_position_t& pos,
-                                 const char* message) {
-      messages += "\n  word " + std::to_string(pos.index) + ": " + message;
-    });
+    tools.SetMessageConsumer(
+        [&](spv_message_level_t, const char*, const spv_position_t& pos, const char* message) {
+          messages += "\n  word " + std::to_string(pos.index) + ": " + message;
+        });
     if (!tools.Validate(out.spirv))
-      return Status::error("error: the lowered module does not validate for " +
-                           std::string(options.targetEnv == TargetEnv::kVulkan1_3 ? "vulkan1.3"
-                                                                                  : "vulkan1.2") +
-                           ":" + messages);
+      return Status::error(
+          "error: the lowered module does not validate for " +
+          std::string(options.targetEnv == TargetEnv::kVulkan1_3 ? "vulkan1.3" : "vulkan1.2") +
+          ":" + messages);
   }
   return out;
 }

@@ -22,8 +22,10 @@ bool ModuleBuilder::isDedupable(uint32_t opcode) {
     case SpvOpConstantFalse:
     case SpvOpConstant:
     case SpvOpConstantComposite:
-    case SpvOpConstantNull: return true;
-    default: return false;  // struct/array types may carry decorations; spec constants their SpecId
+    case SpvOpConstantNull:
+      return true;
+    default:
+      return false;  // struct/array types may carry decorations; spec constants their SpecId
   }
 }
 
@@ -65,8 +67,12 @@ uint32_t ModuleBuilder::addUnique(Instruction inst) {
   return id;
 }
 
-uint32_t ModuleBuilder::typeVoid() { return findOrAdd(InstructionBuilder(SpvOpTypeVoid).result(0).build()); }
-uint32_t ModuleBuilder::typeBool() { return findOrAdd(InstructionBuilder(SpvOpTypeBool).result(0).build()); }
+uint32_t ModuleBuilder::typeVoid() {
+  return findOrAdd(InstructionBuilder(SpvOpTypeVoid).result(0).build());
+}
+uint32_t ModuleBuilder::typeBool() {
+  return findOrAdd(InstructionBuilder(SpvOpTypeBool).result(0).build());
+}
 uint32_t ModuleBuilder::typeUint() {
   return findOrAdd(InstructionBuilder(SpvOpTypeInt).result(0).literal(32).literal(0).build());
 }
@@ -81,11 +87,14 @@ uint32_t ModuleBuilder::typeFunction(uint32_t returnType, const std::vector<uint
   return findOrAdd(b.build());
 }
 uint32_t ModuleBuilder::constantUint(uint32_t value) {
-  return findOrAdd(InstructionBuilder(SpvOpConstant).type(typeUint()).result(0).literal(value).build());
+  return findOrAdd(
+      InstructionBuilder(SpvOpConstant).type(typeUint()).result(0).literal(value).build());
 }
 uint32_t ModuleBuilder::constantBool(bool value) {
-  return findOrAdd(
-      InstructionBuilder(value ? SpvOpConstantTrue : SpvOpConstantFalse).type(typeBool()).result(0).build());
+  return findOrAdd(InstructionBuilder(value ? SpvOpConstantTrue : SpvOpConstantFalse)
+                       .type(typeBool())
+                       .result(0)
+                       .build());
 }
 
 }  // namespace ommx::spirv

@@ -23,20 +23,27 @@ bool isIdOperand(spv_operand_type_t t) {
 std::list<Instruction>* sectionOf(Module& m, uint32_t opcode, bool inFunction) {
   if (inFunction) return &m.functions;
   switch (opcode) {
-    case SpvOpCapability: return &m.capabilities;
-    case SpvOpExtension: return &m.extensions;
-    case SpvOpExtInstImport: return &m.extInstImports;
-    case SpvOpMemoryModel: return &m.memoryModel;
-    case SpvOpEntryPoint: return &m.entryPoints;
+    case SpvOpCapability:
+      return &m.capabilities;
+    case SpvOpExtension:
+      return &m.extensions;
+    case SpvOpExtInstImport:
+      return &m.extInstImports;
+    case SpvOpMemoryModel:
+      return &m.memoryModel;
+    case SpvOpEntryPoint:
+      return &m.entryPoints;
     case SpvOpExecutionMode:
-    case SpvOpExecutionModeId: return &m.executionModes;
+    case SpvOpExecutionModeId:
+      return &m.executionModes;
     case SpvOpString:
     case SpvOpSourceExtension:
     case SpvOpSource:
     case SpvOpSourceContinued:
     case SpvOpName:
     case SpvOpMemberName:
-    case SpvOpModuleProcessed: return &m.debug;
+    case SpvOpModuleProcessed:
+      return &m.debug;
     case SpvOpDecorate:
     case SpvOpMemberDecorate:
     case SpvOpDecorationGroup:
@@ -44,9 +51,12 @@ std::list<Instruction>* sectionOf(Module& m, uint32_t opcode, bool inFunction) {
     case SpvOpGroupMemberDecorate:
     case SpvOpDecorateId:
     case SpvOpDecorateString:
-    case SpvOpMemberDecorateString: return &m.annotations;
-    case SpvOpFunction: return &m.functions;
-    default: return &m.globals;
+    case SpvOpMemberDecorateString:
+      return &m.annotations;
+    case SpvOpFunction:
+      return &m.functions;
+    default:
+      return &m.globals;
   }
 }
 
@@ -69,9 +79,9 @@ spv_result_t onInstruction(void* user, const spv_parsed_instruction_t* p) {
     if (!isIdOperand(op.type)) continue;
     const uint32_t id = p->words[op.offset];
     if (id == 0 || id >= s->module->bound) {
-      s->error = Status::error("error: " + describe(inst) + ": id %" + std::to_string(id) +
-                               " is out of bounds (bound " + std::to_string(s->module->bound) +
-                               ")");
+      s->error =
+          Status::error("error: " + describe(inst) + ": id %" + std::to_string(id) +
+                        " is out of bounds (bound " + std::to_string(s->module->bound) + ")");
       return SPV_ERROR_INVALID_ID;
     }
     inst.idOperands.push_back(op.offset);
@@ -164,8 +174,9 @@ Result<Module> parseModule(std::span<const uint32_t> words) {
       return Status::error("error: word " + std::to_string(at) + " (" + opcodeName(opcode) +
                            "): word count " + std::to_string(count) + " runs past the end of the " +
                            std::to_string(words.size()) + "-word module");
-    const bool micromapCapability = opcode == SpvOpCapability && count == 2 &&
-                                    words[at + 1] == kCapabilityRayTracingOpacityMicromapExecutionMode;
+    const bool micromapCapability =
+        opcode == SpvOpCapability && count == 2 &&
+        words[at + 1] == kCapabilityRayTracingOpacityMicromapExecutionMode;
     const bool micromapMode = opcode == SpvOpExecutionModeId && count >= 3 &&
                               words[at + 2] == kExecutionModeOpacityMicromapId;
     if (micromapCapability || micromapMode) {
@@ -192,8 +203,8 @@ Result<Module> parseModule(std::span<const uint32_t> words) {
 
   ParseState state{&m, std::move(offsets)};
   state.defined.assign(m.bound, false);
-  std::unique_ptr<spv_context_t, void (*)(spv_context)> ctx(
-      spvContextCreate(SPV_ENV_UNIVERSAL_1_6), spvContextDestroy);
+  std::unique_ptr<spv_context_t, void (*)(spv_context)> ctx(spvContextCreate(SPV_ENV_UNIVERSAL_1_6),
+                                                            spvContextDestroy);
   spv_diagnostic diagnostic = nullptr;
   const spv_result_t r = spvBinaryParse(ctx.get(), &state, filtered.data(), filtered.size(),
                                         nullptr, onInstruction, &diagnostic);
@@ -228,10 +239,12 @@ Result<Module> parseModule(std::span<const uint32_t> words) {
   const Instruction* open = nullptr;
   for (const Instruction& inst : m.functions) {
     if (inst.opcode() == SpvOpFunction) {
-      if (open) return Status::error("error: " + describe(*open) + ": function has no OpFunctionEnd");
+      if (open)
+        return Status::error("error: " + describe(*open) + ": function has no OpFunctionEnd");
       open = &inst;
     } else if (inst.opcode() == SpvOpFunctionEnd) {
-      if (!open) return Status::error("error: " + describe(inst) + ": OpFunctionEnd without OpFunction");
+      if (!open)
+        return Status::error("error: " + describe(inst) + ": OpFunctionEnd without OpFunction");
       open = nullptr;
     }
   }
@@ -241,10 +254,11 @@ Result<Module> parseModule(std::span<const uint32_t> words) {
 
 std::vector<uint32_t> Module::serialize() const {
   std::vector<uint32_t> out = {kMagic, version, generator, bound, schema};
-  for (const auto* section : {&capabilities, &extensions, &extInstImports, &memoryModel,
-                              &entryPoints, &executionModes, &debug, &annotations, &globals,
-                              &functions})
-    for (const Instruction& inst : *section) out.insert(out.end(), inst.words.begin(), inst.words.end());
+  for (const auto* section :
+       {&capabilities, &extensions, &extInstImports, &memoryModel, &entryPoints, &executionModes,
+        &debug, &annotations, &globals, &functions})
+    for (const Instruction& inst : *section)
+      out.insert(out.end(), inst.words.begin(), inst.words.end());
   return out;
 }
 

@@ -23,19 +23,17 @@ inline constexpr uint32_t kExecutionModeOpacityMicromapId = 6031;
 inline constexpr uint32_t kNoSourceOffset = UINT32_MAX;
 
 struct Instruction {
-  std::vector<uint32_t> words;     // the whole instruction, header word first
-  std::vector<uint16_t> idOperands;  // word indices (into `words`) that hold ids
-  uint16_t typeIndex = 0;          // word index of the result type, 0 if none
-  uint16_t resultIndex = 0;        // word index of the result id, 0 if none
+  std::vector<uint32_t> words;              // the whole instruction, header word first
+  std::vector<uint16_t> idOperands;         // word indices (into `words`) that hold ids
+  uint16_t typeIndex = 0;                   // word index of the result type, 0 if none
+  uint16_t resultIndex = 0;                 // word index of the result id, 0 if none
   uint32_t sourceOffset = kNoSourceOffset;  // word offset in the input module
 
   uint32_t opcode() const { return words[0] & 0xFFFFu; }
   uint32_t typeId() const { return typeIndex ? words[typeIndex] : 0; }
   uint32_t resultId() const { return resultIndex ? words[resultIndex] : 0; }
   // Operand words after the opcode, the type and the result.
-  uint32_t firstOperand() const {
-    return uint32_t(std::max(typeIndex, resultIndex)) + 1u;
-  }
+  uint32_t firstOperand() const { return uint32_t(std::max(typeIndex, resultIndex)) + 1u; }
   uint32_t operand(uint32_t i) const { return words[firstOperand() + i]; }
   uint32_t operandCount() const { return uint32_t(words.size()) - firstOperand(); }
   void setWordCount() { words[0] = uint32_t(words.size()) << 16 | opcode(); }

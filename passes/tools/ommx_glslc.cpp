@@ -34,9 +34,10 @@ Options:
 )";
 
 int fail(const std::string& m) {
-  std::fprintf(stderr, "%s\n", m.rfind("error", 0) == 0 || m.find(": error") != std::string::npos
-                                   ? m.c_str()
-                                   : ("error: " + m).c_str());
+  std::fprintf(stderr, "%s\n",
+               m.rfind("error", 0) == 0 || m.find(": error") != std::string::npos
+                   ? m.c_str()
+                   : ("error: " + m).c_str());
   return 1;
 }
 
@@ -65,7 +66,9 @@ int main(int argc, char** argv) {
       std::fputs(kUsage, stdout);
       return 0;
     } else if (arg == "--version") {
-      std::printf("ommx-glslc %s (glslang 12 front end for GL_EXT_opacity_micromap_ray_query_mode)\n", OMMX_VERSION);
+      std::printf(
+          "ommx-glslc %s (glslang 12 front end for GL_EXT_opacity_micromap_ray_query_mode)\n",
+          OMMX_VERSION);
       return 0;
     } else if (arg == "-o") {
       if (!take(output)) return fail("-o needs a file name");
@@ -78,25 +81,34 @@ int main(int argc, char** argv) {
     } else if (arg.rfind("-D", 0) == 0 && arg.size() > 2) {
       const std::string def = arg.substr(2);
       const size_t e = def.find('=');
-      compile.defines.push_back({def.substr(0, e), e == std::string::npos ? "" : def.substr(e + 1)});
+      compile.defines.push_back(
+          {def.substr(0, e), e == std::string::npos ? "" : def.substr(e + 1)});
     } else if (arg == "--target-env") {
       std::string env;
       if (!take(env)) return fail("--target-env needs vulkan1.2 or vulkan1.3");
-      if (env == "vulkan1.2") compile.targetEnv = lowering.targetEnv = ommx::TargetEnv::kVulkan1_2;
-      else if (env == "vulkan1.3") compile.targetEnv = lowering.targetEnv = ommx::TargetEnv::kVulkan1_3;
-      else return fail("--target-env: unsupported '" + env + "'");
+      if (env == "vulkan1.2")
+        compile.targetEnv = lowering.targetEnv = ommx::TargetEnv::kVulkan1_2;
+      else if (env == "vulkan1.3")
+        compile.targetEnv = lowering.targetEnv = ommx::TargetEnv::kVulkan1_3;
+      else
+        return fail("--target-env: unsupported '" + env + "'");
     } else if (arg == "--lower") {
       lower = true;
     } else if (arg == "--mode") {
       std::string m;
       if (!take(m)) return fail("--mode needs auto, ext or khr");
-      if (m == "auto") lowering.semantics = ommx::MicromapSemantics::kAuto;
-      else if (m == "ext") lowering.semantics = ommx::MicromapSemantics::kExt;
-      else if (m == "khr") lowering.semantics = ommx::MicromapSemantics::kKhr;
-      else return fail("--mode: unknown value '" + m + "'");
+      if (m == "auto")
+        lowering.semantics = ommx::MicromapSemantics::kAuto;
+      else if (m == "ext")
+        lowering.semantics = ommx::MicromapSemantics::kExt;
+      else if (m == "khr")
+        lowering.semantics = ommx::MicromapSemantics::kKhr;
+      else
+        return fail("--mode: unknown value '" + m + "'");
     } else if (arg == "--ommx-set" || arg == "--ommx-binding") {
       std::string v;
-      if (!take(v) || v.empty() || v.size() > 9 || v.find_first_not_of("0123456789") != std::string::npos)
+      if (!take(v) || v.empty() || v.size() > 9 ||
+          v.find_first_not_of("0123456789") != std::string::npos)
         return fail(arg + " needs a non-negative integer");
       (arg == "--ommx-set" ? lowering.tableSet : lowering.tableBinding) = uint32_t(std::stoul(v));
     } else if (arg == "--skip-validation") {
@@ -126,8 +138,11 @@ int main(int argc, char** argv) {
     words = lowered->spirv;
     if (printStats) {
       const auto& s = lowered->stats;
-      std::fprintf(stderr, "ommx-glslc: semantics %s; %u proceed, %u initialize sites; table at set %u binding %u\n",
-                   ommx::toString(s.semantics), s.proceedSites, s.initializeSites, s.tableSet, s.tableBinding);
+      std::fprintf(
+          stderr,
+          "ommx-glslc: semantics %s; %u proceed, %u initialize sites; table at set %u binding %u\n",
+          ommx::toString(s.semantics), s.proceedSites, s.initializeSites, s.tableSet,
+          s.tableBinding);
     }
   }
   if (output == "-") {

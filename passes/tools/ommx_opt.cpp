@@ -36,8 +36,8 @@ Exit status: 0 on success, 1 on any error.
 )";
 
 int fail(const std::string& message) {
-  std::fprintf(stderr, "%s\n", message.rfind("error:", 0) == 0 ? message.c_str()
-                                                              : ("error: " + message).c_str());
+  std::fprintf(stderr, "%s\n",
+               message.rfind("error:", 0) == 0 ? message.c_str() : ("error: " + message).c_str());
   return 1;
 }
 
@@ -101,10 +101,14 @@ int main(int argc, char** argv) {
     } else if (arg == "--mode") {
       std::string m;
       if (!takeValue(m)) return fail("--mode needs auto, ext or khr");
-      if (m == "auto") options.semantics = ommx::MicromapSemantics::kAuto;
-      else if (m == "ext") options.semantics = ommx::MicromapSemantics::kExt;
-      else if (m == "khr") options.semantics = ommx::MicromapSemantics::kKhr;
-      else return fail("--mode: unknown value '" + m + "' (expected auto, ext or khr)");
+      if (m == "auto")
+        options.semantics = ommx::MicromapSemantics::kAuto;
+      else if (m == "ext")
+        options.semantics = ommx::MicromapSemantics::kExt;
+      else if (m == "khr")
+        options.semantics = ommx::MicromapSemantics::kKhr;
+      else
+        return fail("--mode: unknown value '" + m + "' (expected auto, ext or khr)");
     } else if (arg == "--ommx-set" || arg == "--ommx-binding") {
       std::string v;
       if (!takeValue(v)) return fail(arg + " needs a number");
@@ -114,9 +118,12 @@ int main(int argc, char** argv) {
     } else if (arg == "--target-env") {
       std::string env;
       if (!takeValue(env)) return fail("--target-env needs vulkan1.2 or vulkan1.3");
-      if (env == "vulkan1.2") options.targetEnv = ommx::TargetEnv::kVulkan1_2;
-      else if (env == "vulkan1.3") options.targetEnv = ommx::TargetEnv::kVulkan1_3;
-      else return fail("--target-env: unsupported '" + env + "' (expected vulkan1.2 or vulkan1.3)");
+      if (env == "vulkan1.2")
+        options.targetEnv = ommx::TargetEnv::kVulkan1_2;
+      else if (env == "vulkan1.3")
+        options.targetEnv = ommx::TargetEnv::kVulkan1_3;
+      else
+        return fail("--target-env: unsupported '" + env + "' (expected vulkan1.2 or vulkan1.3)");
     } else if (arg == "--skip-validation") {
       options.validate = false;
     } else if (arg == "--print-stats") {
@@ -140,11 +147,12 @@ int main(int argc, char** argv) {
 
   const auto& s = result->stats;
   if (printStats) {
-    std::fprintf(stderr,
-                 "ommx-opt: semantics %s; %u ray-query objects, %u initialize, %u proceed, %u other "
-                 "sites rewritten; %u extension declarations removed; ",
-                 ommx::toString(s.semantics), s.rayQueryObjects, s.initializeSites, s.proceedSites,
-                 s.otherSites, s.declarationsRemoved);
+    std::fprintf(
+        stderr,
+        "ommx-opt: semantics %s; %u ray-query objects, %u initialize, %u proceed, %u other "
+        "sites rewritten; %u extension declarations removed; ",
+        ommx::toString(s.semantics), s.rayQueryObjects, s.initializeSites, s.proceedSites,
+        s.otherSites, s.declarationsRemoved);
     if (s.tableBound)
       std::fprintf(stderr, "table buffer at set %u binding %u\n", s.tableSet, s.tableBinding);
     else

@@ -49,7 +49,9 @@ Status writeBakeDebugPng(const std::string& path, const BakeMesh& mesh, const Al
         const double v = ((px[1] - px[0]) * (cy - py[0]) - (cx - px[0]) * (py[1] - py[0])) / det;
         if (u < 0 || v < 0 || u + v > 1) continue;
         const int64_t idx = result.signedIndices[t];
-        const uint32_t state = idx < 0 ? uint32_t(-1 - idx) : uint32_t(micromap->stateAt(uint32_t(idx), float(u), float(v)));
+        const uint32_t state = idx < 0
+                                   ? uint32_t(-1 - idx)
+                                   : uint32_t(micromap->stateAt(uint32_t(idx), float(u), float(v)));
         uint8_t* p = &rgb[(size_t(y) * size + x) * 3];
         for (int c = 0; c < 3; ++c) p[c] = uint8_t((p[c] + colours[state][c]) / 2);
       }

@@ -2,10 +2,10 @@
 #define TINYGLTF_NO_INCLUDE_JSON
 #define TINYGLTF_NO_INCLUDE_STB_IMAGE
 #define TINYGLTF_NO_INCLUDE_STB_IMAGE_WRITE
-#include <nlohmann/json.hpp>
 #include <stb_image.h>
 #include <stb_image_write.h>
 #include <tiny_gltf.h>
+#include <nlohmann/json.hpp>
 
 #include "ommx/gltf_micromap.h"
 
@@ -22,7 +22,9 @@ using tinygltf::Value;
 struct GltfError {
   std::string message;
 };
-[[noreturn]] void fail(const std::string& path, const std::string& what) { throw GltfError{path + ": " + what}; }
+[[noreturn]] void fail(const std::string& path, const std::string& what) {
+  throw GltfError{path + ": " + what};
+}
 
 int64_t integer(const Value& v, const std::string& path, int64_t lo, int64_t hi) {
   if (!v.IsNumber()) fail(path, "expected an integer");
@@ -35,28 +37,31 @@ int64_t integer(const Value& v, const std::string& path, int64_t lo, int64_t hi)
 std::vector<int64_t> integers(const Value& v, const std::string& path, int64_t lo, int64_t hi) {
   if (!v.IsArray()) fail(path, "expected an array");
   std::vector<int64_t> out;
-  for (size_t i = 0; i < v.ArrayLen(); ++i) out.push_back(integer(v.Get(int(i)), path + "[" + std::to_string(i) + "]", lo, hi));
+  for (size_t i = 0; i < v.ArrayLen(); ++i)
+    out.push_back(integer(v.Get(int(i)), path + "[" + std::to_string(i) + "]", lo, hi));
   return out;
 }
 
 // The bytes of a buffer view, checked against its buffer.
-std::span<const uint8_t> viewBytes(const tinygltf::Model& m, int64_t view, const std::string& path) {
+std::span<const uint8_t> viewBytes(const tinygltf::Model& m, int64_t view,
+                                   const std::string& path) {
   if (view < 0 || view >= int64_t(m.bufferViews.size()))
-    fail(path, "bufferView " + std::to_string(view) + " does not exist (" + std::to_string(m.bufferViews.size()) +
-                   " buffer views)");
+    fail(path, "bufferView " + std::to_string(view) + " does not exist (" +
+                   std::to_string(m.bufferViews.size()) + " buffer views)");
   const tinygltf::BufferView& bv = m.bufferViews[size_t(view)];
-  if (bv.buffer < 0 || bv.buffer >= int(m.buffers.size())) fail(path, "its buffer " + std::to_string(bv.buffer) + " does not exist");
+  if (bv.buffer < 0 || bv.buffer >= int(m.buffers.size()))
+    fail(path, "its buffer " + std::to_string(bv.buffer) + " does not exist");
   const auto& data = m.buffers[size_t(bv.buffer)].data;
   if (bv.byteOffset + bv.byteLength > data.size())
     fail(path, "bufferView " + std::to_string(view) + " [" + std::to_string(bv.byteOffset) + ", " +
-                   std::to_string(bv.byteOffset + bv.byteLength) + ") lies outside its " + std::to_string(data.size()) +
-                   "-byte buffer");
+                   std::to_string(bv.byteOffset + bv.byteLength) + ") lies outside its " +
+                   std::to_string(data.size()) + "-byte buffer");
   return std::span(data).subspan(bv.byteOffset, bv.byteLength);
 }
 
 // The micromap index of every triangle, from a SCALAR integer accessor.
-void readIndices(const tinygltf::Model& m, int64_t accessor, uint32_t triangles, const std::string& path,
-                 GltfMicromapBinding& out) {
+void readIndices(const tinygltf::Model& m, int64_t accessor, uint32_t triangles,
+                 const std::string& path, GltfMicromapBinding& out) {
   if (accessor < 0 || accessor >= int64_t(m.accessors.size()))
     fail(path, "accessor " + std::to_string(accessor) + " does not exist");
   const tinygltf::Accessor& a = m.accessors[size_t(accessor)];
@@ -64,18 +69,33 @@ void readIndices(const tinygltf::Model& m, int64_t accessor, uint32_t triangles,
   int size = 0;
   bool isSigned = false;
   switch (a.componentType) {
-    case TINYGLTF_COMPONENT_TYPE_BYTE: size = 1, isSigned = true; break;
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: size = 1; break;
-    case TINYGLTF_COMPONENT_TYPE_SHORT: size = 2, isSigned = true; break;
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: size = 2; break;
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: size = 4; break;
-    default: fail(path, "componentType " + std::to_string(a.componentType) + " is not an 8-, 16- or 32-bit integer");
+    case TINYGLTF_COMPONENT_TYPE_BYTE:
+      size = 1, isSigned = true;
+      break;
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+      size = 1;
+      break;
+    case TINYGLTF_COMPONENT_TYPE_SHORT:
+      size = 2, isSigned = true;
+      break;
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT:
+      size = 2;
+      break;
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
+      size = 4;
+      break;
+    default:
+      fail(path, "componentType " + std::to_string(a.componentType) +
+                     " is not an 8-, 16- or 32-bit integer");
   }
   if (a.count != triangles)
-    fail(path, std::to_string(a.count) + " indices for a primitive of " + std::to_string(triangles) + " triangles");
+    fail(path, std::to_string(a.count) + " indices for a primitive of " +
+                   std::to_string(triangles) + " triangles");
   if (a.bufferView < 0) fail(path, "the accessor has no bufferView");
   const auto bytes = viewBytes(m, a.bufferView, path);
-  const size_t stride = m.bufferViews[size_t(a.bufferView)].byteStride ? m.bufferViews[size_t(a.bufferView)].byteStride : size_t(size);
+  const size_t stride = m.bufferViews[size_t(a.bufferView)].byteStride
+                            ? m.bufferViews[size_t(a.bufferView)].byteStride
+                            : size_t(size);
   if (a.count && a.byteOffset + (a.count - 1) * stride + size > bytes.size())
     fail(path, "the accessor's data runs past its bufferView");
   out.indexType = size == 1 ? kIndexTypeUint8 : size == 2 ? kIndexTypeUint16 : kIndexTypeUint32;
@@ -88,8 +108,10 @@ void readIndices(const tinygltf::Model& m, int64_t accessor, uint32_t triangles,
     if (isSigned) value = size == 1 ? int64_t(int8_t(raw)) : int64_t(int16_t(raw));
     const uint32_t all = size == 4 ? 0xFFFFFFFFu : (1u << (8 * size)) - 1u;
     if (isSigned && value < -4)
-      fail(path + "[" + std::to_string(i) + "]", std::to_string(value) + " is negative but not a special index -1..-4");
-    if (!isSigned && all - raw <= 3) value = -1 - int64_t(all - raw);  // the unsigned cast of -1..-4
+      fail(path + "[" + std::to_string(i) + "]",
+           std::to_string(value) + " is negative but not a special index -1..-4");
+    if (!isSigned && all - raw <= 3)
+      value = -1 - int64_t(all - raw);  // the unsigned cast of -1..-4
     out.indices.push_back(value);
     const uint32_t asUnsigned = uint32_t(uint64_t(value)) & all;
     std::memcpy(out.rawIndices.data() + i * size_t(size), &asUnsigned, size_t(size));
@@ -98,9 +120,11 @@ void readIndices(const tinygltf::Model& m, int64_t accessor, uint32_t triangles,
 
 uint32_t triangleCount(const tinygltf::Model& m, const tinygltf::Primitive& p) {
   if (p.mode != TINYGLTF_MODE_TRIANGLES) return 0;
-  if (p.indices >= 0 && p.indices < int(m.accessors.size())) return uint32_t(m.accessors[size_t(p.indices)].count / 3);
+  if (p.indices >= 0 && p.indices < int(m.accessors.size()))
+    return uint32_t(m.accessors[size_t(p.indices)].count / 3);
   auto pos = p.attributes.find("POSITION");
-  if (pos == p.attributes.end() || pos->second < 0 || pos->second >= int(m.accessors.size())) return 0;
+  if (pos == p.attributes.end() || pos->second < 0 || pos->second >= int(m.accessors.size()))
+    return 0;
   return uint32_t(m.accessors[size_t(pos->second)].count / 3);
 }
 
@@ -119,7 +143,8 @@ int appendToBuffer(tinygltf::Model& m, std::span<const uint8_t> bytes) {
 
 }  // namespace
 
-TrianglesOpacityMicromap GltfMicromapBinding::binding(const std::vector<Micromap>& micromaps) const {
+TrianglesOpacityMicromap GltfMicromapBinding::binding(
+    const std::vector<Micromap>& micromaps) const {
   return {indexType, rawIndices.data(), indexTypeSize(indexType), baseTriangle,
           micromap >= 0 ? &micromaps[size_t(micromap)] : nullptr};
 }
@@ -144,9 +169,11 @@ Status saveGltf(const tinygltf::Model& model, const std::string& path) {
     const auto stem = std::filesystem::path(path).stem().string();
     for (size_t i = 0; i < copy.buffers.size(); ++i)
       if (copy.buffers[i].uri.rfind("data:", 0) != 0)
-        copy.buffers[i].uri = stem + (copy.buffers.size() > 1 ? "_" + std::to_string(i) : "") + ".bin";
+        copy.buffers[i].uri =
+            stem + (copy.buffers.size() > 1 ? "_" + std::to_string(i) : "") + ".bin";
   }
-  if (!writer.WriteGltfSceneToFile(&copy, path, /*embedImages=*/glb, /*embedBuffers=*/glb, /*prettyPrint=*/true,
+  if (!writer.WriteGltfSceneToFile(&copy, path, /*embedImages=*/glb, /*embedBuffers=*/glb,
+                                   /*prettyPrint=*/true,
                                    /*writeBinary=*/glb))
     return Status::error(path + ": cannot write the glTF asset");
   return {};
@@ -159,7 +186,8 @@ Result<GltfMicromaps> readGltfMicromaps(const tinygltf::Model& m) {
     if (root != m.extensions.end()) {
       const std::string base = std::string("extensions.") + kGltfExtension;
       const Value& ext = root->second;
-      if (!ext.IsObject() || !ext.Has("micromaps")) fail(base, "expected an object with \"micromaps\"");
+      if (!ext.IsObject() || !ext.Has("micromaps"))
+        fail(base, "expected an object with \"micromaps\"");
       const Value& maps = ext.Get("micromaps");
       if (!maps.IsArray()) fail(base + ".micromaps", "expected an array");
       for (size_t i = 0; i < maps.ArrayLen(); ++i) {
@@ -171,20 +199,25 @@ Result<GltfMicromaps> readGltfMicromaps(const tinygltf::Model& m) {
         const auto levels = integers(mm.Get("usageLevels"), at + ".usageLevels", 0, UINT32_MAX);
         const auto formats = integers(mm.Get("usageFormats"), at + ".usageFormats", 0, UINT32_MAX);
         if (counts.size() != levels.size() || counts.size() != formats.size())
-          fail(at, "usageCounts, usageLevels and usageFormats differ in length (" + std::to_string(counts.size()) + ", " +
-                       std::to_string(levels.size()) + ", " + std::to_string(formats.size()) + ")");
+          fail(at, "usageCounts, usageLevels and usageFormats differ in length (" +
+                       std::to_string(counts.size()) + ", " + std::to_string(levels.size()) + ", " +
+                       std::to_string(formats.size()) + ")");
         std::vector<MicromapUsageKHR> usage;
         uint64_t total = 0;
         for (size_t k = 0; k < counts.size(); ++k) {
           usage.push_back({uint32_t(counts[k]), uint32_t(levels[k]), uint32_t(formats[k])});
           total += uint64_t(counts[k]);
         }
-        const auto records = viewBytes(m, integer(mm.Get("triangles"), at + ".triangles", 0, INT32_MAX), at + ".triangles");
+        const auto records = viewBytes(
+            m, integer(mm.Get("triangles"), at + ".triangles", 0, INT32_MAX), at + ".triangles");
         if (records.size() != total * sizeof(MicromapTriangleKHR))
-          fail(at + ".triangles", std::to_string(records.size()) + " bytes, but the usage counts describe " +
+          fail(at + ".triangles", std::to_string(records.size()) +
+                                      " bytes, but the usage counts describe " +
                                       std::to_string(total) + " 8-byte triangle records");
-        const auto data = viewBytes(m, integer(mm.Get("data"), at + ".data", 0, INT32_MAX), at + ".data");
-        auto built = Micromap::build({usage, records.data(), sizeof(MicromapTriangleKHR), data, false});
+        const auto data =
+            viewBytes(m, integer(mm.Get("data"), at + ".data", 0, INT32_MAX), at + ".data");
+        auto built =
+            Micromap::build({usage, records.data(), sizeof(MicromapTriangleKHR), data, false});
         if (!built) fail(at, built.message());
         out.micromaps.push_back(std::move(*built));
       }
@@ -194,8 +227,8 @@ Result<GltfMicromaps> readGltfMicromaps(const tinygltf::Model& m) {
         const tinygltf::Primitive& p = m.meshes[mi].primitives[pi];
         auto e = p.extensions.find(kGltfExtension);
         if (e == p.extensions.end()) continue;
-        const std::string at = "meshes[" + std::to_string(mi) + "].primitives[" + std::to_string(pi) + "].extensions." +
-                               kGltfExtension;
+        const std::string at = "meshes[" + std::to_string(mi) + "].primitives[" +
+                               std::to_string(pi) + "].extensions." + kGltfExtension;
         const Value& v = e->second;
         if (!v.IsObject()) fail(at, "expected an object");
         GltfMicromapBinding b;
@@ -204,24 +237,28 @@ Result<GltfMicromaps> readGltfMicromaps(const tinygltf::Model& m) {
         if (v.Has("micromap")) {
           b.micromap = int(integer(v.Get("micromap"), at + ".micromap", 0, INT32_MAX));
           if (b.micromap >= int(out.micromaps.size()))
-            fail(at + ".micromap", std::to_string(b.micromap) + " does not exist (" + std::to_string(out.micromaps.size()) +
-                                       " micromaps)");
+            fail(at + ".micromap", std::to_string(b.micromap) + " does not exist (" +
+                                       std::to_string(out.micromaps.size()) + " micromaps)");
         }
         if (v.Has("micromapBaseTriangle"))
-          b.baseTriangle = uint32_t(integer(v.Get("micromapBaseTriangle"), at + ".micromapBaseTriangle", 0, UINT32_MAX));
+          b.baseTriangle = uint32_t(
+              integer(v.Get("micromapBaseTriangle"), at + ".micromapBaseTriangle", 0, UINT32_MAX));
         const uint32_t triangles = triangleCount(m, p);
         if (triangles == 0) fail(at, "the primitive has no triangles (mode must be TRIANGLES)");
-        readIndices(m, integer(v.Get("micromapIndices"), at + ".micromapIndices", 0, INT32_MAX), triangles,
-                    at + ".micromapIndices", b);
-        const uint32_t available = b.micromap >= 0 ? out.micromaps[size_t(b.micromap)].triangleCount() : 0;
+        readIndices(m, integer(v.Get("micromapIndices"), at + ".micromapIndices", 0, INT32_MAX),
+                    triangles, at + ".micromapIndices", b);
+        const uint32_t available =
+            b.micromap >= 0 ? out.micromaps[size_t(b.micromap)].triangleCount() : 0;
         for (size_t t = 0; t < b.indices.size(); ++t) {
           if (b.indices[t] < 0) continue;
           if (b.micromap < 0)
-            fail(at + ".micromapIndices[" + std::to_string(t) + "]", "no micromap, so only special indices may appear");
+            fail(at + ".micromapIndices[" + std::to_string(t) + "]",
+                 "no micromap, so only special indices may appear");
           if (uint64_t(b.indices[t]) + b.baseTriangle >= available)
             fail(at + ".micromapIndices[" + std::to_string(t) + "]",
-                 std::to_string(b.indices[t]) + " + micromapBaseTriangle " + std::to_string(b.baseTriangle) +
-                     " is past the micromap's " + std::to_string(available) + " triangles");
+                 std::to_string(b.indices[t]) + " + micromapBaseTriangle " +
+                     std::to_string(b.baseTriangle) + " is past the micromap's " +
+                     std::to_string(available) + " triangles");
         }
         out.primitives.push_back(std::move(b));
       }
@@ -232,8 +269,10 @@ Result<GltfMicromaps> readGltfMicromaps(const tinygltf::Model& m) {
 }
 
 Status addGltfMicromap(tinygltf::Model& m, int mesh, int primitive, const BakeResult& bake) {
-  if (mesh < 0 || mesh >= int(m.meshes.size()) || primitive < 0 || primitive >= int(m.meshes[size_t(mesh)].primitives.size()))
-    return Status::error("meshes[" + std::to_string(mesh) + "].primitives[" + std::to_string(primitive) + "] does not exist");
+  if (mesh < 0 || mesh >= int(m.meshes.size()) || primitive < 0 ||
+      primitive >= int(m.meshes[size_t(mesh)].primitives.size()))
+    return Status::error("meshes[" + std::to_string(mesh) + "].primitives[" +
+                         std::to_string(primitive) + "] does not exist");
   // The micromap: records and data as the Vulkan build input.
   std::vector<uint8_t> records(bake.triangles.size() * sizeof(MicromapTriangleKHR));
   if (!records.empty()) std::memcpy(records.data(), bake.triangles.data(), records.size());
@@ -252,7 +291,8 @@ Status addGltfMicromap(tinygltf::Model& m, int mesh, int primitive, const BakeRe
                          {"usageFormats", Value(formats)}};
   Value::Object root;
   Value::Array maps;
-  if (auto it = m.extensions.find(kGltfExtension); it != m.extensions.end() && it->second.Has("micromaps")) {
+  if (auto it = m.extensions.find(kGltfExtension);
+      it != m.extensions.end() && it->second.Has("micromaps")) {
     root = it->second.Get<Value::Object>();
     maps = it->second.Get("micromaps").Get<Value::Array>();
   }
@@ -275,13 +315,15 @@ Status addGltfMicromap(tinygltf::Model& m, int mesh, int primitive, const BakeRe
     accessor.componentType = TINYGLTF_COMPONENT_TYPE_SHORT;
     for (int64_t v : bake.signedIndices) {
       const int16_t s = int16_t(v);
-      bytes.insert(bytes.end(), reinterpret_cast<const uint8_t*>(&s), reinterpret_cast<const uint8_t*>(&s) + 2);
+      bytes.insert(bytes.end(), reinterpret_cast<const uint8_t*>(&s),
+                   reinterpret_cast<const uint8_t*>(&s) + 2);
     }
   } else {
     accessor.componentType = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
     for (int64_t v : bake.signedIndices) {
       const uint32_t u = uint32_t(uint64_t(v));
-      bytes.insert(bytes.end(), reinterpret_cast<const uint8_t*>(&u), reinterpret_cast<const uint8_t*>(&u) + 4);
+      bytes.insert(bytes.end(), reinterpret_cast<const uint8_t*>(&u),
+                   reinterpret_cast<const uint8_t*>(&u) + 4);
     }
   }
   accessor.bufferView = appendToBuffer(m, bytes);
@@ -292,7 +334,8 @@ Status addGltfMicromap(tinygltf::Model& m, int mesh, int primitive, const BakeRe
                      {"micromapIndices", Value(int(m.accessors.size() - 1))},
                      {"micromapBaseTriangle", Value(0)}};
   m.meshes[size_t(mesh)].primitives[size_t(primitive)].extensions[kGltfExtension] = Value(prim);
-  if (std::find(m.extensionsUsed.begin(), m.extensionsUsed.end(), kGltfExtension) == m.extensionsUsed.end())
+  if (std::find(m.extensionsUsed.begin(), m.extensionsUsed.end(), kGltfExtension) ==
+      m.extensionsUsed.end())
     m.extensionsUsed.push_back(kGltfExtension);
   return {};
 }

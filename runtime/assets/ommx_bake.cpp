@@ -3,11 +3,11 @@
 #define TINYGLTF_NO_INCLUDE_JSON
 #define TINYGLTF_NO_INCLUDE_STB_IMAGE
 #define TINYGLTF_NO_INCLUDE_STB_IMAGE_WRITE
-#include <nlohmann/json.hpp>
 #include <stb_image.h>
 #include <stb_image_write.h>
 #include <tiny_gltf.h>
 #include <unistd.h>
+#include <nlohmann/json.hpp>
 
 #include <atomic>
 #include <csignal>
@@ -56,7 +56,8 @@ int fail(const std::string& m) {
 bool readUvs(const tinygltf::Model& m, int accessor, std::vector<float>& out, std::string& error) {
   if (accessor < 0 || accessor >= int(m.accessors.size())) return error = "no such accessor", false;
   const auto& a = m.accessors[size_t(accessor)];
-  if (a.type != TINYGLTF_TYPE_VEC2 || a.bufferView < 0) return error = "TEXCOORD must be a VEC2 accessor with a bufferView", false;
+  if (a.type != TINYGLTF_TYPE_VEC2 || a.bufferView < 0)
+    return error = "TEXCOORD must be a VEC2 accessor with a bufferView", false;
   const auto& v = m.bufferViews[size_t(a.bufferView)];
   const auto& data = m.buffers[size_t(v.buffer)].data;
   const int comp = tinygltf::GetComponentSizeInBytes(uint32_t(a.componentType));
@@ -69,24 +70,33 @@ bool readUvs(const tinygltf::Model& m, int accessor, std::vector<float>& out, st
       const uint8_t* p = data.data() + v.byteOffset + a.byteOffset + i * stride + c * comp;
       float f;
       switch (a.componentType) {
-        case TINYGLTF_COMPONENT_TYPE_FLOAT: std::memcpy(&f, p, 4); break;
-        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: f = *p / 255.0f; break;
+        case TINYGLTF_COMPONENT_TYPE_FLOAT:
+          std::memcpy(&f, p, 4);
+          break;
+        case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+          f = *p / 255.0f;
+          break;
         case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
           uint16_t s;
           std::memcpy(&s, p, 2);
           f = s / 65535.0f;
           break;
         }
-        default: return error = "TEXCOORD component type " + std::to_string(a.componentType) + " is not supported", false;
+        default:
+          return error = "TEXCOORD component type " + std::to_string(a.componentType) +
+                         " is not supported",
+                 false;
       }
       out[2 * i + c] = f;
     }
   return true;
 }
 
-bool readIndices(const tinygltf::Model& m, int accessor, std::vector<uint32_t>& out, std::string& error) {
+bool readIndices(const tinygltf::Model& m, int accessor, std::vector<uint32_t>& out,
+                 std::string& error) {
   const auto& a = m.accessors[size_t(accessor)];
-  if (a.type != TINYGLTF_TYPE_SCALAR || a.bufferView < 0) return error = "indices must be a SCALAR accessor", false;
+  if (a.type != TINYGLTF_TYPE_SCALAR || a.bufferView < 0)
+    return error = "indices must be a SCALAR accessor", false;
   const auto& v = m.bufferViews[size_t(a.bufferView)];
   const auto& data = m.buffers[size_t(v.buffer)].data;
   const int size = tinygltf::GetComponentSizeInBytes(uint32_t(a.componentType));
@@ -105,9 +115,12 @@ bool readIndices(const tinygltf::Model& m, int accessor, std::vector<uint32_t>& 
 
 ommx::TextureAddress addressOf(int wrap) {
   switch (wrap) {
-    case TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE: return ommx::TextureAddress::kClampToEdge;
-    case TINYGLTF_TEXTURE_WRAP_MIRRORED_REPEAT: return ommx::TextureAddress::kMirroredRepeat;
-    default: return ommx::TextureAddress::kRepeat;
+    case TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE:
+      return ommx::TextureAddress::kClampToEdge;
+    case TINYGLTF_TEXTURE_WRAP_MIRRORED_REPEAT:
+      return ommx::TextureAddress::kMirroredRepeat;
+    default:
+      return ommx::TextureAddress::kRepeat;
   }
 }
 
@@ -131,34 +144,49 @@ int main(int argc, char** argv) {
       char* end = nullptr;
       const double d = std::strtod(v.c_str(), &end);
       if (!end || *end || d < lo || d > hi) {
-        std::fprintf(stderr, "ommx-bake: %s: '%s' is not a number in %g..%g\n", a.c_str(), v.c_str(), lo, hi);
+        std::fprintf(stderr, "ommx-bake: %s: '%s' is not a number in %g..%g\n", a.c_str(),
+                     v.c_str(), lo, hi);
         std::exit(1);
       }
       return d;
     };
     if (a == "--help" || a == "-h") return std::fputs(kUsage, stdout), 0;
-    if (a == "-o") output = value();
+    if (a == "-o")
+      output = value();
     else if (a == "--format") {
       const double f = number(2, 4);
       if (f != 2 && f != 4) return fail("--format: expected 2 or 4");
       options.format = f == 2 ? ommx::kFormat2State : ommx::kFormat4State;
-    }
-    else if (a == "--level") options.subdivisionLevel = uint32_t(number(0, 12));
-    else if (a == "--auto") options.automaticLevel = true;
-    else if (a == "--max-level") options.maxSubdivisionLevel = uint32_t(number(0, 12));
-    else if (a == "--texels-per-micro") options.texelsPerMicroTriangle = float(number(1e-3, 1e6));
-    else if (a == "--budget") options.memoryBudget = uint64_t(number(1, 1e15));
-    else if (a == "--threads") options.threads = uint32_t(number(1, 1024));
-    else if (a == "--no-special") options.specialIndices = false;
-    else if (a == "--no-dedupe") options.deduplicate = false;
-    else if (a == "--debug-png") debugPrefix = value();
-    else if (a == "--quiet") quiet = true;
+    } else if (a == "--level")
+      options.subdivisionLevel = uint32_t(number(0, 12));
+    else if (a == "--auto")
+      options.automaticLevel = true;
+    else if (a == "--max-level")
+      options.maxSubdivisionLevel = uint32_t(number(0, 12));
+    else if (a == "--texels-per-micro")
+      options.texelsPerMicroTriangle = float(number(1e-3, 1e6));
+    else if (a == "--budget")
+      options.memoryBudget = uint64_t(number(1, 1e15));
+    else if (a == "--threads")
+      options.threads = uint32_t(number(1, 1024));
+    else if (a == "--no-special")
+      options.specialIndices = false;
+    else if (a == "--no-dedupe")
+      options.deduplicate = false;
+    else if (a == "--debug-png")
+      debugPrefix = value();
+    else if (a == "--quiet")
+      quiet = true;
     else if (a == "--resolve") {
       const std::string r = value();
-      if (r == "opaque") options.resolve2State = ommx::UnknownResolution::kOpaque;
-      else if (r == "transparent") options.resolve2State = ommx::UnknownResolution::kTransparent;
-      else if (r == "majority") options.resolve2State = ommx::UnknownResolution::kMajority;
-      else return fail("--resolve: expected opaque, transparent or majority");
+      if (r == "opaque")
+        options.resolve2State = ommx::UnknownResolution::kOpaque;
+      else if (r == "transparent")
+        options.resolve2State = ommx::UnknownResolution::kTransparent;
+      else if (r == "majority")
+        options.resolve2State = ommx::UnknownResolution::kMajority;
+      else
+        return fail("--resolve: expected opaque, transparent or majority");
     } else if (a == "--target") {
       const std::string t = value();
       if (t != "khr" && t != "ext") return fail("--target: expected khr or ext");
@@ -171,7 +199,8 @@ int main(int argc, char** argv) {
       return fail("more than one input");
     }
   }
-  if (input.empty() || output.empty()) return fail("usage: ommx-bake <model.gltf> -o <baked.gltf> (see --help)");
+  if (input.empty() || output.empty())
+    return fail("usage: ommx-bake <model.gltf> -o <baked.gltf> (see --help)");
   auto model = ommx::loadGltf(input);
   if (!model) return fail(model.message());
   auto existing = ommx::readGltfMicromaps(*model);
@@ -183,11 +212,13 @@ int main(int argc, char** argv) {
   for (size_t mi = 0; mi < model->meshes.size(); ++mi)
     for (size_t pi = 0; pi < model->meshes[mi].primitives.size(); ++pi) {
       const tinygltf::Primitive& p = model->meshes[mi].primitives[pi];
-      const std::string where = "meshes[" + std::to_string(mi) + "].primitives[" + std::to_string(pi) + "]";
+      const std::string where =
+          "meshes[" + std::to_string(mi) + "].primitives[" + std::to_string(pi) + "]";
       if (p.material < 0 || p.material >= int(model->materials.size())) continue;
       const tinygltf::Material& mat = model->materials[size_t(p.material)];
       if (mat.alphaMode != "MASK") continue;
-      if (p.mode != TINYGLTF_MODE_TRIANGLES) return fail(where + ": only TRIANGLES primitives can be baked");
+      if (p.mode != TINYGLTF_MODE_TRIANGLES)
+        return fail(where + ": only TRIANGLES primitives can be baked");
       if (p.extensions.count(ommx::kGltfExtension)) continue;  // already has a micromap
       const auto& pbr = mat.pbrMetallicRoughness;
       const float factor = pbr.baseColorFactor.size() == 4 ? float(pbr.baseColorFactor[3]) : 1.0f;
@@ -200,7 +231,8 @@ int main(int argc, char** argv) {
         const tinygltf::Texture& tex = model->textures[size_t(pbr.baseColorTexture.index)];
         if (tex.source < 0) return fail(where + ": the base colour texture has no image");
         const tinygltf::Image& img = model->images[size_t(tex.source)];
-        if (img.image.empty() || img.width <= 0 || img.height <= 0) return fail(where + ": the base colour image is not loaded");
+        if (img.image.empty() || img.width <= 0 || img.height <= 0)
+          return fail(where + ": the base colour image is not loaded");
         const int bytes = img.bits == 16 ? 2 : 1;
         alpha.width = uint32_t(img.width), alpha.height = uint32_t(img.height);
         alpha.alpha.resize(size_t(img.width) * size_t(img.height));
@@ -208,15 +240,17 @@ int main(int argc, char** argv) {
         for (size_t t = 0; t < alpha.alpha.size(); ++t) {
           float a = 1.0f;
           if (channel >= 0) {
-            const uint8_t* px = &img.image[(t * size_t(img.component) + size_t(channel)) * size_t(bytes)];
+            const uint8_t* px =
+                &img.image[(t * size_t(img.component) + size_t(channel)) * size_t(bytes)];
             a = bytes == 2 ? uint16_t(px[0] | px[1] << 8) / 65535.0f : px[0] / 255.0f;
           }
           alpha.alpha[t] = a * factor;
         }
         if (tex.sampler >= 0) {
           const tinygltf::Sampler& s = model->samplers[size_t(tex.sampler)];
-          test.filter = s.magFilter == TINYGLTF_TEXTURE_FILTER_NEAREST ? ommx::TextureFilter::kNearest
-                                                                       : ommx::TextureFilter::kBilinear;
+          test.filter = s.magFilter == TINYGLTF_TEXTURE_FILTER_NEAREST
+                            ? ommx::TextureFilter::kNearest
+                            : ommx::TextureFilter::kBilinear;
           test.addressU = addressOf(s.wrapS), test.addressV = addressOf(s.wrapT);
         } else {
           test.addressU = test.addressV = ommx::TextureAddress::kRepeat;
@@ -227,19 +261,23 @@ int main(int argc, char** argv) {
         alpha.alpha = {factor};
       }
       auto uvAttr = p.attributes.find("TEXCOORD_" + std::to_string(texCoord));
-      if (uvAttr == p.attributes.end()) return fail(where + ": no TEXCOORD_" + std::to_string(texCoord));
+      if (uvAttr == p.attributes.end())
+        return fail(where + ": no TEXCOORD_" + std::to_string(texCoord));
       std::vector<float> uvs;
       std::vector<uint32_t> indices;
       std::string error;
       if (!readUvs(*model, uvAttr->second, uvs, error)) return fail(where + ": " + error);
-      if (p.indices >= 0 && !readIndices(*model, p.indices, indices, error)) return fail(where + ": " + error);
+      if (p.indices >= 0 && !readIndices(*model, p.indices, indices, error))
+        return fail(where + ": " + error);
       if (p.attributes.count("COLOR_0") && !quiet)
-        std::fprintf(stderr, "ommx-bake: %s: COLOR_0 alpha is not part of the bake\n", where.c_str());
+        std::fprintf(stderr, "ommx-bake: %s: COLOR_0 alpha is not part of the bake\n",
+                     where.c_str());
 
       ommx::BakeOptions o = options;
       o.progress = [&](const ommx::BakeProgress& pr) {
         if (tty)
-          std::fprintf(stderr, "\r%s: %u/%u triangles", where.c_str(), pr.trianglesDone, pr.triangleCount);
+          std::fprintf(stderr, "\r%s: %u/%u triangles", where.c_str(), pr.trianglesDone,
+                       pr.triangleCount);
         return !interrupted.load();
       };
       ommx::BakeMesh mesh{uvs, indices, {}, std::span(&alpha, 1)};
@@ -248,13 +286,17 @@ int main(int argc, char** argv) {
       if (!result) return fail(where + ": " + result.message());
       if (!quiet) std::fprintf(stderr, "%s: %s\n", where.c_str(), result->stats.summary().c_str());
       if (!debugPrefix.empty()) {
-        const std::string png = debugPrefix + std::to_string(mi) + "_" + std::to_string(pi) + ".png";
-        if (auto s = ommx::writeBakeDebugPng(png, mesh, test, *result); !s) return fail(s.message());
+        const std::string png =
+            debugPrefix + std::to_string(mi) + "_" + std::to_string(pi) + ".png";
+        if (auto s = ommx::writeBakeDebugPng(png, mesh, test, *result); !s)
+          return fail(s.message());
       }
-      if (auto s = ommx::addGltfMicromap(*model, int(mi), int(pi), *result); !s) return fail(s.message());
+      if (auto s = ommx::addGltfMicromap(*model, int(mi), int(pi), *result); !s)
+        return fail(s.message());
       ++baked;
     }
   if (auto s = ommx::saveGltf(*model, output); !s) return fail(s.message());
-  if (!quiet) std::fprintf(stderr, "ommx-bake: %d primitive(s) baked into %s\n", baked, output.c_str());
+  if (!quiet)
+    std::fprintf(stderr, "ommx-bake: %d primitive(s) baked into %s\n", baked, output.c_str());
   return 0;
 }

@@ -18,7 +18,9 @@ namespace ommx {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double secondsSince(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double secondsSince(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
 
 // ---- Texture access ---------------------------------------------------------
 
@@ -34,7 +36,8 @@ int wrapIndex(int i, int n, TextureAddress mode) {
       if (m < 0) m += period;
       return m < n ? m : period - 1 - m;
     }
-    default: return std::clamp(i, 0, n - 1);  // clamp to edge (border is handled by the caller)
+    default:
+      return std::clamp(i, 0, n - 1);  // clamp to edge (border is handled by the caller)
   }
 }
 
@@ -91,8 +94,8 @@ class MinMaxPyramid {
 };
 
 // The intervals of texel indices that taps [lo, hi] on one axis resolve to.
-void axisIntervals(int lo, int hi, int n, TextureAddress mode, std::vector<std::pair<int, int>>& out,
-                   bool& border) {
+void axisIntervals(int lo, int hi, int n, TextureAddress mode,
+                   std::vector<std::pair<int, int>>& out, bool& border) {
   out.clear();
   if (mode == TextureAddress::kClampToEdge || mode == TextureAddress::kClampToBorder) {
     if (mode == TextureAddress::kClampToBorder && (lo < 0 || hi >= n)) border = true;
@@ -111,8 +114,10 @@ void axisIntervals(int lo, int hi, int n, TextureAddress mode, std::vector<std::
     const int t = wrapIndex(i, n, mode);
     // Length of the run in which indices advance monotonically.
     int runEnd = i;
-    const int step = (mode == TextureAddress::kMirroredRepeat && wrapIndex(i + 1, n, mode) < t) ? -1 : 1;
-    while (runEnd + 1 <= hi && wrapIndex(runEnd + 1, n, mode) == wrapIndex(runEnd, n, mode) + step) ++runEnd;
+    const int step =
+        (mode == TextureAddress::kMirroredRepeat && wrapIndex(i + 1, n, mode) < t) ? -1 : 1;
+    while (runEnd + 1 <= hi && wrapIndex(runEnd + 1, n, mode) == wrapIndex(runEnd, n, mode) + step)
+      ++runEnd;
     const int a = wrapIndex(i, n, mode), b = wrapIndex(runEnd, n, mode);
     out.push_back({std::min(a, b), std::max(a, b)});
     i = runEnd + 1;
@@ -138,12 +143,15 @@ struct Context {
 
   float tap(int x, int y) const {
     const bool outside = x < 0 || y < 0 || x >= w || y >= h;
-    if (outside && (test.addressU == TextureAddress::kClampToBorder || test.addressV == TextureAddress::kClampToBorder)) {
+    if (outside && (test.addressU == TextureAddress::kClampToBorder ||
+                    test.addressV == TextureAddress::kClampToBorder)) {
       const bool outU = x < 0 || x >= w, outV = y < 0 || y >= h;
-      if ((outU && test.addressU == TextureAddress::kClampToBorder) || (outV && test.addressV == TextureAddress::kClampToBorder))
+      if ((outU && test.addressU == TextureAddress::kClampToBorder) ||
+          (outV && test.addressV == TextureAddress::kClampToBorder))
         return test.border;
     }
-    return image->alpha[size_t(wrapIndex(y, h, test.addressV)) * size_t(w) + size_t(wrapIndex(x, w, test.addressU))];
+    return image->alpha[size_t(wrapIndex(y, h, test.addressV)) * size_t(w) +
+                        size_t(wrapIndex(x, w, test.addressU))];
   }
 
   // Texel-grid coordinates of UV (u, v).
@@ -161,10 +169,13 @@ struct Context {
 
   // The taps whose value can influence the region (inclusive texel range).
   void tapRange(const Region& r, int& x0, int& x1, int& y0, int& y1) const {
-    const double xmin = std::min({r.p[0].x, r.p[1].x, r.p[2].x}), xmax = std::max({r.p[0].x, r.p[1].x, r.p[2].x});
-    const double ymin = std::min({r.p[0].y, r.p[1].y, r.p[2].y}), ymax = std::max({r.p[0].y, r.p[1].y, r.p[2].y});
+    const double xmin = std::min({r.p[0].x, r.p[1].x, r.p[2].x}),
+                 xmax = std::max({r.p[0].x, r.p[1].x, r.p[2].x});
+    const double ymin = std::min({r.p[0].y, r.p[1].y, r.p[2].y}),
+                 ymax = std::max({r.p[0].y, r.p[1].y, r.p[2].y});
     x0 = int(std::floor(xmin)), y0 = int(std::floor(ymin));
-    x1 = int(std::floor(xmax)) + (bilinear ? 1 : 0), y1 = int(std::floor(ymax)) + (bilinear ? 1 : 0);
+    x1 = int(std::floor(xmax)) + (bilinear ? 1 : 0),
+    y1 = int(std::floor(ymax)) + (bilinear ? 1 : 0);
   }
 
   // Conservative bounds of the filtered alpha over the region: the extremes
@@ -242,10 +253,14 @@ struct Context {
     for (int e = 0; e < 4 && n > 0; ++e) {
       auto inside = [&](const Point& p) {
         switch (e) {
-          case 0: return p.x >= edges[0];
-          case 1: return p.x <= edges[1];
-          case 2: return p.y >= edges[2];
-          default: return p.y <= edges[3];
+          case 0:
+            return p.x >= edges[0];
+          case 1:
+            return p.x <= edges[1];
+          case 2:
+            return p.y >= edges[2];
+          default:
+            return p.y <= edges[3];
         }
       };
       auto cross = [&](const Point& p, const Point& q) {
@@ -290,7 +305,7 @@ struct Context {
 
 struct TriangleBake {
   uint32_t level = 0;
-  std::vector<uint8_t> states;  // one per micro-triangle, bird-curve order
+  std::vector<uint8_t> states;          // one per micro-triangle, bird-curve order
   std::vector<uint32_t> mixedPerLevel;  // undecided nodes per level (for the memory budget)
 };
 
@@ -331,7 +346,8 @@ class TriangleBaker {
       v = ctx_.decide(elo, ehi);
     }
     if (v == Context::Verdict::kPass) return fill(level, index, uint8_t(MicromapState::kOpaque));
-    if (v == Context::Verdict::kFail) return fill(level, index, uint8_t(MicromapState::kTransparent));
+    if (v == Context::Verdict::kFail)
+      return fill(level, index, uint8_t(MicromapState::kTransparent));
     ++mixed_[level];
     if (level == level_) {
       // Undecided: unknown in 4-state (the centroid's side chooses which
@@ -340,7 +356,8 @@ class TriangleBaker {
       const bool centrePasses = ctx_.test.passes(float(ctx_.sample(c)));
       uint8_t s;
       if (format_ == kFormat4State) {
-        s = uint8_t(centrePasses ? MicromapState::kUnknownOpaque : MicromapState::kUnknownTransparent);
+        s = uint8_t(centrePasses ? MicromapState::kUnknownOpaque
+                                 : MicromapState::kUnknownTransparent);
       } else {
         const bool opaque = resolve_ == UnknownResolution::kOpaque ||
                             (resolve_ == UnknownResolution::kMajority && centrePasses);
@@ -380,28 +397,37 @@ uint64_t packedBytes(uint32_t level, uint32_t format) { return triangleDataSize(
 
 }  // namespace
 
-AlphaImage AlphaImage::fromUnorm8(uint32_t width, uint32_t height, std::span<const uint8_t> texels, uint32_t stride,
-                                  uint32_t channel) {
+AlphaImage AlphaImage::fromUnorm8(uint32_t width, uint32_t height, std::span<const uint8_t> texels,
+                                  uint32_t stride, uint32_t channel) {
   AlphaImage img;
   img.width = width, img.height = height;
   img.alpha.resize(size_t(width) * height);
-  for (size_t i = 0; i < img.alpha.size(); ++i) img.alpha[i] = texels[i * stride + channel] / 255.0f;
+  for (size_t i = 0; i < img.alpha.size(); ++i)
+    img.alpha[i] = texels[i * stride + channel] / 255.0f;
   return img;
 }
 
 bool AlphaTest::passes(float a) const {
   switch (compare) {
-    case AlphaCompare::kGreater: return a > cutoff;
-    case AlphaCompare::kGreaterEqual: return a >= cutoff;
-    case AlphaCompare::kLess: return a < cutoff;
-    case AlphaCompare::kLessEqual: return a <= cutoff;
+    case AlphaCompare::kGreater:
+      return a > cutoff;
+    case AlphaCompare::kGreaterEqual:
+      return a >= cutoff;
+    case AlphaCompare::kLess:
+      return a < cutoff;
+    case AlphaCompare::kLessEqual:
+      return a <= cutoff;
   }
   return false;
 }
 
 float sampleAlpha(const AlphaImage& image, const AlphaTest& test, double u, double v) {
-  Context ctx{&image, test, MinMaxPyramid(AlphaImage{1, 1, {0.0f}}), test.filter == TextureFilter::kBilinear,
-              int(image.width), int(image.height)};
+  Context ctx{&image,
+              test,
+              MinMaxPyramid(AlphaImage{1, 1, {0.0f}}),
+              test.filter == TextureFilter::kBilinear,
+              int(image.width),
+              int(image.height)};
   return float(ctx.sample(ctx.toGrid(u, v)));
 }
 
@@ -410,12 +436,13 @@ std::string BakeStats::summary() const {
   const double n = microTriangles ? double(microTriangles) : 1.0;
   s.setf(std::ios::fixed);
   s.precision(3);
-  s << triangles << " triangles, " << microTriangles << " micro-triangles: " << 100 * perState[0] / n
-    << "% transparent, " << 100 * perState[1] / n << "% opaque, " << 100 * (perState[2] + perState[3]) / n
-    << "% unknown; " << specialTriangles << " special-index triangles, " << uniqueMicromapTriangles
-    << " unique micromap triangles (" << uvDuplicates << " UV duplicates, " << stateDuplicates
-    << " state duplicates); " << dataBytes + recordBytes + indexBytes << " bytes (" << dataBytes << " data, "
-    << recordBytes << " records, " << indexBytes << " indices); setup " << setupSeconds << " s, classify "
+  s << triangles << " triangles, " << microTriangles
+    << " micro-triangles: " << 100 * perState[0] / n << "% transparent, " << 100 * perState[1] / n
+    << "% opaque, " << 100 * (perState[2] + perState[3]) / n << "% unknown; " << specialTriangles
+    << " special-index triangles, " << uniqueMicromapTriangles << " unique micromap triangles ("
+    << uvDuplicates << " UV duplicates, " << stateDuplicates << " state duplicates); "
+    << dataBytes + recordBytes + indexBytes << " bytes (" << dataBytes << " data, " << recordBytes
+    << " records, " << indexBytes << " indices); setup " << setupSeconds << " s, classify "
     << classifySeconds << " s, pack " << packSeconds << " s";
   return s.str();
 }
@@ -428,31 +455,40 @@ TrianglesOpacityMicromap BakeResult::binding(const Micromap* m) const {
   return {indexType, indices.data(), indexTypeSize(indexType), 0, m};
 }
 
-Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& test, const BakeOptions& options) {
+Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& test,
+                                       const BakeOptions& options) {
   const auto start = Clock::now();
   // ---- Validate the input.
   if (options.format != kFormat2State && options.format != kFormat4State)
-    return Status::error("bake: format " + std::to_string(options.format) + " is not 1 (2-state) or 2 (4-state)");
-  const uint32_t maxLevel = options.automaticLevel ? options.maxSubdivisionLevel : options.subdivisionLevel;
+    return Status::error("bake: format " + std::to_string(options.format) +
+                         " is not 1 (2-state) or 2 (4-state)");
+  const uint32_t maxLevel =
+      options.automaticLevel ? options.maxSubdivisionLevel : options.subdivisionLevel;
   if (maxLevel > 12)
-    return Status::error("bake: subdivision level " + std::to_string(maxLevel) +
-                         " above 12 (16M micro-triangles per triangle) is not supported by the baker");
+    return Status::error(
+        "bake: subdivision level " + std::to_string(maxLevel) +
+        " above 12 (16M micro-triangles per triangle) is not supported by the baker");
   if (test.mipLevel >= mesh.mips.size())
-    return Status::error("bake: the alpha test samples mip level " + std::to_string(test.mipLevel) + " but the texture has " +
-                         std::to_string(mesh.mips.size()) + " levels");
+    return Status::error("bake: the alpha test samples mip level " + std::to_string(test.mipLevel) +
+                         " but the texture has " + std::to_string(mesh.mips.size()) + " levels");
   const AlphaImage& image = mesh.mips[test.mipLevel];
-  if (image.width == 0 || image.height == 0 || image.alpha.size() != size_t(image.width) * image.height)
-    return Status::error("bake: mip level " + std::to_string(test.mipLevel) + " is " + std::to_string(image.width) + "x" +
-                         std::to_string(image.height) + " with " + std::to_string(image.alpha.size()) + " texels");
+  if (image.width == 0 || image.height == 0 ||
+      image.alpha.size() != size_t(image.width) * image.height)
+    return Status::error("bake: mip level " + std::to_string(test.mipLevel) + " is " +
+                         std::to_string(image.width) + "x" + std::to_string(image.height) +
+                         " with " + std::to_string(image.alpha.size()) + " texels");
   if (mesh.uvs.size() % 2) return Status::error("bake: the UV array has an odd number of floats");
   const size_t vertexCount = mesh.uvs.size() / 2;
   if (!mesh.indices32.empty() && !mesh.indices16.empty())
     return Status::error("bake: give 16-bit or 32-bit indices, not both");
   const size_t indexCount = !mesh.indices32.empty() ? mesh.indices32.size() : mesh.indices16.size();
-  if (indexCount % 3) return Status::error("bake: " + std::to_string(indexCount) + " indices is not a whole number of triangles");
+  if (indexCount % 3)
+    return Status::error("bake: " + std::to_string(indexCount) +
+                         " indices is not a whole number of triangles");
   const uint32_t triangleCount = uint32_t(indexCount ? indexCount / 3 : vertexCount / 3);
   if (!indexCount && vertexCount % 3)
-    return Status::error("bake: " + std::to_string(vertexCount) + " vertices without indices is not a whole number of triangles");
+    return Status::error("bake: " + std::to_string(vertexCount) +
+                         " vertices without indices is not a whole number of triangles");
   auto vertex = [&](size_t i) -> uint32_t {
     if (!mesh.indices32.empty()) return mesh.indices32[i];
     if (!mesh.indices16.empty()) return mesh.indices16[i];
@@ -460,12 +496,17 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
   };
   for (size_t i = 0; i < (indexCount ? indexCount : vertexCount); ++i)
     if (vertex(i) >= vertexCount)
-      return Status::error("bake: index " + std::to_string(i) + " = " + std::to_string(vertex(i)) + " is past the " +
-                           std::to_string(vertexCount) + " vertices");
+      return Status::error("bake: index " + std::to_string(i) + " = " + std::to_string(vertex(i)) +
+                           " is past the " + std::to_string(vertexCount) + " vertices");
   for (size_t i = 0; i < mesh.uvs.size(); ++i)
-    if (!std::isfinite(mesh.uvs[i])) return Status::error("bake: UV of vertex " + std::to_string(i / 2) + " is not finite");
+    if (!std::isfinite(mesh.uvs[i]))
+      return Status::error("bake: UV of vertex " + std::to_string(i / 2) + " is not finite");
 
-  Context ctx{&image, test, MinMaxPyramid(image), test.filter == TextureFilter::kBilinear, int(image.width),
+  Context ctx{&image,
+              test,
+              MinMaxPyramid(image),
+              test.filter == TextureFilter::kBilinear,
+              int(image.width),
               int(image.height)};
   auto uvOf = [&](uint32_t t, Point out[3]) {
     for (int k = 0; k < 3; ++k) {
@@ -484,13 +525,15 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
     for (uint32_t t = 0; t < triangleCount; ++t) {
       Point uv[3];
       uvOf(t, uv);
-      levels[t] = options.automaticLevel ? automaticLevel(uv, image, options) : options.subdivisionLevel;
+      levels[t] =
+          options.automaticLevel ? automaticLevel(uv, image, options) : options.subdivisionLevel;
       representative[t] = t;
       if (!options.deduplicate) continue;
       float key[7];
       for (int k = 0; k < 3; ++k) key[2 * k] = float(uv[k].x), key[2 * k + 1] = float(uv[k].y);
       key[6] = float(levels[t]);
-      auto [it, added] = seen.emplace(std::string(reinterpret_cast<const char*>(key), sizeof key), t);
+      auto [it, added] =
+          seen.emplace(std::string(reinterpret_cast<const char*>(key), sizeof key), t);
       if (!added) representative[t] = it->second, ++stats.uvDuplicates;
     }
   }
@@ -554,9 +597,11 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
       const uint32_t l = levels[t];
       const auto& mixed = bakes[t].mixedPerLevel;
       // Undecided area at level l-1 minus at level l, per byte saved.
-      const double lost = (l >= 1 && l - 1 < mixed.size() ? mixed[l - 1] / std::pow(4.0, l - 1) : 0) -
-                          (l < mixed.size() ? mixed[l] / std::pow(4.0, l) : 0);
-      const double saved = double(packedBytes(l, options.format) - packedBytes(l - 1, options.format));
+      const double lost =
+          (l >= 1 && l - 1 < mixed.size() ? mixed[l - 1] / std::pow(4.0, l - 1) : 0) -
+          (l < mixed.size() ? mixed[l] / std::pow(4.0, l) : 0);
+      const double saved =
+          double(packedBytes(l, options.format) - packedBytes(l - 1, options.format));
       return saved > 0 ? std::max(0.0, lost) / saved : INFINITY;
     };
     std::priority_queue<Candidate> heap;
@@ -574,7 +619,8 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
     }
     if (total > options.memoryBudget)
       return Status::error("bake: the memory budget of " + std::to_string(options.memoryBudget) +
-                           " bytes is below the " + std::to_string(total) + " bytes of level 0 for every triangle");
+                           " bytes is below the " + std::to_string(total) +
+                           " bytes of level 0 for every triangle");
     std::vector<uint32_t> again;
     for (uint32_t t : work)
       if (changed[t]) again.push_back(t);
@@ -602,7 +648,8 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
       if (index[t] < 0) ++stats.specialTriangles;
       continue;
     }
-    const bool uniform = std::all_of(b.states.begin(), b.states.end(), [&](uint8_t s) { return s == b.states[0]; });
+    const bool uniform =
+        std::all_of(b.states.begin(), b.states.end(), [&](uint8_t s) { return s == b.states[0]; });
     if (options.specialIndices && uniform) {
       index[t] = -1 - int64_t(b.states[0]);  // state 0 -> -1 (FULLY_TRANSPARENT), ..., 3 -> -4
       ++stats.specialTriangles;
@@ -612,9 +659,11 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
         encodeState(packed.data(), 0, options.format, i, MicromapState(b.states[i]));
       std::string key(reinterpret_cast<const char*>(packed.data()), packed.size());
       key.push_back(char(b.level));
-      auto [it, added] = uniqueStates.emplace(options.deduplicate ? key : std::to_string(t), uint32_t(result.triangles.size()));
+      auto [it, added] = uniqueStates.emplace(options.deduplicate ? key : std::to_string(t),
+                                              uint32_t(result.triangles.size()));
       if (added) {
-        result.triangles.push_back({uint32_t(result.data.size()), uint16_t(b.level), uint16_t(options.format)});
+        result.triangles.push_back(
+            {uint32_t(result.data.size()), uint16_t(b.level), uint16_t(options.format)});
         result.data.insert(result.data.end(), packed.begin(), packed.end());
         ++histogram[{b.level, options.format}];
       } else {
@@ -627,8 +676,8 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
   for (const auto& [k, n] : histogram) result.usage.push_back({n, k.first, k.second});
   const uint64_t records = result.triangles.size();
   result.indexType = records <= 0xFC && options.allowUint8Indices ? kIndexTypeUint8
-                     : records <= 0xFFFC                           ? kIndexTypeUint16
-                                                                   : kIndexTypeUint32;
+                     : records <= 0xFFFC                          ? kIndexTypeUint16
+                                                                  : kIndexTypeUint32;
   const uint32_t size = indexTypeSize(result.indexType);
   result.indices.resize(size_t(triangleCount) * size);
   for (uint32_t t = 0; t < triangleCount; ++t) {

@@ -13,9 +13,12 @@ namespace {
 
 std::string formatName(uint32_t format) {
   switch (format) {
-    case kFormat2State: return "2-state";
-    case kFormat4State: return "4-state";
-    default: return "format " + std::to_string(format);
+    case kFormat2State:
+      return "2-state";
+    case kFormat4State:
+      return "4-state";
+    default:
+      return "format " + std::to_string(format);
   }
 }
 
@@ -115,20 +118,21 @@ Result<Micromap> Micromap::build(const MicromapBuildInput& input,
   std::vector<MicromapTriangleKHR> records(count);
   std::map<std::pair<uint32_t, uint32_t>, uint64_t> seen;
   for (uint32_t i = 0; i < count; ++i) {
-    std::memcpy(&records[i],
-                static_cast<const uint8_t*>(input.triangleArray) + size_t(i) * input.triangleArrayStride,
-                sizeof(MicromapTriangleKHR));
+    std::memcpy(
+        &records[i],
+        static_cast<const uint8_t*>(input.triangleArray) + size_t(i) * input.triangleArrayStride,
+        sizeof(MicromapTriangleKHR));
     const MicromapTriangleKHR& t = records[i];
     const std::string where = "triangleArray[" + std::to_string(i) + "]";
-    if (Status s = checkLevelAndFormat(where, t.subdivisionLevel, t.format, input.lossy, limits); !s)
+    if (Status s = checkLevelAndFormat(where, t.subdivisionLevel, t.format, input.lossy, limits);
+        !s)
       return s;
     const uint64_t end = uint64_t(t.dataOffset) + triangleDataSize(t.subdivisionLevel, t.format);
     if (end > input.data.size())
-      return Status::error(where + ": data region [" + std::to_string(t.dataOffset) + ", " +
-                           std::to_string(end) + ") of a level-" +
-                           std::to_string(t.subdivisionLevel) + " " + formatName(t.format) +
-                           " triangle lies outside the " + std::to_string(input.data.size()) +
-                           "-byte data");
+      return Status::error(
+          where + ": data region [" + std::to_string(t.dataOffset) + ", " + std::to_string(end) +
+          ") of a level-" + std::to_string(t.subdivisionLevel) + " " + formatName(t.format) +
+          " triangle lies outside the " + std::to_string(input.data.size()) + "-byte data");
     ++seen[{t.subdivisionLevel, t.format}];
   }
 
@@ -151,8 +155,9 @@ Result<Micromap> Micromap::build(const MicromapBuildInput& input,
   std::vector<uint32_t> byOffset(count);
   for (uint32_t i = 0; i < count; ++i) byOffset[i] = i;
   std::sort(byOffset.begin(), byOffset.end(), [&](uint32_t a, uint32_t b) {
-    return records[a].dataOffset != records[b].dataOffset ? records[a].dataOffset < records[b].dataOffset
-                                                          : a < b;
+    return records[a].dataOffset != records[b].dataOffset
+               ? records[a].dataOffset < records[b].dataOffset
+               : a < b;
   });
   for (uint32_t k = 1; k < count; ++k) {
     const MicromapTriangleKHR& prev = records[byOffset[k - 1]];
@@ -222,12 +227,14 @@ void emulationVersionData(uint8_t versionData[kMicromapVersionDataSize]) {
 MicromapCompatibility micromapCompatibility(const uint8_t versionData[kMicromapVersionDataSize]) {
   uint8_t ours[kMicromapVersionDataSize];
   emulationVersionData(ours);
-  return std::memcmp(ours, versionData, kMicromapVersionDataSize) == 0 ? MicromapCompatibility::kCompatible
-                                                                       : MicromapCompatibility::kIncompatible;
+  return std::memcmp(ours, versionData, kMicromapVersionDataSize) == 0
+             ? MicromapCompatibility::kCompatible
+             : MicromapCompatibility::kIncompatible;
 }
 
 uint64_t Micromap::serializedSize() const {
-  return kSerialHeader + usage_.size() * sizeof(MicromapUsageKHR) + triangles_.size() * 8 + data_.size();
+  return kSerialHeader + usage_.size() * sizeof(MicromapUsageKHR) + triangles_.size() * 8 +
+         data_.size();
 }
 
 std::vector<uint8_t> Micromap::serialize() const {
@@ -250,11 +257,12 @@ std::vector<uint8_t> Micromap::serialize() const {
 Result<Micromap> Micromap::deserialize(std::span<const uint8_t> bytes,
                                        const PhysicalDeviceOpacityMicromapPropertiesKHR& limits) {
   if (bytes.size() < kSerialHeader)
-    return Status::error("serialized micromap: " + std::to_string(bytes.size()) + " bytes, the header alone needs " +
-                         std::to_string(kSerialHeader));
+    return Status::error("serialized micromap: " + std::to_string(bytes.size()) +
+                         " bytes, the header alone needs " + std::to_string(kSerialHeader));
   if (micromapCompatibility(bytes.data()) != MicromapCompatibility::kCompatible)
-    return Status::error("serialized micromap: driver/compatibility UUIDs do not match this emulation "
-                         "(VK_ACCELERATION_STRUCTURE_COMPATIBILITY_INCOMPATIBLE_KHR)");
+    return Status::error(
+        "serialized micromap: driver/compatibility UUIDs do not match this emulation "
+        "(VK_ACCELERATION_STRUCTURE_COMPATIBILITY_INCOMPATIBLE_KHR)");
   auto get = [&](size_t at, auto& v) { std::memcpy(&v, bytes.data() + at, sizeof(v)); };
   uint64_t serialized, deserialized;
   uint32_t magic, version, flags, usageCount, triangleCount, dataSize;

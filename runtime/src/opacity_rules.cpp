@@ -21,10 +21,14 @@ CandidateOutcome overrideAndCull(bool opaque, uint32_t instanceFlags, uint32_t r
 
 const char* toString(CandidateOutcome outcome) {
   switch (outcome) {
-    case CandidateOutcome::kIgnored: return "ignored";
-    case CandidateOutcome::kCulled: return "culled";
-    case CandidateOutcome::kOpaque: return "opaque";
-    case CandidateOutcome::kNonOpaque: return "non-opaque";
+    case CandidateOutcome::kIgnored:
+      return "ignored";
+    case CandidateOutcome::kCulled:
+      return "culled";
+    case CandidateOutcome::kOpaque:
+      return "opaque";
+    case CandidateOutcome::kNonOpaque:
+      return "non-opaque";
   }
   return "?";
 }
@@ -40,13 +44,18 @@ CandidateOutcome classifyTriangleCandidate(const TriangleOpacity& opacity, uint3
                            (rayFlags & kRayForceOpacityMicromap2State);
   bool opaque = false;
   switch (opacity.state) {
-    case MicromapState::kTransparent: return CandidateOutcome::kIgnored;
-    case MicromapState::kOpaque: opaque = true; break;
+    case MicromapState::kTransparent:
+      return CandidateOutcome::kIgnored;
+    case MicromapState::kOpaque:
+      opaque = true;
+      break;
     case MicromapState::kUnknownTransparent:
       if (force2State) return CandidateOutcome::kIgnored;
       opaque = false;
       break;
-    case MicromapState::kUnknownOpaque: opaque = force2State; break;
+    case MicromapState::kUnknownOpaque:
+      opaque = force2State;
+      break;
   }
   return overrideAndCull(opaque, instanceFlags, rayFlags);
 }
@@ -57,8 +66,8 @@ CandidateOutcome classifyAabbCandidate(bool geometryOpaque, uint32_t instanceFla
 }
 
 bool rayOpacityFlagsAreExclusive(uint32_t rayFlags) {
-  return std::popcount(rayFlags & (kRayOpaque | kRayNoOpaque | kRayCullOpaque | kRayCullNoOpaque)) <=
-         1;
+  return std::popcount(rayFlags &
+                       (kRayOpaque | kRayNoOpaque | kRayCullOpaque | kRayCullNoOpaque)) <= 1;
 }
 
 }  // namespace ommx

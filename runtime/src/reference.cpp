@@ -38,8 +38,8 @@ struct Affine {
 };
 
 Affine inverse(const std::array<std::array<float, 4>, 3>& t) {
-  const double a = t[0][0], b = t[0][1], c = t[0][2], d = t[1][0], e = t[1][1], f = t[1][2], g = t[2][0],
-               h = t[2][1], k = t[2][2];
+  const double a = t[0][0], b = t[0][1], c = t[0][2], d = t[1][0], e = t[1][1], f = t[1][2],
+               g = t[2][0], h = t[2][1], k = t[2][2];
   const double det = a * (e * k - f * h) - b * (d * k - f * g) + c * (d * h - e * g);
   const double s = det != 0 ? 1.0 / det : 0.0;
   Affine r{};
@@ -65,8 +65,8 @@ double microEdgeDistance(double u, double v, uint32_t level) {
 
 // Where a triangle candidate's opacity comes from; sets `ambiguous` when the
 // barycentrics lie on a micro-triangle boundary.
-TriangleOpacity opacityOf(const Scene& scene, const SceneGeometry& g, uint32_t primitive, double u, double v,
-                          bool& ambiguous) {
+TriangleOpacity opacityOf(const Scene& scene, const SceneGeometry& g, uint32_t primitive, double u,
+                          double v, bool& ambiguous) {
   TriangleOpacity op;
   op.geometryOpaque = g.opaque;
   if (!g.opacityMicromap || !scene.micromapsApply()) return op;
@@ -128,7 +128,8 @@ ReferenceRay traceReference(const Scene& scene, const SceneRay& ray) {
           c.t = entry;
           c.ambiguous = std::fabs(t0 - t1) < tTol || std::fabs(t1 - tMin) < tTol ||
                         std::fabs(t0 - tMax) < tTol || margin < 1e-6;
-          const bool opaque = classifyAabbCandidate(g.opaque, inst.flags, ray.flags) == CandidateOutcome::kOpaque;
+          const bool opaque =
+              classifyAabbCandidate(g.opaque, inst.flags, ray.flags) == CandidateOutcome::kOpaque;
           c.outcome = classifyAabbCandidate(g.opaque, inst.flags, ray.flags);
           (void)opaque;
           out.candidates.push_back(c);
@@ -151,7 +152,8 @@ ReferenceRay traceReference(const Scene& scene, const SceneRay& ray) {
         if (edge < -kEdgeTolerance || t < tMin - tTol || t > tMax + tTol) continue;
         c.type = 1;
         c.t = t, c.u = u, c.v = v;
-        c.ambiguous = edge < kEdgeTolerance || std::fabs(t - tMin) < tTol || std::fabs(t - tMax) < tTol;
+        c.ambiguous =
+            edge < kEdgeTolerance || std::fabs(t - tMin) < tTol || std::fabs(t - tMax) < tTol;
         // Facing: front when the determinant is positive (checked against
         // lavapipe by the conformance suite), inverted by FLIP_FACING.
         bool front = det > 0;
@@ -161,7 +163,8 @@ ReferenceRay traceReference(const Scene& scene, const SceneRay& ray) {
                               (!front && (ray.flags & kRayCullBackFacingTriangles)))) {
           c.outcome = CandidateOutcome::kCulled;
         } else {
-          c.outcome = classifyTriangleCandidate(opacityOf(scene, g, p, u, v, c.ambiguous), inst.flags, ray.flags);
+          c.outcome = classifyTriangleCandidate(opacityOf(scene, g, p, u, v, c.ambiguous),
+                                                inst.flags, ray.flags);
         }
         out.candidates.push_back(c);
       }
@@ -175,10 +178,13 @@ ReferenceRay traceReference(const Scene& scene, const SceneRay& ray) {
     if (c.outcome == CandidateOutcome::kIgnored || c.outcome == CandidateOutcome::kCulled) continue;
     if (out.trace.committed.type && c.t >= out.trace.committed.t) break;
     const bool returned = c.type == 2 || c.outcome == CandidateOutcome::kNonOpaque;
-    if (returned) out.trace.candidates.push_back({c.type, c.instance, c.geometry, c.primitive, float(c.t)});
-    const bool commits = c.type == 1 ? (c.outcome == CandidateOutcome::kOpaque || ray.confirm) : ray.confirm;
+    if (returned)
+      out.trace.candidates.push_back({c.type, c.instance, c.geometry, c.primitive, float(c.t)});
+    const bool commits =
+        c.type == 1 ? (c.outcome == CandidateOutcome::kOpaque || ray.confirm) : ray.confirm;
     if (commits) {
-      out.trace.committed = {c.type, c.instance, c.geometry, c.primitive, float(c.t), float(c.u), float(c.v)};
+      out.trace.committed = {c.type,     c.instance, c.geometry, c.primitive,
+                             float(c.t), float(c.u), float(c.v)};
       if (ray.flags & kRayTerminateOnFirstHit) break;
     }
   }
@@ -190,15 +196,18 @@ namespace {
 std::string describe(const Scene& scene, const ReferenceCandidate& c) {
   std::ostringstream s;
   s << (c.type == 1 ? "triangle" : "aabb") << " instance " << c.instance << " (blas "
-    << scene.instances[c.instance].blas << ", flags 0x" << std::hex << scene.instances[c.instance].flags << std::dec
-    << ") geometry " << c.geometry << " primitive " << c.primitive << " t " << c.t;
+    << scene.instances[c.instance].blas << ", flags 0x" << std::hex
+    << scene.instances[c.instance].flags << std::dec << ") geometry " << c.geometry << " primitive "
+    << c.primitive << " t " << c.t;
   if (c.type == 1) s << " barycentrics (" << c.u << ", " << c.v << ")";
   s << ": " << toString(c.outcome);
   return s.str();
 }
 
-bool same(const ReferenceCandidate& r, uint32_t type, uint32_t instance, uint32_t geometry, uint32_t primitive) {
-  return r.type == type && r.instance == instance && r.geometry == geometry && r.primitive == primitive;
+bool same(const ReferenceCandidate& r, uint32_t type, uint32_t instance, uint32_t geometry,
+          uint32_t primitive) {
+  return r.type == type && r.instance == instance && r.geometry == geometry &&
+         r.primitive == primitive;
 }
 
 }  // namespace
@@ -221,37 +230,44 @@ std::string checkRay(const Scene& scene, uint32_t index, const RayTrace& device)
   if (got.type != 0) {
     const ReferenceCandidate* c = find(got.type, got.instance, got.geometry, got.primitive);
     const bool acceptable =
-        c && (c->ambiguous || (c->outcome != CandidateOutcome::kIgnored && c->outcome != CandidateOutcome::kCulled &&
-                               (c->type == 1 ? (c->outcome == CandidateOutcome::kOpaque || ray.confirm) : ray.confirm)));
+        c &&
+        (c->ambiguous ||
+         (c->outcome != CandidateOutcome::kIgnored && c->outcome != CandidateOutcome::kCulled &&
+          (c->type == 1 ? (c->outcome == CandidateOutcome::kOpaque || ray.confirm) : ray.confirm)));
     if (!acceptable)
-      problems << "  committed " << (c ? describe(scene, *c) : "a hit the scene does not have") << "\n";
+      problems << "  committed " << (c ? describe(scene, *c) : "a hit the scene does not have")
+               << "\n";
     else if (c->type == 1 && (std::fabs(got.u - c->u) > 1e-3 || std::fabs(got.v - c->v) > 1e-3 ||
                               std::fabs(got.t - c->t) > tTol + 1e-4 * std::fabs(c->t)))
-      problems << "  committed barycentrics (" << got.u << ", " << got.v << ") t " << got.t << " for "
-               << describe(scene, *c) << "\n";
+      problems << "  committed barycentrics (" << got.u << ", " << got.v << ") t " << got.t
+               << " for " << describe(scene, *c) << "\n";
     else if (!terminate && want.type && !c->ambiguous && got.t > want.t + tTol) {
       const ReferenceCandidate* w = find(want.type, want.instance, want.geometry, want.primitive);
       if (!w || !w->ambiguous)
-        problems << "  committed t " << got.t << " but a closer hit must be committed: "
-                 << (w ? describe(scene, *w) : "?") << "\n";
+        problems << "  committed t " << got.t
+                 << " but a closer hit must be committed: " << (w ? describe(scene, *w) : "?")
+                 << "\n";
     }
   } else if (want.type) {
     const ReferenceCandidate* w = find(want.type, want.instance, want.geometry, want.primitive);
     bool anyCertain = false;  // some committable hit that is not ambiguous
     for (const auto& c : ref.candidates)
-      if (!c.ambiguous && c.outcome != CandidateOutcome::kIgnored && c.outcome != CandidateOutcome::kCulled &&
+      if (!c.ambiguous && c.outcome != CandidateOutcome::kIgnored &&
+          c.outcome != CandidateOutcome::kCulled &&
           (c.type == 1 ? (c.outcome == CandidateOutcome::kOpaque || ray.confirm) : ray.confirm))
         anyCertain = true;
-    if (anyCertain) problems << "  committed nothing, expected " << (w ? describe(scene, *w) : "a hit") << "\n";
+    if (anyCertain)
+      problems << "  committed nothing, expected " << (w ? describe(scene, *w) : "a hit") << "\n";
   }
 
   // Candidates that must not be returned, and ones that must.
   for (const TraceCandidate& dc : device.candidates) {
     const ReferenceCandidate* c = find(dc.type, dc.instance, dc.geometry, dc.primitive);
     if (!c) {
-      problems << "  returned a candidate the ray does not meet: instance " << dc.instance << " geometry "
-               << dc.geometry << " primitive " << dc.primitive << "\n";
-    } else if (!c->ambiguous && (c->outcome == CandidateOutcome::kIgnored || c->outcome == CandidateOutcome::kCulled ||
+      problems << "  returned a candidate the ray does not meet: instance " << dc.instance
+               << " geometry " << dc.geometry << " primitive " << dc.primitive << "\n";
+    } else if (!c->ambiguous && (c->outcome == CandidateOutcome::kIgnored ||
+                                 c->outcome == CandidateOutcome::kCulled ||
                                  (c->type == 1 && c->outcome == CandidateOutcome::kOpaque))) {
       problems << "  returned " << describe(scene, *c) << "\n";
     }
@@ -259,8 +275,9 @@ std::string checkRay(const Scene& scene, uint32_t index, const RayTrace& device)
   if (!terminate) {
     const float limit = got.type ? got.t : INFINITY;
     for (const auto& c : ref.candidates) {
-      const bool mustReturn = !c.ambiguous && (c.type == 2 ? c.outcome != CandidateOutcome::kCulled
-                                                           : c.outcome == CandidateOutcome::kNonOpaque);
+      const bool mustReturn =
+          !c.ambiguous && (c.type == 2 ? c.outcome != CandidateOutcome::kCulled
+                                       : c.outcome == CandidateOutcome::kNonOpaque);
       if (!mustReturn || c.t >= double(limit) - tTol) continue;
       bool returned = false;
       for (const TraceCandidate& dc : device.candidates)
@@ -271,9 +288,10 @@ std::string checkRay(const Scene& scene, uint32_t index, const RayTrace& device)
   }
   if (problems.str().empty()) return {};
   std::ostringstream s;
-  s << "rays[" << index << "] origin (" << ray.origin[0] << ", " << ray.origin[1] << ", " << ray.origin[2]
-    << ") direction (" << ray.direction[0] << ", " << ray.direction[1] << ", " << ray.direction[2] << ") flags 0x"
-    << std::hex << ray.flags << std::dec << (ray.confirm ? " confirm" : " ignore") << ":\n"
+  s << "rays[" << index << "] origin (" << ray.origin[0] << ", " << ray.origin[1] << ", "
+    << ray.origin[2] << ") direction (" << ray.direction[0] << ", " << ray.direction[1] << ", "
+    << ray.direction[2] << ") flags 0x" << std::hex << ray.flags << std::dec
+    << (ray.confirm ? " confirm" : " ignore") << ":\n"
     << problems.str();
   return s.str();
 }
@@ -282,9 +300,12 @@ Status validateScene(const Scene& scene) {
   for (size_t b = 0; b < scene.blases.size(); ++b)
     for (size_t g = 0; g < scene.blases[b].geometries.size(); ++g) {
       const SceneGeometry& geo = scene.blases[b].geometries[g];
-      const std::string at = "blases[" + std::to_string(b) + "].geometries[" + std::to_string(g) + "]";
+      const std::string at =
+          "blases[" + std::to_string(b) + "].geometries[" + std::to_string(g) + "]";
       if (geo.aabbs != scene.blases[b].geometries[0].aabbs)
-        return Status::error(at + ": a BLAS cannot mix triangle and AABB geometries (Vulkan requires one geometry type per BLAS)");
+        return Status::error(at +
+                             ": a BLAS cannot mix triangle and AABB geometries (Vulkan requires "
+                             "one geometry type per BLAS)");
       if (!geo.aabbs) {
         if (geo.indices.empty() && geo.vertices.size() % 3)
           return Status::error(at + ".vertices: " + std::to_string(geo.vertices.size()) +
@@ -294,8 +315,9 @@ Status validateScene(const Scene& scene) {
                                " indices is not a whole number of triangles");
         for (size_t i = 0; i < geo.indices.size(); ++i)
           if (geo.indices[i] >= geo.vertices.size())
-            return Status::error(at + ".indices[" + std::to_string(i) + "]: vertex " + std::to_string(geo.indices[i]) +
-                                 " is past the " + std::to_string(geo.vertices.size()) + " vertices");
+            return Status::error(at + ".indices[" + std::to_string(i) + "]: vertex " +
+                                 std::to_string(geo.indices[i]) + " is past the " +
+                                 std::to_string(geo.vertices.size()) + " vertices");
       }
       if (!geo.opacityMicromap) continue;
       const SceneMicromapBinding& m = *geo.opacityMicromap;
@@ -305,15 +327,17 @@ Status validateScene(const Scene& scene) {
         return Status::error(mat + ".micromap: " + std::to_string(m.micromap) + " is past the " +
                              std::to_string(scene.micromaps.size()) + " micromaps");
       if (m.indexType != kIndexTypeNone && m.indices.size() != geo.primitiveCount())
-        return Status::error(mat + ".indices: " + std::to_string(m.indices.size()) + " indices for " +
-                             std::to_string(geo.primitiveCount()) + " triangles");
+        return Status::error(mat + ".indices: " + std::to_string(m.indices.size()) +
+                             " indices for " + std::to_string(geo.primitiveCount()) + " triangles");
       const uint32_t size = indexTypeSize(m.indexType);
-      const uint32_t available = m.micromap < 0 ? 0 : scene.micromaps[size_t(m.micromap)].triangleCount();
+      const uint32_t available =
+          m.micromap < 0 ? 0 : scene.micromaps[size_t(m.micromap)].triangleCount();
       for (uint32_t t = 0; t < geo.primitiveCount(); ++t) {
         const std::string it = mat + ".indices[" + std::to_string(t) + "]";
         int64_t k = m.indexType == kIndexTypeNone ? int64_t(t) : m.indices[t];
         if (k >= -4 && k <= -1) {
-          if (m.indexType == kIndexTypeNone) return Status::error(it + ": special indices need an index type");
+          if (m.indexType == kIndexTypeNone)
+            return Status::error(it + ": special indices need an index type");
           continue;
         }
         const int64_t maxValue = size == 1 ? 0xFF : size == 2 ? 0xFFFF : 0xFFFFFFFFll;
@@ -321,16 +345,19 @@ Status validateScene(const Scene& scene) {
           return Status::error(it + ": " + std::to_string(k) + " does not fit the index type");
         if (specialIndexState(uint32_t(k), m.indexType)) continue;  // written unsigned
         if (m.micromap < 0)
-          return Status::error(it + ": micromap is null but " + std::to_string(k) + " is not a special index");
+          return Status::error(it + ": micromap is null but " + std::to_string(k) +
+                               " is not a special index");
         if (uint64_t(k) + m.baseTriangle >= available)
-          return Status::error(it + ": " + std::to_string(k) + " + baseTriangle " + std::to_string(m.baseTriangle) +
-                               " is past the micromap's " + std::to_string(available) + " triangles");
+          return Status::error(it + ": " + std::to_string(k) + " + baseTriangle " +
+                               std::to_string(m.baseTriangle) + " is past the micromap's " +
+                               std::to_string(available) + " triangles");
       }
     }
   for (size_t i = 0; i < scene.instances.size(); ++i)
     if (scene.instances[i].blas >= scene.blases.size())
-      return Status::error("instances[" + std::to_string(i) + "].blas: " + std::to_string(scene.instances[i].blas) +
-                           " is past the " + std::to_string(scene.blases.size()) + " blases");
+      return Status::error("instances[" + std::to_string(i) +
+                           "].blas: " + std::to_string(scene.instances[i].blas) + " is past the " +
+                           std::to_string(scene.blases.size()) + " blases");
   return {};
 }
 

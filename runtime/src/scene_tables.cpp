@@ -14,10 +14,14 @@ std::string at(uint32_t geometry) { return "geometries[" + std::to_string(geomet
 
 uint32_t indexCode(uint32_t indexType) {
   switch (indexType) {
-    case kIndexTypeUint8: return OMMX_INDEX_CODE_UINT8;
-    case kIndexTypeUint16: return OMMX_INDEX_CODE_UINT16;
-    case kIndexTypeUint32: return OMMX_INDEX_CODE_UINT32;
-    default: return OMMX_INDEX_CODE_NONE;
+    case kIndexTypeUint8:
+      return OMMX_INDEX_CODE_UINT8;
+    case kIndexTypeUint16:
+      return OMMX_INDEX_CODE_UINT16;
+    case kIndexTypeUint32:
+      return OMMX_INDEX_CODE_UINT32;
+    default:
+      return OMMX_INDEX_CODE_NONE;
   }
 }
 
@@ -90,15 +94,18 @@ constexpr uint8_t kMixed = 0xFF;
 // The micromap triangle's states merged bottom-up along the bird curve (a
 // node's children are 4k..4k+3 one level down): every maximal uniform
 // sub-triangle that is not transparent becomes a piece.
-uint8_t collectPieces(const Micromap& m, uint32_t triangle, uint32_t level, uint32_t node, uint32_t maxLevel,
-                      std::vector<std::pair<uint32_t, uint8_t>>& out) {
+uint8_t collectPieces(const Micromap& m, uint32_t triangle, uint32_t level, uint32_t node,
+                      uint32_t maxLevel, std::vector<std::pair<uint32_t, uint8_t>>& out) {
   if (level == maxLevel) return uint8_t(m.state(triangle, node));
   uint8_t child[4];
-  for (uint32_t c = 0; c < 4; ++c) child[c] = collectPieces(m, triangle, level + 1, 4 * node + c, maxLevel, out);
-  if (child[0] != kMixed && child[0] == child[1] && child[0] == child[2] && child[0] == child[3]) return child[0];
+  for (uint32_t c = 0; c < 4; ++c)
+    child[c] = collectPieces(m, triangle, level + 1, 4 * node + c, maxLevel, out);
+  if (child[0] != kMixed && child[0] == child[1] && child[0] == child[2] && child[0] == child[3])
+    return child[0];
   for (uint32_t c = 0; c < 4; ++c)
     if (child[c] != kMixed && child[c] != uint8_t(MicromapState::kTransparent))
-      out.push_back({(level + 1) << 25 | (4 * node + c), child[c]});  // (level, index) packed for now
+      out.push_back(
+          {(level + 1) << 25 | (4 * node + c), child[c]});  // (level, index) packed for now
   return kMixed;
 }
 
@@ -125,7 +132,9 @@ Status EmulatedBlas::makeDriverGeometries(std::span<const GeometryDesc> descs) {
     const size_t needed = desc.indices.empty() ? size_t(g.primitiveCount) * 9 : 0;
     if (desc.positions.empty() || (needed && desc.positions.size() < needed) ||
         (!desc.indices.empty() && desc.indices.size() < size_t(g.primitiveCount) * 3))
-      return Status::error(at(gi) + ": splitMicromapGeometry needs the triangles' positions (and indices, if indexed)");
+      return Status::error(
+          at(gi) +
+          ": splitMicromapGeometry needs the triangles' positions (and indices, if indexed)");
     DriverGeometry opaque, unknown;
     opaque.kind = DriverGeometry::Kind::kOpaquePieces;
     unknown.kind = DriverGeometry::Kind::kUnknownPieces;
@@ -150,17 +159,19 @@ Status EmulatedBlas::makeDriverGeometries(std::span<const GeometryDesc> descs) {
         if (added) {
           const uint32_t level = g.micromap->triangles()[tri].subdivisionLevel;
           const uint8_t root = collectPieces(*g.micromap, tri, 0, 0, level, it->second);
-          if (root != kMixed && root != uint8_t(MicromapState::kTransparent)) it->second.push_back({0, root});
+          if (root != kMixed && root != uint8_t(MicromapState::kTransparent))
+            it->second.push_back({0, root});
         }
         pieces = &it->second;
       }
       // The application triangle's corners.
       float v[3][3];
       for (int k = 0; k < 3; ++k) {
-        const size_t vertex = desc.indices.empty() ? size_t(p) * 3 + k : desc.indices[size_t(p) * 3 + k];
+        const size_t vertex =
+            desc.indices.empty() ? size_t(p) * 3 + k : desc.indices[size_t(p) * 3 + k];
         if (vertex * 3 + 2 >= desc.positions.size())
-          return Status::error(at(gi) + ": vertex " + std::to_string(vertex) + " of triangle " + std::to_string(p) +
-                               " is past the positions");
+          return Status::error(at(gi) + ": vertex " + std::to_string(vertex) + " of triangle " +
+                               std::to_string(p) + " is past the positions");
         for (int c = 0; c < 3; ++c) v[k][c] = desc.positions[vertex * 3 + c];
       }
       for (const auto& [packed, state] : *pieces) {
@@ -168,7 +179,8 @@ Status EmulatedBlas::makeDriverGeometries(std::span<const GeometryDesc> descs) {
         DriverGeometry& target = state == uint8_t(MicromapState::kOpaque) ? opaque : unknown;
         for (const Barycentric& b : microTriangleVertices(index, level))
           for (int c = 0; c < 3; ++c)
-            target.positions.push_back(float(v[0][c] + b.u * (double(v[1][c]) - v[0][c]) + b.v * (double(v[2][c]) - v[0][c])));
+            target.positions.push_back(float(v[0][c] + b.u * (double(v[1][c]) - v[0][c]) +
+                                             b.v * (double(v[2][c]) - v[0][c])));
         target.pieces.push_back(p);
         target.pieces.push_back(cellWord(level, index, state));
       }
@@ -197,8 +209,9 @@ Status EmulatedBlas::updateOpacityMicromap(uint32_t geometry,
                          ": replacing a micromap needs a BLAS built with "
                          "ALLOW_OPACITY_MICROMAP_UPDATE");
   if (split_)
-    return Status::error(at(geometry) +
-                         ": a BLAS with split micromap geometry is rebuilt, not updated, when its micromap changes");
+    return Status::error(
+        at(geometry) +
+        ": a BLAS with split micromap geometry is rebuilt, not updated, when its micromap changes");
   if (geometry >= geometries_.size())
     return Status::error(at(geometry) + ": the BLAS has only " +
                          std::to_string(geometries_.size()) + " geometries");
@@ -210,8 +223,9 @@ Status EmulatedBlas::updateOpacityMicromap(uint32_t geometry,
   return {};
 }
 
-Result<SceneTables> SceneTables::build(std::span<const VkAccelerationStructureInstanceKHR> instances,
-                                       std::span<const EmulatedBlas* const> blases) {
+Result<SceneTables> SceneTables::build(
+    std::span<const VkAccelerationStructureInstanceKHR> instances,
+    std::span<const EmulatedBlas* const> blases) {
   if (blases.size() != instances.size())
     return Status::error("SceneTables: " + std::to_string(instances.size()) + " instances but " +
                          std::to_string(blases.size()) + " BLAS descriptions");
@@ -249,8 +263,9 @@ Result<SceneTables> SceneTables::build(std::span<const VkAccelerationStructureIn
     }
   }
   for (const auto& [record, d] : piecesToWrite) {
-    w[record + OMMX_GEOMETRY_FLAGS] = OMMX_GEOMETRY_IS_PIECES | OMMX_GEOMETRY_HAS_MICROMAP |
-                                      ((d->flags & VK_GEOMETRY_OPAQUE_BIT_KHR) ? OMMX_GEOMETRY_OPAQUE : 0u);
+    w[record + OMMX_GEOMETRY_FLAGS] =
+        OMMX_GEOMETRY_IS_PIECES | OMMX_GEOMETRY_HAS_MICROMAP |
+        ((d->flags & VK_GEOMETRY_OPAQUE_BIT_KHR) ? OMMX_GEOMETRY_OPAQUE : 0u);
     w[record + OMMX_GEOMETRY_PRIMITIVE_COUNT] = d->primitiveCount();
     w[record + OMMX_GEOMETRY_PIECES] = uint32_t(w.size());
     w.insert(w.end(), d->pieces.begin(), d->pieces.end());
@@ -288,9 +303,9 @@ Result<SceneTables> SceneTables::build(std::span<const VkAccelerationStructureIn
         for (uint32_t i = 0; i < m.triangleCount(); ++i) {
           const MicromapTriangleKHR& tri = m.triangles()[i];
           const uint64_t byteOffset = dataStart + tri.dataOffset;
-          if (byteOffset > UINT32_MAX)
-            return Status::error("SceneTables: the table exceeds 4 GiB");
-          w[records + i * OMMX_TRIANGLE_WORDS + OMMX_TRIANGLE_DATA_BYTE_OFFSET] = uint32_t(byteOffset);
+          if (byteOffset > UINT32_MAX) return Status::error("SceneTables: the table exceeds 4 GiB");
+          w[records + i * OMMX_TRIANGLE_WORDS + OMMX_TRIANGLE_DATA_BYTE_OFFSET] =
+              uint32_t(byteOffset);
           w[records + i * OMMX_TRIANGLE_WORDS + OMMX_TRIANGLE_LEVEL_FORMAT] =
               uint32_t(tri.subdivisionLevel) | uint32_t(tri.format) << 16;
         }
@@ -311,9 +326,10 @@ Result<SceneTables> SceneTables::build(std::span<const VkAccelerationStructureIn
                            "ALLOW_DISABLE_OPACITY_MICROMAPS");
     uint32_t* rec = &w[OMMX_HEADER_WORDS + i * OMMX_INSTANCE_WORDS];
     if (lookup && blas->split() && (flags & kInstanceDisableOpacityMicromaps))
-      return Status::error("instances[" + std::to_string(i) +
-                           "]: DISABLE_OPACITY_MICROMAPS cannot be honoured by a BLAS with split micromap "
-                           "geometry; give this instance an EmulatedBlas without splitMicromapGeometry");
+      return Status::error(
+          "instances[" + std::to_string(i) +
+          "]: DISABLE_OPACITY_MICROMAPS cannot be honoured by a BLAS with split micromap "
+          "geometry; give this instance an EmulatedBlas without splitMicromapGeometry");
     rec[OMMX_INSTANCE_FLAGS] = (flags & 0xFFu) | (lookup ? OMMX_INSTANCE_NEEDS_LOOKUP : 0u) |
                                (lookup && blas->split() ? OMMX_INSTANCE_REMAPS : 0u);
     if (lookup) {

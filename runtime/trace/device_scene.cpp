@@ -14,7 +14,8 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
   DeviceScene d;
   d.emulated_.reserve(scene.blases.size());
   std::vector<uint32_t> aabbIndex(scene.instances.size(), 0);
-  std::vector<uint32_t> blasBoxIndex;  // per BLAS: offset in aabbIndex of its per-geometry box bases
+  std::vector<uint32_t>
+      blasBoxIndex;  // per BLAS: offset in aabbIndex of its per-geometry box bases
   std::vector<float> boxes;
   for (size_t b = 0; b < scene.blases.size(); ++b) {
     const SceneBlas& sb = scene.blases[b];
@@ -37,7 +38,8 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
         if (size) {
           std::vector<uint8_t>& bytes = d.indexStorage_.emplace_back(m.indices.size() * size);
           for (size_t i = 0; i < m.indices.size(); ++i) {
-            const uint32_t raw = uint32_t(uint64_t(m.indices[i]));  // -1..-4 become their unsigned casts
+            const uint32_t raw =
+                uint32_t(uint64_t(m.indices[i]));  // -1..-4 become their unsigned casts
             std::memcpy(bytes.data() + i * size, &raw, size);
           }
           binding.indexData = bytes.data();
@@ -54,7 +56,8 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
           boxes.insert(boxes.end(), box.begin(), box.end());
         }
       } else {
-        for (const auto& v : g.vertices) data.triangles.vertices.insert(data.triangles.vertices.end(), v.begin(), v.end());
+        for (const auto& v : g.vertices)
+          data.triangles.vertices.insert(data.triangles.vertices.end(), v.begin(), v.end());
         data.triangles.indices = g.indices;
       }
       driver.push_back(std::move(data));
@@ -62,7 +65,8 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
     // Positions for split micromap geometry (the runtime cuts the driver's geometry).
     std::vector<std::vector<float>> flat(sb.geometries.size());
     for (size_t g = 0; g < sb.geometries.size(); ++g) {
-      for (const auto& v : sb.geometries[g].vertices) flat[g].insert(flat[g].end(), v.begin(), v.end());
+      for (const auto& v : sb.geometries[g].vertices)
+        flat[g].insert(flat[g].end(), v.begin(), v.end());
       descs[g].positions = flat[g];
       descs[g].indices = sb.geometries[g].indices;
     }
@@ -77,7 +81,8 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
       } else {
         data.triangles.vertices = dg.positions;
       }
-      (data.type == GeometryData::Type::kAabbs ? data.aabbs.flags : data.triangles.flags) = dg.flags;
+      (data.type == GeometryData::Type::kAabbs ? data.aabbs.flags : data.triangles.flags) =
+          dg.flags;
       perDriver.push_back(std::move(data));
     }
     driver = std::move(perDriver);
@@ -107,9 +112,11 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
   auto tlas = buildTopLevel(ctx, d.tables_.driverInstances());
   if (!tlas) return tlas.status();
   d.tlas_ = std::move(*tlas);
-  if (VkResult r = d.tableBuffer_.upload(ctx.physicalDevice(), ctx.device(), d.tables_); r != VK_SUCCESS)
+  if (VkResult r = d.tableBuffer_.upload(ctx.physicalDevice(), ctx.device(), d.tables_);
+      r != VK_SUCCESS)
     return Status::error("TableBuffer::upload failed: " + resultName(r));
-  auto ai = ctx.createBuffer(aabbIndex.data(), aabbIndex.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto ai =
+      ctx.createBuffer(aabbIndex.data(), aabbIndex.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto ab = ctx.createBuffer(boxes.data(), boxes.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   if (!ai || !ab) return Status::error("buffer allocation failed");
   d.aabbIndex_ = std::move(*ai);
@@ -133,9 +140,12 @@ struct GpuResult {
 };
 }  // namespace
 
-Result<std::vector<RayTrace>> traceOnDevice(Context& ctx, const Scene& scene, std::span<const uint32_t> shader,
+Result<std::vector<RayTrace>> traceOnDevice(Context& ctx, const Scene& scene,
+                                            std::span<const uint32_t> shader,
                                             uint32_t maxCandidates) {
-  if (shader.empty()) shader = scene.khr ? std::span<const uint32_t>(kTraceKhrSpv) : std::span<const uint32_t>(kTraceExtSpv);
+  if (shader.empty())
+    shader = scene.khr ? std::span<const uint32_t>(kTraceKhrSpv)
+                       : std::span<const uint32_t>(kTraceExtSpv);
   LoweringOptions options;
   options.tableSet = 1;
   options.tableBinding = 0;
@@ -155,19 +165,22 @@ Result<std::vector<RayTrace>> traceOnDevice(Context& ctx, const Scene& scene, st
                r.confirm ? 1u : 0u,
                0};
   }
-  auto rayBuf = ctx.createBuffer(rays.data(), rays.size() * sizeof(GpuRay), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto rayBuf = ctx.createBuffer(rays.data(), rays.size() * sizeof(GpuRay),
+                                 VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto resBuf = ctx.createBuffer(size_t(n) * sizeof(GpuResult), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-  auto candBuf = ctx.createBuffer(size_t(n) * maxCandidates * sizeof(GpuCandidate), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto candBuf = ctx.createBuffer(size_t(n) * maxCandidates * sizeof(GpuCandidate),
+                                  VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   if (!rayBuf || !resBuf || !candBuf) return Status::error("buffer allocation failed");
   ComputeDispatch d;
   d.spirv = lowered->spirv;
-  d.bindings = {{0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, built->tlas()},
-                {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, rayBuf->handle()},
-                {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, resBuf->handle()},
-                {0, 3, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, candBuf->handle()},
-                {0, 4, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->aabbIndex().handle()},
-                {0, 5, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->aabbs().handle()},
-                {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->tableBuffer().buffer()}};
+  d.bindings = {
+      {0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, built->tlas()},
+      {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, rayBuf->handle()},
+      {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, resBuf->handle()},
+      {0, 3, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, candBuf->handle()},
+      {0, 4, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->aabbIndex().handle()},
+      {0, 5, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->aabbs().handle()},
+      {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->tableBuffer().buffer()}};
   if (scene.khr) d.specialization = {{0, scene.enableOpacityMicromap ? 1u : 0u}};
   const uint32_t pc[2] = {n, maxCandidates};
   d.pushConstants.resize(8);
@@ -184,13 +197,15 @@ Result<std::vector<RayTrace>> traceOnDevice(Context& ctx, const Scene& scene, st
   const GpuCandidate* cand = candBuf->as<GpuCandidate>();
   for (uint32_t i = 0; i < n; ++i) {
     if (res[i].candidateCount > maxCandidates)
-      return Status::error("rays[" + std::to_string(i) + "]: " + std::to_string(res[i].candidateCount) +
-                           " candidates exceed the recording limit of " + std::to_string(maxCandidates));
+      return Status::error(
+          "rays[" + std::to_string(i) + "]: " + std::to_string(res[i].candidateCount) +
+          " candidates exceed the recording limit of " + std::to_string(maxCandidates));
     for (uint32_t c = 0; c < res[i].candidateCount; ++c) {
       const GpuCandidate& g = cand[size_t(i) * maxCandidates + c];
       out[i].candidates.push_back({g.type, g.instance, g.geometry, g.primitive, g.t});
     }
-    out[i].committed = {res[i].type, res[i].instance, res[i].geometry, res[i].primitive, res[i].t, res[i].u, res[i].v};
+    out[i].committed = {res[i].type, res[i].instance, res[i].geometry, res[i].primitive,
+                        res[i].t,    res[i].u,        res[i].v};
   }
   return out;
 }

@@ -13,7 +13,8 @@
 
 namespace {
 
-const char* kUsage = R"(Usage: ommx-trace SCENE.json [--shader FILE.spv|FILE.comp] [--reference] [--check] [-o OUT.json]
+const char* kUsage =
+    R"(Usage: ommx-trace SCENE.json [--shader FILE.spv|FILE.comp] [--reference] [--check] [-o OUT.json]
 
 Builds the scene on lavapipe through the ommx runtime, traces every ray with a compute
 shader whose ray queries the ommx pass lowered, and writes one result per ray
@@ -98,8 +99,10 @@ int main(int argc, char** argv) {
     auto traced = ommx::vk::traceOnDevice(**ctx, *scene, shader);
     if (!traced) return fail(traced.message());
     results = std::move(*traced);
-    for (const auto& m : (*ctx)->validationMessages()) std::fprintf(stderr, "validation: %s\n", m.c_str());
-    if (!(*ctx)->validationMessages().empty()) return fail("the validation layer reported problems");
+    for (const auto& m : (*ctx)->validationMessages())
+      std::fprintf(stderr, "validation: %s\n", m.c_str());
+    if (!(*ctx)->validationMessages().empty())
+      return fail("the validation layer reported problems");
   }
 
   const std::string json = ommx::traceResultsJson(results);
@@ -117,7 +120,7 @@ int main(int argc, char** argv) {
     if (problem.empty()) continue;
     if (++disagreements <= 20) std::fprintf(stderr, "%s", problem.c_str());
   }
-  std::printf("%s: %zu rays, %zu agree with the reference, %zu disagree\n", scenePath.c_str(), results.size(),
-              results.size() - disagreements, disagreements);
+  std::printf("%s: %zu rays, %zu agree with the reference, %zu disagree\n", scenePath.c_str(),
+              results.size(), results.size() - disagreements, disagreements);
   return disagreements ? 1 : 0;
 }

@@ -20,11 +20,15 @@ class Reader {
  public:
   Reader(const json& j, std::string path) : j_(j), path_(std::move(path)) {}
 
-  [[noreturn]] void fail(const std::string& what) const { throw JsonError{(path_.empty() ? "scene" : path_) + ": " + what}; }
+  [[noreturn]] void fail(const std::string& what) const {
+    throw JsonError{(path_.empty() ? "scene" : path_) + ": " + what};
+  }
   const json& value() const { return j_; }
   const std::string& path() const { return path_; }
 
-  bool has(const char* key) const { return j_.is_object() && j_.contains(key) && !j_.at(key).is_null(); }
+  bool has(const char* key) const {
+    return j_.is_object() && j_.contains(key) && !j_.at(key).is_null();
+  }
   Reader at(const char* key) const {
     if (!j_.is_object()) fail("expected an object");
     if (!j_.contains(key)) fail(std::string("missing \"") + key + "\"");
@@ -42,7 +46,8 @@ class Reader {
   int64_t integer(int64_t lo, int64_t hi) const {
     if (!j_.is_number_integer()) fail("expected an integer");
     const int64_t v = j_.get<int64_t>();
-    if (v < lo || v > hi) fail(std::to_string(v) + " is outside " + std::to_string(lo) + ".." + std::to_string(hi));
+    if (v < lo || v > hi)
+      fail(std::to_string(v) + " is outside " + std::to_string(lo) + ".." + std::to_string(hi));
     return v;
   }
   bool boolean() const {
@@ -55,7 +60,8 @@ class Reader {
   }
   template <size_t N>
   std::array<float, N> floats() const {
-    if (!j_.is_array() || j_.size() != N) fail("expected an array of " + std::to_string(N) + " numbers");
+    if (!j_.is_array() || j_.size() != N)
+      fail("expected an array of " + std::to_string(N) + " numbers");
     std::array<float, N> out;
     for (size_t i = 0; i < N; ++i) out[i] = float(at(i).number());
     return out;
@@ -121,15 +127,17 @@ Micromap readMicromap(const Reader& r) {
       const std::string states = t.at("states").string();
       const uint64_t count = microTriangleCount(level);
       if (states.size() != count)
-        t.at("states").fail(std::to_string(states.size()) + " states for a level-" + std::to_string(level) +
-                            " triangle, which has " + std::to_string(count));
+        t.at("states").fail(std::to_string(states.size()) + " states for a level-" +
+                            std::to_string(level) + " triangle, which has " +
+                            std::to_string(count));
       const uint64_t offset = data.size();
       data.resize(offset + triangleDataSize(level, format), 0);
       for (uint64_t k = 0; k < count; ++k) {
         const int s = states[k] - '0';
         if (s < 0 || s > (format == kFormat4State ? 3 : 1))
-          t.at("states").fail("character " + std::to_string(k) + " ('" + states[k] + "') is not a " +
-                              (format == kFormat4State ? "4-state digit 0..3" : "2-state digit 0..1"));
+          t.at("states").fail(
+              "character " + std::to_string(k) + " ('" + states[k] + "') is not a " +
+              (format == kFormat4State ? "4-state digit 0..3" : "2-state digit 0..1"));
         encodeState(data.data(), offset, format, uint32_t(k), MicromapState(s));
       }
       records.push_back({uint32_t(offset), uint16_t(level), uint16_t(format)});
@@ -149,7 +157,8 @@ Micromap readMicromap(const Reader& r) {
         if (c >= '0' && c <= '9') return c - '0';
         if (c >= 'a' && c <= 'f') return c - 'a' + 10;
         if (c >= 'A' && c <= 'F') return c - 'A' + 10;
-        r.at("data").fail("'" + std::string(1, c) + "' at " + std::to_string(i) + " is not a hex digit");
+        r.at("data").fail("'" + std::string(1, c) + "' at " + std::to_string(i) +
+                          " is not a hex digit");
       };
       data.push_back(uint8_t(digit(hex[i]) << 4 | digit(hex[i + 1])));
     }
@@ -168,7 +177,8 @@ Micromap readMicromap(const Reader& r) {
 SceneGeometry readGeometry(const Reader& r) {
   SceneGeometry g;
   const std::string type = r.at("type").string();
-  if (type != "triangles" && type != "aabbs") r.at("type").fail("expected \"triangles\" or \"aabbs\"");
+  if (type != "triangles" && type != "aabbs")
+    r.at("type").fail("expected \"triangles\" or \"aabbs\"");
   g.aabbs = type == "aabbs";
   g.opaque = r.has("opaque") && r.at("opaque").boolean();
   if (g.aabbs) {
@@ -179,7 +189,8 @@ SceneGeometry readGeometry(const Reader& r) {
     for (size_t i = 0; i < vertices.size(); ++i) g.vertices.push_back(vertices.at(i).floats<3>());
     if (r.has("indices")) {
       const Reader indices = r.at("indices");
-      for (size_t i = 0; i < indices.size(); ++i) g.indices.push_back(uint32_t(indices.at(i).integer(0, UINT32_MAX)));
+      for (size_t i = 0; i < indices.size(); ++i)
+        g.indices.push_back(uint32_t(indices.at(i).integer(0, UINT32_MAX)));
     }
   }
   if (r.has("opacityMicromap")) {
@@ -187,16 +198,20 @@ SceneGeometry readGeometry(const Reader& r) {
     SceneMicromapBinding b;
     b.micromap = m.has("micromap") ? int32_t(m.at("micromap").integer(0, INT32_MAX)) : -1;
     const std::string it = m.has("indexType") ? m.at("indexType").string() : "NONE";
-    static const std::map<std::string, uint32_t> types = {
-        {"UINT8", kIndexTypeUint8}, {"UINT16", kIndexTypeUint16}, {"UINT32", kIndexTypeUint32}, {"NONE", kIndexTypeNone}};
+    static const std::map<std::string, uint32_t> types = {{"UINT8", kIndexTypeUint8},
+                                                          {"UINT16", kIndexTypeUint16},
+                                                          {"UINT32", kIndexTypeUint32},
+                                                          {"NONE", kIndexTypeNone}};
     auto found = types.find(it);
     if (found == types.end()) m.at("indexType").fail("expected UINT8, UINT16, UINT32 or NONE");
     b.indexType = found->second;
     if (m.has("indices")) {
       const Reader indices = m.at("indices");
-      for (size_t i = 0; i < indices.size(); ++i) b.indices.push_back(indices.at(i).integer(-4, UINT32_MAX));
+      for (size_t i = 0; i < indices.size(); ++i)
+        b.indices.push_back(indices.at(i).integer(-4, UINT32_MAX));
     }
-    b.baseTriangle = m.has("baseTriangle") ? uint32_t(m.at("baseTriangle").integer(0, UINT32_MAX)) : 0;
+    b.baseTriangle =
+        m.has("baseTriangle") ? uint32_t(m.at("baseTriangle").integer(0, UINT32_MAX)) : 0;
     g.opacityMicromap = b;
   }
   return g;
@@ -219,7 +234,8 @@ Result<Scene> parseSceneJson(const std::string& text) {
       if (mode != "ext" && mode != "khr") root.at("mode").fail("expected \"ext\" or \"khr\"");
       s.khr = mode == "khr";
     }
-    if (root.has("enableOpacityMicromap")) s.enableOpacityMicromap = root.at("enableOpacityMicromap").boolean();
+    if (root.has("enableOpacityMicromap"))
+      s.enableOpacityMicromap = root.at("enableOpacityMicromap").boolean();
     if (root.has("micromaps")) {
       const Reader ms = root.at("micromaps");
       for (size_t i = 0; i < ms.size(); ++i) s.micromaps.push_back(readMicromap(ms.at(i)));
@@ -229,7 +245,8 @@ Result<Scene> parseSceneJson(const std::string& text) {
       const Reader b = blases.at(i);
       SceneBlas blas;
       if (b.has("flags")) blas.buildFlags = b.at("flags").flags(kBuildFlags);
-      if (b.has("splitMicromapGeometry")) blas.splitMicromapGeometry = b.at("splitMicromapGeometry").boolean();
+      if (b.has("splitMicromapGeometry"))
+        blas.splitMicromapGeometry = b.at("splitMicromapGeometry").boolean();
       const Reader gs = b.at("geometries");
       for (size_t k = 0; k < gs.size(); ++k) blas.geometries.push_back(readGeometry(gs.at(k)));
       s.blases.push_back(std::move(blas));
@@ -245,7 +262,8 @@ Result<Scene> parseSceneJson(const std::string& text) {
         for (size_t row = 0; row < 3; ++row) inst.transform[row] = t.at(row).floats<4>();
       }
       if (r.has("mask")) inst.mask = uint32_t(r.at("mask").integer(0, 255));
-      if (r.has("customIndex")) inst.customIndex = uint32_t(r.at("customIndex").integer(0, 0xFFFFFF));
+      if (r.has("customIndex"))
+        inst.customIndex = uint32_t(r.at("customIndex").integer(0, 0xFFFFFF));
       if (r.has("flags")) inst.flags = r.at("flags").flags(kInstanceFlags);
       s.instances.push_back(inst);
     }
@@ -261,11 +279,13 @@ Result<Scene> parseSceneJson(const std::string& text) {
       if (r.has("flags")) ray.flags = r.at("flags").flags(kRayFlags);
       if (r.has("candidatePolicy")) {
         const std::string p = r.at("candidatePolicy").string();
-        if (p != "ignore" && p != "confirm") r.at("candidatePolicy").fail("expected \"ignore\" or \"confirm\"");
+        if (p != "ignore" && p != "confirm")
+          r.at("candidatePolicy").fail("expected \"ignore\" or \"confirm\"");
         ray.confirm = p == "confirm";
       }
       if (!rayOpacityFlagsAreExclusive(ray.flags))
-        r.at("flags").fail("OPAQUE, NO_OPAQUE, CULL_OPAQUE and CULL_NO_OPAQUE are mutually exclusive");
+        r.at("flags").fail(
+            "OPAQUE, NO_OPAQUE, CULL_OPAQUE and CULL_NO_OPAQUE are mutually exclusive");
       if (!(ray.tMin >= 0 && ray.tMin <= ray.tMax)) r.fail("needs 0 <= tMin <= tMax");
       s.rays.push_back(ray);
     }

@@ -22,7 +22,7 @@ namespace ommx {
 
 struct GlslCompileOptions {
   std::string fileName = "shader";  // for messages, include resolution and the stage
-  std::string stage;                // comp, vert, frag, rgen, rchit, rmiss, ...; empty: from fileName
+  std::string stage;  // comp, vert, frag, rgen, rchit, rmiss, ...; empty: from fileName
   std::vector<std::string> includeDirs;
   std::vector<std::pair<std::string, std::string>> defines;
   TargetEnv targetEnv = TargetEnv::kVulkan1_2;
@@ -30,9 +30,9 @@ struct GlslCompileOptions {
 
 struct GlslCompileResult {
   std::vector<uint32_t> spirv;
-  bool rayQueryMode = false;                 // GL_EXT_opacity_micromap_ray_query_mode was enabled
-  std::optional<uint32_t> enableSpecId;      // layout(constant_id = N) gl_EnableOpacityMicromapEXT;
-  std::optional<bool> enableConstant;        // const bool gl_EnableOpacityMicromapEXT = ...;
+  bool rayQueryMode = false;             // GL_EXT_opacity_micromap_ray_query_mode was enabled
+  std::optional<uint32_t> enableSpecId;  // layout(constant_id = N) gl_EnableOpacityMicromapEXT;
+  std::optional<bool> enableConstant;    // const bool gl_EnableOpacityMicromapEXT = ...;
 };
 
 // Thread-safe. Errors carry glslang's messages ("file:line: ...").

@@ -32,7 +32,12 @@ struct AlphaImage {
                                uint32_t stride = 1, uint32_t channel = 0);
 };
 
-enum class AlphaCompare { kGreater, kGreaterEqual, kLess, kLessEqual };  // opaque where alpha <op> cutoff
+enum class AlphaCompare {
+  kGreater,
+  kGreaterEqual,
+  kLess,
+  kLessEqual
+};  // opaque where alpha <op> cutoff
 enum class TextureFilter { kNearest, kBilinear };
 enum class TextureAddress { kClampToEdge, kRepeat, kMirroredRepeat, kClampToBorder };
 
@@ -61,8 +66,8 @@ struct BakeOptions {
   uint32_t format = kFormat4State;
   // Fixed level, or automatic per triangle from its texel footprint.
   bool automaticLevel = false;
-  uint32_t subdivisionLevel = 5;      // fixed level
-  uint32_t maxSubdivisionLevel = 10;  // automatic: upper bound
+  uint32_t subdivisionLevel = 5;        // fixed level
+  uint32_t maxSubdivisionLevel = 10;    // automatic: upper bound
   float texelsPerMicroTriangle = 1.0f;  // automatic: target footprint of one micro-triangle
   // 0: no budget. Otherwise the baker lowers levels, where that adds the least
   // unknown area per byte saved, until the state data fits.
@@ -77,10 +82,10 @@ struct BakeOptions {
 };
 
 struct BakeMesh {
-  std::span<const float> uvs;        // two floats per vertex
+  std::span<const float> uvs;           // two floats per vertex
   std::span<const uint32_t> indices32;  // three per triangle; or
   std::span<const uint16_t> indices16;  // or neither: non-indexed
-  std::span<const AlphaImage> mips;  // mip chain (at least AlphaTest::mipLevel + 1 images)
+  std::span<const AlphaImage> mips;     // mip chain (at least AlphaTest::mipLevel + 1 images)
 };
 
 struct BakeStats {
@@ -98,7 +103,7 @@ struct BakeResult {
   std::vector<MicromapTriangleKHR> triangles;
   std::vector<uint8_t> data;
   MicromapIndexType indexType = kIndexTypeUint32;
-  std::vector<uint8_t> indices;  // one per mesh triangle, at the index type's width
+  std::vector<uint8_t> indices;        // one per mesh triangle, at the index type's width
   std::vector<int64_t> signedIndices;  // the same, special indices as -1..-4 (glTF's form)
   std::vector<uint32_t> levels;        // per mesh triangle, the level it was baked at
   BakeStats stats;

@@ -45,8 +45,7 @@ uint32_t birdCurveIndexOfCell(MicroTriangleCell cell, uint32_t subdivisionLevel)
 MicroTriangleCell birdCurveCell(uint32_t index, uint32_t subdivisionLevel);
 
 // The cell's three corners in barycentric space, counter-clockwise in (u, v).
-std::array<Barycentric, 3> microTriangleVertices(MicroTriangleCell cell,
-                                                 uint32_t subdivisionLevel);
+std::array<Barycentric, 3> microTriangleVertices(MicroTriangleCell cell, uint32_t subdivisionLevel);
 
 // Convenience: vertices of the micro-triangle with `index`.
 std::array<Barycentric, 3> microTriangleVertices(uint32_t index, uint32_t subdivisionLevel);

@@ -28,8 +28,8 @@ inline constexpr const char* kGltfExtension = "EXT_mesh_opacity_micromap";
 
 struct GltfMicromapBinding {
   int mesh = 0, primitive = 0;
-  int micromap = -1;                // index into GltfMicromaps::micromaps
-  std::vector<int64_t> indices;     // per triangle, special indices as -1..-4
+  int micromap = -1;             // index into GltfMicromaps::micromaps
+  std::vector<int64_t> indices;  // per triangle, special indices as -1..-4
   uint32_t baseTriangle = 0;
   // Index type for the Vulkan binding and the raw indices at its width.
   MicromapIndexType indexType = kIndexTypeUint32;

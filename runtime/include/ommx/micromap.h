@@ -84,9 +84,9 @@ class Micromap {
   std::vector<uint8_t> serialize() const;
   // Refuses data from an incompatible emulation, truncated or inconsistent
   // data; the contents are validated as by build().
-  static Result<Micromap> deserialize(std::span<const uint8_t> bytes,
-                                      const PhysicalDeviceOpacityMicromapPropertiesKHR& limits =
-                                          emulatedMicromapProperties());
+  static Result<Micromap> deserialize(
+      std::span<const uint8_t> bytes,
+      const PhysicalDeviceOpacityMicromapPropertiesKHR& limits = emulatedMicromapProperties());
 
   // Precondition: triangle < triangleCount(), microIndex < 4^level.
   MicromapState state(uint32_t triangle, uint32_t microIndex) const {

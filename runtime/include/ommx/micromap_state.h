@@ -58,10 +58,14 @@ inline void encodeState(uint8_t* data, uint64_t dataOffset, uint32_t format, uin
 // Width in bytes of a micromap index of this type; 0 for NONE or an invalid type.
 inline constexpr uint32_t indexTypeSize(uint32_t indexType) {
   switch (indexType) {
-    case kIndexTypeUint8: return 1;
-    case kIndexTypeUint16: return 2;
-    case kIndexTypeUint32: return 4;
-    default: return 0;
+    case kIndexTypeUint8:
+      return 1;
+    case kIndexTypeUint16:
+      return 2;
+    case kIndexTypeUint32:
+      return 4;
+    default:
+      return 0;
   }
 }
 
@@ -88,12 +92,14 @@ inline uint32_t readMicromapIndex(const void* indexData, size_t indexStride, uin
                                   uint32_t primitive) {
   const auto* p = static_cast<const uint8_t*>(indexData) + indexStride * size_t(primitive);
   switch (indexType) {
-    case kIndexTypeUint8: return p[0];
-    case kIndexTypeUint16: return uint32_t(p[0]) | uint32_t(p[1]) << 8u;
+    case kIndexTypeUint8:
+      return p[0];
+    case kIndexTypeUint16:
+      return uint32_t(p[0]) | uint32_t(p[1]) << 8u;
     case kIndexTypeUint32:
-      return uint32_t(p[0]) | uint32_t(p[1]) << 8u | uint32_t(p[2]) << 16u |
-             uint32_t(p[3]) << 24u;
-    default: return primitive;
+      return uint32_t(p[0]) | uint32_t(p[1]) << 8u | uint32_t(p[2]) << 16u | uint32_t(p[3]) << 24u;
+    default:
+      return primitive;
   }
 }
 

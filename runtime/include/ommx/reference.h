@@ -15,8 +15,8 @@ namespace ommx {
 struct ReferenceCandidate {
   uint32_t type = 1;  // 1 triangle, 2 AABB
   uint32_t instance = 0, geometry = 0, primitive = 0;
-  double t = 0;           // triangles: the hit; AABBs: the entry distance, clamped to tMin
-  double u = 0, v = 0;    // triangles: barycentrics
+  double t = 0;         // triangles: the hit; AABBs: the entry distance, clamped to tMin
+  double u = 0, v = 0;  // triangles: barycentrics
   CandidateOutcome outcome = CandidateOutcome::kNonOpaque;
   // Near an edge of the triangle or of a micro-triangle, or at tMin/tMax,
   // where float traversal may decide either way: not checked.

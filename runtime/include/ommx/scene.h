@@ -64,8 +64,8 @@ struct SceneRay {
 };
 
 struct Scene {
-  bool khr = false;                  // "mode": "khr": OpacityMicromapIdKHR from a spec constant
-  bool enableOpacityMicromap = true; // its value (khr only)
+  bool khr = false;                   // "mode": "khr": OpacityMicromapIdKHR from a spec constant
+  bool enableOpacityMicromap = true;  // its value (khr only)
   std::vector<Micromap> micromaps;
   std::vector<SceneBlas> blases;
   std::vector<SceneInstance> instances;

@@ -57,8 +57,8 @@ struct EmulatedBlasOptions {
 struct DriverGeometry {
   enum class Kind { kPlain, kOpaquePieces, kUnknownPieces };
   Kind kind = Kind::kPlain;
-  uint32_t appGeometry = 0;       // the application's geometry it comes from
-  VkGeometryFlagsKHR flags = 0;   // what the driver must get
+  uint32_t appGeometry = 0;      // the application's geometry it comes from
+  VkGeometryFlagsKHR flags = 0;  // what the driver must get
   // Pieces only: the triangles (xyz per vertex, three vertices each) and,
   // per triangle, the piece record words (OMMX_PIECE_*).
   std::vector<float> positions;

@@ -55,8 +55,8 @@ Result<AccelerationStructure> buildAccelerationStructure(
 
   AccelerationStructure as;
   as.context_ = &ctx;
-  Result<Buffer> storage = ctx.createBuffer(
-      sizes.accelerationStructureSize, VK_BUFFER_USAGE_ACCELERATION_STRUCTURE_STORAGE_BIT_KHR);
+  Result<Buffer> storage = ctx.createBuffer(sizes.accelerationStructureSize,
+                                            VK_BUFFER_USAGE_ACCELERATION_STRUCTURE_STORAGE_BIT_KHR);
   if (!storage) return storage.status();
   as.storage_ = std::move(*storage);
   VkAccelerationStructureCreateInfoKHR ci{VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_CREATE_INFO_KHR};
@@ -68,8 +68,8 @@ Result<AccelerationStructure> buildAccelerationStructure(
     return Status::error("vkCreateAccelerationStructureKHR failed: " + resultName(r));
 
   const uint32_t align = ctx.scratchAlignment();
-  Result<Buffer> scratch = ctx.createBuffer(sizes.buildScratchSize + align,
-                                            VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  Result<Buffer> scratch =
+      ctx.createBuffer(sizes.buildScratchSize + align, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   if (!scratch) return scratch.status();
   build.dstAccelerationStructure = as.handle_;
   build.scratchData.deviceAddress = (scratch->address() + align - 1) / align * align;
@@ -132,8 +132,8 @@ Result<AccelerationStructure> buildBottomLevel(Context& ctx,
       counts.push_back(triangleCount);
     } else {
       const AabbGeometryData& a = geo.aabbs;
-      Result<Buffer> ab = ctx.createBuffer(a.aabbs.data(), a.aabbs.size() * sizeof(VkAabbPositionsKHR),
-                                           kInputUsage);
+      Result<Buffer> ab = ctx.createBuffer(
+          a.aabbs.data(), a.aabbs.size() * sizeof(VkAabbPositionsKHR), kInputUsage);
       if (!ab) return ab.status();
       vg.geometryType = VK_GEOMETRY_TYPE_AABBS_KHR;
       vg.geometry.aabbs.sType = VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_AABBS_DATA_KHR;
@@ -152,12 +152,12 @@ Result<AccelerationStructure> buildBottomLevel(Context& ctx,
 Result<AccelerationStructure> buildTopLevel(
     Context& ctx, std::span<const VkAccelerationStructureInstanceKHR> instances,
     VkBuildAccelerationStructureFlagsKHR flags) {
-  Result<Buffer> ib =
-      ctx.createBuffer(instances.data(), instances.size_bytes(), kInputUsage);
+  Result<Buffer> ib = ctx.createBuffer(instances.data(), instances.size_bytes(), kInputUsage);
   if (!ib) return ib.status();
   VkAccelerationStructureGeometryKHR vg{VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_KHR};
   vg.geometryType = VK_GEOMETRY_TYPE_INSTANCES_KHR;
-  vg.geometry.instances.sType = VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_INSTANCES_DATA_KHR;
+  vg.geometry.instances.sType =
+      VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_INSTANCES_DATA_KHR;
   vg.geometry.instances.data.deviceAddress = ib->address();
   const uint32_t count = uint32_t(instances.size());
   return buildAccelerationStructure(ctx, VK_ACCELERATION_STRUCTURE_TYPE_TOP_LEVEL_KHR,

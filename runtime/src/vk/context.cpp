@@ -45,7 +45,8 @@ const char* const kDeviceExtensions[] = {
 std::string resultName(VkResult r) {
   switch (r) {
 #define OMMX_CASE(x) \
-  case x: return #x;
+  case x:            \
+    return #x;
     OMMX_CASE(VK_SUCCESS)
     OMMX_CASE(VK_NOT_READY)
     OMMX_CASE(VK_TIMEOUT)
@@ -64,7 +65,8 @@ std::string resultName(VkResult r) {
     OMMX_CASE(VK_ERROR_UNKNOWN)
     OMMX_CASE(VK_ERROR_INVALID_SHADER_NV)
 #undef OMMX_CASE
-    default: return "VkResult " + std::to_string(int(r));
+    default:
+      return "VkResult " + std::to_string(int(r));
   }
 }
 
@@ -93,9 +95,9 @@ void Buffer::reset() {
   address_ = 0;
 }
 
-VKAPI_ATTR VkBool32 VKAPI_CALL Context::onDebugMessage(
-    VkDebugUtilsMessageSeverityFlagBitsEXT, VkDebugUtilsMessageTypeFlagsEXT,
-    const VkDebugUtilsMessengerCallbackDataEXT* data, void* user) {
+VKAPI_ATTR VkBool32 VKAPI_CALL
+Context::onDebugMessage(VkDebugUtilsMessageSeverityFlagBitsEXT, VkDebugUtilsMessageTypeFlagsEXT,
+                        const VkDebugUtilsMessengerCallbackDataEXT* data, void* user) {
   auto* self = static_cast<Context*>(user);
   std::lock_guard lock(self->messagesMutex_);
   self->messages_.push_back(data->pMessage ? data->pMessage : "(no message)");
@@ -128,8 +130,8 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
       VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT};
   messengerInfo.messageSeverity = VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT |
                                   VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
-  messengerInfo.messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
-                              VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT;
+  messengerInfo.messageType =
+      VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT;
   messengerInfo.pfnUserCallback = &Context::onDebugMessage;
   messengerInfo.pUserData = ctx.get();
   VkInstanceCreateInfo ici{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};

@@ -29,7 +29,8 @@ void TableBuffer::destroy() {
   capacity_ = used_ = 0;
 }
 
-VkResult TableBuffer::upload(VkPhysicalDevice physicalDevice, VkDevice device, const SceneTables& tables) {
+VkResult TableBuffer::upload(VkPhysicalDevice physicalDevice, VkDevice device,
+                             const SceneTables& tables) {
   const VkDeviceSize size = tables.sizeBytes();
   if (device_ != device || size > capacity_) {
     destroy();
@@ -42,7 +43,8 @@ VkResult TableBuffer::upload(VkPhysicalDevice physicalDevice, VkDevice device, c
     vkGetBufferMemoryRequirements(device, buffer_, &req);
     VkPhysicalDeviceMemoryProperties mp;
     vkGetPhysicalDeviceMemoryProperties(physicalDevice, &mp);
-    const VkMemoryPropertyFlags want = VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
+    const VkMemoryPropertyFlags want =
+        VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
     uint32_t type = UINT32_MAX;
     // Prefer device-local host-visible memory where the device has it.
     for (int pass = 0; pass < 2 && type == UINT32_MAX; ++pass)

@@ -51,10 +51,10 @@ class AccelerationStructure {
   VkDeviceAddress address_ = 0;
 };
 
-Result<AccelerationStructure> buildBottomLevel(Context& context,
-                                               std::span<const GeometryData> geometries,
-                                               VkBuildAccelerationStructureFlagsKHR flags =
-                                                   VK_BUILD_ACCELERATION_STRUCTURE_PREFER_FAST_TRACE_BIT_KHR);
+Result<AccelerationStructure> buildBottomLevel(
+    Context& context, std::span<const GeometryData> geometries,
+    VkBuildAccelerationStructureFlagsKHR flags =
+        VK_BUILD_ACCELERATION_STRUCTURE_PREFER_FAST_TRACE_BIT_KHR);
 
 Result<AccelerationStructure> buildTopLevel(
     Context& context, std::span<const VkAccelerationStructureInstanceKHR> instances,

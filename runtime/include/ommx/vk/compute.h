@@ -18,7 +18,7 @@ struct DescriptorBinding {
   uint32_t set = 0;
   uint32_t binding = 0;
   VkDescriptorType type = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-  VkBuffer buffer = VK_NULL_HANDLE;                            // storage buffers
+  VkBuffer buffer = VK_NULL_HANDLE;                                   // storage buffers
   VkAccelerationStructureKHR accelerationStructure = VK_NULL_HANDLE;  // TLAS
 };
 

@@ -43,7 +43,9 @@ class Buffer {
   VkDeviceAddress address() const { return address_; }
   void* data() const { return mapped_; }
   template <class T>
-  T* as() const { return static_cast<T*>(mapped_); }
+  T* as() const {
+    return static_cast<T*>(mapped_);
+  }
 
  private:
   friend class Context;
