@@ -60,7 +60,7 @@ foreach(scene IN LISTS OMMX_TEST_SCENES)
 endforeach()
 
 ommx_test(gltf_tests SOURCES gltf_test.cpp LIBS ommx_assets)
-target_include_directories(gltf_tests PRIVATE /usr/include/stb)
+target_include_directories(gltf_tests PRIVATE /usr/include/stb ${CMAKE_SOURCE_DIR}/runtime/assets)
 target_link_libraries(gltf_tests PRIVATE nlohmann_json::nlohmann_json stb)
 target_compile_definitions(gltf_tests PRIVATE OMMX_BAKE_TOOL="$<TARGET_FILE:ommx-bake>")
 add_dependencies(gltf_tests ommx-bake)

@@ -1,14 +1,9 @@
 // glTF with EXT_mesh_opacity_micromap: bake an alpha-masked asset (API and
 // ommx-bake), write it, read it back, and get the same micromaps; refuse
 // malformed extensions with the JSON path of the problem.
-#define TINYGLTF_NO_INCLUDE_JSON
-#define TINYGLTF_NO_INCLUDE_STB_IMAGE
-#define TINYGLTF_NO_INCLUDE_STB_IMAGE_WRITE
 #include <gtest/gtest.h>
-#include <stb_image.h>
-#include <stb_image_write.h>
-#include <tiny_gltf.h>
-#include <nlohmann/json.hpp>
+
+#include "tinygltf_includes.h"
 
 #include <cmath>
 #include <cstdlib>

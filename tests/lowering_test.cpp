@@ -47,13 +47,15 @@ void expectNoTraceOfTheExtension(const std::vector<uint32_t>& w) {
       const std::string s(reinterpret_cast<const char*>(&w[at + 1]));
       EXPECT_EQ(s.find("opacity_micromap"), std::string::npos) << s;
     }
-    if (op == 331 /*OpExecutionModeId*/)
+    if (op == 331 /*OpExecutionModeId*/) {
       EXPECT_NE(w[at + 2], 6031u) << "OpacityMicromapIdKHR survived";
+    }
     if (op == 43 /*OpConstant*/ && count == 4 && (w[at + 3] & 0x400u))
       uintConstantsWith0x400.insert(w[at + 2]);
-    if (op == 4473 /*OpRayQueryInitializeKHR*/)
+    if (op == 4473 /*OpRayQueryInitializeKHR*/) {
       EXPECT_FALSE(uintConstantsWith0x400.count(w[at + 3]))
           << "flag 0x400 reaches OpRayQueryInitializeKHR";
+    }
     at += count;
   }
 }
@@ -260,7 +262,9 @@ TEST(Lowering, SurvivesRandomCorruption) {
     }
     auto r = lowering.run(w);
     (r.ok() ? lowered : errors)++;
-    if (!r.ok()) ASSERT_EQ(r.message().rfind("error: ", 0), 0u) << r.message();
+    if (!r.ok()) {
+      ASSERT_EQ(r.message().rfind("error: ", 0), 0u) << r.message();
+    }
   }
   EXPECT_GT(errors, 1000);
 }

@@ -1,11 +1,5 @@
 #define TINYGLTF_IMPLEMENTATION
-#define TINYGLTF_NO_INCLUDE_JSON
-#define TINYGLTF_NO_INCLUDE_STB_IMAGE
-#define TINYGLTF_NO_INCLUDE_STB_IMAGE_WRITE
-#include <stb_image.h>
-#include <stb_image_write.h>
-#include <tiny_gltf.h>
-#include <nlohmann/json.hpp>
+#include "tinygltf_includes.h"
 
 #include "ommx/gltf_micromap.h"
 

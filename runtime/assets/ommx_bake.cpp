@@ -1,13 +1,8 @@
 // ommx-bake: bakes opacity micromaps for every alpha-masked primitive of a
 // glTF asset and writes them with EXT_mesh_opacity_micromap.
-#define TINYGLTF_NO_INCLUDE_JSON
-#define TINYGLTF_NO_INCLUDE_STB_IMAGE
-#define TINYGLTF_NO_INCLUDE_STB_IMAGE_WRITE
-#include <stb_image.h>
-#include <stb_image_write.h>
-#include <tiny_gltf.h>
 #include <unistd.h>
-#include <nlohmann/json.hpp>
+
+#include "tinygltf_includes.h"
 
 #include <atomic>
 #include <csignal>
