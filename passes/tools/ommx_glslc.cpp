@@ -7,6 +7,7 @@
 #include <sstream>
 #include <string>
 
+#include "lowering_cli.h"
 #include "ommx/glsl_frontend.h"
 #include "ommx/lower_opacity_micromap.h"
 
@@ -48,6 +49,7 @@ int main(int argc, char** argv) {
   ommx::LoweringOptions lowering;
   std::string input, output;
   bool lower = false, printStats = false;
+  std::string error;
   std::vector<std::string> args(argv + 1, argv + argc);
   for (size_t i = 0; i < args.size(); ++i) {
     std::string arg = args[i], value;
@@ -83,38 +85,12 @@ int main(int argc, char** argv) {
       const size_t e = def.find('=');
       compile.defines.push_back(
           {def.substr(0, e), e == std::string::npos ? "" : def.substr(e + 1)});
-    } else if (arg == "--target-env") {
-      std::string env;
-      if (!take(env)) return fail("--target-env needs vulkan1.2 or vulkan1.3");
-      if (env == "vulkan1.2")
-        compile.targetEnv = lowering.targetEnv = ommx::TargetEnv::kVulkan1_2;
-      else if (env == "vulkan1.3")
-        compile.targetEnv = lowering.targetEnv = ommx::TargetEnv::kVulkan1_3;
-      else
-        return fail("--target-env: unsupported '" + env + "'");
     } else if (arg == "--lower") {
       lower = true;
-    } else if (arg == "--mode") {
-      std::string m;
-      if (!take(m)) return fail("--mode needs auto, ext or khr");
-      if (m == "auto")
-        lowering.semantics = ommx::MicromapSemantics::kAuto;
-      else if (m == "ext")
-        lowering.semantics = ommx::MicromapSemantics::kExt;
-      else if (m == "khr")
-        lowering.semantics = ommx::MicromapSemantics::kKhr;
-      else
-        return fail("--mode: unknown value '" + m + "'");
-    } else if (arg == "--ommx-set" || arg == "--ommx-binding") {
-      std::string v;
-      if (!take(v) || v.empty() || v.size() > 9 ||
-          v.find_first_not_of("0123456789") != std::string::npos)
-        return fail(arg + " needs a non-negative integer");
-      (arg == "--ommx-set" ? lowering.tableSet : lowering.tableBinding) = uint32_t(std::stoul(v));
-    } else if (arg == "--skip-validation") {
-      lowering.validate = false;
-    } else if (arg == "--print-stats") {
-      printStats = true;
+    } else if (auto r = ommx::cli::parseLoweringOption(arg, take, lowering, printStats, error);
+               r != ommx::cli::Parsed::kNotMine) {
+      if (r == ommx::cli::Parsed::kError) return fail(error);
+      compile.targetEnv = lowering.targetEnv;
     } else if (arg.size() > 1 && arg[0] == '-') {
       return fail("unknown option '" + args[i] + "' (see --help)");
     } else if (input.empty()) {
@@ -136,14 +112,7 @@ int main(int argc, char** argv) {
     auto lowered = ommx::lowerOpacityMicromaps(words, lowering);
     if (!lowered) return fail(lowered.message());
     words = lowered->spirv;
-    if (printStats) {
-      const auto& s = lowered->stats;
-      std::fprintf(
-          stderr,
-          "ommx-glslc: semantics %s; %u proceed, %u initialize sites; table at set %u binding %u\n",
-          ommx::toString(s.semantics), s.proceedSites, s.initializeSites, s.tableSet,
-          s.tableBinding);
-    }
+    if (printStats) ommx::cli::printLoweringStats("ommx-glslc", lowered->stats);
   }
   if (output == "-") {
     std::fwrite(words.data(), 4, words.size(), stdout);

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "lowering_cli.h"
 #include "ommx/lower_opacity_micromap.h"
 
 namespace {
@@ -41,12 +42,6 @@ int fail(const std::string& message) {
   return 1;
 }
 
-std::optional<uint32_t> parseUint(const std::string& s) {
-  if (s.empty() || s.size() > 9 || s.find_first_not_of("0123456789") != std::string::npos)
-    return std::nullopt;
-  return uint32_t(std::stoul(s));
-}
-
 bool readInput(const std::string& path, std::vector<uint32_t>& words, std::string& error) {
   std::vector<char> bytes;
   if (path == "-") {
@@ -75,6 +70,7 @@ int main(int argc, char** argv) {
   ommx::LoweringOptions options;
   std::string input, output;
   bool printStats = false;
+  std::string error;
   std::vector<std::string> args(argv + 1, argv + argc);
   for (size_t i = 0; i < args.size(); ++i) {
     std::string arg = args[i], value;
@@ -98,36 +94,9 @@ int main(int argc, char** argv) {
       return 0;
     } else if (arg == "-o") {
       if (!takeValue(output)) return fail("-o needs a file name");
-    } else if (arg == "--mode") {
-      std::string m;
-      if (!takeValue(m)) return fail("--mode needs auto, ext or khr");
-      if (m == "auto")
-        options.semantics = ommx::MicromapSemantics::kAuto;
-      else if (m == "ext")
-        options.semantics = ommx::MicromapSemantics::kExt;
-      else if (m == "khr")
-        options.semantics = ommx::MicromapSemantics::kKhr;
-      else
-        return fail("--mode: unknown value '" + m + "' (expected auto, ext or khr)");
-    } else if (arg == "--ommx-set" || arg == "--ommx-binding") {
-      std::string v;
-      if (!takeValue(v)) return fail(arg + " needs a number");
-      auto n = parseUint(v);
-      if (!n) return fail(arg + ": '" + v + "' is not a non-negative integer");
-      (arg == "--ommx-set" ? options.tableSet : options.tableBinding) = *n;
-    } else if (arg == "--target-env") {
-      std::string env;
-      if (!takeValue(env)) return fail("--target-env needs vulkan1.2 or vulkan1.3");
-      if (env == "vulkan1.2")
-        options.targetEnv = ommx::TargetEnv::kVulkan1_2;
-      else if (env == "vulkan1.3")
-        options.targetEnv = ommx::TargetEnv::kVulkan1_3;
-      else
-        return fail("--target-env: unsupported '" + env + "' (expected vulkan1.2 or vulkan1.3)");
-    } else if (arg == "--skip-validation") {
-      options.validate = false;
-    } else if (arg == "--print-stats") {
-      printStats = true;
+    } else if (auto r = ommx::cli::parseLoweringOption(arg, takeValue, options, printStats, error);
+               r != ommx::cli::Parsed::kNotMine) {
+      if (r == ommx::cli::Parsed::kError) return fail(error);
     } else if (isOption && arg != "-") {
       return fail("unknown option '" + args[i] + "' (see --help)");
     } else if (input.empty()) {
@@ -140,24 +109,11 @@ int main(int argc, char** argv) {
   if (output.empty()) return fail("no output file: use -o <file> or -o -");
 
   std::vector<uint32_t> words;
-  std::string error;
   if (!readInput(input, words, error)) return fail(error);
   auto result = ommx::lowerOpacityMicromaps(words, options);
   if (!result) return fail(result.message());
 
-  const auto& s = result->stats;
-  if (printStats) {
-    std::fprintf(
-        stderr,
-        "ommx-opt: semantics %s; %u ray-query objects, %u initialize, %u proceed, %u other "
-        "sites rewritten; %u extension declarations removed; ",
-        ommx::toString(s.semantics), s.rayQueryObjects, s.initializeSites, s.proceedSites,
-        s.otherSites, s.declarationsRemoved);
-    if (s.tableBound)
-      std::fprintf(stderr, "table buffer at set %u binding %u\n", s.tableSet, s.tableBinding);
-    else
-      std::fprintf(stderr, "no table buffer needed\n");
-  }
+  if (printStats) ommx::cli::printLoweringStats("ommx-opt", result->stats);
   const auto& out = result->spirv;
   if (output == "-") {
     std::fwrite(out.data(), 4, out.size(), stdout);

@@ -1,0 +1,71 @@
+// The lowering options ommx-opt and ommx-glslc share, parsed one way.
+#pragma once
+
+#include <cstdio>
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "ommx/lower_opacity_micromap.h"
+
+namespace ommx::cli {
+
+enum class Parsed { kNotMine, kDone, kError };
+
+// Parses `arg` if it is a lowering option (--mode, --ommx-set,
+// --ommx-binding, --target-env, --skip-validation, --print-stats); `take`
+// fetches its value. On kError, `error` says why.
+inline Parsed parseLoweringOption(const std::string& arg,
+                                  const std::function<bool(std::string&)>& take,
+                                  LoweringOptions& options, bool& printStats, std::string& error) {
+  std::string v;
+  if (arg == "--mode") {
+    if (!take(v)) return error = "--mode needs auto, ext or khr", Parsed::kError;
+    if (v == "auto")
+      options.semantics = MicromapSemantics::kAuto;
+    else if (v == "ext")
+      options.semantics = MicromapSemantics::kExt;
+    else if (v == "khr")
+      options.semantics = MicromapSemantics::kKhr;
+    else
+      return error = "--mode: unknown value '" + v + "' (expected auto, ext or khr)",
+             Parsed::kError;
+    return Parsed::kDone;
+  }
+  if (arg == "--ommx-set" || arg == "--ommx-binding") {
+    if (!take(v) || v.empty() || v.size() > 9 ||
+        v.find_first_not_of("0123456789") != std::string::npos)
+      return error = arg + ": expected a non-negative integer", Parsed::kError;
+    (arg == "--ommx-set" ? options.tableSet : options.tableBinding) = uint32_t(std::stoul(v));
+    return Parsed::kDone;
+  }
+  if (arg == "--target-env") {
+    if (!take(v)) return error = "--target-env needs vulkan1.2 or vulkan1.3", Parsed::kError;
+    if (v == "vulkan1.2")
+      options.targetEnv = TargetEnv::kVulkan1_2;
+    else if (v == "vulkan1.3")
+      options.targetEnv = TargetEnv::kVulkan1_3;
+    else
+      return error = "--target-env: unsupported '" + v + "' (expected vulkan1.2 or vulkan1.3)",
+             Parsed::kError;
+    return Parsed::kDone;
+  }
+  if (arg == "--skip-validation") return options.validate = false, Parsed::kDone;
+  if (arg == "--print-stats") return printStats = true, Parsed::kDone;
+  return Parsed::kNotMine;
+}
+
+inline void printLoweringStats(const char* tool, const LoweringStats& s) {
+  std::fprintf(stderr,
+               "%s: semantics %s; %u ray-query objects, %u initialize, %u proceed, %u other sites "
+               "rewritten; "
+               "%u extension declarations removed; ",
+               tool, toString(s.semantics), s.rayQueryObjects, s.initializeSites, s.proceedSites,
+               s.otherSites, s.declarationsRemoved);
+  if (s.tableBound)
+    std::fprintf(stderr, "table buffer at set %u binding %u\n", s.tableSet, s.tableBinding);
+  else
+    std::fprintf(stderr, "no table buffer needed\n");
+}
+
+}  // namespace ommx::cli
