@@ -17,6 +17,9 @@ const uint OMMX_RAY_FLAGS_EMULATED = OMMX_RAY_OPAQUE | OMMX_RAY_CULL_NO_OPAQUE |
 
 // What a conforming implementation does with the current candidate.
 uint ommxCandidateOutcome(rayQueryEXT q, uint rayFlags, bool micromapsEnabled, uint instanceCount) {
+  // One classification at the end, fed by whichever source applies: the SIMD
+  // JIT of software drivers runs every branch of this loop body, so fewer
+  // paths are faster even where they are not taken.
   uint instance = uint(rayQueryGetIntersectionInstanceIdEXT(q, false));
   bool triangle =
       rayQueryGetIntersectionTypeEXT(q, false) == gl_RayQueryCandidateIntersectionTriangleEXT;
@@ -24,30 +27,31 @@ uint ommxCandidateOutcome(rayQueryEXT q, uint rayFlags, bool micromapsEnabled, u
   uint geometry = ~0u;
   if ((instanceFlags & OMMX_INSTANCE_NEEDS_LOOKUP) != 0u)
     geometry = ommxGeometryRecord(instance, uint(rayQueryGetIntersectionGeometryIndexEXT(q, false)));
+  bool attached = false, opaque;
+  uint state = OMMX_STATE_TRANSPARENT;
   if (geometry == ~0u) {
     // No micromap and unchanged instance flags: the driver's opacity is
     // exact but for the ray flags it did not get. A triangle it returned is
     // non-opaque in its view.
-    bool driverOpaque = !triangle && rayQueryGetIntersectionCandidateAABBOpaqueEXT(q);
-    return ommxOverrideAndCull(driverOpaque, 0u, rayFlags);
+    opaque = !triangle && rayQueryGetIntersectionCandidateAABBOpaqueEXT(q);
+    instanceFlags = 0u;
+  } else {
+    uint geometryFlags = ommxWords[geometry + OMMX_GEOMETRY_FLAGS];
+    opaque = (geometryFlags & OMMX_GEOMETRY_OPAQUE) != 0u;
+    uint primitive = uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false));
+    if (triangle && (geometryFlags & OMMX_GEOMETRY_IS_PIECES) != 0u) {
+      // Split geometry: the piece carries its state; transparent pieces do not exist.
+      state = ommxPieceState(ommxPieceRecord(geometry, primitive));
+      attached = true;
+      opaque = false;
+    } else if (triangle && micromapsEnabled) {
+      ommxTriangleOpacity(geometry, primitive, rayQueryGetIntersectionBarycentricsEXT(q, false), attached,
+                          state, opaque);
+    }
   }
-  if (!triangle) {
-    bool opaque = (ommxWords[geometry + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_OPAQUE) != 0u;
-    return ommxClassifyAabb(opaque, instanceFlags, rayFlags);
-  }
-  uint geometryFlags = ommxWords[geometry + OMMX_GEOMETRY_FLAGS];
-  if ((geometryFlags & OMMX_GEOMETRY_IS_PIECES) != 0u) {
-    // Split geometry: the piece carries its state; transparent pieces do not exist.
-    uint piece = ommxPieceRecord(geometry, uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false)));
-    return ommxClassifyTriangle(true, ommxPieceState(piece), false, instanceFlags, rayFlags);
-  }
-  bool attached, geometryOpaque;
-  uint state;
-  ommxTriangleOpacity(geometry, uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false)),
-                      rayQueryGetIntersectionBarycentricsEXT(q, false), attached, state,
-                      geometryOpaque);
-  return ommxClassifyTriangle(attached && micromapsEnabled, state, geometryOpaque, instanceFlags,
-                              rayFlags);
+  // AABBs and triangles without a micromap: attached is false, so this is
+  // ommxClassifyAabb / the geometry-opacity rule.
+  return ommxClassifyTriangle(attached, state, opaque, instanceFlags, rayFlags);
 }
 
 // ---- The application's view of split geometry --------------------------------
