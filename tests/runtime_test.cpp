@@ -2,6 +2,7 @@
 // attaching micromaps to geometry, and the tables for TLAS instances.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 
 #include "ommx/micromap.h"
@@ -186,4 +187,58 @@ TEST(Runtime, DisableNeedsAllowDisable) {
   EXPECT_EQ(t.message(),
             "instances[0]: DISABLE_OPACITY_MICROMAPS needs a BLAS built with "
             "ALLOW_DISABLE_OPACITY_MICROMAPS");
+}
+
+// Split micromap geometry: the opaque pieces cover exactly the opaque
+// micro-triangles, the unknown pieces exactly the unknown ones, and nothing
+// covers the transparent ones; each piece record names its triangle.
+TEST(Runtime, SplitGeometryPiecesCoverTheirStates) {
+  std::vector<uint8_t> data(triangleDataSize(4, kFormat4State));
+  uint32_t seed = 3;
+  for (uint32_t i = 0; i < 256; ++i) {
+    seed = seed * 1664525u + 1013904223u;
+    // Runs of equal states, so that merging has something to merge.
+    encodeState(data.data(), 0, kFormat4State, i,
+                MicromapState((seed >> 28) % 4 == 0 ? (i / 16) % 4 : (i / 64) % 4));
+  }
+  const MicromapUsageKHR usage{1, 4, kFormat4State};
+  const MicromapTriangleKHR tri{0, 4, kFormat4State};
+  auto m = Micromap::build({std::span(&usage, 1), &tri, 8, data});
+  ASSERT_TRUE(m.ok());
+  const float positions[] = {0, 0, 0, 2, 0, 0, 0, 2, 0, 5, 5, 1, 7, 5, 1, 5, 7, 1};
+  const uint16_t indices[] = {0, 0xFFFE};  // triangle 1: FULLY_OPAQUE
+  GeometryDesc g;
+  g.primitiveCount = 2;
+  g.positions = positions;
+  g.opacityMicromap = TrianglesOpacityMicromap{kIndexTypeUint16, indices, 2, 0, &*m};
+  auto blas = EmulatedBlas::create(std::span(&g, 1), 0, {.splitMicromapGeometry = true});
+  ASSERT_TRUE(blas.ok()) << blas.message();
+  const auto& d = blas->driverGeometries();
+  ASSERT_EQ(d.size(), 2u);
+  EXPECT_EQ(d[0].kind, DriverGeometry::Kind::kOpaquePieces);
+  EXPECT_EQ(d[0].flags & VK_GEOMETRY_OPAQUE_BIT_KHR, uint32_t(VK_GEOMETRY_OPAQUE_BIT_KHR));
+  EXPECT_EQ(d[1].flags & VK_GEOMETRY_OPAQUE_BIT_KHR, 0u);
+  double expected[4] = {};
+  for (uint32_t i = 0; i < 256; ++i)
+    expected[uint32_t(m->state(0, i))] += 2.0 / 256;  // triangle 0 has area 2
+  double area[2] = {}, unknownArea = 0, opaqueTriangle1 = 0;
+  size_t pieces = 0;
+  for (int k = 0; k < 2; ++k)
+    for (uint32_t p = 0; p < d[k].primitiveCount(); ++p, ++pieces) {
+      const float* v = &d[k].positions[9 * p];
+      const double a = std::fabs((v[3] - v[0]) * (v[7] - v[1]) - (v[6] - v[0]) * (v[4] - v[1])) / 2;
+      const uint32_t appPrimitive = d[k].pieces[2 * p], state = d[k].pieces[2 * p + 1] >> 29;
+      EXPECT_EQ(state == uint32_t(MicromapState::kOpaque), k == 0);
+      if (appPrimitive == 1) {
+        opaqueTriangle1 += a;
+        continue;
+      }
+      area[k] += a;
+      if (k == 1) unknownArea += a;
+    }
+  EXPECT_NEAR(area[0], expected[1], 1e-5);
+  EXPECT_NEAR(unknownArea, expected[2] + expected[3], 1e-5);
+  EXPECT_NEAR(opaqueTriangle1, 2.0, 1e-5);  // the special index: the whole triangle, one piece
+  EXPECT_LT(pieces, 256u) << "uniform sub-triangles are merged";
+  EXPECT_GT(expected[0], 0.0);  // transparent area exists and is left out
 }
