@@ -64,3 +64,6 @@ target_include_directories(gltf_tests PRIVATE /usr/include/stb ${CMAKE_SOURCE_DI
 target_link_libraries(gltf_tests PRIVATE nlohmann_json::nlohmann_json stb)
 target_compile_definitions(gltf_tests PRIVATE OMMX_BAKE_TOOL="$<TARGET_FILE:ommx-bake>")
 add_dependencies(gltf_tests ommx-bake)
+
+add_test(NAME Cli.Tools COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh ${CMAKE_BINARY_DIR}/bin
+                                 ${CMAKE_CURRENT_SOURCE_DIR}/shaders ${OMMX_GLSL_DIR})

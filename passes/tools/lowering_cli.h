@@ -5,10 +5,48 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "ommx/lower_opacity_micromap.h"
 
 namespace ommx::cli {
+
+// Walks a command line in spirv-opt's conventions: "--opt value" and
+// "--opt=value" both give `name` "--opt" and a value from take().
+class ArgumentWalker {
+ public:
+  ArgumentWalker(int argc, char** argv) : args_(argv + 1, argv + argc) {}
+  // Moves to the next argument; false at the end.
+  bool next() {
+    if (++i_ >= args_.size()) return false;
+    name_ = args_[i_];
+    inline_.reset();
+    const size_t eq = name_.rfind("--", 0) == 0 ? name_.find('=') : std::string::npos;
+    if (eq != std::string::npos) {
+      inline_ = name_.substr(eq + 1);
+      name_ = name_.substr(0, eq);
+    }
+    return true;
+  }
+  const std::string& name() const { return name_; }
+  const std::string& raw() const { return args_[i_]; }
+  // The option's value, inline or the following argument.
+  bool take(std::string& out) {
+    if (inline_) return out = *inline_, true;
+    if (i_ + 1 >= args_.size()) return false;
+    out = args_[++i_];
+    return true;
+  }
+  std::function<bool(std::string&)> taker() {
+    return [this](std::string& out) { return take(out); };
+  }
+
+ private:
+  std::vector<std::string> args_;
+  size_t i_ = size_t(-1);
+  std::string name_;
+  std::optional<std::string> inline_;
+};
 
 enum class Parsed { kNotMine, kDone, kError };
 

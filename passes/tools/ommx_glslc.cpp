@@ -50,20 +50,10 @@ int main(int argc, char** argv) {
   std::string input, output;
   bool lower = false, printStats = false;
   std::string error;
-  std::vector<std::string> args(argv + 1, argv + argc);
-  for (size_t i = 0; i < args.size(); ++i) {
-    std::string arg = args[i], value;
-    const size_t eq = arg.rfind("--", 0) == 0 ? arg.find('=') : std::string::npos;
-    if (eq != std::string::npos) {
-      value = arg.substr(eq + 1);
-      arg = arg.substr(0, eq);
-    }
-    auto take = [&](std::string& out) {
-      if (eq != std::string::npos) return out = value, true;
-      if (i + 1 >= args.size()) return false;
-      out = args[++i];
-      return true;
-    };
+  ommx::cli::ArgumentWalker args(argc, argv);
+  while (args.next()) {
+    const std::string& arg = args.name();
+    auto take = args.taker();
     if (arg == "--help" || arg == "-h") {
       std::fputs(kUsage, stdout);
       return 0;
@@ -92,7 +82,7 @@ int main(int argc, char** argv) {
       if (r == ommx::cli::Parsed::kError) return fail(error);
       compile.targetEnv = lowering.targetEnv;
     } else if (arg.size() > 1 && arg[0] == '-') {
-      return fail("unknown option '" + args[i] + "' (see --help)");
+      return fail("unknown option '" + args.raw() + "' (see --help)");
     } else if (input.empty()) {
       input = arg;
     } else {

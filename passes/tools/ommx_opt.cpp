@@ -71,21 +71,10 @@ int main(int argc, char** argv) {
   std::string input, output;
   bool printStats = false;
   std::string error;
-  std::vector<std::string> args(argv + 1, argv + argc);
-  for (size_t i = 0; i < args.size(); ++i) {
-    std::string arg = args[i], value;
-    const bool isOption = arg.size() > 1 && arg[0] == '-';
-    const size_t eq = arg.find('=');
-    if (isOption && eq != std::string::npos) {
-      value = arg.substr(eq + 1);
-      arg = arg.substr(0, eq);
-    }
-    auto takeValue = [&](std::string& out) {
-      if (eq != std::string::npos) return out = value, true;
-      if (i + 1 >= args.size()) return false;
-      out = args[++i];
-      return true;
-    };
+  ommx::cli::ArgumentWalker args(argc, argv);
+  while (args.next()) {
+    const std::string& arg = args.name();
+    auto takeValue = args.taker();
     if (arg == "--help" || arg == "-h") {
       std::fputs(kUsage, stdout);
       return 0;
@@ -97,8 +86,8 @@ int main(int argc, char** argv) {
     } else if (auto r = ommx::cli::parseLoweringOption(arg, takeValue, options, printStats, error);
                r != ommx::cli::Parsed::kNotMine) {
       if (r == ommx::cli::Parsed::kError) return fail(error);
-    } else if (isOption && arg != "-") {
-      return fail("unknown option '" + args[i] + "' (see --help)");
+    } else if (arg.size() > 1 && arg[0] == '-') {
+      return fail("unknown option '" + args.raw() + "' (see --help)");
     } else if (input.empty()) {
       input = arg;
     } else {
