@@ -44,3 +44,21 @@ function(ommx_embed_glslc out_var source symbol)
     VERBATIM)
   set(${out_var} ${dir}/${symbol}.h PARENT_SCOPE)
 endfunction()
+
+# ommx_embed_spvasm(<out-var> <source.spvasm> <symbol>): SPIR-V assembly
+# (for shapes glslang does not emit) assembled with spirv-as.
+find_program(SPIRV_AS spirv-as REQUIRED)
+function(ommx_embed_spvasm out_var source symbol)
+  get_filename_component(abs ${source} ABSOLUTE)
+  set(dir ${CMAKE_CURRENT_BINARY_DIR}/shaders)
+  add_custom_command(
+    OUTPUT ${dir}/${symbol}.h
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${dir}
+    COMMAND ${SPIRV_AS} --target-env vulkan1.2 ${abs} -o ${dir}/${symbol}.spv
+    COMMAND ${CMAKE_COMMAND} -DINPUT=${dir}/${symbol}.spv -DOUTPUT=${dir}/${symbol}.h -DSYMBOL=${symbol}
+            -P ${CMAKE_SOURCE_DIR}/cmake/embed_binary.cmake
+    DEPENDS ${abs}
+    COMMENT "spirv-as ${source} -> ${symbol}"
+    VERBATIM)
+  set(${out_var} ${dir}/${symbol}.h PARENT_SCOPE)
+endfunction()

@@ -11,6 +11,7 @@
 #include "kHandLookupSpv.h"
 #include "kOmmShapeConst2StateCullNoOpaqueSpv.h"
 #include "kOmmShapeConstOpaque2StateSpv.h"
+#include "kOmmShapeFunctionStorageSpv.h"
 #include "kOmmShapeSpv.h"
 #include "kOmmShapeStructuredSpv.h"
 #include "omm_harness.h"
@@ -349,4 +350,16 @@ TEST_F(GpuLowering, HandWrittenShaderReadsCandidateStates) {
     ++states[std::min(got[i], 4u)];
   }
   for (uint32_t s = 0; s < 5; ++s) EXPECT_GT(states[s], 0u) << "state " << s;
+}
+
+// The same shape in hand-written SPIR-V: the ray query in the Function
+// storage class (as DXC emits it), signed-int ray flags, an OpPhi loop.
+TEST_F(GpuLowering, FunctionStorageRayQueryAndSignedFlags) {
+  std::mt19937 rng(51);
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State),
+                                     randomMicromap(rng, 2, kFormat2State)};
+  OmmRun run;
+  run.rayFlags = allRayFlagCombinations();
+  expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeFunctionStorageSpv),
+                             flagMatrixTargets(micromaps, 16), run));
 }
