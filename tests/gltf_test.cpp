@@ -231,6 +231,8 @@ TEST(Gltf, MalformedExtensionsNameThePath) {
         m.meshes[0].primitives[0].extensions[kGltfExtension] = Value(p);
       },
       "micromapIndices[0]: ");
+  expectError([&](tinygltf::Model& m) { m.accessors.back().byteOffset = size_t(1) << 62; },
+              "micromapIndices: the accessor's data runs past its bufferView");
   expectError([&](tinygltf::Model& m) { m.accessors.back().count = 7; },
               "micromapIndices: 7 indices for a primitive of 200 triangles");
   expectError(

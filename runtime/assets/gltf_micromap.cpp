@@ -46,7 +46,7 @@ std::span<const uint8_t> viewBytes(const tinygltf::Model& m, int64_t view,
   if (bv.buffer < 0 || bv.buffer >= int(m.buffers.size()))
     fail(path, "its buffer " + std::to_string(bv.buffer) + " does not exist");
   const auto& data = m.buffers[size_t(bv.buffer)].data;
-  if (bv.byteOffset + bv.byteLength > data.size())
+  if (!rangeFits(bv.byteOffset, 1, 0, bv.byteLength, data.size()))
     fail(path, "bufferView " + std::to_string(view) + " [" + std::to_string(bv.byteOffset) + ", " +
                    std::to_string(bv.byteOffset + bv.byteLength) + ") lies outside its " +
                    std::to_string(data.size()) + "-byte buffer");
@@ -90,7 +90,7 @@ void readIndices(const tinygltf::Model& m, int64_t accessor, uint32_t triangles,
   const size_t stride = m.bufferViews[size_t(a.bufferView)].byteStride
                             ? m.bufferViews[size_t(a.bufferView)].byteStride
                             : size_t(size);
-  if (a.count && a.byteOffset + (a.count - 1) * stride + size > bytes.size())
+  if (!rangeFits(a.byteOffset, a.count, stride, size_t(size), bytes.size()))
     fail(path, "the accessor's data runs past its bufferView");
   out.indexType = size == 1 ? kIndexTypeUint8 : size == 2 ? kIndexTypeUint16 : kIndexTypeUint32;
   out.rawIndices.resize(a.count * size_t(size));

@@ -53,11 +53,17 @@ bool readUvs(const tinygltf::Model& m, int accessor, std::vector<float>& out, st
   const auto& a = m.accessors[size_t(accessor)];
   if (a.type != TINYGLTF_TYPE_VEC2 || a.bufferView < 0)
     return error = "TEXCOORD must be a VEC2 accessor with a bufferView", false;
+  if (a.bufferView >= int(m.bufferViews.size()))
+    return error = "TEXCOORD bufferView does not exist", false;
   const auto& v = m.bufferViews[size_t(a.bufferView)];
+  if (v.buffer < 0 || v.buffer >= int(m.buffers.size()))
+    return error = "TEXCOORD buffer does not exist", false;
   const auto& data = m.buffers[size_t(v.buffer)].data;
   const int comp = tinygltf::GetComponentSizeInBytes(uint32_t(a.componentType));
+  if (comp <= 0) return error = "TEXCOORD has an invalid component type", false;
   const size_t stride = v.byteStride ? v.byteStride : size_t(2 * comp);
-  if (v.byteOffset + a.byteOffset + (a.count ? (a.count - 1) * stride + 2 * comp : 0) > data.size())
+  if (!ommx::rangeFits(uint64_t(v.byteOffset) + a.byteOffset, a.count, stride, size_t(2 * comp),
+                       data.size()))
     return error = "TEXCOORD data runs past its buffer", false;
   out.resize(a.count * 2);
   for (size_t i = 0; i < a.count; ++i)
@@ -97,7 +103,8 @@ bool readIndices(const tinygltf::Model& m, int accessor, std::vector<uint32_t>& 
   const int size = tinygltf::GetComponentSizeInBytes(uint32_t(a.componentType));
   const size_t stride = v.byteStride ? v.byteStride : size_t(size);
   if (size != 1 && size != 2 && size != 4) return error = "unsupported index component type", false;
-  if (v.byteOffset + a.byteOffset + (a.count ? (a.count - 1) * stride + size : 0) > data.size())
+  if (!ommx::rangeFits(uint64_t(v.byteOffset) + a.byteOffset, a.count, stride, size_t(size),
+                       data.size()))
     return error = "index data runs past its buffer", false;
   out.resize(a.count);
   for (size_t i = 0; i < a.count; ++i) {

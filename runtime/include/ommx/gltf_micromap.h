@@ -11,6 +11,7 @@
 // records and LSB-first state data.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,16 @@ class Model;
 namespace ommx {
 
 inline constexpr const char* kGltfExtension = "EXT_mesh_opacity_micromap";
+
+// Whether `count` elements of `element` bytes, `stride` apart, starting at
+// `offset`, fit in `size` bytes; without overflow for any input.
+inline bool rangeFits(uint64_t offset, uint64_t count, uint64_t stride, uint64_t element,
+                      uint64_t size) {
+  if (count == 0) return offset <= size;
+  const unsigned __int128 end =
+      (unsigned __int128)offset + (unsigned __int128)(count - 1) * stride + element;
+  return end <= size;
+}
 
 struct GltfMicromapBinding {
   int mesh = 0, primitive = 0;
