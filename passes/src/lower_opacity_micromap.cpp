@@ -15,6 +15,9 @@
 //        Proceed           ommxRayQueryProceed(q, flags, micromapsEnabled)
 //        GetRayFlags       the shadow
 //        CandidateAABBOpaque ommxCandidateAabbOpaque(q, flags)
+//        GeometryIndex, PrimitiveIndex, Barycentrics
+//                          ommx{Candidate,Committed}...(q): the application's
+//                          values where the runtime split micromap geometry
 //   7. list the new globals in the entry points' interfaces and validate.
 #include "ommx/lower_opacity_micromap.h"
 
