@@ -77,7 +77,6 @@ uint32_t LibraryLinker::importGlobal(const Instruction& inst, IdMap& ids) {
     if (auto it = variables_.find(libId); it != variables_.end()) return it->second;
     const uint32_t id = target_.addUnique(remap(inst, ids, false));
     variables_[libId] = id;
-    variablesAdded_.push_back(id);
     copyDecorations(libId, id, ids);
     return id;
   }

@@ -44,9 +44,6 @@ class LibraryLinker {
   // The target id of an imported library global variable (0 if not imported).
   uint32_t importedVariable(uint32_t libraryId) const;
 
-  // The target instruction ids the library's decorations were copied onto.
-  const std::vector<uint32_t>& importedVariables() const { return variablesAdded_; }
-
  private:
   using IdMap = std::map<uint32_t, uint32_t>;
   uint32_t map(uint32_t id, IdMap& ids);
@@ -64,7 +61,6 @@ class LibraryLinker {
   std::map<uint32_t, std::vector<const Instruction*>> decorations_;
   std::map<uint32_t, std::string> names_;
   std::map<uint32_t, uint32_t> variables_;  // shared by all variants
-  std::vector<uint32_t> variablesAdded_;
 };
 
 }  // namespace ommx::spirv

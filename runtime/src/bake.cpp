@@ -133,13 +133,19 @@ struct Region {
   Point p[3];  // in texel-grid space (bilinear: cell corners at integer coordinates)
 };
 
-// The shared, read-only description of one bake.
-struct Context {
+// The renderer's alpha test as the bake models it: addressing, filtering.
+struct Sampler {
   const AlphaImage* image;
   AlphaTest test;
-  MinMaxPyramid pyramid;
   bool bilinear;
   int w, h;
+
+  Sampler(const AlphaImage& img, const AlphaTest& t)
+      : image(&img),
+        test(t),
+        bilinear(t.filter == TextureFilter::kBilinear),
+        w(int(img.width)),
+        h(int(img.height)) {}
 
   float tap(int x, int y) const {
     const bool outside = x < 0 || y < 0 || x >= w || y >= h;
@@ -166,6 +172,14 @@ struct Context {
     const double a = tap(x, y), b = tap(x + 1, y), c = tap(x, y + 1), d = tap(x + 1, y + 1);
     return a * (1 - s) * (1 - t) + b * s * (1 - t) + c * (1 - s) * t + d * s * t;
   }
+};
+
+// The shared, read-only description of one bake: the sampler and the
+// min/max pyramid of its image.
+struct Context : Sampler {
+  MinMaxPyramid pyramid;
+
+  Context(const AlphaImage& img, const AlphaTest& t) : Sampler(img, t), pyramid(img) {}
 
   // The taps whose value can influence the region (inclusive texel range).
   void tapRange(const Region& r, int& x0, int& x1, int& y0, int& y1) const {
@@ -422,13 +436,8 @@ bool AlphaTest::passes(float a) const {
 }
 
 float sampleAlpha(const AlphaImage& image, const AlphaTest& test, double u, double v) {
-  Context ctx{&image,
-              test,
-              MinMaxPyramid(AlphaImage{1, 1, {0.0f}}),
-              test.filter == TextureFilter::kBilinear,
-              int(image.width),
-              int(image.height)};
-  return float(ctx.sample(ctx.toGrid(u, v)));
+  const Sampler sampler(image, test);  // no pyramid: sampling needs none
+  return float(sampler.sample(sampler.toGrid(u, v)));
 }
 
 std::string BakeStats::summary() const {
@@ -502,12 +511,7 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
     if (!std::isfinite(mesh.uvs[i]))
       return Status::error("bake: UV of vertex " + std::to_string(i / 2) + " is not finite");
 
-  Context ctx{&image,
-              test,
-              MinMaxPyramid(image),
-              test.filter == TextureFilter::kBilinear,
-              int(image.width),
-              int(image.height)};
+  const Context ctx(image, test);
   auto uvOf = [&](uint32_t t, Point out[3]) {
     for (int k = 0; k < 3; ++k) {
       const uint32_t v = vertex(size_t(t) * 3 + k);

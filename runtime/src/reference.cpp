@@ -128,10 +128,7 @@ ReferenceRay traceReference(const Scene& scene, const SceneRay& ray) {
           c.t = entry;
           c.ambiguous = std::fabs(t0 - t1) < tTol || std::fabs(t1 - tMin) < tTol ||
                         std::fabs(t0 - tMax) < tTol || margin < 1e-6;
-          const bool opaque =
-              classifyAabbCandidate(g.opaque, inst.flags, ray.flags) == CandidateOutcome::kOpaque;
           c.outcome = classifyAabbCandidate(g.opaque, inst.flags, ray.flags);
-          (void)opaque;
           out.candidates.push_back(c);
           continue;
         }
