@@ -39,7 +39,7 @@ function(ommx_embed_glslc out_var source symbol)
     COMMAND $<TARGET_FILE:ommx-glslc> -I${OMMX_GLSL_DIR} -o ${dir}/${symbol}.spv ${abs}
     COMMAND ${CMAKE_COMMAND} -DINPUT=${dir}/${symbol}.spv -DOUTPUT=${dir}/${symbol}.h -DSYMBOL=${symbol}
             -P ${CMAKE_SOURCE_DIR}/cmake/embed_binary.cmake
-    DEPENDS ${abs} ${OMMX_GLSL_MODULES} ${local_includes} ommx-glslc
+    DEPENDS ${abs} ${OMMX_GLSL_MODULES} ${local_includes} ${ARGN} ommx-glslc
     COMMENT "ommx-glslc ${source} -> ${symbol}"
     VERBATIM)
   set(${out_var} ${dir}/${symbol}.h PARENT_SCOPE)

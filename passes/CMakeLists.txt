@@ -6,6 +6,7 @@ find_package(glslang REQUIRED)
 ommx_embed_shader(lowering_library_h library/lowering_library.comp kOmmxLoweringLibrary)
 
 add_library(ommx_passes STATIC
+  src/control_flow.cpp
   src/spirv_module.cpp
   src/module_builder.cpp
   src/library_linker.cpp

@@ -233,6 +233,10 @@ int fail(const std::string& m) {
 
 struct RowResult {
   double msAlpha, msOmmx, msOpaque;
+  // Medians of the ratios within each repetition (the three modes ran back to
+  // back), steadier than ratios of medians on a shared machine.
+  double alphaOverOmmx, ommxOverOpaque, alphaOverOpaque;
+  int repetitions;
   double candidatesPerRayAlpha, candidatesPerRayOmmx, fetchesPerRayAlpha, fetchesPerRayOmmx;
   bool identical;
   uint64_t twoStateDiff;
@@ -340,6 +344,16 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   out.msAlpha = 1e3 * median(modes[0].times);
   out.msOmmx = 1e3 * median(modes[1].times);
   out.msOpaque = 1e3 * median(modes[2].times);
+  std::vector<double> aOverO, oOverF, aOverF;
+  for (size_t i = 0; i < modes[0].times.size(); ++i) {
+    aOverO.push_back(modes[0].times[i] / modes[1].times[i]);
+    oOverF.push_back(modes[1].times[i] / modes[2].times[i]);
+    aOverF.push_back(modes[0].times[i] / modes[2].times[i]);
+  }
+  out.alphaOverOmmx = median(aOverO);
+  out.ommxOverOpaque = median(oOverF);
+  out.alphaOverOpaque = median(aOverF);
+  out.repetitions = c.repetitions;
   out.rays = modes[0].rays;
   out.candidatesPerRayAlpha = double(modes[0].candidates) / double(modes[0].rays);
   out.candidatesPerRayOmmx = double(modes[1].candidates) / double(modes[1].rays);
@@ -377,16 +391,20 @@ void printTable(const Config& c, const RowResult& r) {
   std::printf(
       "\n%ux%u, %u layers of %u leaf cards, micromap level %u (4-state); %llu rays per frame\n",
       c.width, c.height, c.layers, c.cardsPerLayer, c.level, (unsigned long long)r.rays);
-  std::printf("%-14s %10s %10s %12s %12s %15s %16s\n", "mode", "ms/frame", "Mrays/s", "vs alpha",
-              "vs opaque", "candidates/ray", "alpha fetch/ray");
+  std::printf("%-14s %10s %10s %12s %12s %15s %16s\n", "mode", "ms/frame", "Mrays/s", "speed/alpha",
+              "time/opaque", "candidates/ray", "alpha fetch/ray");
   std::printf("%-14s %10.1f %10.2f %11.2fx %11.2fx %15.2f %16.2f\n", "alpha test", r.msAlpha,
-              mrays / (r.msAlpha / 1e3), 1.0, r.msOpaque / r.msAlpha, r.candidatesPerRayAlpha,
+              mrays / (r.msAlpha / 1e3), 1.0, r.alphaOverOpaque, r.candidatesPerRayAlpha,
               r.fetchesPerRayAlpha);
   std::printf("%-14s %10.1f %10.2f %11.2fx %11.2fx %15.2f %16.2f\n", "ommx", r.msOmmx,
-              mrays / (r.msOmmx / 1e3), r.msAlpha / r.msOmmx, r.msOpaque / r.msOmmx,
-              r.candidatesPerRayOmmx, r.fetchesPerRayOmmx);
+              mrays / (r.msOmmx / 1e3), r.alphaOverOmmx, r.ommxOverOpaque, r.candidatesPerRayOmmx,
+              r.fetchesPerRayOmmx);
   std::printf("%-14s %10.1f %10.2f %11.2fx %11.2fx %15s %16s\n", "opaque floor", r.msOpaque,
-              mrays / (r.msOpaque / 1e3), r.msAlpha / r.msOpaque, 1.0, "-", "-");
+              mrays / (r.msOpaque / 1e3), r.alphaOverOpaque, 1.0, "-", "-");
+  std::printf(
+      "(speed/alpha: rays/s over shader alpha testing; time/opaque: frame time over the opaque "
+      "floor; medians of the ratios within each of %d repetitions)\n",
+      r.repetitions);
   std::printf("images: alpha test and ommx %s; forced 2-state changes %llu of %u pixels\n",
               r.identical ? "IDENTICAL" : "DIFFER", (unsigned long long)r.twoStateDiff,
               c.width * c.height);
@@ -459,9 +477,9 @@ int main(int argc, char** argv) {
       if (!row) return fail(row.message());
       allIdentical &= row->identical;
       std::printf("%7u %6u %10.1f %10.1f %10.1f %9.2fx %9.2fx %12.2f %12.2f %9s\n", layers, level,
-                  row->msAlpha, row->msOmmx, row->msOpaque, row->msAlpha / row->msOmmx,
-                  row->msOmmx / row->msOpaque, row->candidatesPerRayAlpha,
-                  row->candidatesPerRayOmmx, row->identical ? "yes" : "NO");
+                  row->msAlpha, row->msOmmx, row->msOpaque, row->alphaOverOmmx, row->ommxOverOpaque,
+                  row->candidatesPerRayAlpha, row->candidatesPerRayOmmx,
+                  row->identical ? "yes" : "NO");
     }
   std::printf(
       "(ommx/alpha: speed-up of ommx over shader alpha testing; ommx/opq: ommx time over the "

@@ -49,7 +49,9 @@ target_compile_definitions(lowering_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_
 add_test(NAME Fuzz.LoweringForOneMinute COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh 60)
 set_tests_properties(Fuzz.LoweringForOneMinute PROPERTIES TIMEOUT 900)
 
-ommx_test(gpu_scene_tests SOURCES gpu_scene_test.cpp LIBS ommx_trace)
+ommx_embed_glslc(trace_value_h shaders/trace_proceed_as_value.comp kTraceProceedAsValueSpv
+                 ${CMAKE_SOURCE_DIR}/runtime/trace/trace_body.glsl)
+ommx_test(gpu_scene_tests SOURCES gpu_scene_test.cpp ${trace_value_h} LIBS ommx_trace)
 target_compile_definitions(gpu_scene_tests PRIVATE OMMX_TEST_SCENE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenes")
 
 # ommx-trace --check on every scene in tests/scenes: device and reference agree.

@@ -10,6 +10,7 @@
 #include <random>
 
 #include "gpu_fixture.h"
+#include "kTraceProceedAsValueSpv.h"
 #include "ommx/reference.h"
 #include "ommx/scene_json.h"
 #include "ommx/vk/device_scene.h"
@@ -25,7 +26,8 @@ struct Tally {
 };
 
 void expectConforms(vk::Context& ctx, const Scene& scene, const std::string& name,
-                    size_t* checked = nullptr, Tally* tally = nullptr) {
+                    size_t* checked = nullptr, Tally* tally = nullptr,
+                    std::span<const uint32_t> shader = {}) {
   if (tally)
     for (const SceneRay& ray : scene.rays) {
       const ReferenceRay ref = traceReference(scene, ray);
@@ -37,7 +39,7 @@ void expectConforms(vk::Context& ctx, const Scene& scene, const std::string& nam
       tally->committedTriangles += ref.trace.committed.type == 1;
       tally->committedAabbs += ref.trace.committed.type == 2;
     }
-  auto traced = vk::traceOnDevice(ctx, scene);
+  auto traced = vk::traceOnDevice(ctx, scene, shader);
   ASSERT_TRUE(traced.ok()) << name << ": " << traced.message();
   size_t bad = 0;
   for (uint32_t i = 0; i < traced->size(); ++i) {
@@ -208,4 +210,17 @@ TEST_F(GpuScene, RandomScenesAgreeWithTheReference) {
       "committed %zu triangles, %zu AABBs\n",
       tally.outcomes[0], tally.outcomes[1], tally.outcomes[2], tally.outcomes[3], tally.aabbs,
       tally.ambiguous, tally.committedTriangles, tally.committedAabbs);
+}
+
+// The pass has two forms of proceed: the application's loop condition,
+// filtered in the application's loop (the default shader), and proceed as a
+// value, filtered in a loop of its own (this shader). Both must conform.
+TEST_F(GpuScene, ProceedAsAValueAgreesWithTheReference) {
+  size_t rays = 0;
+  for (uint32_t seed = 21; seed <= 22; ++seed)
+    expectConforms(ctx(), randomScene(seed, false, true), "ext scene " + std::to_string(seed),
+                   &rays, nullptr, kTraceProceedAsValueSpv);
+  expectConforms(ctx(), randomScene(23, false, true, true), "split scene 23", &rays, nullptr,
+                 kTraceProceedAsValueSpv);
+  EXPECT_EQ(rays, 3u * 4096u);
 }

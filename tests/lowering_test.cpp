@@ -97,6 +97,48 @@ TEST(Lowering, KhrSpecConstantKeepsItsSpecId) {
   EXPECT_TRUE(found) << "SpecId 7 of gl_EnableOpacityMicromapEXT is gone";
 }
 
+// Which proceeds the pass filters in the application's own loop: exactly
+// those that are a loop's condition with nothing in the loop's continue
+// block; every other shape keeps the nested filtering loop. Both validate.
+TEST(Lowering, ProceedAsTheLoopConditionIsFilteredInTheApplicationsLoop) {
+  const std::string head = R"(#version 460
+#extension GL_EXT_ray_query : require
+#extension GL_EXT_opacity_micromap : require
+layout(local_size_x = 1) in;
+layout(set = 0, binding = 0) uniform accelerationStructureEXT scene;
+layout(set = 0, binding = 1, std430) buffer Out { uint result[]; };
+void main() {
+  rayQueryEXT q;
+  rayQueryInitializeEXT(q, scene, result[0], 0xFF, vec3(0), 0.0, vec3(0, 0, -1), 1.0);
+  uint n = 0u;
+)";
+  struct Shape {
+    const char* loop;
+    uint32_t fused;
+  } shapes[] = {
+      {"while (rayQueryProceedEXT(q)) ++n;", 1},
+      {"while (rayQueryProceedEXT(q)) { if (n > 3u) break; ++n; }", 1},
+      {"while (rayQueryProceedEXT(q)) { if (n == 2u) { ++n; continue; } n += 2u; }", 1},
+      {"for (uint k = 0u; rayQueryProceedEXT(q); ++k) n = k;", 0},  // continue block has ++k
+      {"for (;;) { if (!rayQueryProceedEXT(q)) break; ++n; }", 0},
+      {"do { ++n; } while (rayQueryProceedEXT(q));", 0},
+      {"bool more = rayQueryProceedEXT(q); if (more) n = 1u;", 0},
+      {"while (rayQueryProceedEXT(q)) { while (rayQueryProceedEXT(q)) ++n; }", 2},
+  };
+  for (const Shape& shape : shapes) {
+    SCOPED_TRACE(shape.loop);
+    GlslCompileOptions o;
+    o.fileName = "loop_shape.comp";
+    auto compiled = compileGlsl(head + "  " + shape.loop + "\n  result[1] = n;\n}\n", o);
+    ASSERT_TRUE(compiled.ok()) << compiled.message();
+    auto r = lower(compiled->spirv);  // validates
+    ASSERT_TRUE(r.ok()) << r.message();
+    EXPECT_EQ(r->stats.fusedProceedSites, shape.fused);
+    EXPECT_GE(r->stats.proceedSites, r->stats.fusedProceedSites);
+    EXPECT_GE(r->stats.proceedSites, 1u);
+  }
+}
+
 TEST(Lowering, RefusesAnyHitShaders) {
   const auto input = compileFile("stages/anyhit.rahit");
   auto r = lower(input);

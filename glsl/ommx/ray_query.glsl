@@ -1,6 +1,8 @@
 // ommx ray-query helpers: the traversal side of the emulation. The lowering
-// pass replaces rayQueryProceedEXT(q) by ommxRayQueryProceed(q, flags, on)
-// and rayQueryGetIntersectionCandidateAABBOpaqueEXT(q) by
+// pass follows the application's loop condition rayQueryProceedEXT(q) by
+// ommxFilterCandidate(q, flags, on), replaces any other rayQueryProceedEXT(q)
+// by ommxRayQueryProceed(q, flags, on), and
+// rayQueryGetIntersectionCandidateAABBOpaqueEXT(q) by
 // ommxCandidateAabbOpaque(q, flags), where `flags` are the ray flags the
 // application passed (the driver got them without OpaqueKHR, CullNoOpaqueKHR
 // and ForceOpacityMicromap2State, which would stop micromap candidates from
@@ -17,9 +19,8 @@ const uint OMMX_RAY_FLAGS_EMULATED = OMMX_RAY_OPAQUE | OMMX_RAY_CULL_NO_OPAQUE |
 
 // What a conforming implementation does with the current candidate.
 uint ommxCandidateOutcome(rayQueryEXT q, uint rayFlags, bool micromapsEnabled, uint instanceCount) {
-  // One classification at the end, fed by whichever source applies: the SIMD
-  // JIT of software drivers runs every branch of this loop body, so fewer
-  // paths are faster even where they are not taken.
+  // One classification at the end, fed by whichever source applies: fewer
+  // paths through this loop body keep SIMD lanes together.
   uint instance = uint(rayQueryGetIntersectionInstanceIdEXT(q, false));
   bool triangle =
       rayQueryGetIntersectionTypeEXT(q, false) == gl_RayQueryCandidateIntersectionTriangleEXT;
@@ -114,23 +115,31 @@ vec2 ommxCommittedBarycentrics(rayQueryEXT q) {
                              rayQueryGetIntersectionBarycentricsEXT(q, true));
 }
 
-// rayQueryProceedEXT with micromaps: true exactly for the candidates a native
-// implementation returns. Ignored and culled candidates are skipped; opaque
-// triangles are committed here (and end traversal under TerminateOnFirstHit).
+// One candidate found by the driver's rayQueryProceedEXT, under micromaps:
+// true when it is a candidate a native implementation returns; false when it
+// was ignored, culled, or (opaque) committed here, ending traversal under
+// TerminateOnFirstHit. The pass calls this right after the application's own
+// proceed where that proceed is its loop's condition, so that skipped
+// candidates go round the application's loop instead of a nested one: on
+// SIMD drivers a nested loop keeps lanes whose candidate is ready idle until
+// every lane's is, and the application's loop and ours then run apart.
+bool ommxFilterCandidate(rayQueryEXT q, uint rayFlags, bool micromapsEnabled) {
+  uint outcome =
+      ommxCandidateOutcome(q, rayFlags, micromapsEnabled, ommxWords[OMMX_HEADER_INSTANCE_COUNT]);
+  if (outcome == OMMX_OUTCOME_NON_OPAQUE) return true;
+  if (outcome != OMMX_OUTCOME_OPAQUE) return false;
+  if (rayQueryGetIntersectionTypeEXT(q, false) != gl_RayQueryCandidateIntersectionTriangleEXT)
+    return true;  // AABB candidates always reach the shader
+  rayQueryConfirmIntersectionEXT(q);
+  if ((rayFlags & OMMX_RAY_TERMINATE_ON_FIRST_HIT) != 0u) rayQueryTerminateEXT(q);
+  return false;
+}
+
+// rayQueryProceedEXT with micromaps, for any other use of proceed: true
+// exactly for the candidates a native implementation returns.
 bool ommxRayQueryProceed(rayQueryEXT q, uint rayFlags, bool micromapsEnabled) {
-  uint instanceCount = ommxWords[OMMX_HEADER_INSTANCE_COUNT];
-  while (rayQueryProceedEXT(q)) {
-    uint outcome = ommxCandidateOutcome(q, rayFlags, micromapsEnabled, instanceCount);
-    if (outcome == OMMX_OUTCOME_NON_OPAQUE) return true;
-    if (outcome != OMMX_OUTCOME_OPAQUE) continue;
-    if (rayQueryGetIntersectionTypeEXT(q, false) != gl_RayQueryCandidateIntersectionTriangleEXT)
-      return true;  // AABB candidates always reach the shader
-    rayQueryConfirmIntersectionEXT(q);
-    if ((rayFlags & OMMX_RAY_TERMINATE_ON_FIRST_HIT) != 0u) {
-      rayQueryTerminateEXT(q);
-      return false;
-    }
-  }
+  while (rayQueryProceedEXT(q))
+    if (ommxFilterCandidate(q, rayFlags, micromapsEnabled)) return true;
   return false;
 }
 

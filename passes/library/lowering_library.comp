@@ -1,8 +1,8 @@
 #version 460
 // The lowering pass's library: glsl/ommx/ray_query.glsl compiled once at
 // build time. main() only keeps the exported helpers alive; the pass copies
-// ommxRayQueryProceed and ommxCandidateAabbOpaque (with what they use) into
-// the shaders it lowers.
+// ommxFilterCandidate, ommxRayQueryProceed, ommxCandidateAabbOpaque and the
+// hit-attribute remaps (with what they use) into the shaders it lowers.
 #extension GL_EXT_ray_query : require
 #extension GL_GOOGLE_include_directive : require
 #include "ommx/ray_query.glsl"
@@ -17,6 +17,7 @@ void main() {
   uint flags = ommxLibrarySink[0];
   ommxLibrarySink[1] = ommxRayQueryProceed(q, flags, flags != 0u) ? 1u : 0u;
   ommxLibrarySink[2] = ommxCandidateAabbOpaque(q, flags) ? 1u : 0u;
+  ommxLibrarySink[5] = ommxFilterCandidate(q, flags, flags != 1u) ? 1u : 0u;
   ommxLibrarySink[3] = uint(ommxCandidateGeometryIndex(q) + ommxCommittedGeometryIndex(q) +
                             ommxCandidatePrimitiveIndex(q) + ommxCommittedPrimitiveIndex(q));
   ommxLibrarySink[4] = floatBitsToUint(dot(ommxCandidateBarycentrics(q), ommxCommittedBarycentrics(q)));

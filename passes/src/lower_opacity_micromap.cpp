@@ -12,7 +12,11 @@
 //        Initialize        store the flags in the shadow, give the driver
 //                          the flags without OpaqueKHR, CullNoOpaqueKHR and
 //                          ForceOpacityMicromap2State
-//        Proceed           ommxRayQueryProceed(q, flags, micromapsEnabled)
+//        Proceed           the condition of the application's loop: kept,
+//                          followed by ommxFilterCandidate(q, flags,
+//                          micromapsEnabled), whose false goes round the
+//                          loop again; any other proceed:
+//                          ommxRayQueryProceed(q, flags, micromapsEnabled)
 //        GetRayFlags       the shadow
 //        CandidateAABBOpaque ommxCandidateAabbOpaque(q, flags)
 //        GeometryIndex, PrimitiveIndex, Barycentrics
@@ -26,8 +30,11 @@
 
 #include <algorithm>
 #include <map>
+#include <memory>
+#include <optional>
 #include <set>
 
+#include "control_flow.h"
 #include "kOmmxLoweringLibrary.h"
 #include "library_linker.h"
 #include "module_builder.h"
@@ -46,6 +53,7 @@ using spirv::ModuleBuilder;
 struct MicromapLowering::Library {
   Module module;
   uint32_t proceed = 0;     // ommxRayQueryProceed(rayQueryEXT, uint, bool)
+  uint32_t filter = 0;      // ommxFilterCandidate(rayQueryEXT, uint, bool)
   uint32_t aabbOpaque = 0;  // ommxCandidateAabbOpaque(rayQueryEXT, uint)
   // The application's view of split geometry, [candidate, committed]:
   uint32_t geometryIndex[2] = {0, 0};   // ommx{Candidate,Committed}GeometryIndex(rayQueryEXT)
@@ -402,7 +410,7 @@ class Pass {
       const std::vector<uint32_t> functions = {
           library_.proceed,          library_.aabbOpaque,        library_.geometryIndex[0],
           library_.geometryIndex[1], library_.primitiveIndex[0], library_.primitiveIndex[1],
-          library_.barycentrics[0],  library_.barycentrics[1]};
+          library_.barycentrics[0],  library_.barycentrics[1],   library_.filter};
       std::vector<uint32_t> ids;
       if (key.second.empty()) {
         ids = linker.importFunctions(functions, {{library_.rayQueryPointerType, key.first}});
@@ -419,6 +427,7 @@ class Pass {
       h.geometryIndex[0] = ids[2], h.geometryIndex[1] = ids[3];
       h.primitiveIndex[0] = ids[4], h.primitiveIndex[1] = ids[5];
       h.barycentrics[0] = ids[6], h.barycentrics[1] = ids[7];
+      h.filter = ids[8];
     }
     tableVariable_ = linker.importedVariable(library_.tableVariable);
     newGlobals_.push_back(tableVariable_);
@@ -442,7 +451,7 @@ class Pass {
     InstIt function;
   };
   struct Helpers {
-    uint32_t proceed = 0, aabbOpaque = 0;
+    uint32_t proceed = 0, aabbOpaque = 0, filter = 0;
     uint32_t geometryIndex[2] = {0, 0}, primitiveIndex[2] = {0, 0}, barycentrics[2] = {0, 0};
   };
   // A ray-query pointer as a memory object declaration and the indices into it.
@@ -460,6 +469,7 @@ class Pass {
   }
 
   Status rewriteSites() {
+    planLoopFusions();
     for (Site& site : sites_) {
       Instruction& inst = *site.inst;
       const uint32_t q = rayQueryOf(inst);
@@ -471,7 +481,10 @@ class Pass {
           rewriteInitialize(site, shadow->second);
           break;
         case SpvOpRayQueryProceedKHR:
-          rewriteHelperCall(site, shadow->second, true);
+          if (auto plan = fusions_.find(&inst); plan != fusions_.end())
+            fuseWithLoop(site, shadow->second, plan->second);
+          else
+            rewriteHelperCall(site, shadow->second, true);
           break;
         case SpvOpRayQueryGetIntersectionCandidateAABBOpaqueKHR:
           rewriteHelperCall(site, shadow->second, false);
@@ -590,34 +603,152 @@ class Pass {
   }
 
   // Proceed and CandidateAABBOpaque become calls of the linked helpers.
-  // glslang passes the helpers' value parameters by pointer to Function
-  // variables, so the flags (and the enable bit) go through two per function.
   void rewriteHelperCall(Site& site, uint32_t shadow, bool proceed) {
     Instruction& inst = *site.inst;
-    const uint32_t q = rayQueryOf(inst), resultType = inst.typeId(), result = inst.resultId();
+    const Helpers& h = helpersFor(inst);
+    *site.inst = helperCall(site, shadow, proceed ? h.proceed : h.aabbOpaque, inst.typeId(),
+                            inst.resultId(), proceed);
+    ++(proceed ? stats_.proceedSites : stats_.otherSites);
+  }
+
+  const Helpers& helpersFor(const Instruction& inst) {
+    const RayQueryPath& path = pathOf_.at(rayQueryOf(inst));
+    VariantKey key{typeOf_[path.root], {}};
+    for (uint32_t index : path.indices) key.second.push_back(typeOf_[index]);
+    return helpers_.at(key);
+  }
+
+  // A call of `helper` for the ray query of the site's instruction, the
+  // arguments prepared before the site. glslang passes the helpers' value
+  // parameters by pointer to Function variables, so the flags (and the
+  // enable bit) go through two per function.
+  Instruction helperCall(const Site& site, uint32_t shadow, uint32_t helper, uint32_t resultType,
+                         uint32_t result, bool passEnabled) {
     FunctionScratch& scratch = scratchFor(site.function);
     const uint32_t flags = m_.takeId();
     insertBefore(
         site,
         InstructionBuilder(SpvOpLoad).type(builder_.typeUint()).result(flags).id(shadow).build());
     insertBefore(site, InstructionBuilder(SpvOpStore).id(scratch.flags).id(flags).build());
-    const RayQueryPath& path = pathOf_.at(q);
-    VariantKey key{typeOf_[path.root], {}};
-    for (uint32_t index : path.indices) key.second.push_back(typeOf_[index]);
-    const Helpers& h = helpers_.at(key);
+    const RayQueryPath& path = pathOf_.at(rayQueryOf(*site.inst));
     InstructionBuilder call(SpvOpFunctionCall);
-    call.type(resultType).result(result).id(proceed ? h.proceed : h.aabbOpaque).id(path.root);
+    call.type(resultType).result(result).id(helper).id(path.root);
     for (uint32_t index : path.indices) call.id(index);
     call.id(scratch.flags);
-    if (proceed) {
+    if (passEnabled) {
       insertBefore(
           site, InstructionBuilder(SpvOpStore).id(scratch.enabled).id(enabledValue(site)).build());
       call.id(scratch.enabled);
-      ++stats_.proceedSites;
-    } else {
-      ++stats_.otherSites;
     }
-    *site.inst = call.build();
+    return call.build();
+  }
+
+  // ---- 6a. Proceed as the loop condition ----------------------------------
+  // The usual shape, `while (rayQueryProceedEXT(q)) body`, in SPIR-V:
+  //
+  //   H: OpLoopMerge M C            H: OpLoopMerge M C
+  //      OpBranch B                    OpBranch B
+  //   B: %r = OpRayQueryProceedKHR  B: %r = OpRayQueryProceedKHR    (the driver's)
+  //      OpBranchConditional %r T M    OpBranchConditional %r F M
+  //                                 F: %d = ommxFilterCandidate(q, flags, on)
+  //                                    OpBranchConditional %d T C
+  //   C: OpBranch H                 C: OpBranch H
+  //
+  // (or B is H itself). A candidate the micromap resolves goes round the
+  // application's loop instead of a nested one: SIMD lanes stay in step,
+  // which on lavapipe is the difference between 0.75x and 0.95x the speed
+  // of shader alpha testing (samples/ommx_demo.cpp). C must be just a branch
+  // to H, so that skipping a candidate runs none of the application's code;
+  // loop-carried values (OpPhi in H) keep their value on that path.
+  struct LoopFusion {
+    InstIt branch;                // B's OpBranchConditional
+    uint32_t block = 0;           // B
+    uint32_t body = 0;            // T
+    InstIt bodyLabel;             // T's OpLabel, followed by its OpPhis
+    uint32_t continueTarget = 0;  // C
+    InstIt continueLabel;
+    std::vector<uint32_t> continuePredecessors;
+    InstIt headerLabel;  // H's OpLabel, followed by its OpPhis
+  };
+
+  void planLoopFusions() {
+    std::map<uint32_t, std::unique_ptr<spirv::FunctionBlocks>> blocks;  // per function
+    for (const Site& site : sites_) {
+      if (site.inst->opcode() != SpvOpRayQueryProceedKHR) continue;
+      auto& fb = blocks[site.function->resultId()];
+      if (!fb) fb = std::make_unique<spirv::FunctionBlocks>(m_.functions, site.function);
+      if (auto plan = planLoopFusion(*fb, site.inst)) fusions_[&*site.inst] = *plan;
+    }
+  }
+
+  std::optional<LoopFusion> planLoopFusion(const spirv::FunctionBlocks& fb, InstIt proceed) {
+    const spirv::Block* b = fb.blockOf(proceed);
+    if (!b || !b->complete) return std::nullopt;
+    const Instruction& branch = *b->terminator;
+    const uint32_t r = proceed->resultId();
+    if (branch.opcode() != SpvOpBranchConditional || branch.words[1] != r || fb.useCount(r) != 1)
+      return std::nullopt;
+    const spirv::Block* header = b;
+    if (!b->isLoopHeader()) {
+      if (b->merge != b->terminator || b->predecessors.size() != 1) return std::nullopt;
+      header = fb.block(b->predecessors[0]);
+      if (!header || !header->complete || !header->isLoopHeader() ||
+          header->terminator->opcode() != SpvOpBranch)
+        return std::nullopt;
+    }
+    const uint32_t merge = header->merge->words[1], cont = header->merge->words[2];
+    const uint32_t body = branch.words[2];
+    if (branch.words[3] != merge || body == merge || body == cont || body == header->label)
+      return std::nullopt;
+    const spirv::Block* c = fb.block(cont);
+    const spirv::Block* t = fb.block(body);
+    if (!c || !t || c == header || c->instructionCount != 2 ||
+        c->terminator->opcode() != SpvOpBranch || c->terminator->words[1] != header->label)
+      return std::nullopt;
+    LoopFusion plan;
+    plan.branch = b->terminator;
+    plan.block = b->label;
+    plan.body = body;
+    plan.bodyLabel = t->labelInst;
+    plan.continueTarget = cont;
+    plan.continueLabel = c->labelInst;
+    plan.continuePredecessors = c->predecessors;
+    plan.headerLabel = header->labelInst;
+    return plan;
+  }
+
+  void fuseWithLoop(Site& site, uint32_t shadow, const LoopFusion& plan) {
+    const uint32_t filterBlock = m_.takeId(), deliver = m_.takeId();
+    const Instruction call =
+        helperCall(site, shadow, helpersFor(*site.inst).filter, builder_.typeBool(), deliver, true);
+    const InstIt next = std::next(plan.branch);
+    m_.functions.insert(next, InstructionBuilder(SpvOpLabel).result(filterBlock).build());
+    m_.functions.insert(next, call);
+    m_.functions.insert(next, InstructionBuilder(SpvOpBranchConditional)
+                                  .id(deliver)
+                                  .id(plan.body)
+                                  .id(plan.continueTarget)
+                                  .build());
+    plan.branch->words[2] = filterBlock;
+    // T is now entered from F.
+    for (InstIt phi = std::next(plan.bodyLabel); phi->opcode() == SpvOpPhi; ++phi)
+      for (size_t i = 4; i < phi->words.size(); i += 2)
+        if (phi->words[i] == plan.block) phi->words[i] = filterBlock;
+    // C is also entered from F, where the loop-carried values are unchanged.
+    for (InstIt phi = std::next(plan.headerLabel); phi->opcode() == SpvOpPhi; ++phi)
+      for (size_t i = 4; i < phi->words.size(); i += 2) {
+        const uint32_t value = phi->words[i - 1];
+        if (phi->words[i] != plan.continueTarget || value == phi->resultId()) continue;
+        const uint32_t merged = m_.takeId();
+        InstructionBuilder b(SpvOpPhi);
+        b.type(phi->typeId()).result(merged);
+        for (uint32_t pred : plan.continuePredecessors) b.id(value).id(pred);
+        b.id(phi->resultId()).id(filterBlock);
+        m_.functions.insert(std::next(plan.continueLabel), b.build());
+        phi->words[i - 1] = merged;
+      }
+    ++stats_.proceedSites;
+    ++stats_.fusedProceedSites;
   }
 
   FunctionScratch& scratchFor(InstIt function) {
@@ -717,6 +848,7 @@ class Pass {
   std::map<uint32_t, RayQueryPath> pathOf_;
   std::map<uint32_t, uint32_t> returnTypes_;  // function -> return type, filled after the import
   std::map<VariantKey, Helpers> helpers_;
+  std::map<const Instruction*, LoopFusion> fusions_;  // by proceed instruction
   std::map<uint32_t, FunctionScratch> scratch_;
   uint32_t tableVariable_ = 0;
   uint32_t enabledVariable_ = 0;
@@ -749,6 +881,7 @@ MicromapLowering::MicromapLowering() {
   spirv::ModuleBuilder b(lib->module);
   spirv::LibraryLinker index(b, lib->module);
   lib->proceed = index.findFunction("ommxRayQueryProceed");
+  lib->filter = index.findFunction("ommxFilterCandidate");
   lib->aabbOpaque = index.findFunction("ommxCandidateAabbOpaque");
   const char* kinds[2] = {"Candidate", "Committed"};
   for (int c = 0; c < 2; ++c) {
@@ -779,7 +912,8 @@ MicromapLowering::MicromapLowering() {
         if (t && t->words[3] == blockType) lib->tableVariable = inst.resultId();
       }
   }
-  if (!lib->proceed || !lib->aabbOpaque || !lib->rayQueryPointerType || !lib->tableVariable)
+  if (!lib->proceed || !lib->filter || !lib->aabbOpaque || !lib->rayQueryPointerType ||
+      !lib->tableVariable)
     std::abort();
   library_ = std::move(lib);
 }

@@ -95,11 +95,10 @@ inline Parsed parseLoweringOption(const std::string& arg,
 
 inline void printLoweringStats(const char* tool, const LoweringStats& s) {
   std::fprintf(stderr,
-               "%s: semantics %s; %u ray-query objects, %u initialize, %u proceed, %u other sites "
-               "rewritten; "
-               "%u extension declarations removed; ",
+               "%s: semantics %s; %u ray-query objects, %u initialize, %u proceed (%u as loop "
+               "conditions), %u other sites rewritten; %u extension declarations removed; ",
                tool, toString(s.semantics), s.rayQueryObjects, s.initializeSites, s.proceedSites,
-               s.otherSites, s.declarationsRemoved);
+               s.fusedProceedSites, s.otherSites, s.declarationsRemoved);
   if (s.tableBound)
     std::fprintf(stderr, "table buffer at set %u binding %u\n", s.tableSet, s.tableBinding);
   else

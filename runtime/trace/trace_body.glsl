@@ -67,7 +67,15 @@ void main() {
   rayQueryInitializeEXT(q, scene, r.flags, r.cullMask, r.originTMin.xyz, r.originTMin.w, r.directionTMax.xyz,
                         r.directionTMax.w);
   uint count = 0u;
+#ifdef OMMX_TRACE_PROCEED_AS_VALUE
+  // The proceed as a value rather than the loop's condition (the pass then
+  // filters in a loop of its own): tests/gpu_scene_test.cpp runs both.
+  for (;;) {
+    bool more = rayQueryProceedEXT(q);
+    if (!more) break;
+#else
   while (rayQueryProceedEXT(q)) {
+#endif
     bool triangle = rayQueryGetIntersectionTypeEXT(q, false) == gl_RayQueryCandidateIntersectionTriangleEXT;
     float t = triangle ? rayQueryGetIntersectionTEXT(q, false) : aabbEntry(q, r.originTMin.w);
     if (count < pc.maxCandidates) {

@@ -43,10 +43,11 @@ struct LoweringOptions {
 
 struct LoweringStats {
   MicromapSemantics semantics = MicromapSemantics::kExt;  // the semantics applied
-  uint32_t rayQueryObjects = 0;  // ray-query variables and parameters given flag shadows
-  uint32_t initializeSites = 0;  // OpRayQueryInitializeKHR rewritten
-  uint32_t proceedSites = 0;     // OpRayQueryProceedKHR replaced by the filtering loop
-  uint32_t otherSites = 0;       // GetRayFlags / CandidateAABBOpaque replaced
+  uint32_t rayQueryObjects = 0;    // ray-query variables and parameters given flag shadows
+  uint32_t initializeSites = 0;    // OpRayQueryInitializeKHR rewritten
+  uint32_t proceedSites = 0;       // OpRayQueryProceedKHR rewritten
+  uint32_t fusedProceedSites = 0;  // of which loop conditions, filtered in the application's loop
+  uint32_t otherSites = 0;         // GetRayFlags / CandidateAABBOpaque replaced
   uint32_t tableSet = 0, tableBinding = 0;
   bool tableBound = false;           // false when the module has no ray queries
   uint32_t declarationsRemoved = 0;  // capabilities, extensions, modes of the extension
