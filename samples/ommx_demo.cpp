@@ -43,7 +43,8 @@ struct Config {
   uint32_t alphaSize = 256;
   int repetitions = 5;
   bool benchmark = false;
-  bool split = false;  // EmulatedBlasOptions::splitMicromapGeometry for the ommx mode
+  uint32_t grid = 1;       // each card an grid x grid mesh of quads (a tessellated leaf)
+  bool partition = false;  // EmulatedBlasOptions::partitionOpaqueTriangles for the ommx mode
   std::string out = "demo-output";
 };
 
@@ -92,15 +93,21 @@ Cards makeCards(const Config& c, std::mt19937& rng) {
       auto corner = [&](float a, float b) {
         return std::array<float, 3>{x + (a - 0.5f) * rx + b * ux, y + b * uy, z + (a - 0.5f) * rz};
       };
-      const std::array<float, 3> p[4] = {corner(0, 0), corner(1, 0), corner(0, 1), corner(1, 1)};
-      const float uv[4][2] = {{0, 1}, {1, 1}, {0, 0}, {1, 0}};  // texture v runs down the image
-      for (int tri : {0, 1}) {
-        const int idx[2][3] = {{0, 1, 2}, {1, 3, 2}};
-        for (int v : idx[tri]) {
-          cards.positions.insert(cards.positions.end(), p[v].begin(), p[v].end());
-          cards.uvs.insert(cards.uvs.end(), {uv[v][0], uv[v][1]});
+      const float step = 1.0f / float(c.grid);
+      for (uint32_t i = 0; i < c.grid; ++i)
+        for (uint32_t j = 0; j < c.grid; ++j) {
+          const float a0 = i * step, b0 = j * step, a1 = a0 + step, b1 = b0 + step;
+          const float ab[4][2] = {{a0, b0}, {a1, b0}, {a0, b1}, {a1, b1}};
+          for (int tri : {0, 1}) {
+            const int idx[2][3] = {{0, 1, 2}, {1, 3, 2}};
+            for (int v : idx[tri]) {
+              const auto q = corner(ab[v][0], ab[v][1]);
+              cards.positions.insert(cards.positions.end(), q.begin(), q.end());
+              // texture v runs down the image
+              cards.uvs.insert(cards.uvs.end(), {ab[v][0], 1.0f - ab[v][1]});
+            }
+          }
         }
-      }
     }
   return cards;
 }
@@ -124,7 +131,9 @@ struct Mode {
   std::vector<double> times;
   std::vector<uint32_t> pixels;
   uint64_t rays = 0, candidates = 0, fetches = 0;
-  size_t driverTriangles = 0;
+  size_t driverTriangles = 0;   // card triangles
+  size_t opaqueByMicromap = 0;  // card triangles in the opaque partition
+  EmulatedBlas environmentEmulated;
 };
 
 enum class CardKind { kAlphaTested, kMicromap, kOpaque };
@@ -134,22 +143,25 @@ Status buildMode(vk::Context& ctx, Mode& mode, CardKind kind, const Cards& cards
   GeometryDesc desc;
   desc.primitiveCount = uint32_t(cards.positions.size() / 9);
   desc.flags = kind == CardKind::kOpaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
-  desc.positions = cards.positions;
   if (kind == CardKind::kMicromap) desc.opacityMicromap = bake->binding(micromap);
   EmulatedBlasOptions options;
-  options.splitMicromapGeometry = c.split;
+  options.partitionOpaqueTriangles = c.partition;
   auto emulated = EmulatedBlas::create(std::span(&desc, 1), 0, options);
   if (!emulated) return emulated.status();
-  // The driver's geometry: the cards themselves, or the pieces cut from them.
+  // The driver's geometry: the cards themselves, or the two partitions of
+  // them (the cards' vertices, indexed).
   std::vector<vk::GeometryData> geometry;
+  mode.opaqueByMicromap = 0;
   for (const DriverGeometry& dg : emulated->driverGeometries()) {
     vk::GeometryData g;
-    g.triangles.vertices = dg.kind == DriverGeometry::Kind::kPlain ? cards.positions : dg.positions;
+    g.triangles.vertices = cards.positions;
+    g.triangles.indices = dg.vertexIndices;  // empty for the plain geometry: not indexed
     g.triangles.flags = dg.flags;
+    if (dg.kind == DriverGeometry::Kind::kPartition && (dg.flags & VK_GEOMETRY_OPAQUE_BIT_KHR))
+      mode.opaqueByMicromap = dg.appPrimitives.size();
     geometry.push_back(std::move(g));
   }
-  mode.driverTriangles = 0;
-  for (const auto& g : geometry) mode.driverTriangles += g.triangles.vertices.size() / 9;
+  mode.driverTriangles = desc.primitiveCount;
   auto blas = vk::buildBottomLevel(ctx, geometry);
   if (!blas) return blas.status();
   mode.cardsBlas = std::move(*blas);
@@ -165,7 +177,14 @@ Status buildMode(vk::Context& ctx, Mode& mode, CardKind kind, const Cards& cards
   inst[0].instanceCustomIndex = 1;  // CARDS in the shader
   inst[0].accelerationStructureReference = mode.cardsBlas.address();
   inst[1].accelerationStructureReference = mode.environmentBlas.address();
-  const EmulatedBlas* blases[2] = {&*emulated, nullptr};
+  // The environment is described too: with partitions, rays that micromaps
+  // do not apply to classify every candidate from the tables.
+  GeometryDesc envDesc[2];
+  for (GeometryDesc& e : envDesc) e.primitiveCount = 2, e.flags = VK_GEOMETRY_OPAQUE_BIT_KHR;
+  auto envEmulated = EmulatedBlas::create(envDesc);
+  if (!envEmulated) return envEmulated.status();
+  mode.environmentEmulated = std::move(*envEmulated);
+  const EmulatedBlas* blases[2] = {&*emulated, &mode.environmentEmulated};
   auto tables = SceneTables::build(inst, blases);
   if (!tables) return tables.status();
   mode.tables = std::move(*tables);
@@ -239,11 +258,12 @@ struct RowResult {
   int repetitions;
   double candidatesPerRayAlpha, candidatesPerRayOmmx, fetchesPerRayAlpha, fetchesPerRayOmmx;
   bool identical;
+  uint64_t ommxDiff;  // pixels where ommx and alpha test differ
   uint64_t twoStateDiff;
   uint64_t micromapBytes, tableBytes, textureBytes;
   double bakeSeconds;
   uint64_t rays;
-  size_t cardTriangles, driverTriangles;
+  size_t cardTriangles, opaqueByMicromap;
 };
 
 Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, const Config& c,
@@ -360,6 +380,13 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   out.fetchesPerRayAlpha = double(modes[0].fetches) / double(modes[0].rays);
   out.fetchesPerRayOmmx = double(modes[1].fetches) / double(modes[1].rays);
   out.identical = modes[0].pixels == modes[1].pixels;
+  out.ommxDiff = 0;
+  for (uint32_t i = 0; i < pixels; ++i) {
+    out.ommxDiff += modes[0].pixels[i] != modes[1].pixels[i];
+    if (modes[0].pixels[i] != modes[1].pixels[i])
+      std::printf("DIFF pixel %u (x %u y %u): alpha %08x ommx %08x opaque %08x\n", i, i % c.width,
+                  i / c.width, modes[0].pixels[i], modes[1].pixels[i], modes[2].pixels[i]);
+  }
   for (uint32_t i = 0; i < pixels; ++i)
     out.twoStateDiff += twoState.pixels[i] != modes[0].pixels[i];
   out.micromapBytes = micromap->size() + bake->indices.size();
@@ -367,7 +394,7 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   out.textureBytes = uint64_t(c.alphaSize) * c.alphaSize;  // as an 8-bit alpha channel
   out.bakeSeconds = bakeSeconds;
   out.cardTriangles = cards.positions.size() / 9;
-  out.driverTriangles = modes[1].driverTriangles;
+  out.opaqueByMicromap = modes[1].opaqueByMicromap;
 
   if (write) {
     std::filesystem::create_directories(c.out);
@@ -405,14 +432,19 @@ void printTable(const Config& c, const RowResult& r) {
       "(speed/alpha: rays/s over shader alpha testing; time/opaque: frame time over the opaque "
       "floor; medians of the ratios within each of %d repetitions)\n",
       r.repetitions);
-  std::printf("images: alpha test and ommx %s; forced 2-state changes %llu of %u pixels\n",
-              r.identical ? "IDENTICAL" : "DIFFER", (unsigned long long)r.twoStateDiff,
+  if (r.identical)
+    std::printf("images: alpha test and ommx IDENTICAL;");
+  else
+    std::printf("images: alpha test and ommx DIFFER in %llu pixels;",
+                (unsigned long long)r.ommxDiff);
+  std::printf(" forced 2-state changes %llu of %u pixels\n", (unsigned long long)r.twoStateDiff,
               c.width * c.height);
   std::printf(
-      "ommx mode: %s; the driver's card BLAS has %zu triangles for the %zu card triangles\n",
-      c.split ? "split micromap geometry"
-              : "micromap geometry non-opaque, every candidate classified",
-      r.driverTriangles, r.cardTriangles);
+      "ommx mode: %zu card triangles (%u x %u quads a card), %zu of them opaque by their "
+      "micromap%s\n",
+      r.cardTriangles, c.grid, c.grid, r.opaqueByMicromap,
+      c.partition ? " and committed by traversal (partitionOpaqueTriangles)"
+                  : "; every candidate classified by the shader");
   std::printf(
       "memory: micromap %llu bytes + tables %llu bytes vs alpha texture %llu bytes (8-bit); bake "
       "%.3f s\n",
@@ -441,12 +473,14 @@ int main(int argc, char** argv) {
       c.repetitions = std::max(1, std::stoi(next()));
     else if (a == "--out")
       c.out = next();
-    else if (a == "--split")
-      c.split = true;
+    else if (a == "--partition")
+      c.partition = true;
+    else if (a == "--grid")
+      c.grid = std::max(1u, uint32_t(std::stoul(next())));
     else if (a == "--help" || a == "-h") {
       std::puts(
           "Usage: ommx-demo [--width N] [--height N] [--layers N] [--level N] [--repetitions N] "
-          "[--out DIR] [--split] [--benchmark]");
+          "[--out DIR] [--grid N] [--partition] [--benchmark]");
       return 0;
     } else {
       return fail("unknown option '" + a + "' (see --help)");

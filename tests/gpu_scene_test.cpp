@@ -8,6 +8,8 @@
 #include <iterator>
 #include <map>
 #include <random>
+#include <set>
+#include <tuple>
 
 #include "gpu_fixture.h"
 #include "kTraceProceedAsValueSpv.h"
@@ -68,7 +70,7 @@ Micromap randomMicromap(std::mt19937& rng, uint32_t triangles, uint32_t maxLevel
 }
 
 // A random scene whose rays all travel down -z through layers of geometry.
-Scene randomScene(uint32_t seed, bool khr, bool enable, bool split = false) {
+Scene randomScene(uint32_t seed, bool khr, bool enable, bool partition = false) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> unit(0.0f, 1.0f);
   Scene s;
@@ -79,7 +81,7 @@ Scene randomScene(uint32_t seed, bool khr, bool enable, bool split = false) {
   for (int b = 0; b < 4; ++b) {
     SceneBlas blas;
     blas.buildFlags = kBuildAllowDisableOpacityMicromaps;
-    blas.splitMicromapGeometry = split;
+    blas.partitionOpaqueTriangles = partition;
     const int geometries = 1 + int(rng() % 3);
     for (int g = 0; g < geometries; ++g) {
       SceneGeometry geo;
@@ -143,7 +145,6 @@ Scene randomScene(uint32_t seed, bool khr, bool enable, bool split = false) {
     inst.transform = {
         {{c, -sn, 0, unit(rng) * 4}, {sn, c, 0, unit(rng) * 4}, {0, 0, 1, -float(i % 6) * 2.5f}}};
     inst.flags = rng() % 64;
-    if (split) inst.flags &= ~kInstanceDisableOpacityMicromaps;  // a split BLAS cannot honour it
     if (inst.flags & kInstanceForceOpaque && inst.flags & kInstanceForceNoOpaque)
       inst.flags &= ~kInstanceForceNoOpaque;
     inst.mask = rng() % 8 == 0 ? 0x2 : 0xFF;
@@ -169,6 +170,34 @@ Scene randomScene(uint32_t seed, bool khr, bool enable, bool split = false) {
 }
 
 }  // namespace
+
+// How many of the reference's candidates that reach the shader lie on
+// triangles the driver has opaque because of their micromap: the cases where
+// the emulation must get the driver to hand them back (DISABLE, NoOpaque,
+// rays without micromaps), so a partitioned scene's test means something.
+size_t candidatesOnOpaqueByMicromap(vk::Context& ctx, const Scene& scene) {
+  auto built = vk::DeviceScene::build(ctx, scene);
+  EXPECT_TRUE(built.ok()) << built.message();
+  if (!built) return 0;
+  std::set<std::tuple<uint32_t, uint32_t, uint32_t>> opaque;  // blas, geometry, primitive
+  for (uint32_t b = 0; b < built->emulatedBlases().size(); ++b) {
+    const EmulatedBlas& e = built->emulatedBlases()[b];
+    for (const DriverGeometry& d : e.driverGeometries()) {
+      const auto& g = e.geometries()[d.appGeometry];
+      if (!g.hasMicromap || !(d.flags & VK_GEOMETRY_OPAQUE_BIT_KHR)) continue;
+      if (d.kind == DriverGeometry::Kind::kPartition)
+        for (uint32_t p : d.appPrimitives) opaque.insert({b, d.appGeometry, p});
+      else
+        for (uint32_t p = 0; p < g.primitiveCount; ++p) opaque.insert({b, d.appGeometry, p});
+    }
+  }
+  size_t count = 0;
+  for (const SceneRay& ray : scene.rays)
+    for (const auto& c : traceReference(scene, ray).candidates)
+      count += c.type == 1 && c.outcome == CandidateOutcome::kNonOpaque && !c.ambiguous &&
+               opaque.count({scene.instances[c.instance].blas, c.geometry, c.primitive});
+  return count;
+}
 
 class GpuScene : public GpuTest {};
 
@@ -196,8 +225,19 @@ TEST_F(GpuScene, RandomScenesAgreeWithTheReference) {
   expectConforms(ctx(), randomScene(8, true, false), "khr scene, micromaps off", &rays, &tally);
   for (uint32_t seed = 11; seed <= 13; ++seed)
     expectConforms(ctx(), randomScene(seed, false, true, true),
-                   "split scene " + std::to_string(seed), &rays, &tally);
-  EXPECT_EQ(rays, 9u * 4096u);
+                   "partitioned scene " + std::to_string(seed), &rays, &tally);
+  expectConforms(ctx(), randomScene(14, true, true, true), "partitioned khr scene, micromaps on",
+                 &rays, &tally);
+  expectConforms(ctx(), randomScene(15, true, false, true), "partitioned khr scene, micromaps off",
+                 &rays, &tally);
+  const size_t handedBack = candidatesOnOpaqueByMicromap(ctx(), randomScene(13, false, true, true));
+  const size_t handedBackOff =
+      candidatesOnOpaqueByMicromap(ctx(), randomScene(15, true, false, true));
+  std::printf("candidates on triangles opaque by their micromap: %zu (ext), %zu (micromaps off)\n",
+              handedBack, handedBackOff);
+  EXPECT_GT(handedBack, 20u);
+  EXPECT_GT(handedBackOff, 20u);
+  EXPECT_EQ(rays, 11u * 4096u);
   // Not degenerate: every outcome is common, hits of both kinds are committed.
   for (int o = 0; o < 4; ++o) EXPECT_GT(tally.outcomes[o], 1000u) << toString(CandidateOutcome(o));
   EXPECT_GT(tally.aabbs, 500u);
@@ -220,7 +260,7 @@ TEST_F(GpuScene, ProceedAsAValueAgreesWithTheReference) {
   for (uint32_t seed = 21; seed <= 22; ++seed)
     expectConforms(ctx(), randomScene(seed, false, true), "ext scene " + std::to_string(seed),
                    &rays, nullptr, kTraceProceedAsValueSpv);
-  expectConforms(ctx(), randomScene(23, false, true, true), "split scene 23", &rays, nullptr,
+  expectConforms(ctx(), randomScene(23, false, true, true), "partitioned scene 23", &rays, nullptr,
                  kTraceProceedAsValueSpv);
   EXPECT_EQ(rays, 3u * 4096u);
 }

@@ -189,56 +189,118 @@ TEST(Runtime, DisableNeedsAllowDisable) {
             "ALLOW_DISABLE_OPACITY_MICROMAPS");
 }
 
-// Split micromap geometry: the opaque pieces cover exactly the opaque
-// micro-triangles, the unknown pieces exactly the unknown ones, and nothing
-// covers the transparent ones; each piece record names its triangle.
-TEST(Runtime, SplitGeometryPiecesCoverTheirStates) {
-  std::vector<uint8_t> data(triangleDataSize(4, kFormat4State));
-  uint32_t seed = 3;
-  for (uint32_t i = 0; i < 256; ++i) {
-    seed = seed * 1664525u + 1013904223u;
-    // Runs of equal states, so that merging has something to merge.
-    encodeState(data.data(), 0, kFormat4State, i,
-                MicromapState((seed >> 28) % 4 == 0 ? (i / 16) % 4 : (i / 64) % 4));
-  }
-  const MicromapUsageKHR usage{1, 4, kFormat4State};
-  const MicromapTriangleKHR tri{0, 4, kFormat4State};
-  auto m = Micromap::build({std::span(&usage, 1), &tri, 8, data});
-  ASSERT_TRUE(m.ok());
-  const float positions[] = {0, 0, 0, 2, 0, 0, 0, 2, 0, 5, 5, 1, 7, 5, 1, 5, 7, 1};
-  const uint16_t indices[] = {0, 0xFFFE};  // triangle 1: FULLY_OPAQUE
+// partitionOpaqueTriangles: exactly the triangles whose micromap is opaque
+// everywhere move to an opaque driver geometry, whole; the tables map the
+// driver's primitives back; the flags that need the driver's help get it.
+TEST(Runtime, PartitionMovesTrianglesOpaqueByTheirMicromap) {
+  // Micromap triangles: 0 mixed (level 4), 1 opaque everywhere (4-state,
+  // level 2), 2 opaque (2-state, level 0: one bit), 3 opaque but for one
+  // unknown-opaque micro-triangle (4-state, level 1).
+  std::vector<uint8_t> data;
+  auto add = [&](uint32_t level, uint32_t format, auto stateOf) {
+    const uint32_t offset = uint32_t(data.size());
+    data.resize(offset + triangleDataSize(level, format));
+    for (uint32_t i = 0; i < microTriangleCount(level); ++i)
+      encodeState(data.data(), offset, format, i, stateOf(i));
+    return MicromapTriangleKHR{offset, uint16_t(level), uint16_t(format)};
+  };
+  const MicromapTriangleKHR tris[] = {
+      add(4, kFormat4State, [](uint32_t i) { return MicromapState(i % 4); }),
+      add(2, kFormat4State, [](uint32_t) { return MicromapState::kOpaque; }),
+      add(0, kFormat2State, [](uint32_t) { return MicromapState::kOpaque; }),
+      add(1, kFormat4State, [](uint32_t i) {
+        return i == 2 ? MicromapState::kUnknownOpaque : MicromapState::kOpaque;
+      })};
+  const MicromapUsageKHR usage[] = {
+      {1, 4, kFormat4State}, {1, 2, kFormat4State}, {1, 0, kFormat2State}, {1, 1, kFormat4State}};
+  auto m = Micromap::build({usage, tris, sizeof(MicromapTriangleKHR), data});
+  ASSERT_TRUE(m.ok()) << m.message();
+  EXPECT_FALSE(m->isEntirelyOpaque(0));
+  EXPECT_TRUE(m->isEntirelyOpaque(1));
+  EXPECT_TRUE(m->isEntirelyOpaque(2));
+  EXPECT_FALSE(m->isEntirelyOpaque(3));
+
+  // Six triangles: micromap triangles 0..3, FULLY_OPAQUE, FULLY_UNKNOWN_OPAQUE.
+  const uint16_t indices[] = {0, 1, 2, 3, 0xFFFE, 0xFFFC};
+  std::vector<uint32_t> vertexIndices;
+  for (uint32_t k = 0; k < 18; ++k) vertexIndices.push_back(100 + 7 * k);
   GeometryDesc g;
-  g.primitiveCount = 2;
-  g.positions = positions;
+  g.primitiveCount = 6;
   g.opacityMicromap = TrianglesOpacityMicromap{kIndexTypeUint16, indices, 2, 0, &*m};
-  auto blas = EmulatedBlas::create(std::span(&g, 1), 0, {.splitMicromapGeometry = true});
+  g.vertexIndices = vertexIndices;
+  GeometryDesc plainBoxes;
+  plainBoxes.type = GeometryDesc::Type::kAabbs;
+  plainBoxes.primitiveCount = 1;
+  const GeometryDesc descs[] = {g, plainBoxes};
+  auto blas = EmulatedBlas::create(descs, kBuildAllowDisableOpacityMicromaps,
+                                   {.partitionOpaqueTriangles = true});
   ASSERT_TRUE(blas.ok()) << blas.message();
+  EXPECT_TRUE(blas->partitioned());
+  EXPECT_TRUE(blas->opaqueByMicromap());
   const auto& d = blas->driverGeometries();
-  ASSERT_EQ(d.size(), 2u);
-  EXPECT_EQ(d[0].kind, DriverGeometry::Kind::kOpaquePieces);
+  ASSERT_EQ(d.size(), 3u);
+  EXPECT_EQ(d[0].kind, DriverGeometry::Kind::kPartition);
+  EXPECT_EQ(d[1].kind, DriverGeometry::Kind::kPartition);
+  EXPECT_EQ(d[2].kind, DriverGeometry::Kind::kPlain);
   EXPECT_EQ(d[0].flags & VK_GEOMETRY_OPAQUE_BIT_KHR, uint32_t(VK_GEOMETRY_OPAQUE_BIT_KHR));
   EXPECT_EQ(d[1].flags & VK_GEOMETRY_OPAQUE_BIT_KHR, 0u);
-  double expected[4] = {};
-  for (uint32_t i = 0; i < 256; ++i)
-    expected[uint32_t(m->state(0, i))] += 2.0 / 256;  // triangle 0 has area 2
-  double area[2] = {}, unknownArea = 0, opaqueTriangle1 = 0;
-  size_t pieces = 0;
+  EXPECT_EQ(d[0].appPrimitives, (std::vector<uint32_t>{1, 2, 4}));
+  EXPECT_EQ(d[1].appPrimitives, (std::vector<uint32_t>{0, 3, 5}));
   for (int k = 0; k < 2; ++k)
-    for (uint32_t p = 0; p < d[k].primitiveCount(); ++p, ++pieces) {
-      const float* v = &d[k].positions[9 * p];
-      const double a = std::fabs((v[3] - v[0]) * (v[7] - v[1]) - (v[6] - v[0]) * (v[4] - v[1])) / 2;
-      const uint32_t appPrimitive = d[k].pieces[2 * p], state = d[k].pieces[2 * p + 1] >> 29;
-      EXPECT_EQ(state == uint32_t(MicromapState::kOpaque), k == 0);
-      if (appPrimitive == 1) {
-        opaqueTriangle1 += a;
-        continue;
-      }
-      area[k] += a;
-      if (k == 1) unknownArea += a;
-    }
-  EXPECT_NEAR(area[0], expected[1], 1e-5);
-  EXPECT_NEAR(unknownArea, expected[2] + expected[3], 1e-5);
-  EXPECT_NEAR(opaqueTriangle1, 2.0, 1e-5);  // the special index: the whole triangle, one piece
-  EXPECT_LT(pieces, 256u) << "uniform sub-triangles are merged";
-  EXPECT_GT(expected[0], 0.0);  // transparent area exists and is left out
+    for (size_t t = 0; t < d[k].appPrimitives.size(); ++t)
+      for (uint32_t c = 0; c < 3; ++c)
+        EXPECT_EQ(d[k].vertexIndices[3 * t + c], vertexIndices[3 * d[k].appPrimitives[t] + c]);
+  EXPECT_FALSE(blas->updateOpacityMicromap(0, *g.opacityMicromap).ok());
+
+  // Tables: partition records keep the application geometry's fields.
+  VkAccelerationStructureInstanceKHR inst[2] = {};
+  inst[0].flags = kInstanceForceOpaque;
+  inst[1].flags = kInstanceDisableOpacityMicromaps;
+  const EmulatedBlas* both[] = {&*blas, &*blas};
+  auto t = SceneTables::build(inst, both);
+  ASSERT_TRUE(t.ok()) << t.message();
+  const auto& w = t->words();
+  EXPECT_EQ(w[OMMX_HEADER_FLAGS], OMMX_HEADER_OPAQUE_BY_MICROMAP);
+  const uint32_t* rec = &w[OMMX_HEADER_WORDS];
+  EXPECT_TRUE(rec[OMMX_INSTANCE_FLAGS] & OMMX_INSTANCE_REMAPS);
+  EXPECT_EQ(rec[OMMX_INSTANCE_GEOMETRY_COUNT], 3u);
+  for (uint32_t k = 0; k < 2; ++k) {
+    const uint32_t r = rec[OMMX_INSTANCE_GEOMETRIES] + k * OMMX_GEOMETRY_WORDS;
+    EXPECT_TRUE(w[r + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_IS_PARTITION);
+    EXPECT_TRUE(w[r + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_HAS_MICROMAP);
+    EXPECT_EQ(w[r + OMMX_GEOMETRY_APP_GEOMETRY], 0u);
+    EXPECT_EQ(w[r + OMMX_GEOMETRY_PRIMITIVE_COUNT], 6u);
+    const uint32_t map = w[r + OMMX_GEOMETRY_PRIMITIVE_MAP];
+    ASSERT_EQ(w[map], 3u);
+    for (uint32_t i = 0; i < 3; ++i) EXPECT_EQ(w[map + 1 + i], d[k].appPrimitives[i]);
+  }
+  EXPECT_EQ(t->driverInstances()[0].flags, 0u);  // FORCE_OPAQUE: micromaps decide
+  EXPECT_EQ(t->driverInstances()[1].flags, uint32_t(kInstanceForceNoOpaque));  // DISABLE: back
+
+  // Every BLAS must be described once the scene has such geometry.
+  const EmulatedBlas* withNull[] = {&*blas, nullptr};
+  EXPECT_NE(SceneTables::build(inst, withNull).message().find("instances[1]"), std::string::npos);
+
+  // All triangles opaque: one plain geometry, built opaque. Without the
+  // option: plain and non-opaque, as before.
+  const uint16_t allOpaque[] = {1, 2, 0xFFFE, 1, 2, 1};
+  g.opacityMicromap->indexData = allOpaque;
+  auto whole = EmulatedBlas::create(std::span(&g, 1), 0, {.partitionOpaqueTriangles = true});
+  ASSERT_TRUE(whole.ok()) << whole.message();
+  ASSERT_EQ(whole->driverGeometries().size(), 1u);
+  EXPECT_EQ(whole->driverGeometries()[0].kind, DriverGeometry::Kind::kPlain);
+  EXPECT_TRUE(whole->driverGeometries()[0].flags & VK_GEOMETRY_OPAQUE_BIT_KHR);
+  EXPECT_FALSE(whole->partitioned());
+  EXPECT_TRUE(whole->opaqueByMicromap());
+  auto off = EmulatedBlas::create(std::span(&g, 1));
+  ASSERT_TRUE(off.ok());
+  EXPECT_FALSE(off->driverGeometries()[0].flags & VK_GEOMETRY_OPAQUE_BIT_KHR);
+  EXPECT_FALSE(off->opaqueByMicromap());
+
+  // Too few vertex indices for an indexed geometry: refused, named.
+  g.opacityMicromap->indexData = indices;
+  g.vertexIndices = std::span(vertexIndices).first(9);
+  auto shortIndices = EmulatedBlas::create(std::span(&g, 1), 0, {.partitionOpaqueTriangles = true});
+  EXPECT_NE(shortIndices.message().find("geometries[0].vertexIndices"), std::string::npos)
+      << shortIndices.message();
 }

@@ -26,7 +26,7 @@ uint ommxCandidateOutcome(rayQueryEXT q, uint rayFlags, bool micromapsEnabled, u
       rayQueryGetIntersectionTypeEXT(q, false) == gl_RayQueryCandidateIntersectionTriangleEXT;
   uint instanceFlags = ommxInstanceFlagsWord(instance, instanceCount);
   uint geometry = ~0u;
-  if ((instanceFlags & OMMX_INSTANCE_NEEDS_LOOKUP) != 0u)
+  if ((instanceFlags & OMMX_INSTANCE_NEEDS_LOOKUP) != 0u || ommxDriverReturnsAll(micromapsEnabled))
     geometry = ommxGeometryRecord(instance, uint(rayQueryGetIntersectionGeometryIndexEXT(q, false)));
   bool attached = false, opaque;
   uint state = OMMX_STATE_TRANSPARENT;
@@ -40,27 +40,22 @@ uint ommxCandidateOutcome(rayQueryEXT q, uint rayFlags, bool micromapsEnabled, u
     uint geometryFlags = ommxWords[geometry + OMMX_GEOMETRY_FLAGS];
     opaque = (geometryFlags & OMMX_GEOMETRY_OPAQUE) != 0u;
     uint primitive = uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false));
-    if (triangle && (geometryFlags & OMMX_GEOMETRY_IS_PIECES) != 0u) {
-      // Split geometry: the piece carries its state; transparent pieces do not exist.
-      state = ommxPieceState(ommxPieceRecord(geometry, primitive));
-      attached = true;
-      opaque = false;
-    } else if (triangle && micromapsEnabled) {
+    if ((geometryFlags & OMMX_GEOMETRY_IS_PARTITION) != 0u) primitive = ommxAppPrimitive(geometry, primitive);
+    if (triangle && micromapsEnabled)
       ommxTriangleOpacity(geometry, primitive, rayQueryGetIntersectionBarycentricsEXT(q, false), attached,
                           state, opaque);
-    }
   }
   // AABBs and triangles without a micromap: attached is false, so this is
   // ommxClassifyAabb / the geometry-opacity rule.
   return ommxClassifyTriangle(attached, state, opaque, instanceFlags, rayFlags);
 }
 
-// ---- The application's view of split geometry --------------------------------
-// The pass replaces rayQueryGetIntersection{GeometryIndex,PrimitiveIndex,
-// Barycentrics}EXT(q, committed) by these. Hits of instances without split
-// geometry cost one table read.
+// ---- The application's view of partitioned geometry -------------------------
+// The pass replaces rayQueryGetIntersection{GeometryIndex,PrimitiveIndex}EXT
+// (q, committed) by these. Barycentrics need no mapping: partitions move
+// whole triangles. Hits of instances without partitions cost one table read.
 
-// The geometry record of a hit on split geometry, or ~0u.
+// The geometry record of a hit on partitioned geometry, or ~0u.
 uint ommxRemapRecord(uint instance, uint geometryIndex) {
   uint flags = ommxInstanceFlagsWord(instance, ommxWords[OMMX_HEADER_INSTANCE_COUNT]);
   if ((flags & OMMX_INSTANCE_REMAPS) == 0u) return ~0u;
@@ -74,14 +69,9 @@ int ommxAppGeometryIndex(uint instance, int geometryIndex) {
 
 int ommxAppPrimitiveIndex(uint instance, int geometryIndex, int primitive) {
   uint record = ommxRemapRecord(instance, uint(geometryIndex));
-  if (record == ~0u || (ommxWords[record + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_IS_PIECES) == 0u) return primitive;
-  return int(ommxWords[ommxPieceRecord(record, uint(primitive)) + OMMX_PIECE_APP_PRIMITIVE]);
-}
-
-vec2 ommxAppBarycentrics(uint instance, int geometryIndex, int primitive, vec2 b) {
-  uint record = ommxRemapRecord(instance, uint(geometryIndex));
-  if (record == ~0u || (ommxWords[record + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_IS_PIECES) == 0u) return b;
-  return ommxPieceToApp(ommxPieceRecord(record, uint(primitive)), b);
+  if (record == ~0u || (ommxWords[record + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_IS_PARTITION) == 0u)
+    return primitive;
+  return int(ommxAppPrimitive(record, uint(primitive)));
 }
 
 int ommxCandidateGeometryIndex(rayQueryEXT q) {
@@ -102,17 +92,13 @@ int ommxCommittedPrimitiveIndex(rayQueryEXT q) {
                                rayQueryGetIntersectionGeometryIndexEXT(q, true),
                                rayQueryGetIntersectionPrimitiveIndexEXT(q, true));
 }
-vec2 ommxCandidateBarycentrics(rayQueryEXT q) {
-  return ommxAppBarycentrics(uint(rayQueryGetIntersectionInstanceIdEXT(q, false)),
-                             rayQueryGetIntersectionGeometryIndexEXT(q, false),
-                             rayQueryGetIntersectionPrimitiveIndexEXT(q, false),
-                             rayQueryGetIntersectionBarycentricsEXT(q, false));
-}
-vec2 ommxCommittedBarycentrics(rayQueryEXT q) {
-  return ommxAppBarycentrics(uint(rayQueryGetIntersectionInstanceIdEXT(q, true)),
-                             rayQueryGetIntersectionGeometryIndexEXT(q, true),
-                             rayQueryGetIntersectionPrimitiveIndexEXT(q, true),
-                             rayQueryGetIntersectionBarycentricsEXT(q, true));
+
+// The flags the driver gets for a ray query the application initialized
+// with `rayFlags`: those the helpers apply themselves removed, and NoOpaque
+// added where the driver must return every candidate (ommxDriverReturnsAll).
+uint ommxDriverRayFlags(uint rayFlags, bool micromapsEnabled) {
+  return (rayFlags & ~OMMX_RAY_FLAGS_EMULATED) |
+         (ommxDriverReturnsAll(micromapsEnabled) ? OMMX_RAY_NO_OPAQUE : 0u);
 }
 
 // One candidate found by the driver's rayQueryProceedEXT, under micromaps:
@@ -162,13 +148,12 @@ bool ommxCandidateMicromapState(rayQueryEXT q, out uint state) {
   if ((flags & OMMX_INSTANCE_NEEDS_LOOKUP) == 0u) return false;
   uint geometry = ommxGeometryRecord(instance, uint(rayQueryGetIntersectionGeometryIndexEXT(q, false)));
   if (geometry == ~0u) return false;
-  if ((ommxWords[geometry + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_IS_PIECES) != 0u) {
-    state = ommxPieceState(ommxPieceRecord(geometry, uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false))));
-    return true;
-  }
+  uint primitive = uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false));
+  if ((ommxWords[geometry + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_IS_PARTITION) != 0u)
+    primitive = ommxAppPrimitive(geometry, primitive);
   bool attached, geometryOpaque;
-  ommxTriangleOpacity(geometry, uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false)),
-                      rayQueryGetIntersectionBarycentricsEXT(q, false), attached, state, geometryOpaque);
+  ommxTriangleOpacity(geometry, primitive, rayQueryGetIntersectionBarycentricsEXT(q, false), attached,
+                      state, geometryOpaque);
   return attached;
 }
 

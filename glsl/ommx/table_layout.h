@@ -18,7 +18,7 @@
 #define OMMX_TABLE_LAYOUT_H
 
 #define OMMX_TABLE_MAGIC 0x584D4D4Fu /* "OMMX" */
-#define OMMX_TABLE_VERSION 1u
+#define OMMX_TABLE_VERSION 2u
 
 /* Header */
 #define OMMX_HEADER_WORDS 8u
@@ -28,6 +28,12 @@
 #define OMMX_HEADER_INSTANCES_OFFSET 3u
 #define OMMX_HEADER_GEOMETRY_COUNT 4u
 #define OMMX_HEADER_TOTAL_WORDS 5u
+#define OMMX_HEADER_FLAGS 6u
+/* Set when some driver geometry is opaque only because its micromap says so
+ * (EmulatedBlasOptions::partitionOpaqueTriangles): a ray query for which
+ * micromaps do not apply must then have the driver return every candidate
+ * (NoOpaque), and classifies each from the geometry records. */
+#define OMMX_HEADER_OPAQUE_BY_MICROMAP 0x1u
 
 /* Instance record, indexed by rayQueryGetIntersectionInstanceIdEXT. */
 #define OMMX_INSTANCE_WORDS 4u
@@ -38,9 +44,9 @@
  * (or the runtime changed the flags the driver sees): its candidates need the
  * geometry record. Without it, the driver's own view of opacity is exact. */
 #define OMMX_INSTANCE_NEEDS_LOOKUP 0x100u
-/* Set when the BLAS has split micromap geometry (EmulatedBlas::Options::
- * splitMicromapGeometry): the driver's geometry and primitive indices and
- * barycentrics of its hits are mapped back to the application's. */
+/* Set when the BLAS has partitioned micromap geometry (EmulatedBlasOptions::
+ * partitionOpaqueTriangles): the driver's geometry and primitive indices of
+ * its hits are mapped back to the application's. */
 #define OMMX_INSTANCE_REMAPS 0x200u
 
 /* Geometry record, indexed by the driver's geometry index
@@ -52,26 +58,22 @@
 #define OMMX_GEOMETRY_MICROMAP 3u      /* word offset of the micromap's triangle records */
 #define OMMX_GEOMETRY_PRIMITIVE_COUNT 4u /* primitives (bounds the index read) */
 #define OMMX_GEOMETRY_APP_GEOMETRY 5u  /* the application's geometry index */
-#define OMMX_GEOMETRY_PIECES 6u        /* split geometry: word offset of its piece records */
+/* Partitions: word offset of the primitive map, its length (the driver
+ * geometry's primitive count) followed by the application primitive of each
+ * driver primitive. PRIMITIVE_COUNT, the micromap fields and APP_GEOMETRY
+ * are the application geometry's. */
+#define OMMX_GEOMETRY_PRIMITIVE_MAP 6u
 
 #define OMMX_GEOMETRY_OPAQUE 0x1u        /* the application's VK_GEOMETRY_OPAQUE_BIT_KHR */
 #define OMMX_GEOMETRY_HAS_MICROMAP 0x2u  /* an opacity micromap binding is attached */
 #define OMMX_GEOMETRY_IS_AABBS 0x4u
-#define OMMX_GEOMETRY_IS_PIECES 0x8u     /* driver geometry made of pieces of an application triangle */
+#define OMMX_GEOMETRY_IS_PARTITION 0x8u  /* driver geometry holding some of an application geometry's triangles */
 #define OMMX_GEOMETRY_INDEX_SHIFT 4u     /* bits 4..5: index type code */
 #define OMMX_GEOMETRY_INDEX_MASK 0x30u
 #define OMMX_INDEX_CODE_NONE 0u
 #define OMMX_INDEX_CODE_UINT8 1u
 #define OMMX_INDEX_CODE_UINT16 2u
 #define OMMX_INDEX_CODE_UINT32 3u
-
-/* Piece record of split geometry (2 words per driver primitive): the
- * application's primitive, and the piece's place in it: a bird-curve
- * sub-triangle given by its lattice cell (iu, iv), orientation and level,
- * plus its micromap state. */
-#define OMMX_PIECE_WORDS 2u
-#define OMMX_PIECE_APP_PRIMITIVE 0u
-#define OMMX_PIECE_CELL 1u /* iu | iv << 12 | upright << 24 | level << 25 | state << 29 */
 
 /* Micromap triangle record (VkMicromapTriangleKHR, re-based). */
 #define OMMX_TRIANGLE_WORDS 2u

@@ -85,27 +85,21 @@ void ommxTriangleOpacity(uint geometry, uint primitive, vec2 bary, out bool micr
   state = ommxMicromapStateAt(ommxWords[geometry + OMMX_GEOMETRY_MICROMAP], triangle, bary);
 }
 
-// ---- Split geometry ---------------------------------------------------------
+// ---- Partitioned geometry ---------------------------------------------------
 
-// The piece record of driver primitive `primitive` of a pieces geometry.
-uint ommxPieceRecord(uint geometry, uint primitive) {
-  return ommxWords[geometry + OMMX_GEOMETRY_PIECES] + primitive * OMMX_PIECE_WORDS;
+// The application primitive of driver primitive `primitive` of a partition
+// geometry record, or ~0u past the end of its map (tables built for another
+// BLAS), which then reads as a triangle without a micromap.
+uint ommxAppPrimitive(uint geometry, uint primitive) {
+  uint map = ommxWords[geometry + OMMX_GEOMETRY_PRIMITIVE_MAP];
+  return primitive < ommxWords[map] ? ommxWords[map + 1u + primitive] : ~0u;
 }
 
-uint ommxPieceState(uint piece) { return (ommxWords[piece + OMMX_PIECE_CELL] >> 29u) & 3u; }
-
-// The application's barycentrics of a point with barycentrics `b` in the
-// piece: the piece is the lattice cell (iu, iv) at `level`, upright or not,
-// with corners in the same order as ommx::microTriangleVertices.
-vec2 ommxPieceToApp(uint piece, vec2 b) {
-  uint cell = ommxWords[piece + OMMX_PIECE_CELL];
-  float step = 1.0 / float(1u << ((cell >> 25u) & 15u));
-  vec2 a = vec2(float(cell & 0xFFFu), float((cell >> 12u) & 0xFFFu)) * step;
-  bool upright = ((cell >> 24u) & 1u) != 0u;
-  vec2 c0 = upright ? a : a + vec2(step, step);
-  vec2 c1 = upright ? a + vec2(step, 0.0) : a + vec2(0.0, step);
-  vec2 c2 = upright ? a + vec2(0.0, step) : a + vec2(step, 0.0);
-  return c0 + b.x * (c1 - c0) + b.y * (c2 - c0);
+// Whether the driver was asked for every candidate (NoOpaque) of a ray query
+// that micromaps do not apply to, because some driver geometry is opaque only
+// by its micromap: the candidates' opacity must then come from the records.
+bool ommxDriverReturnsAll(bool micromapsEnabled) {
+  return !micromapsEnabled && (ommxWords[OMMX_HEADER_FLAGS] & OMMX_HEADER_OPAQUE_BY_MICROMAP) != 0u;
 }
 
 #endif  // OMMX_TABLES_GLSL

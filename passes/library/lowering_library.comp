@@ -1,8 +1,9 @@
 #version 460
 // The lowering pass's library: glsl/ommx/ray_query.glsl compiled once at
 // build time. main() only keeps the exported helpers alive; the pass copies
-// ommxFilterCandidate, ommxRayQueryProceed, ommxCandidateAabbOpaque and the
-// hit-attribute remaps (with what they use) into the shaders it lowers.
+// ommxFilterCandidate, ommxRayQueryProceed, ommxCandidateAabbOpaque,
+// ommxDriverRayFlags and the hit-index remaps (with what they use) into the
+// shaders it lowers.
 #extension GL_EXT_ray_query : require
 #extension GL_GOOGLE_include_directive : require
 #include "ommx/ray_query.glsl"
@@ -20,5 +21,5 @@ void main() {
   ommxLibrarySink[5] = ommxFilterCandidate(q, flags, flags != 1u) ? 1u : 0u;
   ommxLibrarySink[3] = uint(ommxCandidateGeometryIndex(q) + ommxCommittedGeometryIndex(q) +
                             ommxCandidatePrimitiveIndex(q) + ommxCommittedPrimitiveIndex(q));
-  ommxLibrarySink[4] = floatBitsToUint(dot(ommxCandidateBarycentrics(q), ommxCommittedBarycentrics(q)));
+  ommxLibrarySink[4] = ommxDriverRayFlags(flags, flags != 2u);
 }

@@ -11,7 +11,8 @@
 //   6. rewrite the ray-query instructions:
 //        Initialize        store the flags in the shadow, give the driver
 //                          the flags without OpaqueKHR, CullNoOpaqueKHR and
-//                          ForceOpacityMicromap2State
+//                          ForceOpacityMicromap2State (where micromaps may
+//                          not apply: ommxDriverRayFlags(flags, enabled))
 //        Proceed           the condition of the application's loop: kept,
 //                          followed by ommxFilterCandidate(q, flags,
 //                          micromapsEnabled), whose false goes round the
@@ -19,9 +20,9 @@
 //                          ommxRayQueryProceed(q, flags, micromapsEnabled)
 //        GetRayFlags       the shadow
 //        CandidateAABBOpaque ommxCandidateAabbOpaque(q, flags)
-//        GeometryIndex, PrimitiveIndex, Barycentrics
+//        GeometryIndex, PrimitiveIndex
 //                          ommx{Candidate,Committed}...(q): the application's
-//                          values where the runtime split micromap geometry
+//                          values where the runtime partitioned geometry
 //   7. list the new globals in the entry points' interfaces and validate.
 #include "ommx/lower_opacity_micromap.h"
 
@@ -55,10 +56,10 @@ struct MicromapLowering::Library {
   uint32_t proceed = 0;     // ommxRayQueryProceed(rayQueryEXT, uint, bool)
   uint32_t filter = 0;      // ommxFilterCandidate(rayQueryEXT, uint, bool)
   uint32_t aabbOpaque = 0;  // ommxCandidateAabbOpaque(rayQueryEXT, uint)
-  // The application's view of split geometry, [candidate, committed]:
+  // The application's view of partitioned geometry, [candidate, committed]:
   uint32_t geometryIndex[2] = {0, 0};   // ommx{Candidate,Committed}GeometryIndex(rayQueryEXT)
   uint32_t primitiveIndex[2] = {0, 0};  // ommx{Candidate,Committed}PrimitiveIndex(rayQueryEXT)
-  uint32_t barycentrics[2] = {0, 0};    // ommx{Candidate,Committed}Barycentrics(rayQueryEXT)
+  uint32_t driverRayFlags = 0;          // ommxDriverRayFlags(uint, bool)
   uint32_t rayQueryPointerType = 0;     // the helpers' ray-query parameter type (Private)
   uint32_t tableVariable = 0;
 };
@@ -407,10 +408,13 @@ class Pass {
       VariantKey key{typeOf_[path.root], {}};
       for (uint32_t index : path.indices) key.second.push_back(typeOf_[index]);
       if (helpers_.count(key)) continue;
-      const std::vector<uint32_t> functions = {
-          library_.proceed,          library_.aabbOpaque,        library_.geometryIndex[0],
-          library_.geometryIndex[1], library_.primitiveIndex[0], library_.primitiveIndex[1],
-          library_.barycentrics[0],  library_.barycentrics[1],   library_.filter};
+      const std::vector<uint32_t> functions = {library_.proceed,
+                                               library_.aabbOpaque,
+                                               library_.geometryIndex[0],
+                                               library_.geometryIndex[1],
+                                               library_.primitiveIndex[0],
+                                               library_.primitiveIndex[1],
+                                               library_.filter};
       std::vector<uint32_t> ids;
       if (key.second.empty()) {
         ids = linker.importFunctions(functions, {{library_.rayQueryPointerType, key.first}});
@@ -426,9 +430,9 @@ class Pass {
       h.proceed = ids[0], h.aabbOpaque = ids[1];
       h.geometryIndex[0] = ids[2], h.geometryIndex[1] = ids[3];
       h.primitiveIndex[0] = ids[4], h.primitiveIndex[1] = ids[5];
-      h.barycentrics[0] = ids[6], h.barycentrics[1] = ids[7];
-      h.filter = ids[8];
+      h.filter = ids[6];
     }
+    driverRayFlags_ = linker.importFunction(library_.driverRayFlags, {});
     tableVariable_ = linker.importedVariable(library_.tableVariable);
     newGlobals_.push_back(tableVariable_);
     for (Instruction& a : m_.annotations)
@@ -452,7 +456,7 @@ class Pass {
   };
   struct Helpers {
     uint32_t proceed = 0, aabbOpaque = 0, filter = 0;
-    uint32_t geometryIndex[2] = {0, 0}, primitiveIndex[2] = {0, 0}, barycentrics[2] = {0, 0};
+    uint32_t geometryIndex[2] = {0, 0}, primitiveIndex[2] = {0, 0};
   };
   // A ray-query pointer as a memory object declaration and the indices into it.
   struct RayQueryPath {
@@ -494,7 +498,6 @@ class Pass {
           break;
         case SpvOpRayQueryGetIntersectionGeometryIndexKHR:
         case SpvOpRayQueryGetIntersectionPrimitiveIndexKHR:
-        case SpvOpRayQueryGetIntersectionBarycentricsKHR:
           if (Status s = rewriteHitAttribute(site); !s) return s;
           break;
         default:
@@ -522,7 +525,29 @@ class Pass {
     const uint32_t flags = inst.words[3];
     insertBefore(site, InstructionBuilder(SpvOpStore).id(shadow).id(asUint(site, flags)).build());
     const Instruction* constant = builder_.global(flags);
-    if (constant && constant->opcode() == SpvOpConstant) {
+    const uint32_t enabled = enabledValue(site);
+    const Instruction* enabledConstant = builder_.global(enabled);
+    if (!enabledConstant || enabledConstant->opcode() != SpvOpConstantTrue) {
+      // Micromaps may not apply here: the tables decide whether the driver
+      // must return every candidate (partitioned geometry).
+      FunctionScratch& scratch = scratchFor(site.function);
+      const uint32_t loaded = m_.takeId(), driverFlags = m_.takeId();
+      insertBefore(site, InstructionBuilder(SpvOpLoad)
+                             .type(builder_.typeUint())
+                             .result(loaded)
+                             .id(shadow)
+                             .build());
+      insertBefore(site, InstructionBuilder(SpvOpStore).id(scratch.flags).id(loaded).build());
+      insertBefore(site, InstructionBuilder(SpvOpStore).id(scratch.enabled).id(enabled).build());
+      insertBefore(site, InstructionBuilder(SpvOpFunctionCall)
+                             .type(builder_.typeUint())
+                             .result(driverFlags)
+                             .id(driverRayFlags_)
+                             .id(scratch.flags)
+                             .id(scratch.enabled)
+                             .build());
+      inst.words[3] = driverFlags;
+    } else if (constant && constant->opcode() == SpvOpConstant) {
       inst.words[3] = builder_.constantUint(constant->words[3] & ~kEmulatedRayFlags);
     } else {
       const uint32_t masked = m_.takeId();
@@ -553,8 +578,8 @@ class Pass {
     ++stats_.otherSites;
   }
 
-  // Geometry index, primitive index and barycentrics of a hit: split
-  // geometry reports the application's values through the tables.
+  // Geometry and primitive index of a hit: partitioned geometry reports the
+  // application's values through the tables.
   Status rewriteHitAttribute(Site& site) {
     Instruction& inst = *site.inst;
     const Instruction* committed = builder_.global(inst.words[4]);
@@ -566,17 +591,9 @@ class Pass {
     for (uint32_t index : path.indices) key.second.push_back(typeOf_[index]);
     const Helpers& h = helpers_.at(key);
     uint32_t helper, helperType;
-    switch (inst.opcode()) {
-      case SpvOpRayQueryGetIntersectionGeometryIndexKHR:
-        helper = h.geometryIndex[which];
-        break;
-      case SpvOpRayQueryGetIntersectionPrimitiveIndexKHR:
-        helper = h.primitiveIndex[which];
-        break;
-      default:
-        helper = h.barycentrics[which];
-        break;
-    }
+    helper = inst.opcode() == SpvOpRayQueryGetIntersectionGeometryIndexKHR
+                 ? h.geometryIndex[which]
+                 : h.primitiveIndex[which];
     helperType = functionReturnType(helper);
     const uint32_t resultType = inst.typeId(), result = inst.resultId();
     const bool cast = helperType != resultType;  // e.g. a uint result where the helper returns int
@@ -851,6 +868,7 @@ class Pass {
   std::map<const Instruction*, LoopFusion> fusions_;  // by proceed instruction
   std::map<uint32_t, FunctionScratch> scratch_;
   uint32_t tableVariable_ = 0;
+  uint32_t driverRayFlags_ = 0;  // the imported ommxDriverRayFlags
   uint32_t enabledVariable_ = 0;
 };
 
@@ -882,13 +900,13 @@ MicromapLowering::MicromapLowering() {
   spirv::LibraryLinker index(b, lib->module);
   lib->proceed = index.findFunction("ommxRayQueryProceed");
   lib->filter = index.findFunction("ommxFilterCandidate");
+  lib->driverRayFlags = index.findFunction("ommxDriverRayFlags");
   lib->aabbOpaque = index.findFunction("ommxCandidateAabbOpaque");
   const char* kinds[2] = {"Candidate", "Committed"};
   for (int c = 0; c < 2; ++c) {
     lib->geometryIndex[c] = index.findFunction(std::string("ommx") + kinds[c] + "GeometryIndex");
     lib->primitiveIndex[c] = index.findFunction(std::string("ommx") + kinds[c] + "PrimitiveIndex");
-    lib->barycentrics[c] = index.findFunction(std::string("ommx") + kinds[c] + "Barycentrics");
-    if (!lib->geometryIndex[c] || !lib->primitiveIndex[c] || !lib->barycentrics[c]) std::abort();
+    if (!lib->geometryIndex[c] || !lib->primitiveIndex[c]) std::abort();
   }
   for (const Instruction& inst : lib->module.functions)
     if (inst.opcode() == SpvOpFunctionParameter && inst.resultIndex) {
@@ -912,8 +930,8 @@ MicromapLowering::MicromapLowering() {
         if (t && t->words[3] == blockType) lib->tableVariable = inst.resultId();
       }
   }
-  if (!lib->proceed || !lib->filter || !lib->aabbOpaque || !lib->rayQueryPointerType ||
-      !lib->tableVariable)
+  if (!lib->proceed || !lib->filter || !lib->driverRayFlags || !lib->aabbOpaque ||
+      !lib->rayQueryPointerType || !lib->tableVariable)
     std::abort();
   library_ = std::move(lib);
 }

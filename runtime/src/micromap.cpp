@@ -306,4 +306,17 @@ MicromapState Micromap::stateAt(uint32_t triangle, float u, float v) const {
   return state(triangle, birdCurveIndex(u, v, triangles_[triangle].subdivisionLevel));
 }
 
+bool Micromap::isEntirelyOpaque(uint32_t triangle) const {
+  const MicromapTriangleKHR& t = triangles_[triangle];
+  // kOpaque is 1: 2-state bits all 1, 4-state pairs all 01.
+  const uint8_t all = t.format == kFormat4State ? 0x55u : 0xFFu;
+  const uint64_t bits = microTriangleCount(t.subdivisionLevel) * stateBits(t.format);
+  const uint8_t* data = data_.data() + t.dataOffset;
+  for (uint64_t i = 0; i < bits / 8u; ++i)
+    if (data[i] != all) return false;
+  const uint32_t rest = uint32_t(bits % 8u);
+  const uint8_t mask = uint8_t((1u << rest) - 1u);
+  return rest == 0 || (data[bits / 8u] & mask) == (all & mask);
+}
+
 }  // namespace ommx

@@ -75,7 +75,7 @@ Result<EmulatedBlas> EmulatedBlas::create(std::span<const GeometryDesc> geometri
                                           const EmulatedBlasOptions& options) {
   EmulatedBlas blas;
   blas.buildFlags_ = buildFlags;
-  blas.split_ = options.splitMicromapGeometry;
+  blas.partition_ = options.partitionOpaqueTriangles;
   for (uint32_t i = 0; i < geometries.size(); ++i) {
     const GeometryDesc& d = geometries[i];
     Geometry g{d.type, d.primitiveCount, d.flags};
@@ -89,104 +89,63 @@ Result<EmulatedBlas> EmulatedBlas::create(std::span<const GeometryDesc> geometri
 
 namespace {
 
-constexpr uint8_t kMixed = 0xFF;
-
-// The micromap triangle's states merged bottom-up along the bird curve (a
-// node's children are 4k..4k+3 one level down): every maximal uniform
-// sub-triangle that is not transparent becomes a piece.
-uint8_t collectPieces(const Micromap& m, uint32_t triangle, uint32_t level, uint32_t node,
-                      uint32_t maxLevel, std::vector<std::pair<uint32_t, uint8_t>>& out) {
-  if (level == maxLevel) return uint8_t(m.state(triangle, node));
-  uint8_t child[4];
-  for (uint32_t c = 0; c < 4; ++c)
-    child[c] = collectPieces(m, triangle, level + 1, 4 * node + c, maxLevel, out);
-  if (child[0] != kMixed && child[0] == child[1] && child[0] == child[2] && child[0] == child[3])
-    return child[0];
-  for (uint32_t c = 0; c < 4; ++c)
-    if (child[c] != kMixed && child[c] != uint8_t(MicromapState::kTransparent))
-      out.push_back(
-          {(level + 1) << 25 | (4 * node + c), child[c]});  // (level, index) packed for now
-  return kMixed;
-}
-
-uint32_t cellWord(uint32_t level, uint32_t index, uint8_t state) {
-  const MicroTriangleCell c = birdCurveCell(index, level);
-  return c.iu | c.iv << 12 | uint32_t(c.upright) << 24 | level << 25 | uint32_t(state) << 29;
+// Whether primitive p of g is opaque by its micromap alone: a FULLY_OPAQUE
+// special index, or a micromap triangle whose every micro-triangle is
+// opaque. Such a triangle is opaque for every ray and instance flag that
+// leaves micromaps on.
+bool isOpaqueByMicromap(const EmulatedBlas::Geometry& g, uint32_t p) {
+  uint32_t raw = p;
+  if (const uint32_t size = indexTypeSize(g.indexType)) {
+    raw = 0;
+    std::memcpy(&raw, g.indices.data() + size_t(p) * size, size);
+  }
+  if (auto state = specialIndexState(raw, g.indexType)) return *state == MicromapState::kOpaque;
+  return g.micromap->isEntirelyOpaque(raw + g.baseTriangle);
 }
 
 }  // namespace
 
 Status EmulatedBlas::makeDriverGeometries(std::span<const GeometryDesc> descs) {
   driver_.clear();
-  std::map<std::pair<const Micromap*, uint32_t>, std::vector<std::pair<uint32_t, uint8_t>>> cache;
+  partitioned_ = opaqueByMicromap_ = false;
   for (uint32_t gi = 0; gi < geometries_.size(); ++gi) {
     const Geometry& g = geometries_[gi];
-    if (!split_ || !g.hasMicromap) {
-      DriverGeometry d;
-      d.appGeometry = gi;
-      d.flags = driverGeometryFlags(gi);
-      driver_.push_back(std::move(d));
+    DriverGeometry plain;
+    plain.appGeometry = gi;
+    plain.flags = driverGeometryFlags(gi);
+    std::vector<uint32_t> opaque, rest;
+    if (partition_ && g.hasMicromap)
+      for (uint32_t p = 0; p < g.primitiveCount; ++p)
+        (isOpaqueByMicromap(g, p) ? opaque : rest).push_back(p);
+    if (opaque.empty()) {
+      driver_.push_back(std::move(plain));
       continue;
     }
-    const GeometryDesc& desc = descs[gi];
-    const size_t needed = desc.indices.empty() ? size_t(g.primitiveCount) * 9 : 0;
-    if (desc.positions.empty() || (needed && desc.positions.size() < needed) ||
-        (!desc.indices.empty() && desc.indices.size() < size_t(g.primitiveCount) * 3))
-      return Status::error(
-          at(gi) +
-          ": splitMicromapGeometry needs the triangles' positions (and indices, if indexed)");
-    DriverGeometry opaque, unknown;
-    opaque.kind = DriverGeometry::Kind::kOpaquePieces;
-    unknown.kind = DriverGeometry::Kind::kUnknownPieces;
-    opaque.appGeometry = unknown.appGeometry = gi;
-    opaque.flags = g.flags | VK_GEOMETRY_OPAQUE_BIT_KHR;
-    unknown.flags = g.flags & ~VkGeometryFlagsKHR(VK_GEOMETRY_OPAQUE_BIT_KHR);
-    const uint32_t indexSize = indexTypeSize(g.indexType);
-    for (uint32_t p = 0; p < g.primitiveCount; ++p) {
-      uint32_t raw = p;
-      if (indexSize) {
-        raw = 0;
-        std::memcpy(&raw, g.indices.data() + size_t(p) * indexSize, indexSize);
-      }
-      std::vector<std::pair<uint32_t, uint8_t>> special;
-      const std::vector<std::pair<uint32_t, uint8_t>>* pieces;
-      if (auto s = specialIndexState(raw, g.indexType)) {
-        if (*s != MicromapState::kTransparent) special.push_back({0, uint8_t(*s)});
-        pieces = &special;
-      } else {
-        const uint32_t tri = raw + g.baseTriangle;
-        auto [it, added] = cache.try_emplace({g.micromap, tri});
-        if (added) {
-          const uint32_t level = g.micromap->triangles()[tri].subdivisionLevel;
-          const uint8_t root = collectPieces(*g.micromap, tri, 0, 0, level, it->second);
-          if (root != kMixed && root != uint8_t(MicromapState::kTransparent))
-            it->second.push_back({0, root});
-        }
-        pieces = &it->second;
-      }
-      // The application triangle's corners.
-      float v[3][3];
-      for (int k = 0; k < 3; ++k) {
-        const size_t vertex =
-            desc.indices.empty() ? size_t(p) * 3 + k : desc.indices[size_t(p) * 3 + k];
-        if (vertex * 3 + 2 >= desc.positions.size())
-          return Status::error(at(gi) + ": vertex " + std::to_string(vertex) + " of triangle " +
-                               std::to_string(p) + " is past the positions");
-        for (int c = 0; c < 3; ++c) v[k][c] = desc.positions[vertex * 3 + c];
-      }
-      for (const auto& [packed, state] : *pieces) {
-        const uint32_t level = packed >> 25, index = packed & 0x1FFFFFFu;
-        DriverGeometry& target = state == uint8_t(MicromapState::kOpaque) ? opaque : unknown;
-        for (const Barycentric& b : microTriangleVertices(index, level))
-          for (int c = 0; c < 3; ++c)
-            target.positions.push_back(float(v[0][c] + b.u * (double(v[1][c]) - v[0][c]) +
-                                             b.v * (double(v[2][c]) - v[0][c])));
-        target.pieces.push_back(p);
-        target.pieces.push_back(cellWord(level, index, state));
-      }
+    opaqueByMicromap_ = true;
+    if (rest.empty()) {  // every triangle: the whole geometry is built opaque
+      plain.flags |= VK_GEOMETRY_OPAQUE_BIT_KHR;
+      driver_.push_back(std::move(plain));
+      continue;
     }
-    driver_.push_back(std::move(opaque));
-    driver_.push_back(std::move(unknown));
+    const std::span<const uint32_t> vi = descs[gi].vertexIndices;
+    if (!vi.empty() && vi.size() < size_t(g.primitiveCount) * 3)
+      return Status::error(at(gi) + ".vertexIndices: " + std::to_string(vi.size()) +
+                           " indices for " + std::to_string(g.primitiveCount) +
+                           " triangles (partitionOpaqueTriangles needs three per triangle, or "
+                           "none for a geometry that is not indexed)");
+    partitioned_ = true;
+    for (const std::vector<uint32_t>* part : {&opaque, &rest}) {
+      DriverGeometry d;
+      d.kind = DriverGeometry::Kind::kPartition;
+      d.appGeometry = gi;
+      d.flags = part == &opaque ? g.flags | VK_GEOMETRY_OPAQUE_BIT_KHR
+                                : g.flags & ~VkGeometryFlagsKHR(VK_GEOMETRY_OPAQUE_BIT_KHR);
+      d.appPrimitives = *part;
+      for (uint32_t p : *part)
+        for (uint32_t k = 0; k < 3; ++k)
+          d.vertexIndices.push_back(vi.empty() ? 3 * p + k : vi[size_t(p) * 3 + k]);
+      driver_.push_back(std::move(d));
+    }
   }
   return {};
 }
@@ -208,10 +167,10 @@ Status EmulatedBlas::updateOpacityMicromap(uint32_t geometry,
     return Status::error(at(geometry) +
                          ": replacing a micromap needs a BLAS built with "
                          "ALLOW_OPACITY_MICROMAP_UPDATE");
-  if (split_)
-    return Status::error(
-        at(geometry) +
-        ": a BLAS with split micromap geometry is rebuilt, not updated, when its micromap changes");
+  if (partition_)
+    return Status::error(at(geometry) +
+                         ": a BLAS built with partitionOpaqueTriangles is rebuilt, not updated, "
+                         "when its micromap changes (the partition follows the micromap)");
   if (geometry >= geometries_.size())
     return Status::error(at(geometry) + ": the BLAS has only " +
                          std::to_string(geometries_.size()) + " geometries");
@@ -237,6 +196,20 @@ Result<SceneTables> SceneTables::build(
   w[OMMX_HEADER_INSTANCE_COUNT] = uint32_t(instances.size());
   w[OMMX_HEADER_INSTANCES_OFFSET] = OMMX_HEADER_WORDS;
 
+  // Where some driver geometry is opaque only by its micromap, rays that
+  // micromaps do not apply to get every candidate from the driver and read
+  // each one's opacity from the records: every BLAS needs them then.
+  bool opaqueByMicromap = false;
+  for (const EmulatedBlas* blas : blases) opaqueByMicromap |= blas && blas->opaqueByMicromap();
+  if (opaqueByMicromap)
+    for (size_t i = 0; i < blases.size(); ++i)
+      if (!blases[i])
+        return Status::error("instances[" + std::to_string(i) +
+                             "]: has no EmulatedBlas, but the scene has geometry that is opaque "
+                             "by its micromap (partitionOpaqueTriangles), so every BLAS must be "
+                             "described");
+  w[OMMX_HEADER_FLAGS] = opaqueByMicromap ? OMMX_HEADER_OPAQUE_BY_MICROMAP : 0u;
+
   // Geometry records, once per distinct BLAS; micromap records and data,
   // once per distinct micromap; index data per geometry.
   std::map<const EmulatedBlas*, uint32_t> blasRecords;
@@ -247,28 +220,19 @@ Result<SceneTables> SceneTables::build(
   };
   std::vector<Pending> pending;
   uint32_t geometryCount = 0;
-  std::vector<std::pair<uint32_t, const DriverGeometry*>> piecesToWrite;
+  std::vector<std::pair<uint32_t, const DriverGeometry*>> partitions;
   for (const EmulatedBlas* blas : blases) {
-    if (!blas || !blas->hasMicromaps() || blasRecords.count(blas)) continue;
+    if (!blas || blasRecords.count(blas) || (!blas->hasMicromaps() && !opaqueByMicromap)) continue;
     blasRecords[blas] = uint32_t(w.size());
     for (const DriverGeometry& d : blas->driverGeometries()) {
       const uint32_t record = uint32_t(w.size());
       w.resize(w.size() + OMMX_GEOMETRY_WORDS, 0);
       w[record + OMMX_GEOMETRY_APP_GEOMETRY] = d.appGeometry;
-      if (d.kind == DriverGeometry::Kind::kPlain)
-        pending.push_back({record, &blas->geometries()[d.appGeometry]});
-      else
-        piecesToWrite.push_back({record, &d});
+      // A partition's record is its application geometry's, plus the map.
+      pending.push_back({record, &blas->geometries()[d.appGeometry]});
+      if (d.kind == DriverGeometry::Kind::kPartition) partitions.push_back({record, &d});
       ++geometryCount;
     }
-  }
-  for (const auto& [record, d] : piecesToWrite) {
-    w[record + OMMX_GEOMETRY_FLAGS] =
-        OMMX_GEOMETRY_IS_PIECES | OMMX_GEOMETRY_HAS_MICROMAP |
-        ((d->flags & VK_GEOMETRY_OPAQUE_BIT_KHR) ? OMMX_GEOMETRY_OPAQUE : 0u);
-    w[record + OMMX_GEOMETRY_PRIMITIVE_COUNT] = d->primitiveCount();
-    w[record + OMMX_GEOMETRY_PIECES] = uint32_t(w.size());
-    w.insert(w.end(), d->pieces.begin(), d->pieces.end());
   }
   w[OMMX_HEADER_GEOMETRY_COUNT] = geometryCount;
 
@@ -314,31 +278,39 @@ Result<SceneTables> SceneTables::build(
     }
   }
 
+  for (const auto& [record, d] : partitions) {
+    w[record + OMMX_GEOMETRY_FLAGS] |= OMMX_GEOMETRY_IS_PARTITION;
+    w[record + OMMX_GEOMETRY_PRIMITIVE_MAP] = uint32_t(w.size());
+    w.push_back(uint32_t(d->appPrimitives.size()));
+    w.insert(w.end(), d->appPrimitives.begin(), d->appPrimitives.end());
+  }
+
   t.driverInstances_.assign(instances.begin(), instances.end());
   for (size_t i = 0; i < instances.size(); ++i) {
     const uint32_t flags = instances[i].flags;
     const EmulatedBlas* blas = blases[i];
-    const bool lookup = blas && blasRecords.count(blas);
-    if (lookup && (flags & kInstanceDisableOpacityMicromaps) &&
-        !(blas->buildFlags() & kBuildAllowDisableOpacityMicromaps))
+    const bool recorded = blas && blasRecords.count(blas);
+    const bool micromaps = blas && blas->hasMicromaps();
+    const bool disable = flags & kInstanceDisableOpacityMicromaps;
+    if (micromaps && disable && !(blas->buildFlags() & kBuildAllowDisableOpacityMicromaps))
       return Status::error("instances[" + std::to_string(i) +
                            "]: DISABLE_OPACITY_MICROMAPS needs a BLAS built with "
                            "ALLOW_DISABLE_OPACITY_MICROMAPS");
     uint32_t* rec = &w[OMMX_HEADER_WORDS + i * OMMX_INSTANCE_WORDS];
-    if (lookup && blas->split() && (flags & kInstanceDisableOpacityMicromaps))
-      return Status::error(
-          "instances[" + std::to_string(i) +
-          "]: DISABLE_OPACITY_MICROMAPS cannot be honoured by a BLAS with split micromap "
-          "geometry; give this instance an EmulatedBlas without splitMicromapGeometry");
-    rec[OMMX_INSTANCE_FLAGS] = (flags & 0xFFu) | (lookup ? OMMX_INSTANCE_NEEDS_LOOKUP : 0u) |
-                               (lookup && blas->split() ? OMMX_INSTANCE_REMAPS : 0u);
-    if (lookup) {
+    // Without micromaps in play the driver decides opacity exactly; with
+    // DISABLE, geometry that the driver has opaque by its micromap must come
+    // back to the shader to get its own opacity.
+    const bool forceBack = micromaps && disable && blas->opaqueByMicromap();
+    rec[OMMX_INSTANCE_FLAGS] = (flags & 0xFFu) | (micromaps ? OMMX_INSTANCE_NEEDS_LOOKUP : 0u) |
+                               (micromaps && blas->partitioned() ? OMMX_INSTANCE_REMAPS : 0u);
+    if (recorded) {
       rec[OMMX_INSTANCE_GEOMETRIES] = blasRecords[blas];
       rec[OMMX_INSTANCE_GEOMETRY_COUNT] = uint32_t(blas->driverGeometries().size());
     }
     // The driver must not commit candidates the micromap says to ignore.
     uint32_t driverFlags = flags & ~kExtensionInstanceFlags;
-    if (lookup) driverFlags &= ~uint32_t(kInstanceForceOpaque);
+    if (micromaps) driverFlags &= ~uint32_t(kInstanceForceOpaque);
+    if (forceBack) driverFlags |= kInstanceForceNoOpaque;
     t.driverInstances_[i].flags = driverFlags & 0xFFu;
   }
   w[OMMX_HEADER_TOTAL_WORDS] = uint32_t(w.size());

@@ -62,25 +62,17 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
       }
       driver.push_back(std::move(data));
     }
-    // Positions for split micromap geometry (the runtime cuts the driver's geometry).
-    std::vector<std::vector<float>> flat(sb.geometries.size());
-    for (size_t g = 0; g < sb.geometries.size(); ++g) {
-      for (const auto& v : sb.geometries[g].vertices)
-        flat[g].insert(flat[g].end(), v.begin(), v.end());
-      descs[g].positions = flat[g];
-      descs[g].indices = sb.geometries[g].indices;
-    }
-    auto emulated = EmulatedBlas::create(descs, sb.buildFlags, {sb.splitMicromapGeometry});
+    // Partitions are built from the geometry's vertices with new indices.
+    for (size_t g = 0; g < sb.geometries.size(); ++g)
+      descs[g].vertexIndices = sb.geometries[g].indices;
+    auto emulated = EmulatedBlas::create(descs, sb.buildFlags, {sb.partitionOpaqueTriangles});
     if (!emulated) return Status::error("blases[" + std::to_string(b) + "]." + emulated.message());
     d.emulated_.push_back(std::move(*emulated));
     std::vector<GeometryData> perDriver;
     for (const DriverGeometry& dg : d.emulated_.back().driverGeometries()) {
       GeometryData data;
-      if (dg.kind == DriverGeometry::Kind::kPlain) {
-        data = driver[dg.appGeometry];
-      } else {
-        data.triangles.vertices = dg.positions;
-      }
+      data = driver[dg.appGeometry];
+      if (dg.kind == DriverGeometry::Kind::kPartition) data.triangles.indices = dg.vertexIndices;
       (data.type == GeometryData::Type::kAabbs ? data.aabbs.flags : data.triangles.flags) =
           dg.flags;
       perDriver.push_back(std::move(data));

@@ -245,8 +245,8 @@ Result<Scene> parseSceneJson(const std::string& text) {
       const Reader b = blases.at(i);
       SceneBlas blas;
       if (b.has("flags")) blas.buildFlags = b.at("flags").flags(kBuildFlags);
-      if (b.has("splitMicromapGeometry"))
-        blas.splitMicromapGeometry = b.at("splitMicromapGeometry").boolean();
+      if (b.has("partitionOpaqueTriangles"))
+        blas.partitionOpaqueTriangles = b.at("partitionOpaqueTriangles").boolean();
       const Reader gs = b.at("geometries");
       for (size_t k = 0; k < gs.size(); ++k) blas.geometries.push_back(readGeometry(gs.at(k)));
       s.blases.push_back(std::move(blas));

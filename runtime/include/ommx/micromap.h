@@ -95,6 +95,9 @@ class Micromap {
   }
   // The state at barycentrics (u, v), located with the bird curve.
   MicromapState stateAt(uint32_t triangle, float u, float v) const;
+  // Whether every micro-triangle of `triangle` is opaque (kOpaque, not an
+  // unknown state), read from the packed data a byte at a time.
+  bool isEntirelyOpaque(uint32_t triangle) const;
 
  private:
   std::vector<MicromapTriangleKHR> triangles_;

@@ -43,7 +43,7 @@ struct SceneGeometry {
 
 struct SceneBlas {
   uint32_t buildFlags = 0;
-  bool splitMicromapGeometry = false;  // EmulatedBlasOptions::splitMicromapGeometry
+  bool partitionOpaqueTriangles = false;  // EmulatedBlasOptions::partitionOpaqueTriangles
   std::vector<SceneGeometry> geometries;
 };
 

@@ -35,35 +35,37 @@ struct GeometryDesc {
   // VkAccelerationStructureTrianglesOpacityMicromapKHR, triangles only. The
   // index data is read (and copied) when the EmulatedBlas is created.
   std::optional<TrianglesOpacityMicromap> opacityMicromap;
-  // Split micromap geometry only: the triangles' positions (xyz floats) and
-  // optional indices, from which the runtime makes the driver's geometry.
-  std::span<const float> positions;
-  std::span<const uint32_t> indices;
+  // EmulatedBlasOptions::partitionOpaqueTriangles only: the geometry's
+  // triangle indices (its index buffer widened to 32 bits, three per
+  // triangle), or empty when it is not indexed.
+  std::span<const uint32_t> vertexIndices;
 };
 
 struct EmulatedBlasOptions {
-  // Performance mode: each micromap geometry is handed to the driver as two
-  // geometries cut from it along the micromap: its opaque parts (built
-  // opaque, so traversal commits them without the shader) and its unknown
-  // parts (non-opaque); transparent parts are left out. Lowered shaders map
-  // hits back to the application's geometry, primitive and barycentrics.
-  // Needs positions in the GeometryDesc. Instances using such a BLAS cannot
-  // use DISABLE_OPACITY_MICROMAPS, and a false OpacityMicromapIdKHR traces
-  // the cut geometry (the undefined behaviour semantics.md section 5 allows).
-  bool splitMicromapGeometry = false;
+  // Performance: hand the driver each micromap geometry that has triangles
+  // whose micromap is entirely opaque (a FULLY_OPAQUE special index, or data
+  // with every micro-triangle opaque) as two geometries: those triangles,
+  // built opaque so traversal commits them without the shader, and the rest,
+  // non-opaque as usual. Whole triangles move, so the mesh stays watertight.
+  // Lowered shaders map geometry and primitive indices back to the
+  // application's; barycentrics are unchanged. Build each driver geometry
+  // from your vertex buffer with its vertexIndices (see DriverGeometry).
+  // Rays for which micromaps do not apply (KHR, OpacityMicromapIdKHR false)
+  // then ask the driver for every candidate, which is exact but slower.
+  bool partitionOpaqueTriangles = false;
 };
 
 // One geometry of the BLAS the driver builds.
 struct DriverGeometry {
-  enum class Kind { kPlain, kOpaquePieces, kUnknownPieces };
+  enum class Kind { kPlain, kPartition };
   Kind kind = Kind::kPlain;
   uint32_t appGeometry = 0;      // the application's geometry it comes from
   VkGeometryFlagsKHR flags = 0;  // what the driver must get
-  // Pieces only: the triangles (xyz per vertex, three vertices each) and,
-  // per triangle, the piece record words (OMMX_PIECE_*).
-  std::vector<float> positions;
-  std::vector<uint32_t> pieces;
-  uint32_t primitiveCount() const { return uint32_t(pieces.size() / 2); }
+  // Partitions only: the application primitive of each driver triangle, and
+  // the triangles' vertex indices into the application's vertex buffer
+  // (three per triangle) to build it from.
+  std::vector<uint32_t> appPrimitives;
+  std::vector<uint32_t> vertexIndices;
 };
 
 class EmulatedBlas {
@@ -79,13 +81,16 @@ class EmulatedBlas {
   VkBuildAccelerationStructureFlagsKHR buildFlags() const { return buildFlags_; }
 
   // The flags the driver's BLAS must get for geometry g: micromap geometry
-  // is built non-opaque so traversal returns its candidates to the shader.
+  // is built non-opaque so traversal returns its candidates to the shader
+  // (without partitioning; with it, see driverGeometries()).
   VkGeometryFlagsKHR driverGeometryFlags(uint32_t geometry) const;
 
-  // The driver BLAS's geometries, in order. Without splitting, one plain
+  // The driver BLAS's geometries, in order. Without partitioning, one plain
   // entry per application geometry (build it from your data with `flags`).
   const std::vector<DriverGeometry>& driverGeometries() const { return driver_; }
-  bool split() const { return split_; }
+  bool partitioned() const { return partitioned_; }
+  // Whether some driver geometry is opaque only because its micromap is.
+  bool opaqueByMicromap() const { return opaqueByMicromap_; }
 
   // A BLAS update that replaces geometry g's micromap binding; allowed when
   // built with ALLOW_OPACITY_MICROMAP_UPDATE (semantics.md 1). Rebuild the
@@ -109,7 +114,8 @@ class EmulatedBlas {
   Status makeDriverGeometries(std::span<const GeometryDesc> descs);
   std::vector<Geometry> geometries_;
   std::vector<DriverGeometry> driver_;
-  bool split_ = false;
+  bool partition_ = false;  // EmulatedBlasOptions::partitionOpaqueTriangles
+  bool partitioned_ = false, opaqueByMicromap_ = false;
   VkBuildAccelerationStructureFlagsKHR buildFlags_ = 0;
 };
 
@@ -121,7 +127,9 @@ class SceneTables {
                                    std::span<const EmulatedBlas* const> blases);
 
   // The instances the driver's TLAS must be built from: the extension's
-  // flags removed, FORCE_OPAQUE removed where micromaps decide opacity.
+  // flags removed, FORCE_OPAQUE removed where micromaps decide opacity,
+  // FORCE_NO_OPAQUE added where DISABLE_OPACITY_MICROMAPS meets geometry
+  // that is opaque only by its micromap.
   const std::vector<VkAccelerationStructureInstanceKHR>& driverInstances() const {
     return driverInstances_;
   }
