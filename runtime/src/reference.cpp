@@ -231,9 +231,20 @@ std::string checkRay(const Scene& scene, uint32_t index, const RayTrace& device)
         (c->ambiguous ||
          (c->outcome != CandidateOutcome::kIgnored && c->outcome != CandidateOutcome::kCulled &&
           (c->type == 1 ? (c->outcome == CandidateOutcome::kOpaque || ray.confirm) : ray.confirm)));
+    // A non-opaque candidate (and any AABB) is committed only after the
+    // shader saw it: committing one that was never returned means traversal
+    // took it for opaque.
+    bool returned = false;
+    for (const TraceCandidate& dc : device.candidates)
+      returned |= dc.type == got.type && dc.instance == got.instance &&
+                  dc.geometry == got.geometry && dc.primitive == got.primitive;
+    const bool mustHaveBeenReturned =
+        c && !c->ambiguous && (c->type == 2 || c->outcome == CandidateOutcome::kNonOpaque);
     if (!acceptable)
       problems << "  committed " << (c ? describe(scene, *c) : "a hit the scene does not have")
                << "\n";
+    else if (mustHaveBeenReturned && !returned)
+      problems << "  committed " << describe(scene, *c) << " without returning it first\n";
     else if (c->type == 1 && (std::fabs(got.u - c->u) > 1e-3 || std::fabs(got.v - c->v) > 1e-3 ||
                               std::fabs(got.t - c->t) > tTol + 1e-4 * std::fabs(c->t)))
       problems << "  committed barycentrics (" << got.u << ", " << got.v << ") t " << got.t

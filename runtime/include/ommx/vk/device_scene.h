@@ -23,8 +23,6 @@ class DeviceScene {
   VkAccelerationStructureKHR tlas() const { return tlas_.handle(); }
   const TableBuffer& tableBuffer() const { return tableBuffer_; }
   const SceneTables& tables() const { return tables_; }
-  // The emulation's view of each of the scene's BLASes, in scene order.
-  const std::vector<EmulatedBlas>& emulatedBlases() const { return emulated_; }
   // For shaders that need the boxes (ommx-trace's AABB policy).
   const Buffer& aabbIndex() const { return aabbIndex_; }
   const Buffer& aabbs() const { return aabbs_; }
