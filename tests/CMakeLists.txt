@@ -27,6 +27,7 @@ ommx_embed_shader(ray_query_smoke_h shaders/ray_query_smoke.comp kRayQuerySmokeS
 ommx_embed_shader(omm_shape_h shaders/omm_shape.comp kOmmShapeSpv)
 ommx_embed_shader(hand_lookup_h shaders/hand_lookup.comp kHandLookupSpv)
 ommx_embed_spvasm(omm_shape_fs_h shaders/omm_shape_function_storage.spvasm kOmmShapeFunctionStorageSpv)
+ommx_embed_spvasm(omm_shape_hc_h shaders/omm_shape_header_condition.spvasm kOmmShapeHeaderConditionSpv)
 ommx_embed_shader(omm_shape_structured_h shaders/omm_shape_structured.comp kOmmShapeStructuredSpv)
 ommx_embed_shader(omm_shape_c1_h shaders/omm_shape.comp kOmmShapeConstOpaque2StateSpv
   DEFINES "OMM_FLAGS=(gl_RayFlagsOpaqueEXT|gl_RayFlagsForceOpacityMicromap2StateEXT)")
@@ -35,7 +36,7 @@ ommx_embed_shader(omm_shape_c2_h shaders/omm_shape.comp kOmmShapeConst2StateCull
 ommx_test(gpu_tests
   SOURCES gpu_glsl_equivalence_test.cpp gpu_ray_query_test.cpp gpu_lowering_test.cpp omm_harness.cpp
           ${glsl_equivalence_h} ${ray_query_smoke_h} ${omm_shape_h} ${omm_shape_structured_h}
-          ${omm_shape_c1_h} ${omm_shape_c2_h} ${hand_lookup_h} ${omm_shape_fs_h}
+          ${omm_shape_c1_h} ${omm_shape_c2_h} ${hand_lookup_h} ${omm_shape_fs_h} ${omm_shape_hc_h}
   LIBS ommx_vk ommx_passes ommx_glsl)
 target_compile_definitions(gpu_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                              OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")

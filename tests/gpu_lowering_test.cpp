@@ -12,6 +12,7 @@
 #include "kOmmShapeConst2StateCullNoOpaqueSpv.h"
 #include "kOmmShapeConstOpaque2StateSpv.h"
 #include "kOmmShapeFunctionStorageSpv.h"
+#include "kOmmShapeHeaderConditionSpv.h"
 #include "kOmmShapeSpv.h"
 #include "kOmmShapeStructuredSpv.h"
 #include "omm_harness.h"
@@ -361,5 +362,8 @@ TEST_F(GpuLowering, FunctionStorageRayQueryAndSignedFlags) {
   OmmRun run;
   run.rayFlags = allRayFlagCombinations();
   expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeFunctionStorageSpv),
+                             flagMatrixTargets(micromaps, 16), run));
+  // The proceed in the loop header itself, with OpPhis on both sides.
+  expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeHeaderConditionSpv),
                              flagMatrixTargets(micromaps, 16), run));
 }
