@@ -15,6 +15,7 @@ add_library(ommx_vk STATIC
   src/vk/context.cpp
   src/vk/acceleration_structure.cpp
   src/vk/compute.cpp
+  src/vk/sampled_image.cpp
   src/vk/table_buffer.cpp)
 target_include_directories(ommx_vk PUBLIC include)
 target_link_libraries(ommx_vk PUBLIC ommx_core Vulkan::Vulkan)

@@ -30,6 +30,7 @@
 #include "ommx/scene_tables.h"
 #include "ommx/vk/acceleration_structure.h"
 #include "ommx/vk/compute.h"
+#include "ommx/vk/sampled_image.h"
 #include "ommx/vk/table_buffer.h"
 
 using namespace ommx;
@@ -43,8 +44,9 @@ struct Config {
   uint32_t alphaSize = 256;
   int repetitions = 5;
   bool benchmark = false;
-  uint32_t grid = 1;       // each card an grid x grid mesh of quads (a tessellated leaf)
-  bool partition = false;  // EmulatedBlasOptions::partitionOpaqueTriangles for the ommx mode
+  uint32_t grid = 1;           // each card an grid x grid mesh of quads (a tessellated leaf)
+  bool partition = false;      // EmulatedBlasOptions::partitionOpaqueTriangles for the ommx mode
+  bool sampleTexture = false;  // the alpha test samples a texture instead of filtering a buffer
   std::string out = "demo-output";
 };
 
@@ -203,6 +205,8 @@ struct Renderer {
   // alpha-test and opaque-floor modes), and lowered by ommx (the ommx mode).
   vk::ComputePipeline plain, lowered;
   vk::Buffer uvs, alpha, image, stats;
+  vk::SampledImage texture;
+  bool sampleTexture = false;
   Params params{};
   uint32_t pixels;
 
@@ -214,7 +218,10 @@ struct Renderer {
         {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, alpha.handle()},
         {0, 3, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, image.handle()},
         {0, 4, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, stats.handle()},
+        {0, 5, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, VK_NULL_HANDLE, VK_NULL_HANDLE,
+         texture.view(), texture.sampler()},
         {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, m.tableBuffer.buffer()}};
+    d.specialization = {{0, sampleTexture ? 1u : 0u}};
     Params p = params;
     p.extraRayFlags = extraFlags;
     d.pushConstants.resize(sizeof p);
@@ -304,9 +311,19 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   auto image = ctx.createBuffer(pixels * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto stats = ctx.createBuffer(size_t(pixels) * 16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   if (!uvs || !alpha || !image || !stats) return Status::error("buffer allocation failed");
-  Renderer r{
-      ctx, {},    {}, std::move(*uvs), std::move(*alpha), std::move(*image), std::move(*stats),
-      {},  pixels};
+  auto texture = vk::SampledImage::create(ctx, leaf.width, leaf.height, leaf.alpha);
+  if (!texture) return texture.status();
+  Renderer r{ctx,
+             {},
+             {},
+             std::move(*uvs),
+             std::move(*alpha),
+             std::move(*image),
+             std::move(*stats),
+             std::move(*texture),
+             c.sampleTexture,
+             {},
+             pixels};
   const float eye[3] = {0.0f, 1.5f, -1.5f}, target[3] = {0.0f, 1.2f, 6.0f};
   float f[3] = {target[0] - eye[0], target[1] - eye[1], target[2] - eye[2]};
   const float fl = std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]);
@@ -475,12 +492,14 @@ int main(int argc, char** argv) {
       c.out = next();
     else if (a == "--partition")
       c.partition = true;
+    else if (a == "--alpha-texture")
+      c.sampleTexture = true;
     else if (a == "--grid")
       c.grid = std::max(1u, uint32_t(std::stoul(next())));
     else if (a == "--help" || a == "-h") {
       std::puts(
           "Usage: ommx-demo [--width N] [--height N] [--layers N] [--level N] [--repetitions N] "
-          "[--out DIR] [--grid N] [--partition] [--benchmark]");
+          "[--out DIR] [--grid N] [--partition] [--alpha-texture] [--benchmark]");
       return 0;
     } else {
       return fail("unknown option '" + a + "' (see --help)");

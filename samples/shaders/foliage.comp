@@ -14,6 +14,10 @@ layout(set = 0, binding = 1, std430) readonly buffer CardUvs { vec2 cardUvs[]; }
 layout(set = 0, binding = 2, std430) readonly buffer Alpha { float alphaTexels[]; };
 layout(set = 0, binding = 3, std430) writeonly buffer Image { uint pixels[]; };
 layout(set = 0, binding = 4, std430) writeonly buffer Stats { uvec4 stats[]; };  // candidates, alpha fetches, rays
+layout(set = 0, binding = 5) uniform sampler2D alphaTexture;  // the same texels, bilinear, clamp
+// How the alpha test reads alpha: false, texels from a buffer filtered here;
+// true, a texture sampled through a sampler, as renderers do.
+layout(constant_id = 0) const bool kSampleTexture = false;
 layout(push_constant) uniform Params {
   vec4 eye;      // xyz
   vec4 forward;  // xyz, w: tan(fov/2)
@@ -32,6 +36,10 @@ uint candidates = 0u, fetches = 0u, rays = 0u;
 
 float alphaAt(vec2 uv) {
   // Bilinear, clamp to edge: the alpha test the baker models.
+  if (kSampleTexture) {
+    ++fetches;
+    return textureLod(alphaTexture, uv, 0.0).r;
+  }
   float n = float(pc.alphaSize);
   vec2 g = uv * n - 0.5;
   vec2 f = floor(g);

@@ -120,6 +120,7 @@ Status ComputePipeline::dispatch(const ComputeDispatch& d) {
     }
     std::vector<VkDescriptorBufferInfo> bufferInfos(d.bindings.size());
     std::vector<VkWriteDescriptorSetAccelerationStructureKHR> asInfos(d.bindings.size());
+    std::vector<VkDescriptorImageInfo> imageInfos(d.bindings.size());
     std::vector<VkWriteDescriptorSet> writes;
     for (size_t i = 0; i < d.bindings.size(); ++i) {
       const DescriptorBinding& b = d.bindings[i];
@@ -133,6 +134,9 @@ Status ComputePipeline::dispatch(const ComputeDispatch& d) {
         asInfos[i].accelerationStructureCount = 1;
         asInfos[i].pAccelerationStructures = &b.accelerationStructure;
         w.pNext = &asInfos[i];
+      } else if (b.type == VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER) {
+        imageInfos[i] = {b.sampler, b.imageView, VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL};
+        w.pImageInfo = &imageInfos[i];
       } else {
         bufferInfos[i] = {b.buffer, 0, VK_WHOLE_SIZE};
         w.pBufferInfo = &bufferInfos[i];

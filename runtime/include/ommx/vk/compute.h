@@ -20,6 +20,8 @@ struct DescriptorBinding {
   VkDescriptorType type = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
   VkBuffer buffer = VK_NULL_HANDLE;                                   // storage buffers
   VkAccelerationStructureKHR accelerationStructure = VK_NULL_HANDLE;  // TLAS
+  VkImageView imageView = VK_NULL_HANDLE;  // combined image samplers (SHADER_READ_ONLY_OPTIMAL)
+  VkSampler sampler = VK_NULL_HANDLE;
 };
 
 struct SpecializationValue {
