@@ -3,14 +3,6 @@
 #include <map>
 
 namespace ommx::vk {
-namespace {
-
-Status fail(const char* call, VkResult r) {
-  return Status::error(std::string(call) + " failed: " + resultName(r));
-}
-
-}  // namespace
-
 struct ComputePipeline::Objects {
   Context* context = nullptr;
   VkDevice device = VK_NULL_HANDLE;
@@ -45,7 +37,7 @@ Result<ComputePipeline> ComputePipeline::create(Context& ctx, const ComputeDispa
   smci.codeSize = d.spirv.size_bytes();
   smci.pCode = d.spirv.data();
   if (VkResult r = vkCreateShaderModule(dev, &smci, nullptr, &o.module); r != VK_SUCCESS)
-    return fail("vkCreateShaderModule", r);
+    return vkError("vkCreateShaderModule", r);
 
   // One descriptor set layout per set number up to the highest used.
   std::map<uint32_t, std::vector<VkDescriptorSetLayoutBinding>> sets;
@@ -61,7 +53,7 @@ Result<ComputePipeline> ComputePipeline::create(Context& ctx, const ComputeDispa
     lci.pBindings = sets[s].data();
     VkDescriptorSetLayout l;
     if (VkResult r = vkCreateDescriptorSetLayout(dev, &lci, nullptr, &l); r != VK_SUCCESS)
-      return fail("vkCreateDescriptorSetLayout", r);
+      return vkError("vkCreateDescriptorSetLayout", r);
     o.setLayouts.push_back(l);
   }
   o.pushConstantSize = uint32_t(d.pushConstants.size());
@@ -72,7 +64,7 @@ Result<ComputePipeline> ComputePipeline::create(Context& ctx, const ComputeDispa
   plci.pushConstantRangeCount = o.pushConstantSize ? 1 : 0;
   plci.pPushConstantRanges = &pcr;
   if (VkResult r = vkCreatePipelineLayout(dev, &plci, nullptr, &o.layout); r != VK_SUCCESS)
-    return fail("vkCreatePipelineLayout", r);
+    return vkError("vkCreatePipelineLayout", r);
 
   std::vector<VkSpecializationMapEntry> entries;
   std::vector<uint32_t> values;
@@ -91,7 +83,7 @@ Result<ComputePipeline> ComputePipeline::create(Context& ctx, const ComputeDispa
   cpci.layout = o.layout;
   if (VkResult r = vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &cpci, nullptr, &o.pipeline);
       r != VK_SUCCESS)
-    return fail("vkCreateComputePipelines", r);
+    return vkError("vkCreateComputePipelines", r);
   return p;
 }
 
@@ -109,14 +101,14 @@ Status ComputePipeline::dispatch(const ComputeDispatch& d) {
     dpci.poolSizeCount = uint32_t(sizes.size());
     dpci.pPoolSizes = sizes.data();
     if (VkResult r = vkCreateDescriptorPool(dev, &dpci, nullptr, &pool); r != VK_SUCCESS)
-      return fail("vkCreateDescriptorPool", r);
+      return vkError("vkCreateDescriptorPool", r);
     VkDescriptorSetAllocateInfo dsai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
     dsai.descriptorPool = pool;
     dsai.descriptorSetCount = setCount;
     dsai.pSetLayouts = o.setLayouts.data();
     if (VkResult r = vkAllocateDescriptorSets(dev, &dsai, descriptorSets.data()); r != VK_SUCCESS) {
       vkDestroyDescriptorPool(dev, pool, nullptr);
-      return fail("vkAllocateDescriptorSets", r);
+      return vkError("vkAllocateDescriptorSets", r);
     }
     std::vector<VkDescriptorBufferInfo> bufferInfos(d.bindings.size());
     std::vector<VkWriteDescriptorSetAccelerationStructureKHR> asInfos(d.bindings.size());

@@ -10,10 +10,6 @@ namespace {
 constexpr const char* kValidationLayer = "VK_LAYER_KHRONOS_validation";
 constexpr const char* kLavapipeIcd = OMMX_LAVAPIPE_ICD;
 
-Status vkError(const char* call, VkResult r) {
-  return Status::error(std::string(call) + " failed: " + resultName(r));
-}
-
 bool hasLayer(const char* name) {
   uint32_t n = 0;
   vkEnumerateInstanceLayerProperties(&n, nullptr);
@@ -41,6 +37,10 @@ const char* const kDeviceExtensions[] = {
 };
 
 }  // namespace
+
+Status vkError(const char* call, VkResult r) {
+  return Status::error(std::string(call) + " failed: " + resultName(r));
+}
 
 std::string resultName(VkResult r) {
   switch (r) {

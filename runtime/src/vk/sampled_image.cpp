@@ -9,10 +9,6 @@ namespace {
 
 constexpr VkFormat kFormat = VK_FORMAT_R32_SFLOAT;
 
-Status fail(const char* call, VkResult r) {
-  return Status::error(std::string(call) + " failed: " + resultName(r));
-}
-
 }  // namespace
 
 SampledImage& SampledImage::operator=(SampledImage&& other) noexcept {
@@ -66,7 +62,7 @@ Result<SampledImage> SampledImage::create(Context& ctx, uint32_t width, uint32_t
   ici.usage = VK_IMAGE_USAGE_SAMPLED_BIT | VK_IMAGE_USAGE_TRANSFER_DST_BIT;
   ici.initialLayout = VK_IMAGE_LAYOUT_UNDEFINED;
   if (VkResult r = vkCreateImage(img.device_, &ici, nullptr, &img.image_); r != VK_SUCCESS)
-    return fail("vkCreateImage", r);
+    return vkError("vkCreateImage", r);
   VkMemoryRequirements req;
   vkGetImageMemoryRequirements(img.device_, img.image_, &req);
   VkPhysicalDeviceMemoryProperties mp;
@@ -79,7 +75,7 @@ Result<SampledImage> SampledImage::create(Context& ctx, uint32_t width, uint32_t
   mai.allocationSize = req.size;
   mai.memoryTypeIndex = type;
   if (VkResult r = vkAllocateMemory(img.device_, &mai, nullptr, &img.memory_); r != VK_SUCCESS)
-    return fail("vkAllocateMemory", r);
+    return vkError("vkAllocateMemory", r);
   vkBindImageMemory(img.device_, img.image_, img.memory_, 0);
 
   // Upload through a staging buffer, ending in SHADER_READ_ONLY_OPTIMAL.
@@ -118,14 +114,14 @@ Result<SampledImage> SampledImage::create(Context& ctx, uint32_t width, uint32_t
   vci.format = kFormat;
   vci.subresourceRange = range;
   if (VkResult r = vkCreateImageView(img.device_, &vci, nullptr, &img.view_); r != VK_SUCCESS)
-    return fail("vkCreateImageView", r);
+    return vkError("vkCreateImageView", r);
   VkSamplerCreateInfo sci{VK_STRUCTURE_TYPE_SAMPLER_CREATE_INFO};
   sci.magFilter = sci.minFilter = VK_FILTER_LINEAR;
   sci.mipmapMode = VK_SAMPLER_MIPMAP_MODE_NEAREST;
   sci.addressModeU = sci.addressModeV = sci.addressModeW = VK_SAMPLER_ADDRESS_MODE_CLAMP_TO_EDGE;
   sci.maxLod = 0.0f;
   if (VkResult r = vkCreateSampler(img.device_, &sci, nullptr, &img.sampler_); r != VK_SUCCESS)
-    return fail("vkCreateSampler", r);
+    return vkError("vkCreateSampler", r);
   return img;
 }
 

@@ -18,6 +18,8 @@
 namespace ommx::vk {
 
 std::string resultName(VkResult result);
+// "vkCreateImage failed: VK_ERROR_OUT_OF_DEVICE_MEMORY"
+Status vkError(const char* call, VkResult result);
 
 struct ContextOptions {
   // Route the loader to lavapipe only (VK_DRIVER_FILES) unless the caller's
