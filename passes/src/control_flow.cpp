@@ -4,13 +4,16 @@
 
 namespace ommx::spirv {
 
-FunctionBlocks::FunctionBlocks(std::list<Instruction>& instructions, InstIt function) {
+FunctionBlocks::FunctionBlocks(std::list<Instruction>& instructions, InstIt function,
+                               const std::set<uint32_t>& counted) {
   Block* current = nullptr;
   for (InstIt it = std::next(function); it != instructions.end(); ++it) {
     const uint32_t op = it->opcode();
     if (op == SpvOpFunctionEnd) break;
-    for (uint16_t i : it->idOperands)
-      if (i != it->typeIndex && i != it->resultIndex) ++uses_[it->words[i]];
+    if (!counted.empty())
+      for (uint16_t i : it->idOperands)
+        if (i != it->typeIndex && i != it->resultIndex && counted.count(it->words[i]))
+          ++uses_[it->words[i]];
     if (op == SpvOpLabel) {
       current = &blocks_[it->resultId()];
       current->label = it->resultId();
@@ -19,7 +22,6 @@ FunctionBlocks::FunctionBlocks(std::list<Instruction>& instructions, InstIt func
       current->terminator = instructions.end();
     }
     if (!current) continue;  // parameters
-    labelOf_[&*it] = current->label;
     ++current->instructionCount;
     if (op == SpvOpLoopMerge || op == SpvOpSelectionMerge) current->merge = it;
     const bool terminates = op == SpvOpBranch || op == SpvOpBranchConditional ||
@@ -53,8 +55,12 @@ const Block* FunctionBlocks::block(uint32_t label) const {
 }
 
 const Block* FunctionBlocks::blockOf(InstIt inst) const {
-  auto it = labelOf_.find(&*inst);
-  return it == labelOf_.end() ? nullptr : block(it->second);
+  // Back to the block's label: blocks are contiguous in the list.
+  while (inst->opcode() != SpvOpLabel) {
+    if (inst->opcode() == SpvOpFunction) return nullptr;
+    --inst;
+  }
+  return block(inst->resultId());
 }
 
 uint32_t FunctionBlocks::useCount(uint32_t id) const {

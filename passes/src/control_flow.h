@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <list>
 #include <map>
+#include <set>
 #include <vector>
 
 #include <spirv/unified1/spirv.h>
@@ -33,17 +34,19 @@ class FunctionBlocks {
  public:
   using InstIt = std::list<Instruction>::iterator;
   // `function` is the OpFunction; the blocks are read up to its OpFunctionEnd.
-  FunctionBlocks(std::list<Instruction>& instructions, InstIt function);
+  // Uses are counted for the ids in `counted` only (the pass asks about a
+  // few results; counting every operand of a large function costs more).
+  FunctionBlocks(std::list<Instruction>& instructions, InstIt function,
+                 const std::set<uint32_t>& counted = {});
 
   const Block* block(uint32_t label) const;
-  // The block holding `inst` (an instruction of this function's body).
+  // The block holding `inst`, an instruction of this function's body.
   const Block* blockOf(InstIt inst) const;
-  // How many instructions of the function use `id` as an operand.
+  // How many instructions of the function use `id` (one of `counted`).
   uint32_t useCount(uint32_t id) const;
 
  private:
   std::map<uint32_t, Block> blocks_;
-  std::map<const Instruction*, uint32_t> labelOf_;  // every body instruction -> its block
   std::map<uint32_t, uint32_t> uses_;
 };
 

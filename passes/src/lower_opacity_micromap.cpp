@@ -689,11 +689,18 @@ class Pass {
   };
 
   void planLoopFusions() {
+    std::map<uint32_t, std::set<uint32_t>> proceedResults;  // per function
+    for (const Site& site : sites_)
+      if (site.inst->opcode() == SpvOpRayQueryProceedKHR)
+        proceedResults[site.function->resultId()].insert(site.inst->resultId());
     std::map<uint32_t, std::unique_ptr<spirv::FunctionBlocks>> blocks;  // per function
     for (const Site& site : sites_) {
       if (site.inst->opcode() != SpvOpRayQueryProceedKHR) continue;
-      auto& fb = blocks[site.function->resultId()];
-      if (!fb) fb = std::make_unique<spirv::FunctionBlocks>(m_.functions, site.function);
+      const uint32_t fn = site.function->resultId();
+      auto& fb = blocks[fn];
+      if (!fb)
+        fb = std::make_unique<spirv::FunctionBlocks>(m_.functions, site.function,
+                                                     proceedResults[fn]);
       if (auto plan = planLoopFusion(*fb, site.inst)) fusions_[&*site.inst] = *plan;
     }
   }
