@@ -124,6 +124,8 @@ void main() {
       {"do { ++n; } while (rayQueryProceedEXT(q));", 0},
       {"bool more = rayQueryProceedEXT(q); if (more) n = 1u;", 0},
       {"while (rayQueryProceedEXT(q)) { while (rayQueryProceedEXT(q)) ++n; }", 2},
+      // The condition stores before it proceeds: that must not repeat per skipped candidate.
+      {"while ((result[2] = n, rayQueryProceedEXT(q))) ++n;", 0},
   };
   for (const Shape& shape : shapes) {
     SCOPED_TRACE(shape.loop);

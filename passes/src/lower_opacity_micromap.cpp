@@ -729,6 +729,9 @@ class Pass {
     if (!c || !t || c == header || c->instructionCount != 2 ||
         c->terminator->opcode() != SpvOpBranch || c->terminator->words[1] != header->label)
       return std::nullopt;
+    // H and B run once per candidate the driver finds, not once per
+    // candidate the application gets: they may compute, not act.
+    if (!onlyComputes(*header, proceed) || !onlyComputes(*b, proceed)) return std::nullopt;
     LoopFusion plan;
     plan.branch = b->terminator;
     plan.block = b->label;
@@ -739,6 +742,24 @@ class Pass {
     plan.continuePredecessors = c->predecessors;
     plan.headerLabel = header->labelInst;
     return plan;
+  }
+
+  // Whether a block holds nothing with an effect besides `proceed`: values,
+  // loads, its merge and branch. Anything else (stores, calls, atomics,
+  // barriers, other ray-query operations) would repeat for skipped candidates.
+  static bool onlyComputes(const spirv::Block& block, InstIt proceed) {
+    for (InstIt it = block.labelInst;; ++it) {
+      const uint32_t op = it->opcode();
+      const bool pure = it == proceed || op == SpvOpLabel || op == SpvOpPhi ||
+                        op == SpvOpLoopMerge || op == SpvOpSelectionMerge || op == SpvOpBranch ||
+                        op == SpvOpBranchConditional || op == SpvOpLine || op == SpvOpNoLine ||
+                        op == SpvOpExtInst || op == SpvOpLoad || op == SpvOpAccessChain ||
+                        op == SpvOpInBoundsAccessChain ||
+                        (op >= SpvOpVectorExtractDynamic && op <= SpvOpTranspose) ||
+                        (op >= SpvOpConvertFToU && op <= SpvOpBitCount);
+      if (!pure) return false;
+      if (it == block.terminator) return true;
+    }
   }
 
   void fuseWithLoop(Site& site, uint32_t shadow, const LoopFusion& plan) {
