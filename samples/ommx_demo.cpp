@@ -47,6 +47,7 @@ struct Config {
   uint32_t grid = 1;           // each card an grid x grid mesh of quads (a tessellated leaf)
   bool partition = false;      // EmulatedBlasOptions::partitionOpaqueTriangles for the ommx mode
   bool sampleTexture = false;  // the alpha test samples a texture instead of filtering a buffer
+  uint32_t partitionRun = 16;  // EmulatedBlasOptions::partitionRun
   std::string out = "demo-output";
 };
 
@@ -148,6 +149,7 @@ Status buildMode(vk::Context& ctx, Mode& mode, CardKind kind, const Cards& cards
   if (kind == CardKind::kMicromap) desc.opacityMicromap = bake->binding(micromap);
   EmulatedBlasOptions options;
   options.partitionOpaqueTriangles = c.partition;
+  options.partitionRun = c.partitionRun;
   auto emulated = EmulatedBlas::create(std::span(&desc, 1), 0, options);
   if (!emulated) return emulated.status();
   // The driver's geometry: the cards themselves, or the two partitions of
@@ -156,11 +158,16 @@ Status buildMode(vk::Context& ctx, Mode& mode, CardKind kind, const Cards& cards
   mode.opaqueByMicromap = 0;
   for (const DriverGeometry& dg : emulated->driverGeometries()) {
     vk::GeometryData g;
-    g.triangles.vertices = cards.positions;
-    g.triangles.indices = dg.vertexIndices;  // empty for the plain geometry: not indexed
+    if (dg.kind == DriverGeometry::Kind::kPlain) {
+      g.triangles.vertices = cards.positions;
+    } else {  // a partition's own triangles, unindexed
+      for (uint32_t v : dg.vertexIndices)
+        g.triangles.vertices.insert(g.triangles.vertices.end(), &cards.positions[3 * size_t(v)],
+                                    &cards.positions[3 * size_t(v)] + 3);
+    }
     g.triangles.flags = dg.flags;
     if (dg.kind == DriverGeometry::Kind::kPartition && (dg.flags & VK_GEOMETRY_OPAQUE_BIT_KHR))
-      mode.opaqueByMicromap = dg.appPrimitives.size();
+      mode.opaqueByMicromap += dg.appPrimitives.size();
     geometry.push_back(std::move(g));
   }
   mode.driverTriangles = desc.primitiveCount;
@@ -492,6 +499,8 @@ int main(int argc, char** argv) {
       c.out = next();
     else if (a == "--partition")
       c.partition = true;
+    else if (a == "--partition-run")
+      c.partitionRun = std::max(1u, uint32_t(std::stoul(next())));
     else if (a == "--alpha-texture")
       c.sampleTexture = true;
     else if (a == "--grid")
@@ -499,7 +508,8 @@ int main(int argc, char** argv) {
     else if (a == "--help" || a == "-h") {
       std::puts(
           "Usage: ommx-demo [--width N] [--height N] [--layers N] [--level N] [--repetitions N] "
-          "[--out DIR] [--grid N] [--partition] [--alpha-texture] [--benchmark]");
+          "[--out DIR] [--grid N] [--partition [--partition-run N]] [--alpha-texture] "
+          "[--benchmark]");
       return 0;
     } else {
       return fail("unknown option '" + a + "' (see --help)");

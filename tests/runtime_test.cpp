@@ -252,6 +252,23 @@ TEST(Runtime, PartitionMovesTrianglesOpaqueByTheirMicromap) {
         EXPECT_EQ(d[k].vertexIndices[3 * t + c], vertexIndices[3 * d[k].appPrimitives[t] + c]);
   EXPECT_FALSE(blas->updateOpacityMicromap(0, *g.opacityMicromap).ok());
 
+  // In runs of two triangles: {0 | 1}, {2 | 3}, {4 | 5}, opaque first; every
+  // run keeps the application's order.
+  auto runs = EmulatedBlas::create(std::span(&g, 1), 0,
+                                   {.partitionOpaqueTriangles = true, .partitionRun = 2});
+  ASSERT_TRUE(runs.ok()) << runs.message();
+  const std::vector<std::vector<uint32_t>> expectedRuns = {{1}, {0}, {2}, {3}, {4}, {5}};
+  ASSERT_EQ(runs->driverGeometries().size(), expectedRuns.size());
+  for (size_t k = 0; k < expectedRuns.size(); ++k) {
+    EXPECT_EQ(runs->driverGeometries()[k].appPrimitives, expectedRuns[k]) << k;
+    EXPECT_EQ(bool(runs->driverGeometries()[k].flags & VK_GEOMETRY_OPAQUE_BIT_KHR),
+              k == 0 || k == 2 || k == 4)
+        << k;
+  }
+  EXPECT_FALSE(EmulatedBlas::create(std::span(&g, 1), 0,
+                                    {.partitionOpaqueTriangles = true, .partitionRun = 0})
+                   .ok());
+
   // Tables: partition records keep the application geometry's fields.
   VkAccelerationStructureInstanceKHR inst[2] = {};
   inst[0].flags = kInstanceForceOpaque;

@@ -1,5 +1,6 @@
 #include "ommx/scene_tables.h"
 
+#include <algorithm>
 #include <cstring>
 #include <map>
 #include <string>
@@ -76,6 +77,9 @@ Result<EmulatedBlas> EmulatedBlas::create(std::span<const GeometryDesc> geometri
   EmulatedBlas blas;
   blas.buildFlags_ = buildFlags;
   blas.partition_ = options.partitionOpaqueTriangles;
+  if (options.partitionRun == 0)
+    return Status::error("EmulatedBlasOptions::partitionRun must be at least 1");
+  blas.partitionRun_ = options.partitionRun;
   for (uint32_t i = 0; i < geometries.size(); ++i) {
     const GeometryDesc& d = geometries[i];
     Geometry g{d.type, d.primitiveCount, d.flags};
@@ -113,16 +117,20 @@ Status EmulatedBlas::makeDriverGeometries(std::span<const GeometryDesc> descs) {
     DriverGeometry plain;
     plain.appGeometry = gi;
     plain.flags = driverGeometryFlags(gi);
-    std::vector<uint32_t> opaque, rest;
+    std::vector<bool> isOpaque;
+    bool anyOpaque = false, allOpaque = true;
     if (partition_ && g.hasMicromap)
-      for (uint32_t p = 0; p < g.primitiveCount; ++p)
-        (isOpaqueByMicromap(g, p) ? opaque : rest).push_back(p);
-    if (opaque.empty()) {
+      for (uint32_t p = 0; p < g.primitiveCount; ++p) {
+        isOpaque.push_back(isOpaqueByMicromap(g, p));
+        anyOpaque |= isOpaque.back();
+        allOpaque &= isOpaque.back();
+      }
+    if (!anyOpaque) {
       driver_.push_back(std::move(plain));
       continue;
     }
     opaqueByMicromap_ = true;
-    if (rest.empty()) {  // every triangle: the whole geometry is built opaque
+    if (allOpaque) {  // every triangle: the whole geometry is built opaque
       plain.flags |= VK_GEOMETRY_OPAQUE_BIT_KHR;
       driver_.push_back(std::move(plain));
       continue;
@@ -134,17 +142,24 @@ Status EmulatedBlas::makeDriverGeometries(std::span<const GeometryDesc> descs) {
                            " triangles (partitionOpaqueTriangles needs three per triangle, or "
                            "none for a geometry that is not indexed)");
     partitioned_ = true;
-    for (const std::vector<uint32_t>* part : {&opaque, &rest}) {
-      DriverGeometry d;
-      d.kind = DriverGeometry::Kind::kPartition;
-      d.appGeometry = gi;
-      d.flags = part == &opaque ? g.flags | VK_GEOMETRY_OPAQUE_BIT_KHR
-                                : g.flags & ~VkGeometryFlagsKHR(VK_GEOMETRY_OPAQUE_BIT_KHR);
-      d.appPrimitives = *part;
-      for (uint32_t p : *part)
-        for (uint32_t k = 0; k < 3; ++k)
-          d.vertexIndices.push_back(vi.empty() ? 3 * p + k : vi[size_t(p) * 3 + k]);
-      driver_.push_back(std::move(d));
+    // Run by run of the application's order: builders that split the
+    // primitive list where it stands (lavapipe's) keep neighbours together.
+    for (uint32_t start = 0; start < g.primitiveCount; start += partitionRun_) {
+      const uint32_t end = std::min(g.primitiveCount, start + partitionRun_);
+      for (const bool opaquePart : {true, false}) {
+        DriverGeometry d;
+        d.kind = DriverGeometry::Kind::kPartition;
+        d.appGeometry = gi;
+        d.flags = opaquePart ? g.flags | VK_GEOMETRY_OPAQUE_BIT_KHR
+                             : g.flags & ~VkGeometryFlagsKHR(VK_GEOMETRY_OPAQUE_BIT_KHR);
+        for (uint32_t p = start; p < end; ++p) {
+          if (isOpaque[p] != opaquePart) continue;
+          d.appPrimitives.push_back(p);
+          for (uint32_t k = 0; k < 3; ++k)
+            d.vertexIndices.push_back(vi.empty() ? 3 * p + k : vi[size_t(p) * 3 + k]);
+        }
+        if (!d.appPrimitives.empty()) driver_.push_back(std::move(d));
+      }
     }
   }
   return {};
@@ -214,6 +229,7 @@ Result<SceneTables> SceneTables::build(
   // once per distinct micromap; index data per geometry.
   std::map<const EmulatedBlas*, uint32_t> blasRecords;
   std::map<const Micromap*, uint32_t> micromapRecords;
+  std::map<const EmulatedBlas::Geometry*, uint32_t> indexData;  // byte offsets
   struct Pending {
     uint32_t record;
     const EmulatedBlas::Geometry* geometry;
@@ -249,10 +265,17 @@ Result<SceneTables> SceneTables::build(
     w[p.record + OMMX_GEOMETRY_FLAGS] = flags;
     w[p.record + OMMX_GEOMETRY_BASE_TRIANGLE] = g.baseTriangle;
     if (!g.indices.empty()) {
-      w[p.record + OMMX_GEOMETRY_INDEX_DATA] = uint32_t(w.size() * 4);
-      const size_t start = w.size();
-      w.resize(start + (g.indices.size() + 3) / 4, 0);
-      std::memcpy(w.data() + start, g.indices.data(), g.indices.size());
+      // Once per application geometry: its partitions share the copy.
+      auto [it, added] = indexData.emplace(&g, 0u);
+      if (added) {
+        const uint64_t byteOffset = uint64_t(w.size()) * 4;
+        if (byteOffset > UINT32_MAX) return Status::error("SceneTables: the table exceeds 4 GiB");
+        it->second = uint32_t(byteOffset);
+        const size_t start = w.size();
+        w.resize(start + (g.indices.size() + 3) / 4, 0);
+        std::memcpy(w.data() + start, g.indices.data(), g.indices.size());
+      }
+      w[p.record + OMMX_GEOMETRY_INDEX_DATA] = it->second;
     }
     if (g.micromap) {
       auto [it, added] = micromapRecords.emplace(g.micromap, 0u);

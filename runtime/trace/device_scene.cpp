@@ -71,8 +71,14 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
     std::vector<GeometryData> perDriver;
     for (const DriverGeometry& dg : d.emulated_.back().driverGeometries()) {
       GeometryData data;
-      data = driver[dg.appGeometry];
-      if (dg.kind == DriverGeometry::Kind::kPartition) data.triangles.indices = dg.vertexIndices;
+      if (dg.kind == DriverGeometry::Kind::kPlain) {
+        data = driver[dg.appGeometry];
+      } else {  // a partition's own triangles, unindexed
+        const std::vector<float>& from = driver[dg.appGeometry].triangles.vertices;
+        for (uint32_t v : dg.vertexIndices)
+          data.triangles.vertices.insert(data.triangles.vertices.end(), &from[3 * size_t(v)],
+                                         &from[3 * size_t(v)] + 3);
+      }
       (data.type == GeometryData::Type::kAabbs ? data.aabbs.flags : data.triangles.flags) =
           dg.flags;
       perDriver.push_back(std::move(data));

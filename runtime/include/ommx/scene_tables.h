@@ -53,6 +53,12 @@ struct EmulatedBlasOptions {
   // Rays for which micromaps do not apply (KHR, OpacityMicromapIdKHR false)
   // then ask the driver for every candidate, which is exact but slower.
   bool partitionOpaqueTriangles = false;
+  // The partition goes through the geometry in runs of this many triangles,
+  // each run becoming an opaque and a non-opaque driver geometry (either
+  // left out when empty). Acceleration-structure builders that split the
+  // primitive list in the order given, as lavapipe's does, would otherwise
+  // see two geometries that each span the whole mesh.
+  uint32_t partitionRun = 16;
 };
 
 // One geometry of the BLAS the driver builds.
@@ -115,6 +121,7 @@ class EmulatedBlas {
   std::vector<Geometry> geometries_;
   std::vector<DriverGeometry> driver_;
   bool partition_ = false;  // EmulatedBlasOptions::partitionOpaqueTriangles
+  uint32_t partitionRun_ = 16;
   bool partitioned_ = false, opaqueByMicromap_ = false;
   VkBuildAccelerationStructureFlagsKHR buildFlags_ = 0;
 };
