@@ -53,7 +53,8 @@ uint ommxCandidateOutcome(rayQueryEXT q, uint rayFlags, bool micromapsEnabled, u
 // ---- The application's view of partitioned geometry -------------------------
 // The pass replaces rayQueryGetIntersection{GeometryIndex,PrimitiveIndex}EXT
 // (q, committed) by these. Barycentrics need no mapping: partitions move
-// whole triangles. Hits of instances without partitions cost one table read.
+// whole triangles. Hits of instances without partitions cost the instance
+// record's flags word.
 
 // The geometry record of a hit on partitioned geometry, or ~0u.
 uint ommxRemapRecord(uint instance, uint geometryIndex) {
