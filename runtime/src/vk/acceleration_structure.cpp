@@ -1,5 +1,7 @@
 #include "ommx/vk/acceleration_structure.h"
 
+#include <cstring>
+
 namespace ommx::vk {
 
 // Declared as a friend in the header: the one place that creates and builds.
@@ -92,7 +94,41 @@ Result<AccelerationStructure> buildAccelerationStructure(
 Result<AccelerationStructure> buildBottomLevel(Context& ctx,
                                                std::span<const GeometryData> geometries,
                                                VkBuildAccelerationStructureFlagsKHR flags) {
-  std::vector<Buffer> inputs;  // kept alive until the build has finished
+  // Every geometry's vertices, indices or boxes go into one buffer (one
+  // allocation however many geometries: drivers may allow as few as 4096).
+  struct Placed {
+    size_t vertices = 0, indices = 0, boxes = 0;  // byte offsets
+  };
+  std::vector<Placed> placed(geometries.size());
+  size_t total = 0;
+  auto reserve = [&](size_t bytes) {
+    const size_t at = total;
+    total += (bytes + 15) / 16 * 16;
+    return at;
+  };
+  for (size_t g = 0; g < geometries.size(); ++g) {
+    const GeometryData& geo = geometries[g];
+    if (geo.type == GeometryData::Type::kTriangles) {
+      const TriangleGeometryData& t = geo.triangles;
+      if (t.vertices.size() % 3)
+        return Status::error("geometry " + std::to_string(g) + ": vertex array is not xyz triples");
+      const size_t vertexCount = t.vertices.size() / 3;
+      for (size_t i = 0; i < t.indices.size(); ++i)
+        if (t.indices[i] >= vertexCount)
+          return Status::error("geometry " + std::to_string(g) + ": index " + std::to_string(i) +
+                               " = " + std::to_string(t.indices[i]) + " is past the " +
+                               std::to_string(vertexCount) + " vertices");
+      placed[g].vertices = reserve(t.vertices.size() * 4);
+      placed[g].indices = reserve(t.indices.size() * 4);
+    } else {
+      placed[g].boxes = reserve(geo.aabbs.aabbs.size() * sizeof(VkAabbPositionsKHR));
+    }
+  }
+  Result<Buffer> input = ctx.createBuffer(total, kInputUsage);
+  if (!input) return input.status();
+  uint8_t* bytes = input->as<uint8_t>();
+  const VkDeviceAddress base = input->address();
+
   std::vector<VkAccelerationStructureGeometryKHR> vkGeometries;
   std::vector<uint32_t> counts;
   for (size_t g = 0; g < geometries.size(); ++g) {
@@ -100,47 +136,32 @@ Result<AccelerationStructure> buildBottomLevel(Context& ctx,
     VkAccelerationStructureGeometryKHR vg{VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_KHR};
     if (geo.type == GeometryData::Type::kTriangles) {
       const TriangleGeometryData& t = geo.triangles;
-      if (t.vertices.size() % 3)
-        return Status::error("geometry " + std::to_string(g) + ": vertex array is not xyz triples");
       const uint32_t vertexCount = uint32_t(t.vertices.size() / 3);
-      const uint32_t triangleCount =
-          t.indices.empty() ? vertexCount / 3 : uint32_t(t.indices.size() / 3);
-      for (size_t i = 0; i < t.indices.size(); ++i)
-        if (t.indices[i] >= vertexCount)
-          return Status::error("geometry " + std::to_string(g) + ": index " + std::to_string(i) +
-                               " = " + std::to_string(t.indices[i]) + " is past the " +
-                               std::to_string(vertexCount) + " vertices");
-      Result<Buffer> vb = ctx.createBuffer(t.vertices.data(), t.vertices.size() * 4, kInputUsage);
-      if (!vb) return vb.status();
+      std::memcpy(bytes + placed[g].vertices, t.vertices.data(), t.vertices.size() * 4);
       vg.geometryType = VK_GEOMETRY_TYPE_TRIANGLES_KHR;
       auto& tri = vg.geometry.triangles;
       tri.sType = VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_TRIANGLES_DATA_KHR;
       tri.vertexFormat = VK_FORMAT_R32G32B32_SFLOAT;
-      tri.vertexData.deviceAddress = vb->address();
+      tri.vertexData.deviceAddress = base + placed[g].vertices;
       tri.vertexStride = 12;
       tri.maxVertex = vertexCount ? vertexCount - 1 : 0;
       tri.indexType = VK_INDEX_TYPE_NONE_KHR;
-      inputs.push_back(std::move(*vb));
       if (!t.indices.empty()) {
-        Result<Buffer> ib = ctx.createBuffer(t.indices.data(), t.indices.size() * 4, kInputUsage);
-        if (!ib) return ib.status();
+        std::memcpy(bytes + placed[g].indices, t.indices.data(), t.indices.size() * 4);
         tri.indexType = VK_INDEX_TYPE_UINT32;
-        tri.indexData.deviceAddress = ib->address();
-        inputs.push_back(std::move(*ib));
+        tri.indexData.deviceAddress = base + placed[g].indices;
       }
       vg.flags = t.flags;
-      counts.push_back(triangleCount);
+      counts.push_back(t.indices.empty() ? vertexCount / 3 : uint32_t(t.indices.size() / 3));
     } else {
       const AabbGeometryData& a = geo.aabbs;
-      Result<Buffer> ab = ctx.createBuffer(
-          a.aabbs.data(), a.aabbs.size() * sizeof(VkAabbPositionsKHR), kInputUsage);
-      if (!ab) return ab.status();
+      std::memcpy(bytes + placed[g].boxes, a.aabbs.data(),
+                  a.aabbs.size() * sizeof(VkAabbPositionsKHR));
       vg.geometryType = VK_GEOMETRY_TYPE_AABBS_KHR;
       vg.geometry.aabbs.sType = VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_AABBS_DATA_KHR;
-      vg.geometry.aabbs.data.deviceAddress = ab->address();
+      vg.geometry.aabbs.data.deviceAddress = base + placed[g].boxes;
       vg.geometry.aabbs.stride = sizeof(VkAabbPositionsKHR);
       vg.flags = a.flags;
-      inputs.push_back(std::move(*ab));
       counts.push_back(uint32_t(a.aabbs.size()));
     }
     vkGeometries.push_back(vg);

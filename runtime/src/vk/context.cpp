@@ -73,6 +73,7 @@ std::string resultName(VkResult r) {
 Buffer& Buffer::operator=(Buffer&& o) noexcept {
   if (this != &o) {
     reset();
+    allocations_ = std::move(o.allocations_);
     device_ = std::exchange(o.device_, VK_NULL_HANDLE);
     buffer_ = std::exchange(o.buffer_, VK_NULL_HANDLE);
     memory_ = std::exchange(o.memory_, VK_NULL_HANDLE);
@@ -86,7 +87,11 @@ Buffer& Buffer::operator=(Buffer&& o) noexcept {
 void Buffer::reset() {
   if (device_ == VK_NULL_HANDLE) return;
   if (buffer_) vkDestroyBuffer(device_, buffer_, nullptr);
-  if (memory_) vkFreeMemory(device_, memory_, nullptr);
+  if (memory_) {
+    vkFreeMemory(device_, memory_, nullptr);
+    if (allocations_) --*allocations_;
+  }
+  allocations_.reset();
   device_ = VK_NULL_HANDLE;
   buffer_ = VK_NULL_HANDLE;
   memory_ = VK_NULL_HANDLE;
@@ -188,6 +193,9 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
   vkGetPhysicalDeviceProperties2(ctx->physicalDevice_, &props2);
   ctx->scratchAlignment_ = std::max(asProps.minAccelerationStructureScratchOffsetAlignment, 1u);
   vkGetPhysicalDeviceMemoryProperties(ctx->physicalDevice_, &ctx->memoryProperties_);
+  VkPhysicalDeviceProperties limits;
+  vkGetPhysicalDeviceProperties(ctx->physicalDevice_, &limits);
+  ctx->maxAllocations_ = limits.limits.maxMemoryAllocationCount;
 
   uint32_t qn = 0;
   vkGetPhysicalDeviceQueueFamilyProperties(ctx->physicalDevice_, &qn, nullptr);
@@ -279,6 +287,10 @@ Result<Buffer> Context::createBuffer(VkDeviceSize size, VkBufferUsageFlags usage
       break;
     }
   if (type == UINT32_MAX) return Status::error("no host-visible coherent memory type");
+  // Past the device's allocation limit drivers may fail in any way.
+  if (*allocations_ >= maxAllocations_)
+    return Status::error("createBuffer: the device allows " + std::to_string(maxAllocations_) +
+                         " memory allocations and all are in use (one per buffer here)");
   VkMemoryAllocateFlagsInfo flags{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_FLAGS_INFO};
   flags.flags = VK_MEMORY_ALLOCATE_DEVICE_ADDRESS_BIT;
   VkMemoryAllocateInfo mai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO, &flags};
@@ -286,6 +298,8 @@ Result<Buffer> Context::createBuffer(VkDeviceSize size, VkBufferUsageFlags usage
   mai.memoryTypeIndex = type;
   if (VkResult r = vkAllocateMemory(device_, &mai, nullptr, &b.memory_); r != VK_SUCCESS)
     return vkError("vkAllocateMemory", r);
+  ++*allocations_;
+  b.allocations_ = allocations_;
   vkBindBufferMemory(device_, b.buffer_, b.memory_, 0);
   if (VkResult r = vkMapMemory(device_, b.memory_, 0, VK_WHOLE_SIZE, 0, &b.mapped_);
       r != VK_SUCCESS)

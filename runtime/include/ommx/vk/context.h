@@ -6,6 +6,7 @@
 
 #include <vulkan/vulkan.h>
 
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -51,6 +52,7 @@ class Buffer {
 
  private:
   friend class Context;
+  std::shared_ptr<std::atomic<uint32_t>> allocations_;  // the context's live count
   VkDevice device_ = VK_NULL_HANDLE;
   VkBuffer buffer_ = VK_NULL_HANDLE;
   VkDeviceMemory memory_ = VK_NULL_HANDLE;
@@ -112,6 +114,9 @@ class Context {
   bool validation_ = false;
   uint32_t scratchAlignment_ = 256;
   VkPhysicalDeviceMemoryProperties memoryProperties_{};
+  std::shared_ptr<std::atomic<uint32_t>> allocations_ =
+      std::make_shared<std::atomic<uint32_t>>(0);  // live buffer allocations
+  uint32_t maxAllocations_ = 4096;                 // maxMemoryAllocationCount
   mutable std::mutex messagesMutex_;
   std::vector<std::string> messages_;
   std::mutex submitMutex_;
