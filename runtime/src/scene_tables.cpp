@@ -144,15 +144,15 @@ Status EmulatedBlas::makeDriverGeometries(std::span<const GeometryDesc> descs) {
     partitioned_ = true;
     // Run by run of the application's order: builders that split the
     // primitive list where it stands (lavapipe's) keep neighbours together.
-    for (uint32_t start = 0; start < g.primitiveCount; start += partitionRun_) {
-      const uint32_t end = std::min(g.primitiveCount, start + partitionRun_);
+    for (uint64_t start = 0; start < g.primitiveCount; start += partitionRun_) {
+      const uint64_t end = std::min<uint64_t>(g.primitiveCount, start + partitionRun_);
       for (const bool opaquePart : {true, false}) {
         DriverGeometry d;
         d.kind = DriverGeometry::Kind::kPartition;
         d.appGeometry = gi;
         d.flags = opaquePart ? g.flags | VK_GEOMETRY_OPAQUE_BIT_KHR
                              : g.flags & ~VkGeometryFlagsKHR(VK_GEOMETRY_OPAQUE_BIT_KHR);
-        for (uint32_t p = start; p < end; ++p) {
+        for (uint32_t p = uint32_t(start); p < end; ++p) {
           if (isOpaque[p] != opaquePart) continue;
           d.appPrimitives.push_back(p);
           for (uint32_t k = 0; k < 3; ++k)
