@@ -530,15 +530,8 @@ class Pass {
     if (!enabledConstant || enabledConstant->opcode() != SpvOpConstantTrue) {
       // Micromaps may not apply here: the tables decide whether the driver
       // must return every candidate (partitioned geometry).
-      FunctionScratch& scratch = scratchFor(site.function);
-      const uint32_t loaded = m_.takeId(), driverFlags = m_.takeId();
-      insertBefore(site, InstructionBuilder(SpvOpLoad)
-                             .type(builder_.typeUint())
-                             .result(loaded)
-                             .id(shadow)
-                             .build());
-      insertBefore(site, InstructionBuilder(SpvOpStore).id(scratch.flags).id(loaded).build());
-      insertBefore(site, InstructionBuilder(SpvOpStore).id(scratch.enabled).id(enabled).build());
+      const FunctionScratch& scratch = stageHelperArguments(site, shadow, enabled);
+      const uint32_t driverFlags = m_.takeId();
       insertBefore(site, InstructionBuilder(SpvOpFunctionCall)
                              .type(builder_.typeUint())
                              .result(driverFlags)
@@ -636,28 +629,33 @@ class Pass {
   }
 
   // A call of `helper` for the ray query of the site's instruction, the
-  // arguments prepared before the site. glslang passes the helpers' value
-  // parameters by pointer to Function variables, so the flags (and the
-  // enable bit) go through two per function.
+  // arguments prepared before the site.
   Instruction helperCall(const Site& site, uint32_t shadow, uint32_t helper, uint32_t resultType,
                          uint32_t result, bool passEnabled) {
-    FunctionScratch& scratch = scratchFor(site.function);
-    const uint32_t flags = m_.takeId();
-    insertBefore(
-        site,
-        InstructionBuilder(SpvOpLoad).type(builder_.typeUint()).result(flags).id(shadow).build());
-    insertBefore(site, InstructionBuilder(SpvOpStore).id(scratch.flags).id(flags).build());
+    const FunctionScratch& scratch =
+        stageHelperArguments(site, shadow, passEnabled ? enabledValue(site) : 0);
     const RayQueryPath& path = pathOf_.at(rayQueryOf(*site.inst));
     InstructionBuilder call(SpvOpFunctionCall);
     call.type(resultType).result(result).id(helper).id(path.root);
     for (uint32_t index : path.indices) call.id(index);
     call.id(scratch.flags);
-    if (passEnabled) {
-      insertBefore(
-          site, InstructionBuilder(SpvOpStore).id(scratch.enabled).id(enabledValue(site)).build());
-      call.id(scratch.enabled);
-    }
+    if (passEnabled) call.id(scratch.enabled);
     return call.build();
+  }
+
+  // glslang passes the helpers' value parameters by pointer to Function
+  // variables: before the site, the shadow's flags (and `enabled`, unless
+  // 0) go into the function's two.
+  const FunctionScratch& stageHelperArguments(const Site& site, uint32_t shadow, uint32_t enabled) {
+    const FunctionScratch& scratch = scratchFor(site.function);
+    const uint32_t flags = m_.takeId();
+    insertBefore(
+        site,
+        InstructionBuilder(SpvOpLoad).type(builder_.typeUint()).result(flags).id(shadow).build());
+    insertBefore(site, InstructionBuilder(SpvOpStore).id(scratch.flags).id(flags).build());
+    if (enabled)
+      insertBefore(site, InstructionBuilder(SpvOpStore).id(scratch.enabled).id(enabled).build());
+    return scratch;
   }
 
   // ---- 6a. Proceed as the loop condition ----------------------------------
