@@ -40,7 +40,7 @@ uint ommxCandidateOutcome(rayQueryEXT q, uint rayFlags, bool micromapsEnabled, u
     uint geometryFlags = ommxWords[geometry + OMMX_GEOMETRY_FLAGS];
     opaque = (geometryFlags & OMMX_GEOMETRY_OPAQUE) != 0u;
     uint primitive = uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false));
-    if ((geometryFlags & OMMX_GEOMETRY_IS_PARTITION) != 0u) primitive = ommxAppPrimitive(geometry, primitive);
+    primitive = ommxAppPrimitive(geometry, geometryFlags, primitive);
     if (triangle && micromapsEnabled)
       ommxTriangleOpacity(geometry, primitive, rayQueryGetIntersectionBarycentricsEXT(q, false), attached,
                           state, opaque);
@@ -70,9 +70,8 @@ int ommxAppGeometryIndex(uint instance, int geometryIndex) {
 
 int ommxAppPrimitiveIndex(uint instance, int geometryIndex, int primitive) {
   uint record = ommxRemapRecord(instance, uint(geometryIndex));
-  if (record == ~0u || (ommxWords[record + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_IS_PARTITION) == 0u)
-    return primitive;
-  return int(ommxAppPrimitive(record, uint(primitive)));
+  if (record == ~0u) return primitive;
+  return int(ommxAppPrimitive(record, ommxWords[record + OMMX_GEOMETRY_FLAGS], uint(primitive)));
 }
 
 int ommxCandidateGeometryIndex(rayQueryEXT q) {
@@ -150,8 +149,7 @@ bool ommxCandidateMicromapState(rayQueryEXT q, out uint state) {
   uint geometry = ommxGeometryRecord(instance, uint(rayQueryGetIntersectionGeometryIndexEXT(q, false)));
   if (geometry == ~0u) return false;
   uint primitive = uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false));
-  if ((ommxWords[geometry + OMMX_GEOMETRY_FLAGS] & OMMX_GEOMETRY_IS_PARTITION) != 0u)
-    primitive = ommxAppPrimitive(geometry, primitive);
+  primitive = ommxAppPrimitive(geometry, ommxWords[geometry + OMMX_GEOMETRY_FLAGS], primitive);
   bool attached, geometryOpaque;
   ommxTriangleOpacity(geometry, primitive, rayQueryGetIntersectionBarycentricsEXT(q, false), attached,
                       state, geometryOpaque);

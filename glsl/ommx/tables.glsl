@@ -87,10 +87,13 @@ void ommxTriangleOpacity(uint geometry, uint primitive, vec2 bary, out bool micr
 
 // ---- Partitioned geometry ---------------------------------------------------
 
-// The application primitive of driver primitive `primitive` of a partition
-// geometry record, or ~0u past the end of its map (tables built for another
-// BLAS), which then reads as a triangle without a micromap.
-uint ommxAppPrimitive(uint geometry, uint primitive) {
+// The application primitive of driver primitive `primitive` of geometry
+// record `geometry` (whose flags word the caller has read): itself unless
+// the record is a partition, else from its map, or ~0u past the end of the
+// map (tables built for another BLAS), which reads as a triangle without a
+// micromap.
+uint ommxAppPrimitive(uint geometry, uint geometryFlags, uint primitive) {
+  if ((geometryFlags & OMMX_GEOMETRY_IS_PARTITION) == 0u) return primitive;
   uint map = ommxWords[geometry + OMMX_GEOMETRY_PRIMITIVE_MAP];
   return primitive < ommxWords[map] ? ommxWords[map + 1u + primitive] : ~0u;
 }
