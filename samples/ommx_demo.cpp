@@ -160,10 +160,10 @@ Status buildMode(vk::Context& ctx, Mode& mode, CardKind kind, const Cards& cards
     vk::GeometryData g;
     if (dg.kind == DriverGeometry::Kind::kPlain) {
       g.triangles.vertices = cards.positions;
-    } else {  // a partition's own triangles, unindexed
-      for (uint32_t v : dg.vertexIndices)
-        g.triangles.vertices.insert(g.triangles.vertices.end(), &cards.positions[3 * size_t(v)],
-                                    &cards.positions[3 * size_t(v)] + 3);
+    } else {
+      auto vertices = dg.gatherVertices(cards.positions);
+      if (!vertices) return vertices.status();
+      g.triangles.vertices = std::move(*vertices);
     }
     g.triangles.flags = dg.flags;
     if (dg.kind == DriverGeometry::Kind::kPartition && (dg.flags & VK_GEOMETRY_OPAQUE_BIT_KHR))

@@ -251,6 +251,16 @@ TEST(Runtime, PartitionMovesTrianglesOpaqueByTheirMicromap) {
       for (uint32_t c = 0; c < 3; ++c)
         EXPECT_EQ(d[k].vertexIndices[3 * t + c], vertexIndices[3 * d[k].appPrimitives[t] + c]);
   EXPECT_FALSE(blas->updateOpacityMicromap(0, *g.opacityMicromap).ok());
+  std::vector<float> positions(3 * 300);
+  for (size_t i = 0; i < positions.size(); ++i) positions[i] = float(i);
+  auto gathered = d[0].gatherVertices(positions);
+  ASSERT_TRUE(gathered.ok()) << gathered.message();
+  ASSERT_EQ(gathered->size(), d[0].vertexIndices.size() * 3);
+  for (size_t k = 0; k < d[0].vertexIndices.size(); ++k)
+    for (int c = 0; c < 3; ++c)
+      EXPECT_EQ((*gathered)[3 * k + c], positions[3 * d[0].vertexIndices[k] + c]);
+  EXPECT_NE(d[0].gatherVertices(std::span(positions).first(30)).message().find("is past the 10"),
+            std::string::npos);
 
   // In runs of two triangles: {0 | 1}, {2 | 3}, {4 | 5}, opaque first; every
   // run keeps the application's order.

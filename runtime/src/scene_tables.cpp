@@ -165,6 +165,19 @@ Status EmulatedBlas::makeDriverGeometries(std::span<const GeometryDesc> descs) {
   return {};
 }
 
+Result<std::vector<float>> DriverGeometry::gatherVertices(std::span<const float> positions) const {
+  std::vector<float> out;
+  out.reserve(vertexIndices.size() * 3);
+  for (uint32_t v : vertexIndices) {
+    if (3 * size_t(v) + 3 > positions.size())
+      return Status::error("partition of geometries[" + std::to_string(appGeometry) + "]: vertex " +
+                           std::to_string(v) + " is past the " +
+                           std::to_string(positions.size() / 3) + " positions");
+    out.insert(out.end(), positions.begin() + 3 * size_t(v), positions.begin() + 3 * size_t(v) + 3);
+  }
+  return out;
+}
+
 bool EmulatedBlas::hasMicromaps() const {
   for (const Geometry& g : geometries_)
     if (g.hasMicromap) return true;

@@ -73,11 +73,11 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
       GeometryData data;
       if (dg.kind == DriverGeometry::Kind::kPlain) {
         data = driver[dg.appGeometry];
-      } else {  // a partition's own triangles, unindexed
-        const std::vector<float>& from = driver[dg.appGeometry].triangles.vertices;
-        for (uint32_t v : dg.vertexIndices)
-          data.triangles.vertices.insert(data.triangles.vertices.end(), &from[3 * size_t(v)],
-                                         &from[3 * size_t(v)] + 3);
+      } else {
+        auto vertices = dg.gatherVertices(driver[dg.appGeometry].triangles.vertices);
+        if (!vertices)
+          return Status::error("blases[" + std::to_string(b) + "]: " + vertices.message());
+        data.triangles.vertices = std::move(*vertices);
       }
       (data.type == GeometryData::Type::kAabbs ? data.aabbs.flags : data.triangles.flags) =
           dg.flags;

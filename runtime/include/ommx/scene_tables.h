@@ -72,6 +72,10 @@ struct DriverGeometry {
   // (three per triangle) to build it from.
   std::vector<uint32_t> appPrimitives;
   std::vector<uint32_t> vertexIndices;
+
+  // A partition's triangles unindexed: their vertices gathered from the
+  // application's `positions` (xyz floats), three per triangle.
+  Result<std::vector<float>> gatherVertices(std::span<const float> positions) const;
 };
 
 class EmulatedBlas {
