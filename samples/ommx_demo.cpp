@@ -134,7 +134,6 @@ struct Mode {
   std::vector<double> times;
   std::vector<uint32_t> pixels;
   uint64_t rays = 0, candidates = 0, fetches = 0;
-  size_t driverTriangles = 0;   // card triangles
   size_t opaqueByMicromap = 0;  // card triangles in the opaque partition
   EmulatedBlas environmentEmulated;
 };
@@ -170,7 +169,6 @@ Status buildMode(vk::Context& ctx, Mode& mode, CardKind kind, const Cards& cards
       mode.opaqueByMicromap += dg.appPrimitives.size();
     geometry.push_back(std::move(g));
   }
-  mode.driverTriangles = desc.primitiveCount;
   auto blas = vk::buildBottomLevel(ctx, geometry);
   if (!blas) return blas.status();
   mode.cardsBlas = std::move(*blas);
