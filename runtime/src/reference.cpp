@@ -218,6 +218,11 @@ std::string checkRay(const Scene& scene, uint32_t index, const RayTrace& device)
       if (same(c, type, i, g, p)) return &c;
     return nullptr;
   };
+  auto wasReturned = [&](uint32_t type, uint32_t i, uint32_t g, uint32_t p) {
+    for (const TraceCandidate& dc : device.candidates)
+      if (dc.type == type && dc.instance == i && dc.geometry == g && dc.primitive == p) return true;
+    return false;
+  };
   const bool terminate = ray.flags & kRayTerminateOnFirstHit;
   const float tTol = float(kTTolerance * std::max(1.0, std::fabs(double(ray.tMax)))) * 4;
 
@@ -234,10 +239,7 @@ std::string checkRay(const Scene& scene, uint32_t index, const RayTrace& device)
     // A non-opaque candidate (and any AABB) is committed only after the
     // shader saw it: committing one that was never returned means traversal
     // took it for opaque.
-    bool returned = false;
-    for (const TraceCandidate& dc : device.candidates)
-      returned |= dc.type == got.type && dc.instance == got.instance &&
-                  dc.geometry == got.geometry && dc.primitive == got.primitive;
+    const bool returned = wasReturned(got.type, got.instance, got.geometry, got.primitive);
     const bool mustHaveBeenReturned =
         c && !c->ambiguous && (c->type == 2 || c->outcome == CandidateOutcome::kNonOpaque);
     if (!acceptable)
@@ -287,10 +289,7 @@ std::string checkRay(const Scene& scene, uint32_t index, const RayTrace& device)
           !c.ambiguous && (c.type == 2 ? c.outcome != CandidateOutcome::kCulled
                                        : c.outcome == CandidateOutcome::kNonOpaque);
       if (!mustReturn || c.t >= double(limit) - tTol) continue;
-      bool returned = false;
-      for (const TraceCandidate& dc : device.candidates)
-        returned |= dc.type == c.type && dc.instance == c.instance && dc.geometry == c.geometry &&
-                    dc.primitive == c.primitive;
+      const bool returned = wasReturned(c.type, c.instance, c.geometry, c.primitive);
       if (!returned) problems << "  did not return " << describe(scene, c) << "\n";
     }
   }
