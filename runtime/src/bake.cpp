@@ -174,6 +174,12 @@ struct Sampler {
   }
 };
 
+// Cells the exact evaluation of one micro-triangle may visit.
+constexpr int64_t kMaxExactCells = int64_t(1) << 16;
+// Texel-grid coordinates stay this far inside int, so tap ranges and their
+// lengths never overflow.
+constexpr double kMaxGridCoordinate = double(1 << 29);
+
 // The shared, read-only description of one bake: the sampler and the
 // min/max pyramid of its image.
 struct Context : Sampler {
@@ -216,6 +222,13 @@ struct Context : Sampler {
     }
     int x0, x1, y0, y1;
     tapRange(r, x0, x1, y0, y1);
+    // A micro-triangle over very many texels (huge UVs, or a low level over a
+    // large texture) would take unbounded time here; the coarse bounds did
+    // not decide it, so it stays undecided, which is always conservative.
+    if ((int64_t(x1) - x0 + 1) * (int64_t(y1) - y0 + 1) > kMaxExactCells) {
+      lo = -INFINITY, hi = INFINITY;
+      return;
+    }
     if (!bilinear) {
       // Nearest: every texel square the region touches.
       for (int y = y0; y <= y1; ++y)
@@ -507,9 +520,15 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
     if (vertex(i) >= vertexCount)
       return Status::error("bake: index " + std::to_string(i) + " = " + std::to_string(vertex(i)) +
                            " is past the " + std::to_string(vertexCount) + " vertices");
-  for (size_t i = 0; i < mesh.uvs.size(); ++i)
+  for (size_t i = 0; i < mesh.uvs.size(); ++i) {
     if (!std::isfinite(mesh.uvs[i]))
       return Status::error("bake: UV of vertex " + std::to_string(i / 2) + " is not finite");
+    const double texels = std::fabs(double(mesh.uvs[i])) * (i % 2 ? image.height : image.width);
+    if (texels >= kMaxGridCoordinate)
+      return Status::error("bake: UV of vertex " + std::to_string(i / 2) + " (" +
+                           (i % 2 ? "v" : "u") + " = " + std::to_string(mesh.uvs[i]) +
+                           ") lies more than 2^29 texels from the origin");
+  }
 
   const Context ctx(image, test);
   auto uvOf = [&](uint32_t t, Point out[3]) {
@@ -540,6 +559,25 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
           seen.emplace(std::string(reinterpret_cast<const char*>(key), sizeof key), t);
       if (!added) representative[t] = it->second, ++stats.uvDuplicates;
     }
+  }
+  // Working memory, refused up front: the classification keeps one byte per
+  // micro-triangle of every triangle it bakes.
+  {
+    uint64_t unique = 0, bytes = 0;
+    uint32_t deepest = 0;
+    for (uint32_t t = 0; t < triangleCount; ++t)
+      if (representative[t] == t) {
+        ++unique;
+        bytes += microTriangleCount(levels[t]) + sizeof(TriangleBake) + 4 * (levels[t] + 1);
+        deepest = std::max(deepest, levels[t]);
+      }
+    if (options.maxWorkingBytes && bytes > options.maxWorkingBytes)
+      return Status::error("bake: " + std::to_string(unique) +
+                           " distinct triangles at levels up to " + std::to_string(deepest) +
+                           " need " + std::to_string(bytes) +
+                           " bytes of working memory, above the limit of " +
+                           std::to_string(options.maxWorkingBytes) +
+                           " (BakeOptions::maxWorkingBytes; ommx-bake --max-memory)");
   }
   stats.setupSeconds = secondsSince(start);
 

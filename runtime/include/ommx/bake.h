@@ -72,6 +72,10 @@ struct BakeOptions {
   // 0: no budget. Otherwise the baker lowers levels, where that adds the least
   // unknown area per byte saved, until the state data fits.
   uint64_t memoryBudget = 0;
+  // The classification holds one byte per micro-triangle of every distinct
+  // triangle; a bake that would need more than this many bytes is refused
+  // before it starts (0: no limit).
+  uint64_t maxWorkingBytes = uint64_t(2) << 30;
   UnknownResolution resolve2State = UnknownResolution::kMajority;
   bool allowUint8Indices = true;  // UINT8 indices are KHR only
   bool specialIndices = true;     // whole triangles of one state become special indices
