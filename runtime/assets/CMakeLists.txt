@@ -2,7 +2,7 @@
 find_package(nlohmann_json REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
-add_library(ommx_assets STATIC gltf_micromap.cpp bake_png.cpp)
+add_library(ommx_assets STATIC gltf_micromap.cpp gltf_validate.cpp gltf_bake_input.cpp bake_png.cpp)
 target_include_directories(ommx_assets PRIVATE /usr/include/stb)
 target_link_libraries(ommx_assets PUBLIC ommx_core PRIVATE nlohmann_json::nlohmann_json PkgConfig::STB)
 

@@ -3,9 +3,12 @@
 
 #include "ommx/gltf_micromap.h"
 
+#include "gltf_validate.h"
+
 #include <algorithm>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 
 namespace ommx {
 namespace {
@@ -143,14 +146,107 @@ TrianglesOpacityMicromap GltfMicromapBinding::binding(
           micromap >= 0 ? &micromaps[size_t(micromap)] : nullptr};
 }
 
-Result<tinygltf::Model> loadGltf(const std::string& path) {
+namespace {
+
+// One line: tinygltf ends each of its messages with a newline.
+std::string oneLine(std::string s) {
+  while (!s.empty() && (s.back() == '\n' || s.back() == ' ')) s.pop_back();
+  for (size_t i = 0; (i = s.find('\n', i)) != std::string::npos;) s.replace(i, 1, "; ");
+  return s;
+}
+
+// tinygltf's decoder, after refusing an image too large to hold in memory
+// from its header alone.
+bool loadImage(tinygltf::Image* image, const int index, std::string* err, std::string* warn,
+               int width, int height, const unsigned char* bytes, int size, void* user) {
+  const auto& options = *static_cast<const GltfLoadOptions*>(user);
+  int w = 0, h = 0, comp = 0;
+  if (!stbi_info_from_memory(bytes, size, &w, &h, &comp)) {
+    if (err)
+      *err += "images[" + std::to_string(index) +
+              "]: not a PNG or JPEG image stb_image can decode (" +
+              (stbi_failure_reason() ? stbi_failure_reason() : "unknown") + ")\n";
+    return false;
+  }
+  if (uint64_t(w) * uint64_t(h) > options.maxImageTexels) {
+    if (err)
+      *err += "images[" + std::to_string(index) + "]: " + std::to_string(w) + "x" +
+              std::to_string(h) + " = " + std::to_string(uint64_t(w) * uint64_t(h)) +
+              " texels, above the limit of " + std::to_string(options.maxImageTexels) +
+              " (GltfLoadOptions::maxImageTexels)\n";
+    return false;
+  }
+  return tinygltf::LoadImageData(image, index, err, warn, width, height, bytes, size, nullptr);
+}
+
+bool noFileExists(const std::string&, void*) { return false; }
+std::string noExpand(const std::string& path, void*) { return path; }
+bool noRead(std::vector<unsigned char>*, std::string* err, const std::string& path, void*) {
+  if (err) *err += "'" + path + "': external files are not read (GltfLoadOptions::externalFiles)\n";
+  return false;
+}
+bool noWrite(std::string* err, const std::string&, const std::vector<unsigned char>&, void*) {
+  if (err) *err += "writing is not allowed here\n";
+  return false;
+}
+
+}  // namespace
+
+Result<tinygltf::Model> loadGltfFromMemory(std::span<const uint8_t> bytes, bool binary,
+                                           const std::string& baseDir,
+                                           const GltfLoadOptions& options) {
+  // tinygltf takes the size as unsigned int.
+  if (bytes.size() > UINT32_MAX)
+    return Status::error(std::to_string(bytes.size()) + " bytes, above the 4 GiB glTF limit");
+  std::string_view text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+  gltf_detail::GlbChunks chunks;
+  if (binary) {
+    auto split = gltf_detail::splitGlb(bytes);
+    if (!split) return split.status();
+    chunks = *split;
+    text = chunks.json;
+  }
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(text.begin(), text.end());
+  } catch (const nlohmann::json::exception& e) {
+    return Status::error(std::string("glTF: invalid JSON: ") + e.what());
+  }
+  if (Status s = gltf_detail::validateGltfJson(doc, binary, chunks.bin.size()); !s) return s;
+
   tinygltf::TinyGLTF loader;
+  loader.SetImageLoader(loadImage, const_cast<GltfLoadOptions*>(&options));
+  if (!options.externalFiles)
+    loader.SetFsCallbacks({noFileExists, noExpand, noRead, noWrite, nullptr});
   tinygltf::Model model;
   std::string err, warn;
+  bool ok = false;
+  try {
+    ok = binary ? loader.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(),
+                                              unsigned(bytes.size()), baseDir)
+                : loader.LoadASCIIFromString(&model, &err, &warn, text.data(),
+                                             unsigned(text.size()), baseDir);
+  } catch (const std::exception& e) {  // tinygltf throws on some input (std::out_of_range)
+    return Status::error(std::string("glTF: ") + e.what());
+  }
+  if (!ok) return Status::error(err.empty() ? "cannot load the glTF asset" : oneLine(err));
+  return model;
+}
+
+Result<tinygltf::Model> loadGltf(const std::string& path, const GltfLoadOptions& options) {
+  std::error_code ec;
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) return Status::error(path + ": cannot read: " + ec.message());
+  if (size > UINT32_MAX)
+    return Status::error(path + ": " + std::to_string(size) + " bytes, above the 4 GiB glTF limit");
+  std::vector<uint8_t> bytes(size);
+  std::ifstream in(path, std::ios::binary);
+  if (!in.read(reinterpret_cast<char*>(bytes.data()), std::streamsize(size)))
+    return Status::error(path + ": cannot read");
   const bool glb = std::filesystem::path(path).extension() == ".glb";
-  const bool ok = glb ? loader.LoadBinaryFromFile(&model, &err, &warn, path)
-                      : loader.LoadASCIIFromFile(&model, &err, &warn, path);
-  if (!ok) return Status::error(path + ": " + (err.empty() ? "cannot load the glTF asset" : err));
+  auto base = std::filesystem::path(path).parent_path().string();
+  auto model = loadGltfFromMemory(bytes, glb, base.empty() ? "." : base, options);
+  if (!model) return Status::error(path + ": " + model.message());
   return model;
 }
 

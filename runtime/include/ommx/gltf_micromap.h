@@ -12,6 +12,7 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -53,8 +54,42 @@ struct GltfMicromaps {
   std::vector<GltfMicromapBinding> primitives;
 };
 
-Result<tinygltf::Model> loadGltf(const std::string& path);
+struct GltfLoadOptions {
+  // Images are decoded whole into memory; a larger one is refused before it
+  // is decoded, naming its size.
+  uint64_t maxImageTexels = uint64_t(1) << 26;
+  // Whether buffers and images may name files (relative to the asset's
+  // folder); without, only data URIs and the .glb BIN chunk are read.
+  bool externalFiles = true;
+};
+
+// Loads a .gltf or .glb (by extension). The document is checked before
+// tinygltf parses it: every index, integer, offset, stride and range of the
+// core schema, the .glb chunk layout and data URIs, each error naming its
+// JSON path ("bufferViews[1].byteOffset: expected an integer, got 3.5").
+Result<tinygltf::Model> loadGltf(const std::string& path, const GltfLoadOptions& options = {});
+// The same from memory: a .glb when `binary`, else glTF JSON text.
+Result<tinygltf::Model> loadGltfFromMemory(std::span<const uint8_t> bytes, bool binary,
+                                           const std::string& baseDir,
+                                           const GltfLoadOptions& options = {});
 Status saveGltf(const tinygltf::Model& model, const std::string& path);  // .glb: binary
+
+// What ommx-bake bakes for one primitive, read from its material (glTF
+// defaults for whatever is absent: a texture without a sampler repeats and
+// filters linearly, baseColorFactor alpha 1, alphaCutoff 0.5, TEXCOORD_0).
+struct GltfBakeInput {
+  bool bake = false;  // false: not alphaMode MASK, or it already has a micromap
+  std::vector<float> uvs;
+  std::vector<uint32_t> indices;  // empty: non-indexed
+  AlphaImage alpha;               // base colour texture alpha times baseColorFactor alpha
+  AlphaTest test;
+  bool vertexColors = false;  // COLOR_0 present: its alpha is not part of the bake
+  BakeMesh mesh() const { return {uvs, indices, {}, std::span(&alpha, 1)}; }
+};
+// Checks every index it follows (material, texture, sampler, image,
+// accessors, buffer views, buffers) and names the JSON path of a bad one.
+Result<GltfBakeInput> readGltfBakeInput(const tinygltf::Model& model, size_t mesh,
+                                        size_t primitive);
 
 // Reads and validates the extension; errors name the JSON path
 // ("meshes[0].primitives[1].extensions.EXT_mesh_opacity_micromap.micromapIndices: ...").
