@@ -1,6 +1,8 @@
 // ommx-trace: runs a JSON scene on lavapipe through the emulation (or the CPU
 // reference) and writes what every ray did; --check compares the two.
+#include <cerrno>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -25,6 +27,8 @@ shader whose ray queries the ommx pass lowered, and writes one result per ray
   --check       run both; exit 1 on any disagreement, printing the ray, the scene
                 elements involved and both answers
   -o F          write the results to F (default: standard output)
+  --max-tests N refuse a scene whose rays times instanced primitives exceed N
+                (default 2^30; 0: no limit)
 )";
 
 int fail(const std::string& m) {
@@ -44,6 +48,7 @@ bool readFile(const std::string& path, std::string& out) {
 int main(int argc, char** argv) {
   std::string scenePath, shaderPath, outPath;
   bool reference = false, check = false;
+  ommx::SceneLimits limits;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--help" || a == "-h") {
@@ -53,6 +58,16 @@ int main(int argc, char** argv) {
       shaderPath = argv[++i];
     } else if (a == "-o" && i + 1 < argc) {
       outPath = argv[++i];
+    } else if (a == "--max-tests") {
+      // The whole value must be a non-negative integer: "-5", "1e3x" and
+      // "1e999" are refused naming the option.
+      const std::string v = i + 1 < argc ? argv[++i] : "";
+      char* end = nullptr;
+      errno = 0;
+      const unsigned long long n = std::strtoull(v.c_str(), &end, 10);
+      if (v.empty() || v[0] == '-' || *end || errno == ERANGE)
+        return fail("--max-tests: '" + v + "' is not a non-negative integer");
+      limits.maxRayPrimitiveTests = n;
     } else if (a == "--reference") {
       reference = true;
     } else if (a == "--check") {
@@ -68,7 +83,7 @@ int main(int argc, char** argv) {
   if (scenePath.empty()) return fail("no scene file (see --help)");
   std::string text;
   if (!readFile(scenePath, text)) return fail("cannot read '" + scenePath + "'");
-  auto scene = ommx::parseSceneJson(text);
+  auto scene = ommx::parseSceneJson(text, limits);
   if (!scene) return fail(scenePath + ": " + scene.message());
 
   std::vector<uint32_t> shader;

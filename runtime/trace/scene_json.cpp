@@ -2,7 +2,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cfloat>
+#include <cmath>
 #include <map>
+#include <vector>
 
 #include "ommx/opacity_rules.h"
 
@@ -39,9 +42,12 @@ class Reader {
     if (!j_.is_array()) fail("expected an array");
     return j_.size();
   }
+  // Scene numbers become floats: a value no float holds is an error, not inf.
   double number() const {
     if (!j_.is_number()) fail("expected a number");
-    return j_.get<double>();
+    const double d = j_.get<double>();
+    if (!(std::fabs(d) <= double(FLT_MAX))) fail(j_.dump() + " is outside the float range");
+    return d;
   }
   int64_t integer(int64_t lo, int64_t hi) const {
     if (!j_.is_number_integer()) fail("expected an integer");
@@ -217,14 +223,95 @@ SceneGeometry readGeometry(const Reader& r) {
   return g;
 }
 
+// Where a parser error happened, as a JSON path: a second, SAX pass over the
+// text (only on failure) that tracks the keys and indices it is inside.
+class PathTracker : public nlohmann::json_sax<json> {
+ public:
+  std::string path() const {
+    std::string p;
+    for (const Level& l : stack_) {
+      if (l.array) {
+        if (l.index > 0) p += "[" + std::to_string(l.index - 1) + "]";
+      } else if (!l.key.empty()) {
+        p += (p.empty() ? "" : ".") + l.key;
+      }
+    }
+    return p;
+  }
+  size_t position = 0;
+  std::string message;
+
+  bool null() override { return value(); }
+  bool boolean(bool) override { return value(); }
+  bool number_integer(number_integer_t) override { return value(); }
+  bool number_unsigned(number_unsigned_t) override { return value(); }
+  bool number_float(number_float_t, const string_t&) override { return value(); }
+  bool string(string_t&) override { return value(); }
+  bool binary(binary_t&) override { return value(); }
+  bool start_object(std::size_t) override {
+    value();
+    stack_.push_back({false, 0, {}});
+    return true;
+  }
+  bool key(string_t& k) override {
+    stack_.back().key = k;
+    return true;
+  }
+  bool end_object() override {
+    stack_.pop_back();
+    return true;
+  }
+  bool start_array(std::size_t) override {
+    value();
+    stack_.push_back({true, 0, {}});
+    return true;
+  }
+  bool end_array() override {
+    stack_.pop_back();
+    return true;
+  }
+  bool parse_error(std::size_t pos, const std::string&,
+                   const nlohmann::detail::exception& e) override {
+    // The value being read when it failed counts as the current element.
+    if (!stack_.empty() && stack_.back().array) ++stack_.back().index;
+    position = pos, message = e.what();
+    return false;
+  }
+
+ private:
+  struct Level {
+    bool array;
+    size_t index;  // arrays: elements started so far
+    std::string key;
+  };
+  bool value() {
+    if (!stack_.empty() && stack_.back().array) ++stack_.back().index;
+    return true;
+  }
+  std::vector<Level> stack_;
+};
+
+std::string parseErrorWithPath(const std::string& text) {
+  PathTracker t;
+  json::sax_parse(text, &t, json::input_format_t::json, true, /*ignore_comments=*/true);
+  size_t line = 1, column = 1;
+  for (size_t i = 0; i + 1 < t.position && i < text.size(); ++i)
+    text[i] == '\n' ? (++line, column = 1) : ++column;
+  const std::string path = t.path();
+  return "scene: " + (path.empty() ? std::string() : path + ": ") + "invalid JSON at line " +
+         std::to_string(line) + ", column " + std::to_string(column) + ": " + t.message;
+}
+
 }  // namespace
 
-Result<Scene> parseSceneJson(const std::string& text) {
+Result<Scene> parseSceneJson(const std::string& text, const SceneLimits& limits) {
   json j;
   try {
     j = json::parse(text, nullptr, true, /*ignore_comments=*/true);
-  } catch (const json::parse_error& e) {
-    return Status::error(std::string("scene: invalid JSON: ") + e.what());
+  } catch (const json::exception&) {
+    return Status::error(parseErrorWithPath(text));
+  } catch (const std::exception& e) {  // std::bad_alloc
+    return Status::error(std::string("scene: ") + e.what());
   }
   try {
     const Reader root(j, "");
@@ -290,10 +377,23 @@ Result<Scene> parseSceneJson(const std::string& text) {
       s.rays.push_back(ray);
     }
     if (Status st = validateScene(s); !st) return st;
+    // The CPU reference tests every ray against every primitive of every
+    // instance; refuse a scene whose work would run for hours.
+    unsigned __int128 perRay = 0;
+    for (const SceneInstance& inst : s.instances)
+      for (const SceneGeometry& g : s.blases[inst.blas].geometries) perRay += g.primitiveCount();
+    const unsigned __int128 work = perRay * s.rays.size();
+    if (limits.maxRayPrimitiveTests && work > limits.maxRayPrimitiveTests)
+      return Status::error("scene: " + std::to_string(s.rays.size()) + " rays x " +
+                           std::to_string(uint64_t(perRay)) +
+                           " instanced primitives = " + std::to_string(double(work)) +
+                           " ray-primitive tests, above the limit of " +
+                           std::to_string(limits.maxRayPrimitiveTests) +
+                           " (SceneLimits::maxRayPrimitiveTests; ommx-trace --max-tests)");
     return s;
   } catch (const JsonError& e) {
     return Status::error(e.message);
-  } catch (const json::exception& e) {
+  } catch (const std::exception& e) {  // json::exception, std::bad_alloc: never past here
     return Status::error(std::string("scene: ") + e.what());
   }
 }

@@ -11,7 +11,15 @@
 
 namespace ommx {
 
-Result<Scene> parseSceneJson(const std::string& text);
+struct SceneLimits {
+  // Rays times the primitives of every instance: the CPU reference's work.
+  // A scene above it is refused with the number it would need (0: no limit).
+  uint64_t maxRayPrimitiveTests = uint64_t(1) << 30;
+};
+
+// Never throws: malformed JSON (with the path and line of the problem),
+// out-of-range values and broken cross references are a Status.
+Result<Scene> parseSceneJson(const std::string& text, const SceneLimits& limits = {});
 
 // {"rays": [{"candidates": [...], "committed": {...}}, ...]}
 std::string traceResultsJson(const std::vector<RayTrace>& traces);
