@@ -15,6 +15,7 @@
 #include <stb_image_write.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -481,28 +482,42 @@ int main(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&] { return i + 1 < argc ? std::string(argv[++i]) : std::string(); };
+    // A whole decimal integer in [lo, hi], else an error naming the option
+    // (not a failed buffer allocation later on).
+    auto integer = [&](uint32_t lo, uint32_t hi) {
+      const std::string v = next();
+      char* end = nullptr;
+      errno = 0;
+      const long long n = std::strtoll(v.c_str(), &end, 10);
+      if (v.empty() || *end || errno == ERANGE || n < lo || n > hi) {
+        std::fprintf(stderr, "ommx-demo: %s: '%s' is not an integer in %u..%u\n", a.c_str(),
+                     v.c_str(), lo, hi);
+        std::exit(1);
+      }
+      return uint32_t(n);
+    };
     if (a == "--benchmark")
       c.benchmark = true;
     else if (a == "--width")
-      c.width = uint32_t(std::stoul(next()));
+      c.width = integer(1, 8192);
     else if (a == "--height")
-      c.height = uint32_t(std::stoul(next()));
+      c.height = integer(1, 8192);
     else if (a == "--layers")
-      c.layers = uint32_t(std::stoul(next()));
+      c.layers = integer(1, 64);
     else if (a == "--level")
-      c.level = uint32_t(std::stoul(next()));
+      c.level = integer(0, 12);
     else if (a == "--repetitions")
-      c.repetitions = std::max(1, std::stoi(next()));
+      c.repetitions = int(integer(1, 10000));
     else if (a == "--out")
       c.out = next();
     else if (a == "--partition")
       c.partition = true;
     else if (a == "--partition-run")
-      c.partitionRun = std::max(1u, uint32_t(std::stoul(next())));
+      c.partitionRun = integer(1, 1u << 20);
     else if (a == "--alpha-texture")
       c.sampleTexture = true;
     else if (a == "--grid")
-      c.grid = std::max(1u, uint32_t(std::stoul(next())));
+      c.grid = integer(1, 32);
     else if (a == "--help" || a == "-h") {
       std::puts(
           "Usage: ommx-demo [--width N] [--height N] [--layers N] [--level N] [--repetitions N] "
