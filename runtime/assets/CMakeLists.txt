@@ -9,3 +9,11 @@ target_link_libraries(ommx_assets PUBLIC ommx_core PRIVATE nlohmann_json::nlohma
 add_executable(ommx-bake ommx_bake.cpp)
 target_include_directories(ommx-bake PRIVATE /usr/include/stb)
 target_link_libraries(ommx-bake PRIVATE ommx_assets nlohmann_json::nlohmann_json)
+
+# The coverage-guided fuzz target of load + bake (scripts/fuzz.sh gltf).
+if(OMMX_FUZZ)
+  add_executable(ommx-fuzz-gltf fuzz/gltf_fuzzer.cpp)
+  target_include_directories(ommx-fuzz-gltf PRIVATE /usr/include/stb ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(ommx-fuzz-gltf PRIVATE ommx_assets nlohmann_json::nlohmann_json)
+  target_link_options(ommx-fuzz-gltf PRIVATE -fsanitize=fuzzer,address,undefined)
+endif()

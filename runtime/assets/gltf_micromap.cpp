@@ -6,6 +6,7 @@
 #include "gltf_validate.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -148,11 +149,24 @@ TrianglesOpacityMicromap GltfMicromapBinding::binding(
 
 namespace {
 
-// One line: tinygltf ends each of its messages with a newline.
+// One line: tinygltf ends each of its messages with a newline, and input
+// strings (keys, URIs) may hold control characters, written as escapes.
 std::string oneLine(std::string s) {
   while (!s.empty() && (s.back() == '\n' || s.back() == ' ')) s.pop_back();
-  for (size_t i = 0; (i = s.find('\n', i)) != std::string::npos;) s.replace(i, 1, "; ");
-  return s;
+  std::string out;
+  for (size_t i = 0; i < s.size(); ++i) {
+    const unsigned char c = static_cast<unsigned char>(s[i]);
+    if (c == '\n') {
+      out += "; ";
+    } else if (c < 0x20 || c == 0x7F) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "\\x%02x", c);
+      out += hex;
+    } else {
+      out += char(c);
+    }
+  }
+  return out;
 }
 
 // tinygltf's decoder, after refusing an image too large to hold in memory
@@ -202,7 +216,7 @@ Result<tinygltf::Model> loadGltfFromMemory(std::span<const uint8_t> bytes, bool 
   gltf_detail::GlbChunks chunks;
   if (binary) {
     auto split = gltf_detail::splitGlb(bytes);
-    if (!split) return split.status();
+    if (!split) return Status::error(oneLine(split.message()));
     chunks = *split;
     text = chunks.json;
   }
@@ -210,9 +224,10 @@ Result<tinygltf::Model> loadGltfFromMemory(std::span<const uint8_t> bytes, bool 
   try {
     doc = nlohmann::json::parse(text.begin(), text.end());
   } catch (const nlohmann::json::exception& e) {
-    return Status::error(std::string("glTF: invalid JSON: ") + e.what());
+    return Status::error(oneLine(std::string("glTF: invalid JSON: ") + e.what()));
   }
-  if (Status s = gltf_detail::validateGltfJson(doc, binary, chunks.bin.size()); !s) return s;
+  if (Status s = gltf_detail::validateGltfJson(doc, binary, chunks.bin.size()); !s)
+    return Status::error(oneLine(s.message()));
 
   tinygltf::TinyGLTF loader;
   loader.SetImageLoader(loadImage, const_cast<GltfLoadOptions*>(&options));
@@ -227,7 +242,7 @@ Result<tinygltf::Model> loadGltfFromMemory(std::span<const uint8_t> bytes, bool 
                 : loader.LoadASCIIFromString(&model, &err, &warn, text.data(),
                                              unsigned(text.size()), baseDir);
   } catch (const std::exception& e) {  // tinygltf throws on some input (std::out_of_range)
-    return Status::error(std::string("glTF: ") + e.what());
+    return Status::error(oneLine(std::string("glTF: ") + e.what()));
   }
   if (!ok) return Status::error(err.empty() ? "cannot load the glTF asset" : oneLine(err));
   return model;

@@ -4,6 +4,7 @@
 
 #include <cfloat>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <vector>
 
@@ -223,6 +224,22 @@ SceneGeometry readGeometry(const Reader& r) {
   return g;
 }
 
+// Errors are one line: control characters from the input (a key or a flag
+// name with a newline in it) are written as escapes.
+std::string oneLine(const std::string& s) {
+  std::string out;
+  for (unsigned char c : s) {
+    if (c >= 0x20 && c != 0x7F) {
+      out += char(c);
+    } else {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "\\x%02x", c);
+      out += hex;
+    }
+  }
+  return out;
+}
+
 // Where a parser error happened, as a JSON path: a second, SAX pass over the
 // text (only on failure) that tracks the keys and indices it is inside.
 class PathTracker : public nlohmann::json_sax<json> {
@@ -309,7 +326,7 @@ Result<Scene> parseSceneJson(const std::string& text, const SceneLimits& limits)
   try {
     j = json::parse(text, nullptr, true, /*ignore_comments=*/true);
   } catch (const json::exception&) {
-    return Status::error(parseErrorWithPath(text));
+    return Status::error(oneLine(parseErrorWithPath(text)));
   } catch (const std::exception& e) {  // std::bad_alloc
     return Status::error(std::string("scene: ") + e.what());
   }
@@ -376,7 +393,7 @@ Result<Scene> parseSceneJson(const std::string& text, const SceneLimits& limits)
       if (!(ray.tMin >= 0 && ray.tMin <= ray.tMax)) r.fail("needs 0 <= tMin <= tMax");
       s.rays.push_back(ray);
     }
-    if (Status st = validateScene(s); !st) return st;
+    if (Status st = validateScene(s); !st) return Status::error(oneLine(st.message()));
     // The CPU reference tests every ray against every primitive of every
     // instance; refuse a scene whose work would run for hours.
     unsigned __int128 perRay = 0;
@@ -392,9 +409,9 @@ Result<Scene> parseSceneJson(const std::string& text, const SceneLimits& limits)
                            " (SceneLimits::maxRayPrimitiveTests; ommx-trace --max-tests)");
     return s;
   } catch (const JsonError& e) {
-    return Status::error(e.message);
+    return Status::error(oneLine(e.message));
   } catch (const std::exception& e) {  // json::exception, std::bad_alloc: never past here
-    return Status::error(std::string("scene: ") + e.what());
+    return Status::error(oneLine(std::string("scene: ") + e.what()));
   }
 }
 

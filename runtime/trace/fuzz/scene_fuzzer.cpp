@@ -1,0 +1,30 @@
+// libFuzzer target: any text handed to the scene parser must give a scene
+// or a one-line error; every scene it accepts must trace through the CPU
+// reference and agree with itself under checkRay, without a crash, a hang or
+// undefined behaviour.
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+#include "ommx/reference.h"
+#include "ommx/scene_json.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  const std::string text(reinterpret_cast<const char*>(data), size);
+  ommx::SceneLimits limits;
+  limits.maxRayPrimitiveTests = 1 << 16;  // keeps one input well under the timeout
+  auto scene = ommx::parseSceneJson(text, limits);
+  if (!scene) {
+    const std::string& m = scene.message();
+    if (m.empty() || m.find('\n') != std::string::npos) __builtin_trap();
+    return 0;
+  }
+  std::vector<ommx::RayTrace> traces;
+  for (uint32_t i = 0; i < scene->rays.size(); ++i) {
+    traces.push_back(ommx::traceReference(*scene, scene->rays[i]).trace);
+    // The reference's own answer conforms to the reference.
+    if (!ommx::checkRay(*scene, i, traces.back()).empty()) __builtin_trap();
+  }
+  (void)ommx::traceResultsJson(traces);
+  return 0;
+}
