@@ -13,8 +13,8 @@
 #include <string>
 #include <vector>
 
-#include "ommx/bake.h"
-#include "ommx/bird_curve.h"
+#include "ommx/assets/bake.h"
+#include "ommx/core/bird_curve.h"
 
 using namespace ommx;
 

@@ -9,8 +9,8 @@
 #include <map>
 #include <string>
 
-#include "ommx/glsl_frontend.h"
-#include "ommx/lower_opacity_micromap.h"
+#include "ommx/glslc/glsl_frontend.h"
+#include "ommx/passes/lower_opacity_micromap.h"
 
 namespace {
 

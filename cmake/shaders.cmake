@@ -1,8 +1,12 @@
+# Build-time shader helpers; OMMX_CMAKE_DIR is this folder, so the functions
+# work from a parent project (add_subdirectory) too.
+set(OMMX_CMAKE_DIR ${CMAKE_CURRENT_LIST_DIR})
+
 # ommx_embed_shader(<out-var> <source> <symbol> [DEFINES ...])
 # Compiles GLSL to SPIR-V at build time with glslangValidator and writes a C
 # header declaring `const uint32_t <symbol>[]`. <out-var> receives the
 # header's path; add it to a target's sources.
-file(GLOB OMMX_GLSL_MODULES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/glsl/ommx/*.glsl)
+file(GLOB OMMX_GLSL_MODULES CONFIGURE_DEPENDS ${OMMX_GLSL_DIR}/ommx/*.glsl ${OMMX_GLSL_DIR}/ommx/*.h)
 
 function(ommx_embed_shader out_var source symbol)
   cmake_parse_arguments(ARG "" "" "DEFINES" ${ARGN})
@@ -38,7 +42,7 @@ function(ommx_embed_glslc out_var source symbol)
     COMMAND ${CMAKE_COMMAND} -E make_directory ${dir}
     COMMAND $<TARGET_FILE:ommx-glslc> -I${OMMX_GLSL_DIR} -o ${dir}/${symbol}.spv ${abs}
     COMMAND ${CMAKE_COMMAND} -DINPUT=${dir}/${symbol}.spv -DOUTPUT=${dir}/${symbol}.h -DSYMBOL=${symbol}
-            -P ${CMAKE_SOURCE_DIR}/cmake/embed_binary.cmake
+            -P ${OMMX_CMAKE_DIR}/embed_binary.cmake
     DEPENDS ${abs} ${OMMX_GLSL_MODULES} ${local_includes} ${ARGN} ommx-glslc
     COMMENT "ommx-glslc ${source} -> ${symbol}"
     VERBATIM)
@@ -56,7 +60,7 @@ function(ommx_embed_spvasm out_var source symbol)
     COMMAND ${CMAKE_COMMAND} -E make_directory ${dir}
     COMMAND ${SPIRV_AS} --target-env vulkan1.2 ${abs} -o ${dir}/${symbol}.spv
     COMMAND ${CMAKE_COMMAND} -DINPUT=${dir}/${symbol}.spv -DOUTPUT=${dir}/${symbol}.h -DSYMBOL=${symbol}
-            -P ${CMAKE_SOURCE_DIR}/cmake/embed_binary.cmake
+            -P ${OMMX_CMAKE_DIR}/embed_binary.cmake
     DEPENDS ${abs}
     COMMENT "spirv-as ${source} -> ${symbol}"
     VERBATIM)

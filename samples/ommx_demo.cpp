@@ -25,13 +25,13 @@
 #include <vector>
 
 #include "kFoliageSpv.h"
-#include "ommx/bake.h"
-#include "ommx/lower_opacity_micromap.h"
-#include "ommx/scene_tables.h"
-#include "ommx/vk/acceleration_structure.h"
-#include "ommx/vk/compute.h"
-#include "ommx/vk/sampled_image.h"
-#include "ommx/vk/table_buffer.h"
+#include "ommx/assets/bake.h"
+#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/runtime/scene_tables.h"
+#include "ommx/vkutil/acceleration_structure.h"
+#include "ommx/vkutil/compute.h"
+#include "ommx/vkutil/sampled_image.h"
+#include "ommx/runtime/table_buffer.h"
 
 using namespace ommx;
 

@@ -2,7 +2,7 @@ find_package(GTest REQUIRED)
 find_package(nlohmann_json REQUIRED)
 include(GoogleTest)
 
-set(OMMX_TESTDATA_DIR ${CMAKE_SOURCE_DIR}/../shared/testdata CACHE PATH "shared test data")
+set(OMMX_TESTDATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
 
 # Every test process selects lavapipe explicitly; the GPU tests fail (never
 # skip) when it is missing or has no ray queries.
@@ -20,7 +20,7 @@ endfunction()
 ommx_test(core_tests
   SOURCES bird_curve_test.cpp micromap_state_test.cpp opacity_rules_test.cpp micromap_build_test.cpp
           runtime_test.cpp bake_test.cpp
-  LIBS ommx_core)
+  LIBS ommx_runtime ommx_assets)
 
 ommx_embed_shader(glsl_equivalence_h shaders/glsl_equivalence.comp kGlslEquivalenceSpv)
 ommx_embed_shader(ray_query_smoke_h shaders/ray_query_smoke.comp kRayQuerySmokeSpv)
@@ -37,21 +37,21 @@ ommx_test(gpu_tests
   SOURCES gpu_glsl_equivalence_test.cpp gpu_ray_query_test.cpp gpu_lowering_test.cpp omm_harness.cpp
           ${glsl_equivalence_h} ${ray_query_smoke_h} ${omm_shape_h} ${omm_shape_structured_h}
           ${omm_shape_c1_h} ${omm_shape_c2_h} ${hand_lookup_h} ${omm_shape_fs_h} ${omm_shape_hc_h}
-  LIBS ommx_vk ommx_passes ommx_glsl)
+  LIBS ommx_vkutil ommx_passes ommx_glslc)
 target_compile_definitions(gpu_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                              OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
 
-ommx_test(lowering_tests SOURCES lowering_test.cpp LIBS ommx_glsl)
+ommx_test(lowering_tests SOURCES lowering_test.cpp LIBS ommx_glslc)
 target_compile_definitions(lowering_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                                   OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
 
 # Coverage-guided fuzzing of the lowering for a bounded time (builds the
 # clang/libFuzzer target into build-fuzz/ first). A crash or hang fails it.
-add_test(NAME Fuzz.LoweringForOneMinute COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh 60)
+add_test(NAME Fuzz.LoweringForOneMinute COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh 60)
 set_tests_properties(Fuzz.LoweringForOneMinute PROPERTIES TIMEOUT 900)
 
 ommx_embed_glslc(trace_value_h shaders/trace_proceed_as_value.comp kTraceProceedAsValueSpv
-                 ${CMAKE_SOURCE_DIR}/runtime/trace/trace_body.glsl)
+                 ${PROJECT_SOURCE_DIR}/trace/shaders/trace_body.glsl)
 ommx_test(gpu_scene_tests SOURCES gpu_scene_test.cpp ${trace_value_h} LIBS ommx_trace)
 target_compile_definitions(gpu_scene_tests PRIVATE OMMX_TEST_SCENE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenes")
 
@@ -64,10 +64,10 @@ foreach(scene IN LISTS OMMX_TEST_SCENES)
 endforeach()
 
 ommx_test(gltf_tests SOURCES gltf_test.cpp LIBS ommx_assets)
-target_include_directories(gltf_tests PRIVATE /usr/include/stb ${CMAKE_SOURCE_DIR}/runtime/assets)
+target_include_directories(gltf_tests PRIVATE /usr/include/stb ${PROJECT_SOURCE_DIR}/assets/src)
 target_link_libraries(gltf_tests PRIVATE nlohmann_json::nlohmann_json stb)
 target_compile_definitions(gltf_tests PRIVATE OMMX_BAKE_TOOL="$<TARGET_FILE:ommx-bake>")
 add_dependencies(gltf_tests ommx-bake)
 
-add_test(NAME Cli.Tools COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh ${CMAKE_BINARY_DIR}/bin
+add_test(NAME Cli.Tools COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE_DIR:ommx-opt>
                                  ${CMAKE_CURRENT_SOURCE_DIR}/shaders ${OMMX_GLSL_DIR})

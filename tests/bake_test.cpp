@@ -5,8 +5,8 @@
 
 #include <random>
 
-#include "ommx/bake.h"
-#include "ommx/bird_curve.h"
+#include "ommx/assets/bake.h"
+#include "ommx/core/bird_curve.h"
 
 using namespace ommx;
 

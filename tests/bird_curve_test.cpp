@@ -1,4 +1,4 @@
-#include "ommx/bird_curve.h"
+#include "ommx/core/bird_curve.h"
 
 #include <gtest/gtest.h>
 

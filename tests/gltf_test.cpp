@@ -10,7 +10,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "ommx/gltf_micromap.h"
+#include "ommx/assets/gltf_micromap.h"
 
 using namespace ommx;
 namespace fs = std::filesystem;

@@ -7,7 +7,7 @@
 
 #include <memory>
 
-#include "ommx/vk/context.h"
+#include "ommx/vkutil/context.h"
 
 class GpuTest : public ::testing::Test {
  protected:

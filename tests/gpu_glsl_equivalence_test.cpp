@@ -9,9 +9,9 @@
 
 #include "gpu_fixture.h"
 #include "kGlslEquivalenceSpv.h"
-#include "ommx/bird_curve.h"
-#include "ommx/opacity_rules.h"
-#include "ommx/vk/compute.h"
+#include "ommx/core/bird_curve.h"
+#include "ommx/core/opacity_rules.h"
+#include "ommx/vkutil/compute.h"
 
 using namespace ommx;
 

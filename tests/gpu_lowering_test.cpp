@@ -16,8 +16,8 @@
 #include "kOmmShapeSpv.h"
 #include "kOmmShapeStructuredSpv.h"
 #include "omm_harness.h"
-#include "ommx/glsl_frontend.h"
-#include "ommx/lower_opacity_micromap.h"
+#include "ommx/glslc/glsl_frontend.h"
+#include "ommx/passes/lower_opacity_micromap.h"
 
 using namespace ommx;
 

@@ -7,8 +7,8 @@
 
 #include "gpu_fixture.h"
 #include "kRayQuerySmokeSpv.h"
-#include "ommx/vk/acceleration_structure.h"
-#include "ommx/vk/compute.h"
+#include "ommx/vkutil/acceleration_structure.h"
+#include "ommx/vkutil/compute.h"
 
 using namespace ommx::vk;
 

@@ -11,9 +11,9 @@
 
 #include "gpu_fixture.h"
 #include "kTraceProceedAsValueSpv.h"
-#include "ommx/reference.h"
-#include "ommx/scene_json.h"
-#include "ommx/vk/device_scene.h"
+#include "ommx/core/reference.h"
+#include "ommx/trace/scene_json.h"
+#include "ommx/trace/device_scene.h"
 
 using namespace ommx;
 

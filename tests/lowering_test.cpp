@@ -10,8 +10,8 @@
 #include <set>
 #include <thread>
 
-#include "ommx/glsl_frontend.h"
-#include "ommx/lower_opacity_micromap.h"
+#include "ommx/glslc/glsl_frontend.h"
+#include "ommx/passes/lower_opacity_micromap.h"
 
 using namespace ommx;
 

@@ -1,4 +1,4 @@
-#include "ommx/micromap.h"
+#include "ommx/core/micromap.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "ommx/micromap_state.h"
+#include "ommx/core/micromap_state.h"
 
 #include <gtest/gtest.h>
 

@@ -4,9 +4,9 @@
 #include <cstring>
 #include <sstream>
 
-#include "ommx/bird_curve.h"
-#include "ommx/opacity_rules.h"
-#include "ommx/vk/acceleration_structure.h"
+#include "ommx/core/bird_curve.h"
+#include "ommx/core/opacity_rules.h"
+#include "ommx/vkutil/acceleration_structure.h"
 
 using namespace ommx;
 

@@ -8,9 +8,9 @@
 #include <string>
 #include <vector>
 
-#include "ommx/scene_tables.h"
-#include "ommx/vk/compute.h"
-#include "ommx/vk/context.h"
+#include "ommx/runtime/scene_tables.h"
+#include "ommx/vkutil/compute.h"
+#include "ommx/vkutil/context.h"
 
 struct OmmTarget {
   // One triangle (0,0,0) (1,0,0) (0,1,0); primitiveCount is 1.

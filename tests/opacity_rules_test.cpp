@@ -1,6 +1,6 @@
 // Table-driven tests of semantics.md section 4. The expectations are written
 // out as the section's tables, not computed by the code under test.
-#include "ommx/opacity_rules.h"
+#include "ommx/core/opacity_rules.h"
 
 #include <gtest/gtest.h>
 

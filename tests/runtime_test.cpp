@@ -5,8 +5,8 @@
 #include <cmath>
 #include <cstring>
 
-#include "ommx/micromap.h"
-#include "ommx/scene_tables.h"
+#include "ommx/core/micromap.h"
+#include "ommx/runtime/scene_tables.h"
 #include "ommx/table_layout.h"
 
 using namespace ommx;

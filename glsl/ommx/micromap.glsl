@@ -1,43 +1,15 @@
-// ommx micromap lookup: the shader-side twin of runtime/include/ommx/
+// ommx micromap lookup: the shader-side twin of core/include/ommx/core/
 // {bird_curve,micromap_state,opacity_rules}.h. Include it with
 //   #extension GL_GOOGLE_include_directive : require
 //   #include "ommx/micromap.glsl"
-// and glslangValidator -I<ommx>/glsl. Every function is pure; the functions
+// and glslangValidator -I<ommx>/glsl (installed: -I<prefix>/include). Every function is pure; the functions
 // that read the runtime's tables live in ommx/tables.glsl.
 #ifndef OMMX_MICROMAP_GLSL
 #define OMMX_MICROMAP_GLSL
 
-const uint OMMX_FORMAT_2_STATE = 1u;
-const uint OMMX_FORMAT_4_STATE = 2u;
-
-const uint OMMX_STATE_TRANSPARENT = 0u;
-const uint OMMX_STATE_OPAQUE = 1u;
-const uint OMMX_STATE_UNKNOWN_TRANSPARENT = 2u;
-const uint OMMX_STATE_UNKNOWN_OPAQUE = 3u;
-
-// What traversal does with a candidate (ommx::CandidateOutcome).
-const uint OMMX_OUTCOME_IGNORED = 0u;
-const uint OMMX_OUTCOME_CULLED = 1u;
-const uint OMMX_OUTCOME_OPAQUE = 2u;
-const uint OMMX_OUTCOME_NON_OPAQUE = 3u;
-
-// VkIndexType values a micromap index buffer may have.
-const uint OMMX_INDEX_TYPE_UINT16 = 0u;
-const uint OMMX_INDEX_TYPE_UINT32 = 1u;
-const uint OMMX_INDEX_TYPE_NONE = 1000165000u;
-const uint OMMX_INDEX_TYPE_UINT8 = 1000265000u;
-
-const uint OMMX_INSTANCE_FORCE_OPAQUE = 0x4u;
-const uint OMMX_INSTANCE_FORCE_NO_OPAQUE = 0x8u;
-const uint OMMX_INSTANCE_FORCE_2_STATE = 0x10u;
-const uint OMMX_INSTANCE_DISABLE_OPACITY_MICROMAPS = 0x20u;
-
-const uint OMMX_RAY_OPAQUE = 0x1u;
-const uint OMMX_RAY_NO_OPAQUE = 0x2u;
-const uint OMMX_RAY_TERMINATE_ON_FIRST_HIT = 0x4u;
-const uint OMMX_RAY_CULL_OPAQUE = 0x40u;
-const uint OMMX_RAY_CULL_NO_OPAQUE = 0x80u;
-const uint OMMX_RAY_FORCE_2_STATE = 0x400u;
+// Every constant of the extension (formats, states, index types, instance
+// and ray flags, outcomes) comes from the one definition shared with C++.
+#include "ommx/constants.h"
 
 // ---- Bird curve -----------------------------------------------------------
 

@@ -14,8 +14,8 @@
 #extension GL_EXT_ray_query : require
 #include "ommx/tables.glsl"
 
-// The ray flags the driver must not see; the helpers apply them instead.
-const uint OMMX_RAY_FLAGS_EMULATED = OMMX_RAY_OPAQUE | OMMX_RAY_CULL_NO_OPAQUE | OMMX_RAY_FORCE_2_STATE;
+// OMMX_RAY_FLAGS_EMULATED (ommx/constants.h): the ray flags the driver must
+// not see; the helpers apply them instead.
 
 // What a conforming implementation does with the current candidate.
 uint ommxCandidateOutcome(rayQueryEXT q, uint rayFlags, bool micromapsEnabled, uint instanceCount) {

@@ -5,7 +5,7 @@
 #include <cstring>
 #include <vector>
 
-#include "ommx/lower_opacity_micromap.h"
+#include "ommx/passes/lower_opacity_micromap.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   static const ommx::MicromapLowering lowering;

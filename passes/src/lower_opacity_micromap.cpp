@@ -24,7 +24,7 @@
 //                          ommx{Candidate,Committed}...(q): the application's
 //                          values where the runtime partitioned geometry
 //   7. list the new globals in the entry points' interfaces and validate.
-#include "ommx/lower_opacity_micromap.h"
+#include "ommx/passes/lower_opacity_micromap.h"
 
 #include <spirv/unified1/spirv.h>
 #include <spirv-tools/libspirv.hpp>
@@ -39,6 +39,7 @@
 #include "kOmmxLoweringLibrary.h"
 #include "library_linker.h"
 #include "module_builder.h"
+#include "ommx/constants.h"
 #include "ommx/table_layout.h"
 #include "spirv_module.h"
 
@@ -74,7 +75,7 @@ using InstIt = InstList::iterator;
 // the micromap says to ignore; CullNoOpaqueKHR would cull micromap geometry,
 // which the runtime builds non-opaque, before its opaque micro-triangles are
 // found. The helpers apply all three from the shadow.
-constexpr uint32_t kEmulatedRayFlags = 0x1u | 0x80u | 0x400u;
+constexpr uint32_t kEmulatedRayFlags = OMMX_RAY_FLAGS_EMULATED;
 constexpr uint32_t kVersion1_3 = 0x00010300u;
 constexpr uint32_t kVersion1_4 = 0x00010400u;
 
@@ -121,7 +122,7 @@ class Pass {
     for (const Instruction& inst : m_.functions)
       if (inst.opcode() == SpvOpTraceRayKHR) {
         const Instruction* flags = builder_.global(inst.words[2]);
-        if (flags && flags->opcode() == SpvOpConstant && (flags->words[3] & 0x400u))
+        if (flags && flags->opcode() == SpvOpConstant && (flags->words[3] & OMMX_RAY_FORCE_2_STATE))
           return refuse(inst,
                         "OpTraceRayKHR with ForceOpacityMicromap2State (0x400) is out of "
                         "scope: ommx emulates micromaps for ray queries only");

@@ -12,14 +12,18 @@
 #include <string>
 #include <vector>
 
-#include "ommx/status.h"
+#include "ommx/constants.h"
+#include "ommx/core/status.h"
 
 namespace ommx::spirv {
 
 // Enumerants the packaged SPIR-V headers predate.
-inline constexpr uint32_t kCapabilityRayTracingOpacityMicromap = 5381;
-inline constexpr uint32_t kCapabilityRayTracingOpacityMicromapExecutionMode = 6032;
-inline constexpr uint32_t kExecutionModeOpacityMicromapId = 6031;
+inline constexpr uint32_t kCapabilityRayTracingOpacityMicromap =
+    OMMX_SPV_CAPABILITY_RAY_TRACING_OPACITY_MICROMAP;
+inline constexpr uint32_t kCapabilityRayTracingOpacityMicromapExecutionMode =
+    OMMX_SPV_CAPABILITY_OPACITY_MICROMAP_EXECUTION_MODE;
+inline constexpr uint32_t kExecutionModeOpacityMicromapId =
+    OMMX_SPV_EXECUTION_MODE_OPACITY_MICROMAP_ID;
 inline constexpr uint32_t kNoSourceOffset = UINT32_MAX;
 
 struct Instruction {

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "ommx/lower_opacity_micromap.h"
+#include "ommx/passes/lower_opacity_micromap.h"
 
 namespace ommx::cli {
 

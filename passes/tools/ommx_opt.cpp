@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "lowering_cli.h"
-#include "ommx/lower_opacity_micromap.h"
+#include "ommx/passes/lower_opacity_micromap.h"
 
 namespace {
 

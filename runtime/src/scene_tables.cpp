@@ -1,11 +1,11 @@
-#include "ommx/scene_tables.h"
+#include "ommx/runtime/scene_tables.h"
 
 #include <algorithm>
 #include <cstring>
 #include <map>
 #include <string>
 
-#include "ommx/bird_curve.h"
+#include "ommx/core/bird_curve.h"
 #include "ommx/table_layout.h"
 
 namespace ommx {

@@ -6,4 +6,4 @@
 #extension GL_EXT_opacity_micromap : require
 #extension GL_GOOGLE_include_directive : require
 #define OMMX_TRACE_PROCEED_AS_VALUE
-#include "../../runtime/trace/trace_body.glsl"
+#include "../../trace/shaders/trace_body.glsl"

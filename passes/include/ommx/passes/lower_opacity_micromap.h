@@ -1,0 +1,85 @@
+// Lowering opacity-micromap ray queries to plain ray queries.
+//
+// Input: SPIR-V that uses SPV_EXT/KHR_opacity_micromap (GLSL_EXT_opacity_
+// micromap, GLSL_EXT_opacity_micromap_ray_query_mode), or any ray-query
+// shader that may trace a scene with micromaps. Output: SPIR-V for any
+// Vulkan 1.2+ driver with VK_KHR_ray_query, with the same results, reading
+// the micromaps from the ommx table buffer (docs/table-layout.md).
+//
+// Thread-safe: a MicromapLowering holds only immutable state; run() may be
+// called from many threads at once.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "ommx/core/status.h"
+
+namespace ommx {
+
+enum class MicromapSemantics {
+  kAuto,  // KHR when the module declares OpacityMicromapIdKHR (or its capability/extension), else
+          // EXT
+  kExt,   // every ray query sees micromaps
+  kKhr,   // only entry points whose OpacityMicromapIdKHR operand is (or is specialised) true
+};
+
+enum class TargetEnv { kVulkan1_2, kVulkan1_3 };
+
+struct LoweringOptions {
+  MicromapSemantics semantics = MicromapSemantics::kAuto;
+  // Where the table buffer is bound. Defaults: set = one past the highest
+  // descriptor set the module uses (0 if none), binding 0.
+  std::optional<uint32_t> tableSet;
+  std::optional<uint32_t> tableBinding;
+  TargetEnv targetEnv = TargetEnv::kVulkan1_2;
+  // Run spirv-val on the output; a failure is an error.
+  bool validate = true;
+};
+
+struct LoweringStats {
+  MicromapSemantics semantics = MicromapSemantics::kExt;  // the semantics applied
+  uint32_t rayQueryObjects = 0;    // ray-query variables and parameters given flag shadows
+  uint32_t initializeSites = 0;    // OpRayQueryInitializeKHR rewritten
+  uint32_t proceedSites = 0;       // OpRayQueryProceedKHR rewritten
+  uint32_t fusedProceedSites = 0;  // of which loop conditions, filtered in the application's loop
+  uint32_t otherSites = 0;         // GetRayFlags / CandidateAABBOpaque replaced
+  uint32_t tableSet = 0, tableBinding = 0;
+  bool tableBound = false;           // false when the module has no ray queries
+  uint32_t declarationsRemoved = 0;  // capabilities, extensions, modes of the extension
+};
+
+struct LoweringResult {
+  std::vector<uint32_t> spirv;
+  LoweringStats stats;
+};
+
+class MicromapLowering {
+ public:
+  MicromapLowering();
+  ~MicromapLowering();
+  MicromapLowering(const MicromapLowering&) = delete;
+  MicromapLowering& operator=(const MicromapLowering&) = delete;
+
+  // Errors read "error: word <offset> (Op<name> %<id>): <what>" for the
+  // instruction that was refused.
+  Result<LoweringResult> run(std::span<const uint32_t> spirv,
+                             const LoweringOptions& options = {}) const;
+
+  struct Library;  // the parsed helper module; defined by the implementation
+
+ private:
+  std::unique_ptr<const Library> library_;
+};
+
+// One-shot convenience; parses the embedded library each call.
+Result<LoweringResult> lowerOpacityMicromaps(std::span<const uint32_t> spirv,
+                                             const LoweringOptions& options = {});
+
+const char* toString(MicromapSemantics semantics);
+
+}  // namespace ommx

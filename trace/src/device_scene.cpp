@@ -1,0 +1,211 @@
+#include "ommx/trace/device_scene.h"
+
+#include <algorithm>
+#include <cstring>
+
+#include "kTraceExtSpv.h"
+#include "kTraceKhrSpv.h"
+#include "ommx/passes/lower_opacity_micromap.h"
+
+namespace ommx::vk {
+
+Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
+  if (Status s = validateScene(scene); !s) return s;
+  DeviceScene d;
+  d.emulated_.reserve(scene.blases.size());
+  std::vector<uint32_t> aabbIndex(scene.instances.size(), 0);
+  std::vector<uint32_t>
+      blasBoxIndex;  // per BLAS: offset in aabbIndex of its per-geometry box bases
+  std::vector<float> boxes;
+  for (size_t b = 0; b < scene.blases.size(); ++b) {
+    const SceneBlas& sb = scene.blases[b];
+    std::vector<GeometryDesc> descs;
+    std::vector<GeometryData> driver;
+    blasBoxIndex.push_back(uint32_t(aabbIndex.size()));
+    for (const SceneGeometry& g : sb.geometries) {
+      aabbIndex.push_back(uint32_t(boxes.size() / 6));
+      GeometryDesc desc;
+      desc.type = g.aabbs ? GeometryDesc::Type::kAabbs : GeometryDesc::Type::kTriangles;
+      desc.primitiveCount = g.primitiveCount();
+      desc.flags = g.opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
+      if (g.opacityMicromap) {
+        const SceneMicromapBinding& m = *g.opacityMicromap;
+        TrianglesOpacityMicromap binding;
+        binding.indexType = MicromapIndexType(m.indexType);
+        binding.baseTriangle = m.baseTriangle;
+        binding.micromap = m.micromap < 0 ? nullptr : &scene.micromaps[size_t(m.micromap)];
+        const uint32_t size = indexTypeSize(m.indexType);
+        if (size) {
+          std::vector<uint8_t>& bytes = d.indexStorage_.emplace_back(m.indices.size() * size);
+          for (size_t i = 0; i < m.indices.size(); ++i) {
+            const uint32_t raw =
+                uint32_t(uint64_t(m.indices[i]));  // -1..-4 become their unsigned casts
+            std::memcpy(bytes.data() + i * size, &raw, size);
+          }
+          binding.indexData = bytes.data();
+          binding.indexStride = size;
+        }
+        desc.opacityMicromap = binding;
+      }
+      descs.push_back(desc);
+      GeometryData data;
+      if (g.aabbs) {
+        data.type = GeometryData::Type::kAabbs;
+        for (const auto& box : g.boxes) {
+          data.aabbs.aabbs.push_back({box[0], box[1], box[2], box[3], box[4], box[5]});
+          boxes.insert(boxes.end(), box.begin(), box.end());
+        }
+      } else {
+        for (const auto& v : g.vertices)
+          data.triangles.vertices.insert(data.triangles.vertices.end(), v.begin(), v.end());
+        data.triangles.indices = g.indices;
+      }
+      driver.push_back(std::move(data));
+    }
+    // Partitions are built from the geometry's vertices with new indices.
+    for (size_t g = 0; g < sb.geometries.size(); ++g)
+      descs[g].vertexIndices = sb.geometries[g].indices;
+    auto emulated = EmulatedBlas::create(descs, sb.buildFlags, {sb.partitionOpaqueTriangles});
+    if (!emulated) return Status::error("blases[" + std::to_string(b) + "]." + emulated.message());
+    d.emulated_.push_back(std::move(*emulated));
+    std::vector<GeometryData> perDriver;
+    for (const DriverGeometry& dg : d.emulated_.back().driverGeometries()) {
+      GeometryData data;
+      if (dg.kind == DriverGeometry::Kind::kPlain) {
+        data = driver[dg.appGeometry];
+      } else {
+        auto vertices = dg.gatherVertices(driver[dg.appGeometry].triangles.vertices);
+        if (!vertices)
+          return Status::error("blases[" + std::to_string(b) + "]: " + vertices.message());
+        data.triangles.vertices = std::move(*vertices);
+      }
+      (data.type == GeometryData::Type::kAabbs ? data.aabbs.flags : data.triangles.flags) =
+          dg.flags;
+      perDriver.push_back(std::move(data));
+    }
+    driver = std::move(perDriver);
+    auto built = buildBottomLevel(ctx, driver);
+    if (!built) return Status::error("blases[" + std::to_string(b) + "]: " + built.message());
+    d.blases_.push_back(std::move(*built));
+  }
+
+  std::vector<VkAccelerationStructureInstanceKHR> instances;
+  std::vector<const EmulatedBlas*> blasOf;
+  for (size_t i = 0; i < scene.instances.size(); ++i) {
+    const SceneInstance& si = scene.instances[i];
+    VkAccelerationStructureInstanceKHR inst{};
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) inst.transform.matrix[r][c] = si.transform[r][c];
+    inst.instanceCustomIndex = si.customIndex & 0xFFFFFF;
+    inst.mask = si.mask & 0xFF;
+    inst.flags = si.flags & 0xFF;
+    inst.accelerationStructureReference = d.blases_[si.blas].address();
+    instances.push_back(inst);
+    blasOf.push_back(&d.emulated_[si.blas]);
+    aabbIndex[i] = blasBoxIndex[si.blas];
+  }
+  auto tables = SceneTables::build(instances, blasOf);
+  if (!tables) return tables.status();
+  d.tables_ = std::move(*tables);
+  auto tlas = buildTopLevel(ctx, d.tables_.driverInstances());
+  if (!tlas) return tlas.status();
+  d.tlas_ = std::move(*tlas);
+  if (VkResult r = d.tableBuffer_.upload(ctx.physicalDevice(), ctx.device(), d.tables_);
+      r != VK_SUCCESS)
+    return Status::error("TableBuffer::upload failed: " + resultName(r));
+  auto ai =
+      ctx.createBuffer(aabbIndex.data(), aabbIndex.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto ab = ctx.createBuffer(boxes.data(), boxes.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  if (!ai || !ab) return Status::error("buffer allocation failed");
+  d.aabbIndex_ = std::move(*ai);
+  d.aabbs_ = std::move(*ab);
+  return d;
+}
+
+namespace {
+struct GpuRay {
+  float originTMin[4], directionTMax[4];
+  uint32_t cullMask, flags, confirm, pad;
+};
+struct GpuCandidate {
+  uint32_t type, instance, geometry, primitive;
+  float t;
+  uint32_t pad[3];
+};
+struct GpuResult {
+  uint32_t candidateCount, type, instance, geometry, primitive;
+  float t, u, v;
+};
+}  // namespace
+
+Result<std::vector<RayTrace>> traceOnDevice(Context& ctx, const Scene& scene,
+                                            std::span<const uint32_t> shader,
+                                            uint32_t maxCandidates) {
+  if (shader.empty())
+    shader = scene.khr ? std::span<const uint32_t>(kTraceKhrSpv)
+                       : std::span<const uint32_t>(kTraceExtSpv);
+  LoweringOptions options;
+  options.tableSet = 1;
+  options.tableBinding = 0;
+  auto lowered = lowerOpacityMicromaps(shader, options);
+  if (!lowered) return lowered.status();
+  auto built = DeviceScene::build(ctx, scene);
+  if (!built) return built.status();
+
+  const uint32_t n = uint32_t(scene.rays.size());
+  std::vector<GpuRay> rays(n);
+  for (uint32_t i = 0; i < n; ++i) {
+    const SceneRay& r = scene.rays[i];
+    rays[i] = {{r.origin[0], r.origin[1], r.origin[2], r.tMin},
+               {r.direction[0], r.direction[1], r.direction[2], r.tMax},
+               r.cullMask,
+               r.flags,
+               r.confirm ? 1u : 0u,
+               0};
+  }
+  auto rayBuf = ctx.createBuffer(rays.data(), rays.size() * sizeof(GpuRay),
+                                 VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto resBuf = ctx.createBuffer(size_t(n) * sizeof(GpuResult), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto candBuf = ctx.createBuffer(size_t(n) * maxCandidates * sizeof(GpuCandidate),
+                                  VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  if (!rayBuf || !resBuf || !candBuf) return Status::error("buffer allocation failed");
+  ComputeDispatch d;
+  d.spirv = lowered->spirv;
+  d.bindings = {
+      {0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, built->tlas()},
+      {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, rayBuf->handle()},
+      {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, resBuf->handle()},
+      {0, 3, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, candBuf->handle()},
+      {0, 4, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->aabbIndex().handle()},
+      {0, 5, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->aabbs().handle()},
+      {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->tableBuffer().buffer()}};
+  if (scene.khr) d.specialization = {{0, scene.enableOpacityMicromap ? 1u : 0u}};
+  const uint32_t pc[2] = {n, maxCandidates};
+  d.pushConstants.resize(8);
+  std::memcpy(d.pushConstants.data(), pc, 8);
+  // Rows of at most 4096 groups: maxComputeWorkGroupCount[0] may be 65535.
+  const uint32_t groups = (n + 63) / 64;
+  d.groupCountX = std::min(groups, 4096u);
+  d.groupCountY = (groups + 4095) / 4096;
+  if (n)
+    if (Status s = runCompute(ctx, d); !s) return s;
+
+  std::vector<RayTrace> out(n);
+  const GpuResult* res = resBuf->as<GpuResult>();
+  const GpuCandidate* cand = candBuf->as<GpuCandidate>();
+  for (uint32_t i = 0; i < n; ++i) {
+    if (res[i].candidateCount > maxCandidates)
+      return Status::error(
+          "rays[" + std::to_string(i) + "]: " + std::to_string(res[i].candidateCount) +
+          " candidates exceed the recording limit of " + std::to_string(maxCandidates));
+    for (uint32_t c = 0; c < res[i].candidateCount; ++c) {
+      const GpuCandidate& g = cand[size_t(i) * maxCandidates + c];
+      out[i].candidates.push_back({g.type, g.instance, g.geometry, g.primitive, g.t});
+    }
+    out[i].committed = {res[i].type, res[i].instance, res[i].geometry, res[i].primitive,
+                        res[i].t,    res[i].u,        res[i].v};
+  }
+  return out;
+}
+
+}  // namespace ommx::vk
