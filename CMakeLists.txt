@@ -6,7 +6,7 @@ project(ommx VERSION 0.2.0 DESCRIPTION "Opacity micromaps for every Vulkan devic
 option(OMMX_BUILD_TESTS "Build the test suite" ${PROJECT_IS_TOP_LEVEL})
 option(OMMX_BUILD_SAMPLES "Build the samples (ommx-demo)" ${PROJECT_IS_TOP_LEVEL})
 option(OMMX_BUILD_BENCHMARKS "Build the benchmarks" ${PROJECT_IS_TOP_LEVEL})
-option(OMMX_BUILD_TOOLS "Build the command-line tools" ON)
+option(OMMX_BUILD_TOOLS "Build the command-line tools" ${PROJECT_IS_TOP_LEVEL})
 option(OMMX_FUZZ "Build the libFuzzer targets (needs clang; scripts/fuzz.sh)" OFF)
 option(OMMX_INSTALL "Generate the install rules and the CMake package" ${PROJECT_IS_TOP_LEVEL})
 

@@ -71,3 +71,15 @@ add_dependencies(gltf_tests ommx-bake)
 
 add_test(NAME Cli.Tools COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE_DIR:ommx-opt>
                                  ${CMAKE_CURRENT_SOURCE_DIR}/shaders ${OMMX_GLSL_DIR})
+
+# The package as other projects take it: an installed prefix found with
+# find_package(ommx), and the source tree added with add_subdirectory.
+add_test(NAME Package.FindPackage
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/package_test.sh install ${PROJECT_BINARY_DIR}
+                 ${PROJECT_BINARY_DIR}/package-test/find_package)
+add_test(NAME Package.AddSubdirectory
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/package_test.sh subdirectory ${PROJECT_SOURCE_DIR}
+                 ${PROJECT_BINARY_DIR}/package-test/add_subdirectory)
+set_tests_properties(Package.FindPackage Package.AddSubdirectory PROPERTIES TIMEOUT 900)
+add_test(NAME Setup.BackportsSource COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/setup_sources_test.sh
+                                            ${PROJECT_SOURCE_DIR}/scripts/setup.sh)
