@@ -97,7 +97,7 @@ Input makeInput(std::mt19937& rng, uint32_t i) {
       x.rawIndex = rng();
       break;
   }
-  // Every flag combination of semantics.md section 4 is covered by cycling
+  // Every flag combination of docs/semantics.md section 4 is covered by cycling
   // through all 2^6 instance-flag and 2^11 ray-flag patterns, independently.
   x.instanceFlags = (i * 7919u) % 64u;
   x.rayFlags = (i / 64u * 104729u) % 2048u;

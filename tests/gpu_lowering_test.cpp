@@ -66,7 +66,7 @@ void expectAllMatch(const OmmReport& r) {
   EXPECT_GT(r.perOutcome[2], 0u);
 }
 
-// Every instance flag combination of semantics.md section 4 (FORCE_OPAQUE,
+// Every instance flag combination of docs/semantics.md section 4 (FORCE_OPAQUE,
 // FORCE_NO_OPAQUE, FORCE_OPACITY_MICROMAP_2_STATE, DISABLE_OPACITY_MICROMAPS),
 // opaque and non-opaque geometry, 2- and 4-state micromaps at levels 0..8,
 // times every legal combination of the opacity ray flags with 0x400 and

@@ -1,4 +1,4 @@
-// Runs the conformance case shape (semantics.md section 6) through the whole
+// Runs the conformance case shape (docs/semantics.md section 6) through the whole
 // emulation — micromaps, EmulatedBlas, SceneTables, lowered shader on
 // lavapipe — and compares every ray with the C++ rules.
 #pragma once

@@ -1,4 +1,4 @@
-// Table-driven tests of semantics.md section 4. The expectations are written
+// Table-driven tests of docs/semantics.md section 4. The expectations are written
 // out as the section's tables, not computed by the code under test.
 #include "ommx/core/opacity_rules.h"
 
@@ -93,7 +93,7 @@ TEST(OpacityRules, EveryFlagCombination) {
   EXPECT_EQ(checked, 2 * 4 * 2 * 4 * 2 * 2 * 2 * 5 * 2 * 2);
 }
 
-// The conformance suite's shapes, spelled out (semantics.md section 6).
+// The conformance suite's shapes, spelled out (docs/semantics.md section 6).
 TEST(OpacityRules, ConformanceShapes) {
   const TriangleOpacity unknownT{true, S::kUnknownTransparent, false};
   const TriangleOpacity unknownO{true, S::kUnknownOpaque, false};

@@ -5,7 +5,7 @@
 namespace ommx {
 namespace {
 
-// Steps 4 and 5 of semantics.md section 4, shared by triangles and AABBs:
+// Steps 4 and 5 of docs/semantics.md section 4, shared by triangles and AABBs:
 // overrides (instance first, then ray, so a ray flag wins), then culling.
 CandidateOutcome overrideAndCull(bool opaque, uint32_t instanceFlags, uint32_t rayFlags) {
   if (instanceFlags & kInstanceForceOpaque) opaque = true;

@@ -93,7 +93,7 @@ bool ommxSpecialIndexState(uint raw, uint indexType, out uint state) {
   return state <= 3u;
 }
 
-// ---- Opacity rules (semantics.md section 4) -------------------------------
+// ---- Opacity rules (docs/semantics.md section 4) -------------------------------
 
 // Steps 4 and 5: instance then ray overrides (the ray wins), then culling.
 uint ommxOverrideAndCull(bool opaque, uint instanceFlags, uint rayFlags) {

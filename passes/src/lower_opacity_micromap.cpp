@@ -70,7 +70,7 @@ namespace {
 using InstList = std::list<Instruction>;
 using InstIt = InstList::iterator;
 
-// Ray flags the driver must not see (semantics.md 4 and design notes): 0x400
+// Ray flags the driver must not see (docs/semantics.md 4 and design notes): 0x400
 // is not a flag without the extension; OpaqueKHR would commit micro-triangles
 // the micromap says to ignore; CullNoOpaqueKHR would cull micromap geometry,
 // which the runtime builds non-opaque, before its opaque micro-triangles are

@@ -1,5 +1,5 @@
 #version 460
-// The conformance tests' case shape (semantics.md section 6), written against
+// The conformance tests' case shape (docs/semantics.md section 6), written against
 // GL_EXT_opacity_micromap: one ray straight down per sample point; the shader
 // never confirms. Result: 2 if a triangle was committed (opaque), else 1 if
 // rayQueryProceedEXT ever returned a triangle candidate (non-opaque), else 0

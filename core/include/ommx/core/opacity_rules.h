@@ -1,4 +1,4 @@
-// The opacity rules of traversal (semantics.md section 4) as pure functions:
+// The opacity rules of traversal (docs/semantics.md section 4) as pure functions:
 // what happens to one candidate given where its opacity comes from, the
 // instance's flags and the ray's flags. The GLSL module implements the same
 // functions (glsl/ommx/micromap.glsl) and a GPU test proves them equal.
@@ -37,7 +37,7 @@ CandidateOutcome classifyTriangleCandidate(const TriangleOpacity& opacity, uint3
 CandidateOutcome classifyAabbCandidate(bool geometryOpaque, uint32_t instanceFlags,
                                        uint32_t rayFlags);
 
-// The mutually exclusive ray flags of semantics.md 4.5: at most one of
+// The mutually exclusive ray flags of docs/semantics.md 4.5: at most one of
 // Opaque, NoOpaque, CullOpaque, CullNoOpaque.
 bool rayOpacityFlagsAreExclusive(uint32_t rayFlags);
 

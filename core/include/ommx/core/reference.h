@@ -1,6 +1,6 @@
 // The CPU reference of traversal: for one ray through a Scene, every
 // candidate a conforming implementation meets, what it must do with each
-// (semantics.md section 4, plus culling masks, facing and skip flags), and
+// (docs/semantics.md section 4, plus culling masks, facing and skip flags), and
 // which hits it may commit. The oracle of the tests and of ommx-trace --check.
 #pragma once
 

@@ -103,7 +103,7 @@ class EmulatedBlas {
   bool opaqueByMicromap() const { return opaqueByMicromap_; }
 
   // A BLAS update that replaces geometry g's micromap binding; allowed when
-  // built with ALLOW_OPACITY_MICROMAP_UPDATE (semantics.md 1). Rebuild the
+  // built with ALLOW_OPACITY_MICROMAP_UPDATE (docs/semantics.md 1). Rebuild the
   // SceneTables afterwards.
   Status updateOpacityMicromap(uint32_t geometry, const TrianglesOpacityMicromap& binding);
 
