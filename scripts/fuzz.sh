@@ -48,8 +48,8 @@ esac
 # limits the loaders apply must keep every input far below it.
 dict=()
 case $target in
-  gltf) dict=(-dict="$src/runtime/assets/fuzz/gltf.dict") ;;
-  scene) dict=(-dict="$src/runtime/trace/fuzz/scene.dict") ;;
+  gltf) dict=(-dict="$src/assets/fuzz/gltf.dict") ;;
+  scene) dict=(-dict="$src/trace/fuzz/scene.dict") ;;
 esac
 exec "$fuzz/build/bin/ommx-fuzz-$target" "${dict[@]}" -artifact_prefix="$fuzz/$target-" -max_total_time="$seconds" \
   -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 "$corpus"
