@@ -5,10 +5,14 @@
 
 #include "tinygltf_includes.h"
 
+#include <sys/wait.h>
+
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 
 #include "ommx/assets/gltf_micromap.h"
 
@@ -245,4 +249,313 @@ TEST(Gltf, MalformedExtensionsNameThePath) {
         m.meshes[0].primitives[0].extensions[kGltfExtension] = Value(p);
       },
       "missing \"micromapIndices\"");
+}
+
+// ---- Malformed assets (issue 14): each is refused with its JSON path, none
+// crashes, hangs or runs out of memory.
+
+namespace {
+
+nlohmann::json readJson(const fs::path& p) { return nlohmann::json::parse(std::ifstream(p)); }
+
+// Writes `doc` beside the asset's files (so grid.bin and leaf.png resolve)
+// and loads it.
+Result<tinygltf::Model> loadEdited(const fs::path& dir, const nlohmann::json& doc,
+                                   const char* name = "edited.gltf") {
+  std::ofstream(dir / name) << doc.dump(1);
+  return loadGltf((dir / name).string());
+}
+
+std::vector<uint8_t> readBytes(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+class GltfMalformed : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / "ommx_gltf_malformed_files";
+    doc_ = readJson(writeAsset(dir_));
+  }
+  // Loading (and, when loading succeeds, reading the bake input) fails with
+  // a message containing `fragment`, on one line.
+  void expectRefused(const nlohmann::json& doc, const std::string& fragment) {
+    auto model = loadEdited(dir_, doc);
+    std::string message;
+    if (!model.ok()) {
+      message = model.message();
+    } else {
+      auto input = readGltfBakeInput(*model, 0, 0);
+      ASSERT_FALSE(input.ok()) << "accepted; expected: " << fragment;
+      message = input.message();
+    }
+    EXPECT_NE(message.find(fragment), std::string::npos) << message;
+    EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+  }
+  fs::path dir_;
+  nlohmann::json doc_;
+};
+
+}  // namespace
+
+TEST_F(GltfMalformed, SamplerArrayRemovedWhileTheTextureNamesOne) {
+  doc_.erase("samplers");
+  expectRefused(doc_, "textures[0].sampler: 0 does not exist (0 samplers)");
+}
+
+TEST_F(GltfMalformed, TextureSourceAndSamplerPastTheEnd) {
+  nlohmann::json d = doc_;
+  d["textures"][0]["source"] = 5;
+  expectRefused(d, "textures[0].source: 5 does not exist (1 images)");
+  d = doc_;
+  d["textures"][0]["sampler"] = 7;
+  expectRefused(d, "textures[0].sampler: 7 does not exist (1 samplers)");
+}
+
+TEST_F(GltfMalformed, ImagesOrTexturesMissingWhileReferenced) {
+  nlohmann::json d = doc_;
+  d.erase("images");
+  expectRefused(d, "textures[0].source: 0 does not exist (0 images)");
+  d = doc_;
+  d.erase("textures");
+  expectRefused(
+      d, "materials[0].pbrMetallicRoughness.baseColorTexture.index: 0 does not exist (0 textures)");
+}
+
+TEST_F(GltfMalformed, NonIntegerByteOffset) {
+  // tinygltf alone drops the property and reads from offset 0.
+  doc_["bufferViews"][1]["byteOffset"] = 3.5;
+  expectRefused(doc_, "bufferViews[1].byteOffset: expected an integer, got 3.5");
+}
+
+TEST_F(GltfMalformed, NegativeAndOverflowingCountsAndOffsets) {
+  nlohmann::json d = doc_;
+  d["accessors"][1]["byteOffset"] = -8;
+  expectRefused(d, "accessors[1].byteOffset: -8 is negative");
+  d = doc_;
+  d["accessors"][2]["count"] = 4294967295u;
+  expectRefused(d,
+                "accessors[2]: 4294967295 elements of 2 bytes from byteOffset 0 run past the end");
+  d = doc_;
+  d["bufferViews"][2]["byteLength"] = 4294967295u;
+  expectRefused(d, "bufferViews[2]: [");
+  d = doc_;
+  d["accessors"][1]["byteOffset"] = 2;  // FLOAT components need 4-byte alignment
+  expectRefused(d, "accessors[1].byteOffset: 2 is not a multiple of the 4-byte component size");
+  d = doc_;
+  d["bufferViews"][1]["byteStride"] = 6;
+  expectRefused(d, "bufferViews[1].byteStride: 6 is not a multiple of 4");
+}
+
+TEST_F(GltfMalformed, ReferencesFromNodesMeshesAndPrimitives) {
+  nlohmann::json d = doc_;
+  d["nodes"][0]["mesh"] = 3;
+  expectRefused(d, "nodes[0].mesh: 3 does not exist (1 meshes)");
+  d = doc_;
+  d["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = 9;
+  expectRefused(d, "meshes[0].primitives[0].attributes.TEXCOORD_0: 9 does not exist (3 accessors)");
+  d = doc_;
+  d["accessors"][1]["count"] = 100;
+  expectRefused(d,
+                "meshes[0].primitives[0].attributes: attributes differ in count (POSITION 121, "
+                "TEXCOORD_0 100)");
+  d = doc_;
+  d["meshes"][0]["primitives"][0]["material"] = 1;
+  expectRefused(d, "meshes[0].primitives[0].material: 1 does not exist (1 materials)");
+  d = doc_;
+  d["accessors"][0]["bufferView"] = 3;
+  expectRefused(d, "accessors[0].bufferView: 3 does not exist (3 bufferViews)");
+  d = doc_;
+  d["bufferViews"][0]["buffer"] = 1;
+  expectRefused(d, "bufferViews[0].buffer: 1 does not exist (1 buffers)");
+  d = doc_;
+  d["extensions"]["EXT_mesh_opacity_micromap"] = {
+      {"micromaps", {{{"data", 0}, {"triangles", 40}}}}};
+  expectRefused(d,
+                "extensions.EXT_mesh_opacity_micromap.micromaps[0].triangles: 40 does not exist");
+}
+
+TEST_F(GltfMalformed, DataUrisAndNesting) {
+  nlohmann::json d = doc_;
+  d["buffers"][0]["uri"] = "data:application/octet-stream;base64,AAAA";
+  expectRefused(d, "buffers[0].uri: the data URI holds 3 bytes, but byteLength is");
+  d["buffers"][0]["uri"] = "data:application/octet-stream;base64,AA*A";
+  expectRefused(d, "buffers[0].uri: character 2 of the base64 data is not base64");
+  d["buffers"][0]["uri"] = "data:text/html;base64,AAAA";
+  expectRefused(d, "buffers[0].uri: a data URI must start with one of");
+  d = doc_;
+  nlohmann::json deep = 1;
+  for (int i = 0; i < 1000; ++i) deep = nlohmann::json::array({std::move(deep)});
+  d["extras"] = std::move(deep);
+  expectRefused(d, "glTF: nested deeper than 64 levels");
+}
+
+TEST_F(GltfMalformed, TextureWithoutSamplerRepeats) {
+  // The asset's sampler clamps both axes; without it glTF's default applies.
+  auto clamped = loadEdited(dir_, doc_);
+  ASSERT_TRUE(clamped.ok()) << clamped.message();
+  auto withSampler = readGltfBakeInput(*clamped, 0, 0);
+  ASSERT_TRUE(withSampler.ok()) << withSampler.message();
+  EXPECT_EQ(withSampler->test.addressU, TextureAddress::kClampToEdge);
+  doc_["textures"][0].erase("sampler");
+  doc_.erase("samplers");
+  auto model = loadEdited(dir_, doc_);
+  ASSERT_TRUE(model.ok()) << model.message();
+  auto input = readGltfBakeInput(*model, 0, 0);
+  ASSERT_TRUE(input.ok()) << input.message();
+  EXPECT_TRUE(input->bake);
+  EXPECT_EQ(input->test.addressU, TextureAddress::kRepeat);
+  EXPECT_EQ(input->test.addressV, TextureAddress::kRepeat);
+  EXPECT_EQ(input->test.filter, TextureFilter::kBilinear);
+  EXPECT_EQ(input->uvs.size(), 242u);
+  EXPECT_EQ(input->indices.size(), 600u);
+}
+
+TEST_F(GltfMalformed, GlbChunksAndTruncation) {
+  // A .glb with a BIN chunk (tinygltf writes data URIs instead), its image in
+  // a bufferView and no sampler (tests/data/gltf/make_seeds.py).
+  const std::vector<uint8_t> glb = readBytes(fs::path(OMMX_TESTDATA_DIR) / "gltf" / "leaf.glb");
+  auto whole = loadGltfFromMemory(glb, true, dir_.string());
+  ASSERT_TRUE(whole.ok()) << whole.message();
+  auto input = readGltfBakeInput(*whole, 0, 0);
+  ASSERT_TRUE(input.ok()) << input.message();
+  EXPECT_EQ(input->test.addressU, TextureAddress::kRepeat);
+  EXPECT_EQ(input->alpha.width, 8u);
+  auto refused = [&](std::vector<uint8_t> bytes, const std::string& fragment) {
+    auto r = loadGltfFromMemory(bytes, true, dir_.string());
+    ASSERT_FALSE(r.ok()) << fragment;
+    EXPECT_NE(r.message().find(fragment), std::string::npos) << r.message();
+  };
+  std::vector<uint8_t> cut(glb.begin(), glb.end() - 100);
+  refused(cut, "glb: the header's length is " + std::to_string(glb.size()) +
+                   " bytes, but the file has " + std::to_string(cut.size()) + " (truncated)");
+  // The BIN chunk claims more than the file holds; the header length is
+  // consistent, so only the chunk length gives it away (tinygltf 2.7 would
+  // read 8 bytes past the end).
+  uint32_t jsonLength;
+  std::memcpy(&jsonLength, glb.data() + 12, 4);
+  std::vector<uint8_t> longBin = glb;
+  const uint32_t binLength = uint32_t(glb.size() - 20 - jsonLength);  // header included
+  std::memcpy(longBin.data() + 20 + jsonLength, &binLength, 4);
+  refused(longBin, "glb: chunk 1 at byte " + std::to_string(20 + jsonLength) + ": its length " +
+                       std::to_string(binLength) + " runs past the end of the file");
+  refused(std::vector<uint8_t>(glb.begin(), glb.begin() + 10), "shorter than the 12-byte header");
+  std::vector<uint8_t> badMagic = glb;
+  badMagic[0] = 'x';
+  refused(badMagic, "does not start with the magic");
+}
+
+TEST_F(GltfMalformed, GlbBufferOfZeroBytes) {
+  // tinygltf 2.7 throws std::out_of_range on a zero-length BIN-chunk buffer.
+  std::vector<uint8_t> glb = readBytes(fs::path(OMMX_TESTDATA_DIR) / "gltf" / "leaf.glb");
+  uint32_t jsonLength;
+  std::memcpy(&jsonLength, glb.data() + 12, 4);
+  auto doc = nlohmann::json::parse(glb.begin() + 20, glb.begin() + 20 + jsonLength);
+  doc["buffers"][0]["byteLength"] = 0;
+  std::string text = doc.dump();
+  text.resize(jsonLength, ' ');  // same length: the chunk layout stays valid
+  ASSERT_EQ(text.size(), jsonLength);
+  std::memcpy(glb.data() + 20, text.data(), jsonLength);
+  auto r = loadGltfFromMemory(glb, true, dir_.string());
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.message().find("buffers[0].byteLength: 0 is outside 1.."), std::string::npos)
+      << r.message();
+}
+
+TEST_F(GltfMalformed, ImagesTooLargeAreRefusedBeforeDecoding) {
+  GltfLoadOptions o;
+  o.maxImageTexels = 1000;  // the asset's image has 64 x 64
+  auto r = loadGltf((dir_ / "leaf.gltf").string(), o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.message().find("images[0]: 64x64 = 4096 texels, above the limit of 1000"),
+            std::string::npos)
+      << r.message();
+}
+
+TEST_F(GltfMalformed, BakesThatWouldExhaustMemoryOrTimeAreRefusedUpFront) {
+  auto model = loadEdited(dir_, doc_);
+  ASSERT_TRUE(model.ok());
+  auto input = readGltfBakeInput(*model, 0, 0);
+  ASSERT_TRUE(input.ok());
+  BakeOptions o;
+  o.subdivisionLevel = 12;  // 16M micro-triangles for each of 200 distinct triangles: 3.3 GB
+  auto r = bakeOpacityMicromap(input->mesh(), input->test, o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.message().find("200 distinct triangles at levels up to 12 need 3355"),
+            std::string::npos)
+      << r.message();
+  EXPECT_NE(r.message().find("above the limit of 2147483648"), std::string::npos) << r.message();
+  // A far-away UV (the 3.5-byteOffset asset read floats as UVs) would make
+  // one micro-triangle cover billions of texels.
+  input->uvs[5] = 1e9f;
+  o.subdivisionLevel = 2;
+  r = bakeOpacityMicromap(input->mesh(), input->test, o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.message().find("UV of vertex 2 (v = 1000000000"), std::string::npos) << r.message();
+}
+
+TEST_F(GltfMalformed, TheBakerNamesTheFileAndPathOnOneLine) {
+  doc_.erase("samplers");
+  std::ofstream(dir_ / "nosampler.gltf") << doc_.dump(1);
+  const std::string out = (dir_ / "err.txt").string();
+  const std::string cmd = std::string(OMMX_BAKE_TOOL) + " " + (dir_ / "nosampler.gltf").string() +
+                          " -o " + (dir_ / "never.gltf").string() + " 2>" + out;
+  const int status = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 1);
+  std::ifstream in(out);
+  std::string line, more;
+  std::getline(in, line);
+  EXPECT_FALSE(std::getline(in, more)) << "a second line: " << more;
+  EXPECT_NE(line.find("nosampler.gltf: textures[0].sampler: 0 does not exist"), std::string::npos)
+      << line;
+  EXPECT_FALSE(fs::exists(dir_ / "never.gltf"));
+  for (const char* bad :
+       {"--level 3.5", "--level -1", "--threads 0", "--budget 1e999", "--level 5x"}) {
+    const std::string c = std::string(OMMX_BAKE_TOOL) + " " + (dir_ / "leaf.gltf").string() +
+                          " -o " + (dir_ / "never.gltf").string() + " " + bad + " 2>" + out;
+    const int s = std::system(c.c_str());
+    EXPECT_TRUE(WIFEXITED(s) && WEXITSTATUS(s) == 1) << bad;
+    std::ifstream e(out);
+    std::string msg;
+    std::getline(e, msg);
+    const std::string option = std::string(bad).substr(0, std::string(bad).find(' '));
+    EXPECT_EQ(msg.rfind("ommx-bake: " + option + ": '", 0), 0u) << bad << ": " << msg;
+  }
+}
+
+TEST_F(GltfMalformed, ABakeOfOnlySpecialIndicesWritesAnAssetThatLoads) {
+  // Found by the fuzzer: every triangle fully transparent left no micromap
+  // triangles, and addGltfMicromap wrote zero-length buffer views, which
+  // glTF forbids, so the baked asset did not load again.
+  doc_["materials"][0]["pbrMetallicRoughness"]["baseColorFactor"] = {1, 1, 1, 0};
+  auto model = loadEdited(dir_, doc_);
+  ASSERT_TRUE(model.ok()) << model.message();
+  auto input = readGltfBakeInput(*model, 0, 0);
+  ASSERT_TRUE(input.ok()) << input.message();
+  BakeOptions o;
+  o.subdivisionLevel = 2;
+  auto bake = bakeOpacityMicromap(input->mesh(), input->test, o);
+  ASSERT_TRUE(bake.ok()) << bake.message();
+  ASSERT_TRUE(bake->triangles.empty());
+  ASSERT_TRUE(addGltfMicromap(*model, 0, 0, *bake).ok());
+  for (const char* name : {"special.gltf", "special.glb"}) {
+    ASSERT_TRUE(saveGltf(*model, (dir_ / name).string()).ok());
+    auto back = loadGltf((dir_ / name).string());
+    ASSERT_TRUE(back.ok()) << back.message();
+    auto read = readGltfMicromaps(*back);
+    ASSERT_TRUE(read.ok()) << read.message();
+    EXPECT_TRUE(read->micromaps.empty());
+    ASSERT_EQ(read->primitives.size(), 1u);
+    EXPECT_EQ(read->primitives[0].micromap, -1);
+    EXPECT_EQ(read->primitives[0].indices, std::vector<int64_t>(200, -1));  // FULLY_TRANSPARENT
+  }
+  // The fuzzer's input itself (tests/data/gltf) bakes and writes the same way.
+  const fs::path fuzzInput = fs::path(OMMX_TESTDATA_DIR) / "gltf" / "fuzz_all_special.gltf";
+  const std::string cmd = std::string(OMMX_BAKE_TOOL) + " " + fuzzInput.string() + " -o " +
+                          (dir_ / "fuzz_baked.glb").string() + " --level 1 --quiet";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  auto baked = loadGltf((dir_ / "fuzz_baked.glb").string());
+  ASSERT_TRUE(baked.ok()) << baked.message();
+  EXPECT_TRUE(readGltfMicromaps(*baked).ok());
 }

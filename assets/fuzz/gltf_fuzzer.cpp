@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <cstring>
 #include <span>
+#include <sstream>
 
 #include "ommx/assets/gltf_micromap.h"
 #include "tinygltf_includes.h"
@@ -37,6 +38,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   options.maxSubdivisionLevel = 3;
   options.format = size % 2 ? ommx::kFormat2State : ommx::kFormat4State;
   options.maxWorkingBytes = 32 << 20;
+  int baked = 0;
   for (size_t mi = 0; mi < model->meshes.size(); ++mi)
     for (size_t pi = 0; pi < model->meshes[mi].primitives.size(); ++pi) {
       auto input = ommx::readGltfBakeInput(*model, mi, pi);
@@ -53,11 +55,18 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       if (!existing) continue;  // a broken extension cannot be extended
       if (!ommx::addGltfMicromap(*model, int(mi), int(pi), *bake).ok()) __builtin_trap();
       // What was just written must read back.
-      auto back = ommx::readGltfMicromaps(*model);
-      if (!back) {
-        checkMessage(back.message());
-        __builtin_trap();
-      }
+      if (!ommx::readGltfMicromaps(*model).ok()) __builtin_trap();
+      ++baked;
     }
+  if (!baked) return 0;
+  // And the asset as ommx-bake writes it (.glb, buffers embedded) must load
+  // again through the same checks.
+  std::ostringstream out;
+  tinygltf::TinyGLTF writer;
+  if (!writer.WriteGltfSceneToStream(&*model, out, false, true)) return 0;
+  const std::string written = out.str();
+  auto again = ommx::loadGltfFromMemory(
+      {reinterpret_cast<const uint8_t*>(written.data()), written.size()}, true, ".", load);
+  if (!again || !ommx::readGltfMicromaps(*again).ok()) __builtin_trap();
   return 0;
 }

@@ -233,6 +233,10 @@ Result<GltfBakeInput> readGltfBakeInput(const tinygltf::Model& m, size_t mesh, s
     auto uv = p.attributes.find(uvName);
     if (uv == p.attributes.end()) fail(where + ".attributes", "no " + uvName);
     in.uvs = readUvs(m, uv->second, where + ".attributes." + uvName);
+    for (const auto& [name, accessor] : p.attributes)
+      if (element(m.accessors, accessor, where + ".attributes." + name, "accessors").count !=
+          in.uvs.size() / 2)
+        fail(where + ".attributes", name + " and " + uvName + " differ in count");
     if (p.indices >= 0) in.indices = readIndices(m, p.indices, where + ".indices");
     in.vertexColors = p.attributes.count("COLOR_0") != 0;
     in.bake = true;

@@ -116,14 +116,18 @@ void readIndices(const tinygltf::Model& m, int64_t accessor, uint32_t triangles,
   }
 }
 
+// glTF gives every attribute of a primitive the same count; without indices
+// that count makes the triangles (POSITION is not required, so any will do).
 uint32_t triangleCount(const tinygltf::Model& m, const tinygltf::Primitive& p) {
   if (p.mode != TINYGLTF_MODE_TRIANGLES) return 0;
   if (p.indices >= 0 && p.indices < int(m.accessors.size()))
     return uint32_t(m.accessors[size_t(p.indices)].count / 3);
-  auto pos = p.attributes.find("POSITION");
-  if (pos == p.attributes.end() || pos->second < 0 || pos->second >= int(m.accessors.size()))
+  auto attribute = p.attributes.find("POSITION");
+  if (attribute == p.attributes.end()) attribute = p.attributes.begin();
+  if (attribute == p.attributes.end() || attribute->second < 0 ||
+      attribute->second >= int(m.accessors.size()))
     return 0;
-  return uint32_t(m.accessors[size_t(pos->second)].count / 3);
+  return uint32_t(m.accessors[size_t(attribute->second)].count / 3);
 }
 
 int appendToBuffer(tinygltf::Model& m, std::span<const uint8_t> bytes) {
@@ -378,33 +382,41 @@ Status addGltfMicromap(tinygltf::Model& m, int mesh, int primitive, const BakeRe
       primitive >= int(m.meshes[size_t(mesh)].primitives.size()))
     return Status::error("meshes[" + std::to_string(mesh) + "].primitives[" +
                          std::to_string(primitive) + "] does not exist");
-  // The micromap: records and data as the Vulkan build input.
-  std::vector<uint8_t> records(bake.triangles.size() * sizeof(MicromapTriangleKHR));
-  if (!records.empty()) std::memcpy(records.data(), bake.triangles.data(), records.size());
-  const int recordsView = appendToBuffer(m, records);
-  const int dataView = appendToBuffer(m, bake.data);
-  Value::Array counts, levels, formats;
-  for (const auto& u : bake.usage) {
-    counts.push_back(Value(int(u.count)));
-    levels.push_back(Value(int(u.subdivisionLevel)));
-    formats.push_back(Value(int(u.format)));
+  if (bake.signedIndices.empty())
+    return Status::error("addGltfMicromap: the bake has no triangles");
+  // A bake whose every triangle is a special index has no micromap: glTF
+  // forbids the empty buffer views one would need, so the primitive gets its
+  // indices and no "micromap".
+  int micromapIndex = -1;
+  if (!bake.triangles.empty()) {
+    // The micromap: records and data as the Vulkan build input.
+    std::vector<uint8_t> records(bake.triangles.size() * sizeof(MicromapTriangleKHR));
+    if (!records.empty()) std::memcpy(records.data(), bake.triangles.data(), records.size());
+    const int recordsView = appendToBuffer(m, records);
+    const int dataView = appendToBuffer(m, bake.data);
+    Value::Array counts, levels, formats;
+    for (const auto& u : bake.usage) {
+      counts.push_back(Value(int(u.count)));
+      levels.push_back(Value(int(u.subdivisionLevel)));
+      formats.push_back(Value(int(u.format)));
+    }
+    Value::Object micromap{{"data", Value(dataView)},
+                           {"triangles", Value(recordsView)},
+                           {"usageCounts", Value(counts)},
+                           {"usageLevels", Value(levels)},
+                           {"usageFormats", Value(formats)}};
+    Value::Object root;
+    Value::Array maps;
+    if (auto it = m.extensions.find(kGltfExtension);
+        it != m.extensions.end() && it->second.Has("micromaps")) {
+      root = it->second.Get<Value::Object>();
+      maps = it->second.Get("micromaps").Get<Value::Array>();
+    }
+    micromapIndex = int(maps.size());
+    maps.push_back(Value(micromap));
+    root["micromaps"] = Value(maps);
+    m.extensions[kGltfExtension] = Value(root);
   }
-  Value::Object micromap{{"data", Value(dataView)},
-                         {"triangles", Value(recordsView)},
-                         {"usageCounts", Value(counts)},
-                         {"usageLevels", Value(levels)},
-                         {"usageFormats", Value(formats)}};
-  Value::Object root;
-  Value::Array maps;
-  if (auto it = m.extensions.find(kGltfExtension);
-      it != m.extensions.end() && it->second.Has("micromaps")) {
-    root = it->second.Get<Value::Object>();
-    maps = it->second.Get("micromaps").Get<Value::Array>();
-  }
-  const int micromapIndex = int(maps.size());
-  maps.push_back(Value(micromap));
-  root["micromaps"] = Value(maps);
-  m.extensions[kGltfExtension] = Value(root);
 
   // The indices: signed, so special indices read as -1..-4; the narrowest
   // glTF type that holds them (BYTE, SHORT, else UNSIGNED_INT with the
@@ -435,9 +447,9 @@ Status addGltfMicromap(tinygltf::Model& m, int mesh, int primitive, const BakeRe
   accessor.type = TINYGLTF_TYPE_SCALAR;
   accessor.count = bake.signedIndices.size();
   m.accessors.push_back(accessor);
-  Value::Object prim{{"micromap", Value(micromapIndex)},
-                     {"micromapIndices", Value(int(m.accessors.size() - 1))},
+  Value::Object prim{{"micromapIndices", Value(int(m.accessors.size() - 1))},
                      {"micromapBaseTriangle", Value(0)}};
+  if (micromapIndex >= 0) prim["micromap"] = Value(micromapIndex);
   m.meshes[size_t(mesh)].primitives[size_t(primitive)].extensions[kGltfExtension] = Value(prim);
   if (std::find(m.extensionsUsed.begin(), m.extensionsUsed.end(), kGltfExtension) ==
       m.extensionsUsed.end())

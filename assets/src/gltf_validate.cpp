@@ -439,6 +439,22 @@ class Validator {
       index(it.value(), p + "." + it.key(), "accessors");
   }
 
+  // The spec gives all attributes of a primitive the same count; the baker
+  // and the micromap reader count triangles from different ones.
+  void sameCounts(const json& a, const std::string& p) const {
+    const json* first = nullptr;
+    std::string firstName;
+    for (auto it = a.begin(); it != a.end(); ++it) {
+      const json& acc = doc_["accessors"][it.value().get<size_t>()];
+      if (!first) {
+        first = &acc, firstName = it.key();
+      } else if (acc["count"] != (*first)["count"]) {
+        fail(p, "attributes differ in count (" + firstName + " " + (*first)["count"].dump() + ", " +
+                    it.key() + " " + acc["count"].dump() + ")");
+      }
+    }
+  }
+
   void mesh(const json& o, const std::string& p) const {
     const json& prims = need(o, "primitives", p);
     if (!prims.is_array() || prims.empty()) fail(at(p, "primitives"), "expected a non-empty array");
@@ -447,6 +463,7 @@ class Validator {
       const std::string pp = at(at(p, "primitives"), i);
       if (!prim.is_object()) fail(pp, "expected an object");
       attributes(need(prim, "attributes", pp), at(pp, "attributes"));
+      sameCounts(prim["attributes"], at(pp, "attributes"));
       reference(prim, "indices", pp, "accessors");
       reference(prim, "material", pp, "materials");
       optionalInteger(prim, "mode", pp, 0, 6, 4);
