@@ -63,6 +63,8 @@ ommx_embed_glslc(trace_value_h shaders/trace_proceed_as_value.comp kTraceProceed
 ommx_test(gpu_scene_tests SOURCES gpu_scene_test.cpp ${trace_value_h} LIBS ommx_trace)
 target_compile_definitions(gpu_scene_tests PRIVATE OMMX_TEST_SCENE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenes")
 
+ommx_test(scene_json_tests SOURCES scene_json_test.cpp LIBS ommx_trace)
+
 # ommx-trace --check on every scene in tests/scenes: device and reference agree.
 file(GLOB OMMX_TEST_SCENES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/scenes/*.json)
 foreach(scene IN LISTS OMMX_TEST_SCENES)

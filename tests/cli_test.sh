@@ -36,5 +36,20 @@ check "ommx-bake --help" 0 "$bin/ommx-bake" --help
 echo '{"blases": [{"geometries": [{"type": "triangles", "vertices": [[0,0,0],[1,0,0]]}]}], "instances": [], "rays": []}' > "$tmp/bad.json"
 check "ommx-trace refuses a malformed scene" 1 "$bin/ommx-trace" "$tmp/bad.json" --reference
 grep -q "blases\[0\].geometries\[0\].vertices" "$tmp/err" || { echo "FAIL: scene path"; cat "$tmp/err"; failures=$((failures + 1)); }
+# Malformed input and options: exit 1 and one line naming what and where (issue 14).
+printf '{"blases": [], "instances": [], "rays": [{"origin": [0, 0, 1e999], "direction": [0, 0, -1]}]}' > "$tmp/overflow.json"
+check "ommx-trace refuses a number that overflows a double" 1 "$bin/ommx-trace" "$tmp/overflow.json" --reference
+grep -q "rays\[0\].origin\[2\]: invalid JSON at line 1, column .*number overflow" "$tmp/err" || { echo "FAIL: overflow text"; cat "$tmp/err"; failures=$((failures + 1)); }
+[ "$(wc -l < "$tmp/err")" -eq 1 ] || { echo "FAIL: overflow error is not one line"; failures=$((failures + 1)); }
+check "ommx-trace refuses a negative --max-tests" 1 "$bin/ommx-trace" "$tmp/overflow.json" --max-tests -5
+grep -q "^ommx-trace: --max-tests: '-5'" "$tmp/err" || { echo "FAIL: --max-tests text"; cat "$tmp/err"; failures=$((failures + 1)); }
+for opt in "--width -5" "--height 0" "--level 13" "--layers 2.5" "--repetitions x" "--grid 1e999" "--partition-run -1"; do
+  check "ommx-demo refuses $opt" 1 "$bin/ommx-demo" $opt
+  grep -q "^ommx-demo: ${opt%% *}: '${opt#* }' is not an integer in" "$tmp/err" || { echo "FAIL: ommx-demo $opt text"; cat "$tmp/err"; failures=$((failures + 1)); }
+done
+for opt in "--level 3.5" "--threads -5" "--format 3" "--max-memory -1" "--texels-per-micro 1e999"; do
+  check "ommx-bake refuses $opt" 1 "$bin/ommx-bake" in.gltf -o "$tmp/o.gltf" $opt
+  grep -q "^ommx-bake: ${opt%% *}: " "$tmp/err" || { echo "FAIL: ommx-bake $opt text"; cat "$tmp/err"; failures=$((failures + 1)); }
+done
 echo "cli: $failures failures"
 [ "$failures" -eq 0 ]

@@ -224,6 +224,13 @@ SceneGeometry readGeometry(const Reader& r) {
   return g;
 }
 
+std::string decimal(unsigned __int128 v) {
+  std::string s;
+  do s.insert(s.begin(), char('0' + int(v % 10))), v /= 10;
+  while (v);
+  return s;
+}
+
 // Errors are one line: control characters from the input (a key or a flag
 // name with a newline in it) are written as escapes.
 std::string oneLine(const std::string& s) {
@@ -402,8 +409,7 @@ Result<Scene> parseSceneJson(const std::string& text, const SceneLimits& limits)
     const unsigned __int128 work = perRay * s.rays.size();
     if (limits.maxRayPrimitiveTests && work > limits.maxRayPrimitiveTests)
       return Status::error("scene: " + std::to_string(s.rays.size()) + " rays x " +
-                           std::to_string(uint64_t(perRay)) +
-                           " instanced primitives = " + std::to_string(double(work)) +
+                           decimal(perRay) + " instanced primitives = " + decimal(work) +
                            " ray-primitive tests, above the limit of " +
                            std::to_string(limits.maxRayPrimitiveTests) +
                            " (SceneLimits::maxRayPrimitiveTests; ommx-trace --max-tests)");
