@@ -559,3 +559,31 @@ TEST_F(GltfMalformed, ABakeOfOnlySpecialIndicesWritesAnAssetThatLoads) {
   ASSERT_TRUE(baked.ok()) << baked.message();
   EXPECT_TRUE(readGltfMicromaps(*baked).ok());
 }
+
+TEST_F(GltfMalformed, AnImageThatWasNotDecodedKeepsItsReferenceWhenWritten) {
+  // Found by the fuzzer: tinygltf wrote an image it had not decoded (a
+  // missing file, named other than .png/.jpg/.bmp) into a .glb as
+  // {"bufferView": -1, "mimeType": ""}, which
+  // does not load again.
+  doc_["images"].push_back({{"uri", "missing.webp"}});
+  auto model = loadEdited(dir_, doc_);
+  ASSERT_TRUE(model.ok()) << model.message();
+  ASSERT_TRUE(model->images[1].image.empty());
+  ASSERT_TRUE(saveGltf(*model, (dir_ / "undecoded.glb").string()).ok());
+  auto back = loadGltf((dir_ / "undecoded.glb").string());
+  ASSERT_TRUE(back.ok()) << back.message();
+  EXPECT_EQ(back->images[1].uri, "missing.webp");
+  EXPECT_EQ(back->images[0].width, 64);  // the decoded one is embedded
+  auto glb = gltfToGlb(*model);
+  ASSERT_TRUE(glb.ok()) << glb.message();
+  EXPECT_TRUE(loadGltfFromMemory({reinterpret_cast<const uint8_t*>(glb->data()), glb->size()}, true,
+                                 dir_.string())
+                  .ok());
+  // The fuzzer's input: bake, write, load again.
+  const fs::path fuzzInput = fs::path(OMMX_TESTDATA_DIR) / "gltf" / "fuzz_undecoded_image.gltf";
+  const std::string cmd = std::string(OMMX_BAKE_TOOL) + " " + fuzzInput.string() + " -o " +
+                          (dir_ / "fuzz_undecoded.glb").string() + " --level 1 --quiet";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  auto baked = loadGltf((dir_ / "fuzz_undecoded.glb").string());
+  ASSERT_TRUE(baked.ok()) << baked.message();
+}

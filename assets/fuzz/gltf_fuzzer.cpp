@@ -6,7 +6,6 @@
 #include <cstdint>
 #include <cstring>
 #include <span>
-#include <sstream>
 
 #include "ommx/assets/gltf_micromap.h"
 #include "tinygltf_includes.h"
@@ -61,12 +60,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (!baked) return 0;
   // And the asset as ommx-bake writes it (.glb, buffers embedded) must load
   // again through the same checks.
-  std::ostringstream out;
-  tinygltf::TinyGLTF writer;
-  if (!writer.WriteGltfSceneToStream(&*model, out, false, true)) return 0;
-  const std::string written = out.str();
+  auto written = ommx::gltfToGlb(*model);
+  if (!written) return checkMessage(written.message()), 0;
   auto again = ommx::loadGltfFromMemory(
-      {reinterpret_cast<const uint8_t*>(written.data()), written.size()}, true, ".", load);
+      {reinterpret_cast<const uint8_t*>(written->data()), written->size()}, true, ".", load);
   if (!again || !ommx::readGltfMicromaps(*again).ok()) __builtin_trap();
   return 0;
 }

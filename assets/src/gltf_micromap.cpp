@@ -10,6 +10,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 namespace ommx {
 namespace {
@@ -269,8 +270,58 @@ Result<tinygltf::Model> loadGltf(const std::string& path, const GltfLoadOptions&
   return model;
 }
 
+namespace {
+
+// tinygltf's image writer serialises an image it cannot encode as
+// {"bufferView": -1, "mimeType": ""} (an image never decoded, such as a
+// missing file, or a format other than 8-bit PNG/JPEG/BMP), and reads an
+// empty pixel vector. This one keeps the reference of an image it did not
+// decode, re-encodes the rest as PNG, and records what it cannot write.
+struct ImageWriter {
+  tinygltf::FsCallbacks fs{&tinygltf::FileExists, &tinygltf::ExpandFilePath,
+                           &tinygltf::ReadWholeFile, &tinygltf::WriteWholeFile, nullptr};
+  std::string error;
+  int index = 0;
+};
+
+bool writeImage(const std::string* basepath, const std::string* filename,
+                const tinygltf::Image* image, bool embed, std::string* uri, void* user) {
+  auto& w = *static_cast<ImageWriter*>(user);
+  const std::string at = "image " + std::to_string(w.index++) + " (\"" + *filename + "\")";
+  if (image->image.empty()) {  // never decoded: keep the reference it had
+    *uri = image->uri;
+    if (uri->empty()) w.error = at + ": neither pixels nor a uri to write";
+    return true;
+  }
+  if (!embed && !image->uri.empty() && image->uri.rfind("data:", 0) != 0) {
+    // Beside a .gltf: re-encoded under its own name when tinygltf can, else
+    // the reference is kept (the file is not copied).
+    std::string ext = std::filesystem::path(*filename).extension().string();
+    if (image->bits == 8 && (ext == ".png" || ext == ".jpg" || ext == ".bmp") &&
+        tinygltf::WriteImageData(basepath, filename, image, embed, uri, &w.fs) && !uri->empty())
+      return true;
+    *uri = image->uri;
+    return true;
+  }
+  if (image->bits != 8) {
+    w.error = at + ": a " + std::to_string(image->bits) +
+              "-bit image can only be kept as a file reference, not embedded";
+    return false;
+  }
+  const std::string png = std::filesystem::path(*filename).stem().string() + ".png";
+  if (!tinygltf::WriteImageData(basepath, &png, image, embed, uri, &w.fs) || uri->empty()) {
+    w.error = at + ": cannot encode it as PNG";
+    return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 Status saveGltf(const tinygltf::Model& model, const std::string& path) {
   tinygltf::TinyGLTF writer;
+  ImageWriter images;
+  writer.SetImageWriter(writeImage, &images);
   const bool glb = std::filesystem::path(path).extension() == ".glb";
   tinygltf::Model copy = model;
   if (!glb) {
@@ -281,11 +332,25 @@ Status saveGltf(const tinygltf::Model& model, const std::string& path) {
         copy.buffers[i].uri =
             stem + (copy.buffers.size() > 1 ? "_" + std::to_string(i) : "") + ".bin";
   }
-  if (!writer.WriteGltfSceneToFile(&copy, path, /*embedImages=*/glb, /*embedBuffers=*/glb,
-                                   /*prettyPrint=*/true,
-                                   /*writeBinary=*/glb))
-    return Status::error(path + ": cannot write the glTF asset");
+  const bool ok = writer.WriteGltfSceneToFile(&copy, path, /*embedImages=*/glb,
+                                              /*embedBuffers=*/glb,
+                                              /*prettyPrint=*/true,
+                                              /*writeBinary=*/glb);
+  if (!images.error.empty()) return Status::error(path + ": " + images.error);
+  if (!ok) return Status::error(path + ": cannot write the glTF asset");
   return {};
+}
+
+Result<std::string> gltfToGlb(const tinygltf::Model& model) {
+  tinygltf::TinyGLTF writer;
+  ImageWriter images;
+  writer.SetImageWriter(writeImage, &images);
+  std::ostringstream out;
+  const bool ok = writer.WriteGltfSceneToStream(&model, out, /*prettyPrint=*/false,
+                                                /*writeBinary=*/true);
+  if (!images.error.empty()) return Status::error(images.error);
+  if (!ok) return Status::error("cannot write the glTF asset");
+  return out.str();
 }
 
 Result<GltfMicromaps> readGltfMicromaps(const tinygltf::Model& m) {

@@ -73,6 +73,8 @@ Result<tinygltf::Model> loadGltfFromMemory(std::span<const uint8_t> bytes, bool 
                                            const std::string& baseDir,
                                            const GltfLoadOptions& options = {});
 Status saveGltf(const tinygltf::Model& model, const std::string& path);  // .glb: binary
+// The .glb saveGltf would write (buffers and images embedded), in memory.
+Result<std::string> gltfToGlb(const tinygltf::Model& model);
 
 // What ommx-bake bakes for one primitive, read from its material (glTF
 // defaults for whatever is absent: a texture without a sampler repeats and
