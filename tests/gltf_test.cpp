@@ -340,6 +340,13 @@ TEST_F(GltfMalformed, NegativeAndOverflowingCountsAndOffsets) {
   d["bufferViews"][2]["byteLength"] = 4294967295u;
   expectRefused(d, "bufferViews[2]: [");
   d = doc_;
+  for (int a : {0, 1}) {  // zeros without a buffer: only the count says how many
+    d["accessors"][a].erase("bufferView");
+    d["accessors"][a]["count"] = 4000000000u;
+  }
+  d["meshes"][0]["primitives"][0].erase("indices");
+  expectRefused(d, "accessors[1].count: 4000000000 elements without a bufferView (all zeros)");
+  d = doc_;
   d["accessors"][1]["byteOffset"] = 2;  // FLOAT components need 4-byte alignment
   expectRefused(d, "accessors[1].byteOffset: 2 is not a multiple of the 4-byte component size");
   d = doc_;

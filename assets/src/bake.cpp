@@ -563,7 +563,9 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
   // Working memory, refused up front: the classification keeps one byte per
   // micro-triangle of every triangle it bakes.
   {
-    uint64_t unique = 0, bytes = 0;
+    // Besides the states, every mesh triangle has its level, representative,
+    // index and bake record.
+    uint64_t unique = 0, bytes = uint64_t(triangleCount) * (sizeof(TriangleBake) + 32);
     uint32_t deepest = 0;
     for (uint32_t t = 0; t < triangleCount; ++t)
       if (representative[t] == t) {

@@ -51,7 +51,16 @@ Elements elements(const tinygltf::Model& m, int index, const std::string& path) 
   Elements e;
   e.count = a.count, e.componentType = a.componentType, e.components = components;
   const size_t size = size_t(component) * size_t(components);
-  if (a.bufferView < 0) return e.stride = size, e;
+  // Without a bufferView the elements are zeros that take no bytes of the
+  // file, so their count alone would decide how much this reader allocates.
+  constexpr size_t kMaxZeroElements = size_t(1) << 24;
+  if (a.bufferView < 0) {
+    if (a.count > kMaxZeroElements)
+      fail(at + ".count", std::to_string(a.count) +
+                              " elements without a bufferView (all zeros): more than the " +
+                              std::to_string(kMaxZeroElements) + " read from no data");
+    return e.stride = size, e;
+  }
   const tinygltf::BufferView& v =
       element(m.bufferViews, a.bufferView, at + ".bufferView", "bufferViews");
   const std::string vat = item("bufferViews", a.bufferView);
