@@ -594,3 +594,31 @@ TEST_F(GltfMalformed, AnImageThatWasNotDecodedKeepsItsReferenceWhenWritten) {
   auto baked = loadGltf((dir_ / "fuzz_undecoded.glb").string());
   ASSERT_TRUE(baked.ok()) << baked.message();
 }
+
+TEST_F(GltfMalformed, EmptyObjectsAreWrittenAsObjects) {
+  // Found by the fuzzer: tinygltf writes an element whose properties all have
+  // default values (here a scene without nodes and an empty node) as null.
+  doc_["scenes"] = nlohmann::json::array({nlohmann::json::object()});
+  doc_["nodes"].push_back(nlohmann::json::object());
+  auto model = loadEdited(dir_, doc_);
+  ASSERT_TRUE(model.ok()) << model.message();
+  for (const char* name : {"empty.gltf", "empty.glb"}) {
+    ASSERT_TRUE(saveGltf(*model, (dir_ / name).string()).ok()) << name;
+    auto back = loadGltf((dir_ / name).string());
+    ASSERT_TRUE(back.ok()) << name << ": " << back.message();
+    EXPECT_EQ(back->scenes.size(), 1u);
+    EXPECT_EQ(back->nodes.size(), 2u);
+  }
+  auto glb = gltfToGlb(*model);
+  ASSERT_TRUE(glb.ok());
+  EXPECT_TRUE(loadGltfFromMemory({reinterpret_cast<const uint8_t*>(glb->data()), glb->size()}, true,
+                                 dir_.string())
+                  .ok());
+  // The fuzzer's input ("ZZZZZnodes" leaves its scene empty).
+  const fs::path fuzzInput = fs::path(OMMX_TESTDATA_DIR) / "gltf" / "fuzz_empty_scene.gltf";
+  const std::string cmd = std::string(OMMX_BAKE_TOOL) + " " + fuzzInput.string() + " -o " +
+                          (dir_ / "fuzz_empty.glb").string() + " --level 1 --quiet";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  auto baked = loadGltf((dir_ / "fuzz_empty.glb").string());
+  ASSERT_TRUE(baked.ok()) << baked.message();
+}

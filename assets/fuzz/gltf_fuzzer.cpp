@@ -4,6 +4,7 @@
 // behaviour. Inputs starting with "glTF" are .glb, all others JSON text.
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <span>
 
@@ -12,9 +13,15 @@
 
 namespace {
 
+[[noreturn]] void crash(const char* what, const std::string& message = {}) {
+  std::fprintf(stderr, "ommx-fuzz-gltf: %s%s%s\n", what, message.empty() ? "" : ": ",
+               message.c_str());
+  __builtin_trap();
+}
+
 // Errors are one line that says something.
 void checkMessage(const std::string& m) {
-  if (m.empty() || m.find('\n') != std::string::npos) __builtin_trap();
+  if (m.empty() || m.find('\n') != std::string::npos) crash("not a one-line error", m);
 }
 
 }  // namespace
@@ -52,9 +59,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         continue;
       }
       if (!existing) continue;  // a broken extension cannot be extended
-      if (!ommx::addGltfMicromap(*model, int(mi), int(pi), *bake).ok()) __builtin_trap();
+      if (auto s = ommx::addGltfMicromap(*model, int(mi), int(pi), *bake); !s)
+        crash("addGltfMicromap failed", s.message());
       // What was just written must read back.
-      if (!ommx::readGltfMicromaps(*model).ok()) __builtin_trap();
+      if (auto back = ommx::readGltfMicromaps(*model); !back)
+        crash("the micromap just added does not read back", back.message());
       ++baked;
     }
   if (!baked) return 0;
@@ -64,6 +73,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (!written) return checkMessage(written.message()), 0;
   auto again = ommx::loadGltfFromMemory(
       {reinterpret_cast<const uint8_t*>(written->data()), written->size()}, true, ".", load);
-  if (!again || !ommx::readGltfMicromaps(*again).ok()) __builtin_trap();
+  if (!again) crash("the written .glb does not load", again.message());
+  if (auto back = ommx::readGltfMicromaps(*again); !back)
+    crash("the written .glb's micromaps do not read", back.message());
   return 0;
 }

@@ -10,6 +10,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 
 namespace ommx {
@@ -316,6 +317,60 @@ bool writeImage(const std::string* basepath, const std::string* filename,
   return true;
 }
 
+// tinygltf serialises an element whose properties all have their default
+// values (a scene without nodes, a node without anything) as null, which is
+// not a glTF object; put the empty objects back.
+void restoreEmptyObjects(nlohmann::json& doc) {
+  if (!doc.is_object()) return;
+  for (auto& [key, list] : doc.items())
+    if (list.is_array())
+      for (auto& e : list) {
+        if (e.is_null() && key != "extensionsUsed" && key != "extensionsRequired")
+          e = nlohmann::json::object();
+      }
+}
+
+// The same on a written .glb: the JSON chunk is parsed, repaired and written
+// back with its padding; the other chunks are kept as they are.
+std::string repairGlb(const std::string& glb) {
+  const std::span<const uint8_t> bytes(reinterpret_cast<const uint8_t*>(glb.data()), glb.size());
+  auto chunks = gltf_detail::splitGlb(bytes);
+  if (!chunks) return glb;
+  auto doc = nlohmann::json::parse(chunks->json, nullptr, false);
+  if (doc.is_discarded()) return glb;
+  restoreEmptyObjects(doc);
+  std::string text = doc.dump();
+  while (text.size() % 4) text.push_back(' ');
+  const size_t rest = 20 + chunks->json.size();  // the chunks after the JSON one
+  std::string out(12, '\0');
+  const uint32_t jsonLength = uint32_t(text.size());
+  out.append(reinterpret_cast<const char*>(&jsonLength), 4);
+  out.append("JSON", 4);
+  out += text;
+  out.append(glb, rest, std::string::npos);
+  const uint32_t header[3] = {0x46546C67u, 2, uint32_t(out.size())};  // "glTF"
+  std::memcpy(out.data(), header, 12);
+  return out;
+}
+
+Status repairWritten(const std::string& path, bool glb) {
+  std::ifstream in(path, std::ios::binary);
+  std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  if (!in.good() && !in.eof()) return Status::error(path + ": cannot read back what was written");
+  in.close();
+  if (glb) {
+    text = repairGlb(text);
+  } else {
+    auto doc = nlohmann::json::parse(text, nullptr, false);
+    if (doc.is_discarded()) return Status::error(path + ": tinygltf wrote invalid JSON");
+    restoreEmptyObjects(doc);
+    text = doc.dump(2) + "\n";
+  }
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out << text;
+  return out ? Status() : Status::error(path + ": cannot write the glTF asset");
+}
+
 }  // namespace
 
 Status saveGltf(const tinygltf::Model& model, const std::string& path) {
@@ -338,7 +393,7 @@ Status saveGltf(const tinygltf::Model& model, const std::string& path) {
                                               /*writeBinary=*/glb);
   if (!images.error.empty()) return Status::error(path + ": " + images.error);
   if (!ok) return Status::error(path + ": cannot write the glTF asset");
-  return {};
+  return repairWritten(path, glb);
 }
 
 Result<std::string> gltfToGlb(const tinygltf::Model& model) {
@@ -350,7 +405,7 @@ Result<std::string> gltfToGlb(const tinygltf::Model& model) {
                                                 /*writeBinary=*/true);
   if (!images.error.empty()) return Status::error(images.error);
   if (!ok) return Status::error("cannot write the glTF asset");
-  return out.str();
+  return repairGlb(out.str());
 }
 
 Result<GltfMicromaps> readGltfMicromaps(const tinygltf::Model& m) {
