@@ -364,7 +364,7 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   for (int i = 0; i < 3; ++i)
     if (auto t = r.render(modes[i], 0, true, i == 1); !t) return t.status();
   Mode twoState{"ommx, forced 2-state", "ommx_2state.png"};
-  auto t2 = r.render(modes[1], 0x400 /* gl_RayFlagsForceOpacityMicromap2StateEXT */, false, true);
+  auto t2 = r.render(modes[1], ommx::kRayForceOpacityMicromap2State, false, true);
   if (!t2) return t2.status();
   twoState.pixels.assign(r.image.as<uint32_t>(), r.image.as<uint32_t>() + pixels);
 
