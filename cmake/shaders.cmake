@@ -2,14 +2,20 @@
 # work from a parent project (add_subdirectory) too.
 set(OMMX_CMAKE_DIR ${CMAKE_CURRENT_LIST_DIR})
 
-# ommx_embed_shader(<out-var> <source> <symbol> [DEFINES ...])
+# ommx_embed_shader(<out-var> <source> <symbol> [DEFINES ...] [OPTIMIZE <spirv-opt flag>])
 # Compiles GLSL to SPIR-V at build time with glslangValidator and writes a C
 # header declaring `const uint32_t <symbol>[]`. <out-var> receives the
-# header's path; add it to a target's sources.
+# header's path; add it to a target's sources. OPTIMIZE (-O, -Os) runs
+# spirv-opt over the module first, for the shapes applications ship.
 file(GLOB OMMX_GLSL_MODULES CONFIGURE_DEPENDS ${OMMX_GLSL_DIR}/ommx/*.glsl ${OMMX_GLSL_DIR}/ommx/*.h)
 
 function(ommx_embed_shader out_var source symbol)
-  cmake_parse_arguments(ARG "" "" "DEFINES" ${ARGN})
+  cmake_parse_arguments(ARG "" "OPTIMIZE" "DEFINES" ${ARGN})
+  if(ARG_OPTIMIZE)
+    ommx_embed_optimized_shader(${out_var} ${source} ${symbol} ${ARG_OPTIMIZE} ${ARG_DEFINES})
+    set(${out_var} ${${out_var}} PARENT_SCOPE)
+    return()
+  endif()
   get_filename_component(abs ${source} ABSOLUTE)
   set(header ${CMAKE_CURRENT_BINARY_DIR}/shaders/${symbol}.h)
   file(GLOB local_includes CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.glsl)
@@ -63,6 +69,31 @@ function(ommx_embed_spvasm out_var source symbol)
             -P ${OMMX_CMAKE_DIR}/embed_binary.cmake
     DEPENDS ${abs}
     COMMENT "spirv-as ${source} -> ${symbol}"
+    VERBATIM)
+  set(${out_var} ${dir}/${symbol}.h PARENT_SCOPE)
+endfunction()
+
+# The OPTIMIZE form of ommx_embed_shader: glslangValidator, then spirv-opt.
+find_program(SPIRV_OPT spirv-opt REQUIRED)
+function(ommx_embed_optimized_shader out_var source symbol flag)
+  get_filename_component(abs ${source} ABSOLUTE)
+  set(dir ${CMAKE_CURRENT_BINARY_DIR}/shaders)
+  file(GLOB local_includes CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.glsl)
+  set(defines)
+  foreach(d IN LISTS ARGN)
+    list(APPEND defines -D${d})
+  endforeach()
+  add_custom_command(
+    OUTPUT ${dir}/${symbol}.h
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${dir}
+    COMMAND sh -c "\"$0\" \"$@\" > \"${dir}/${symbol}.log\" 2>&1 || { cat \"${dir}/${symbol}.log\"; exit 1; }"
+            ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 -I${OMMX_GLSL_DIR} ${defines}
+            -o ${dir}/${symbol}.unopt.spv ${abs}
+    COMMAND ${SPIRV_OPT} ${flag} ${dir}/${symbol}.unopt.spv -o ${dir}/${symbol}.spv
+    COMMAND ${CMAKE_COMMAND} -DINPUT=${dir}/${symbol}.spv -DOUTPUT=${dir}/${symbol}.h -DSYMBOL=${symbol}
+            -P ${OMMX_CMAKE_DIR}/embed_binary.cmake
+    DEPENDS ${abs} ${OMMX_GLSL_MODULES} ${local_includes}
+    COMMENT "glslangValidator + spirv-opt ${flag} ${source} -> ${symbol}"
     VERBATIM)
   set(${out_var} ${dir}/${symbol}.h PARENT_SCOPE)
 endfunction()

@@ -13,7 +13,10 @@
 #include "kOmmShapeConstOpaque2StateSpv.h"
 #include "kOmmShapeFunctionStorageSpv.h"
 #include "kOmmShapeHeaderConditionSpv.h"
+#include "kOmmShapeOptimizedSpv.h"
+#include "kOmmShapeSizeOptimizedSpv.h"
 #include "kOmmShapeSpv.h"
+#include "kOmmShapeStructuredOptimizedSpv.h"
 #include "kOmmShapeStructuredSpv.h"
 #include "omm_harness.h"
 #include "ommx/glslc/glsl_frontend.h"
@@ -366,4 +369,26 @@ TEST_F(GpuLowering, FunctionStorageRayQueryAndSignedFlags) {
   // The proceed in the loop header itself, with OpPhis on both sides.
   expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeHeaderConditionSpv),
                              flagMatrixTargets(micromaps, 16), run));
+}
+
+// What applications ship: the same shapes after spirv-opt -O / -Os, which
+// fold the loop body into its continue block. The proceed must still be
+// fused with the application's loop (the fast form), and every ray conform.
+TEST_F(GpuLowering, OptimizedModulesKeepTheFastFormAndConform) {
+  std::mt19937 rng(61);
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State),
+                                     randomMicromap(rng, 2, kFormat2State)};
+  OmmRun run;
+  run.rayFlags = allRayFlagCombinations();
+  const std::span<const uint32_t> modules[] = {kOmmShapeOptimizedSpv, kOmmShapeSizeOptimizedSpv,
+                                               kOmmShapeStructuredOptimizedSpv};
+  for (std::span<const uint32_t> module : modules) {
+    LoweringOptions o;
+    o.tableSet = 1;
+    o.tableBinding = 0;
+    auto lowered = lowerOpacityMicromaps(module, o);
+    ASSERT_TRUE(lowered.ok()) << lowered.message();
+    EXPECT_EQ(lowered->stats.fusedProceedSites, 1u) << "the nested fallback was used";
+    expectAllMatch(runOmmShape(ctx(), lowered->spirv, flagMatrixTargets(micromaps, 16), run));
+  }
 }

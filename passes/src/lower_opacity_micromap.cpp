@@ -685,6 +685,12 @@ class Pass {
     InstIt continueLabel;
     std::vector<uint32_t> continuePredecessors;
     InstIt headerLabel;  // H's OpLabel, followed by its OpPhis
+    // T is C itself (optimizers fold a loop's body into its continue block):
+    // the fusion first gives the loop a new continue block that only
+    // branches back, so skipped candidates bypass the body.
+    bool splitContinue = false;
+    InstIt loopMerge;   // H's OpLoopMerge
+    InstIt bodyBranch;  // T's OpBranch back to H (splitContinue)
   };
 
   void planLoopFusions() {
@@ -721,13 +727,18 @@ class Pass {
     }
     const uint32_t merge = header->merge->words[1], cont = header->merge->words[2];
     const uint32_t body = branch.words[2];
-    if (branch.words[3] != merge || body == merge || body == cont || body == header->label)
-      return std::nullopt;
+    if (branch.words[3] != merge || body == merge || body == header->label) return std::nullopt;
     const spirv::Block* c = fb.block(cont);
     const spirv::Block* t = fb.block(body);
-    if (!c || !t || c == header || c->instructionCount != 2 ||
-        c->terminator->opcode() != SpvOpBranch || c->terminator->words[1] != header->label)
+    if (!c || !t || c == header || !c->complete || c->terminator->opcode() != SpvOpBranch ||
+        c->terminator->words[1] != header->label)
       return std::nullopt;
+    // C must be a bare branch back (skipped candidates go there), unless it is
+    // T itself, a body that ends the iteration (spirv-opt -O folds a loop's
+    // body into its continue block): then C is split off T.
+    const bool split = body == cont;
+    if (!split && c->instructionCount != 2) return std::nullopt;
+    if (split && (t->predecessors.size() != 1 || t->merge != t->terminator)) return std::nullopt;
     // H and B run once per candidate the driver finds, not once per
     // candidate the application gets: they may compute, not act.
     if (!onlyComputes(*header, proceed) || !onlyComputes(*b, proceed)) return std::nullopt;
@@ -740,6 +751,9 @@ class Pass {
     plan.continueLabel = c->labelInst;
     plan.continuePredecessors = c->predecessors;
     plan.headerLabel = header->labelInst;
+    plan.splitContinue = split;
+    plan.loopMerge = header->merge;
+    plan.bodyBranch = t->terminator;
     return plan;
   }
 
@@ -761,7 +775,8 @@ class Pass {
     }
   }
 
-  void fuseWithLoop(Site& site, uint32_t shadow, const LoopFusion& plan) {
+  void fuseWithLoop(Site& site, uint32_t shadow, LoopFusion plan) {
+    if (plan.splitContinue) splitContinueBlock(plan);
     const uint32_t filterBlock = m_.takeId(), deliver = m_.takeId();
     const Instruction call =
         helperCall(site, shadow, helpersFor(*site.inst).filter, builder_.typeBool(), deliver, true);
@@ -793,6 +808,27 @@ class Pass {
       }
     ++stats_.proceedSites;
     ++stats_.fusedProceedSites;
+  }
+
+  // T was the loop's continue target: give the loop a new one, C', that only
+  // branches back to H. T then ends by branching to C', and the header's
+  // OpPhis take their back-edge values from C' (which fuseWithLoop merges with
+  // the values of a skipped candidate).
+  void splitContinueBlock(LoopFusion& plan) {
+    const uint32_t body = plan.body, header = plan.headerLabel->resultId();
+    const uint32_t cont = m_.takeId();
+    const InstIt at = std::next(plan.bodyBranch);
+    const InstIt label =
+        m_.functions.insert(at, InstructionBuilder(SpvOpLabel).result(cont).build());
+    m_.functions.insert(at, InstructionBuilder(SpvOpBranch).id(header).build());
+    plan.bodyBranch->words[1] = cont;
+    plan.loopMerge->words[2] = cont;
+    for (InstIt phi = std::next(plan.headerLabel); phi->opcode() == SpvOpPhi; ++phi)
+      for (size_t i = 4; i < phi->words.size(); i += 2)
+        if (phi->words[i] == body) phi->words[i] = cont;
+    plan.continueTarget = cont;
+    plan.continueLabel = label;
+    plan.continuePredecessors = {body};
   }
 
   FunctionScratch& scratchFor(InstIt function) {
