@@ -19,7 +19,7 @@ endfunction()
 
 ommx_test(core_tests
   SOURCES bird_curve_test.cpp micromap_state_test.cpp opacity_rules_test.cpp micromap_build_test.cpp
-          runtime_test.cpp bake_test.cpp
+          runtime_test.cpp bake_test.cpp status_test.cpp
   LIBS ommx_runtime ommx_assets)
 
 ommx_embed_shader(glsl_equivalence_h shaders/glsl_equivalence.comp kGlslEquivalenceSpv)
@@ -88,3 +88,7 @@ add_test(NAME Package.AddSubdirectory
 set_tests_properties(Package.FindPackage Package.AddSubdirectory PROPERTIES TIMEOUT 900)
 add_test(NAME Setup.BackportsSource COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/setup_sources_test.sh
                                             ${PROJECT_SOURCE_DIR}/scripts/setup.sh)
+# GCC 12 warns that the std::string inside Result<int>'s inactive Status may
+# be used uninitialized when the variant holding an int is destroyed (a
+# known false positive of its variant analysis at -O2 and above).
+set_source_files_properties(status_test.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
