@@ -19,7 +19,7 @@ endfunction()
 
 ommx_test(core_tests
   SOURCES bird_curve_test.cpp micromap_state_test.cpp opacity_rules_test.cpp micromap_build_test.cpp
-          runtime_test.cpp bake_test.cpp
+          runtime_test.cpp bake_test.cpp status_test.cpp
   LIBS ommx_runtime ommx_assets)
 
 ommx_embed_shader(glsl_equivalence_h shaders/glsl_equivalence.comp kGlslEquivalenceSpv)
@@ -33,10 +33,15 @@ ommx_embed_shader(omm_shape_c1_h shaders/omm_shape.comp kOmmShapeConstOpaque2Sta
   DEFINES "OMM_FLAGS=(gl_RayFlagsOpaqueEXT|gl_RayFlagsForceOpacityMicromap2StateEXT)")
 ommx_embed_shader(omm_shape_c2_h shaders/omm_shape.comp kOmmShapeConst2StateCullNoOpaqueSpv
   DEFINES "OMM_FLAGS=(gl_RayFlagsCullNoOpaqueEXT|gl_RayFlagsForceOpacityMicromap2StateEXT)")
+ommx_embed_shader(omm_shape_o_h shaders/omm_shape.comp kOmmShapeOptimizedSpv OPTIMIZE -O)
+ommx_embed_shader(omm_shape_os_h shaders/omm_shape.comp kOmmShapeSizeOptimizedSpv OPTIMIZE -Os)
+ommx_embed_shader(omm_shape_structured_o_h shaders/omm_shape_structured.comp kOmmShapeStructuredOptimizedSpv
+                  OPTIMIZE -O)
 ommx_test(gpu_tests
   SOURCES gpu_glsl_equivalence_test.cpp gpu_ray_query_test.cpp gpu_lowering_test.cpp omm_harness.cpp
           ${glsl_equivalence_h} ${ray_query_smoke_h} ${omm_shape_h} ${omm_shape_structured_h}
           ${omm_shape_c1_h} ${omm_shape_c2_h} ${hand_lookup_h} ${omm_shape_fs_h} ${omm_shape_hc_h}
+          ${omm_shape_o_h} ${omm_shape_os_h} ${omm_shape_structured_o_h}
   LIBS ommx_vkutil ommx_passes ommx_glslc)
 target_compile_definitions(gpu_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                              OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
@@ -93,3 +98,7 @@ add_test(NAME Package.AddSubdirectory
 set_tests_properties(Package.FindPackage Package.AddSubdirectory PROPERTIES TIMEOUT 900)
 add_test(NAME Setup.BackportsSource COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/setup_sources_test.sh
                                             ${PROJECT_SOURCE_DIR}/scripts/setup.sh)
+# GCC 12 warns that the std::string inside Result<int>'s inactive Status may
+# be used uninitialized when the variant holding an int is destroyed (a
+# known false positive of its variant analysis at -O2 and above).
+set_source_files_properties(status_test.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
