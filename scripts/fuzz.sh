@@ -21,13 +21,15 @@ esac
 command -v clang++-14 >/dev/null || { echo "fuzz.sh: clang++-14 missing (scripts/setup.sh installs it)"; exit 1; }
 fuzz=$build/fuzz
 mkdir -p "$fuzz"
-log=$fuzz/build-$target.log
+log=$fuzz/build.log
 # ctest may run the three fuzz tests at once: one configure + build at a time.
 (
   flock 9
   cmake -S "$src" -B "$fuzz/build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++-14 \
     -DOMMX_FUZZ=ON >"$log" 2>&1 || { cat "$log"; exit 1; }
-  cmake --build "$fuzz/build" --target "ommx-fuzz-$target" -j"$(nproc)" >>"$log" 2>&1 ||
+  # All three at once: ctest starts them together, and one build of the
+  # shared libraries with every core beats three in a row.
+  cmake --build "$fuzz/build" --target ommx-fuzz-lower ommx-fuzz-gltf ommx-fuzz-scene -j"$(nproc)" >>"$log" 2>&1 ||
     { tail -50 "$log"; exit 1; }
 ) 9>"$fuzz/build.lock"
 
