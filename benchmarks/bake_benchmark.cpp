@@ -1,18 +1,28 @@
-// The baker on the shared benchmark inputs (../shared/testdata/alpha): a
-// 1024^2 float alpha texture, a 100x100-quad UV grid (20,000 triangles),
-// level 5, 4-state, bilinear, clamp, opaque where alpha > 0.5. Prints the
-// median time of several bakes, the state percentages, and contradictions
-// found by checking random hit points against the alpha test; beside the
-// figures recorded for NVIDIA's Opacity Micro-Map SDK CPU baker (v1.9) on
-// this machine kind.
+// The baker on generated inputs (benchmarks/bake_inputs.h):
+// - circle and noise: 1024^2 float alpha, a 100x100-quad UV grid (20,000
+//   triangles), level 5, 4-state, bilinear, clamp, opaque where alpha > 0.5;
+// - cards: 300 foliage cards (600 triangles) over a 512x256 leaf texture,
+//   REPEAT on u and MIRRORED_REPEAT on v, alpha times 0.9, opaque where
+//   alpha >= 0.4 (glTF MASK), bilinear, 4-state, levels 5, 7, 9 and
+//   automatic (a level per triangle from its texel footprint, within the
+//   bytes the plain footprint rule would use).
+// Runs are interleaved (every input once per round) and the median per input
+// is reported, beside the figures issue 13 recorded for NVIDIA's Opacity
+// Micro-Map SDK CPU baker (v1.9) on inputs of the same kind. Contradictions:
+// random hit points whose micro-triangle state disagrees with the exact alpha
+// test there. Exit status 1 if any.
+//
+// Usage: ommx-bench-bake [runs (default 7)] [threads (default 0: all cores)] [input filter]
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
-#include <fstream>
-#include <random>
+#include <cstdlib>
+#include <map>
 #include <string>
 #include <vector>
 
+#include "bake_inputs.h"
 #include "ommx/bake.h"
 #include "ommx/bird_curve.h"
 
@@ -20,111 +30,177 @@ using namespace ommx;
 
 namespace {
 
-bool loadF32(const std::string& path, AlphaImage& out) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return false;
-  out.width = out.height = 1024;
-  out.alpha.resize(1024 * 1024);
-  in.read(reinterpret_cast<char*>(out.alpha.data()), std::streamsize(out.alpha.size() * 4));
-  return bool(in);
-}
-
-struct Grid {
-  std::vector<float> uvs;
-  std::vector<uint32_t> indices;
+struct Input {
+  std::string name;
+  const AlphaImage* image;
+  const bench::UvMesh* mesh;
+  AlphaTest test;
+  BakeOptions options;
+  double sdkSeconds, sdkUnknownPercent;  // recorded in issue 13 (< 0: not recorded)
+  std::vector<double> times;
+  Result<BakeResult> result = Status::error("not run");
 };
 
-Grid grid() {
-  Grid g;
-  for (int j = 0; j <= 100; ++j)
-    for (int i = 0; i <= 100; ++i) g.uvs.push_back(i / 100.0f), g.uvs.push_back(j / 100.0f);
-  for (int j = 0; j < 100; ++j)
-    for (int i = 0; i < 100; ++i) {
-      const uint32_t a = j * 101 + i, b = a + 1, c = a + 101, d = c + 1;
-      g.indices.insert(g.indices.end(), {a, b, c, b, d, c});
+// splitmix64 for the hit points (deterministic across standard libraries).
+struct Stream {
+  uint64_t state;
+  uint64_t next() {
+    uint64_t z = (state += 0x9e3779b97f4a7c15ull);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+  }
+  double unit() { return double(next() >> 11) / 9007199254740992.0; }
+};
+
+// Random hit points: the state of the micro-triangle hit must agree with the
+// alpha test there wherever it is known.
+uint64_t contradictions(const Input& in, const BakeResult& r, uint64_t points) {
+  auto micromap = r.micromap();
+  if (!micromap) {
+    std::fprintf(stderr, "%s: %s\n", in.name.c_str(), micromap.message().c_str());
+    return points;
+  }
+  Stream rng{2026};
+  const auto& mesh = *in.mesh;
+  const uint32_t triangles = uint32_t(mesh.indices.size() / 3);
+  uint64_t bad = 0;
+  for (uint64_t k = 0; k < points; ++k) {
+    const uint32_t t = uint32_t(rng.next() % triangles);
+    double b1 = rng.unit(), b2 = rng.unit();
+    if (b1 + b2 > 1) b1 = 1 - b1, b2 = 1 - b2;
+    const uint32_t* v = &mesh.indices[3 * t];
+    double uv[2];
+    for (int c = 0; c < 2; ++c)
+      uv[c] = mesh.uvs[2 * v[0] + c] + b1 * (mesh.uvs[2 * v[1] + c] - mesh.uvs[2 * v[0] + c]) +
+              b2 * (mesh.uvs[2 * v[2] + c] - mesh.uvs[2 * v[0] + c]);
+    const bool passes = in.test.passes(sampleAlpha(*in.image, in.test, uv[0], uv[1]));
+    const int64_t idx = r.signedIndices[t];
+    const MicromapState state =
+        idx < 0 ? MicromapState(-1 - idx) : micromap->stateAt(uint32_t(idx), float(b1), float(b2));
+    if ((state == MicromapState::kOpaque && !passes) ||
+        (state == MicromapState::kTransparent && passes))
+      ++bad;
+  }
+  return bad;
+}
+
+// Unknown share of the surface, every mesh triangle weighing the same (with
+// per-triangle levels the micro-triangle count alone over-weights the finest).
+double unknownArea(const BakeResult& r) {
+  auto micromap = r.micromap();
+  double sum = 0;
+  for (size_t t = 0; t < r.signedIndices.size(); ++t) {
+    const int64_t idx = r.signedIndices[t];
+    if (idx < 0) {
+      sum += idx <= -3 ? 1 : 0;
+      continue;
     }
-  return g;
+    const uint32_t level = r.levels[t], n = microTriangleCount(level);
+    uint32_t unknown = 0;
+    for (uint32_t m = 0; m < n; ++m) {
+      const MicromapState s = micromap->state(uint32_t(idx), m);
+      unknown += s == MicromapState::kUnknownOpaque || s == MicromapState::kUnknownTransparent;
+    }
+    sum += double(unknown) / n;
+  }
+  return sum / double(r.signedIndices.size());
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  const std::string dir = argc > 1 ? argv[1] : OMMX_TESTDATA_DIR "/alpha";
-  const int runs = argc > 2 ? std::atoi(argv[2]) : 7;
+  const int runs = argc > 1 ? std::max(1, std::atoi(argv[1])) : 7;
+  const uint32_t threads = argc > 2 ? uint32_t(std::atoi(argv[2])) : 0;
+  const std::string only = argc > 3 ? argv[3] : "";
   const uint64_t points = 2'000'000;
-  const Grid mesh = grid();
-  struct Anchor {
-    const char* name;
-    double seconds, unknownPercent;
+
+  const auto t0 = std::chrono::steady_clock::now();
+  const AlphaImage circle = bench::circleTexture(), noise = bench::noiseTexture();
+  const AlphaImage leaf = bench::leafTexture(512, 256, 0.9f);
+  const bench::UvMesh grid = bench::gridMesh(100), cards = bench::cardMesh(300, 13);
+  std::printf(
+      "inputs generated in %.2f s; texels above 0.5: circle %.2f%%, noise %.2f%% (the "
+      "../shared noise, of the same construction but other lattice values: 42.94%%); leaf "
+      "texels passing (alpha*0.9 >= 0.4): %.2f%%\n",
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+      100 * bench::fractionAbove(circle, 0.5f), 100 * bench::fractionAbove(noise, 0.5f),
+      100 * bench::fractionAbove(leaf, std::nextafter(0.4f, 0.0f)));
+
+  AlphaTest gridTest;  // bilinear, clamp, > 0.5
+  AlphaTest cardTest;
+  cardTest.cutoff = 0.4f;
+  cardTest.compare = AlphaCompare::kGreaterEqual;
+  cardTest.addressU = TextureAddress::kRepeat;
+  cardTest.addressV = TextureAddress::kMirroredRepeat;
+  BakeOptions fixed;
+  fixed.format = kFormat4State;
+  fixed.threads = threads;
+  auto level = [&](uint32_t l) {
+    BakeOptions o = fixed;
+    o.subdivisionLevel = l;
+    return o;
   };
-  const Anchor anchors[] = {{"circle", 0.66, 0.09}, {"noise", 1.05, 0.39}};
-  std::printf("%-7s %9s %9s %7s %9s %9s %9s %14s   %s\n", "input", "ommx s", "NV SDK s", "speedup",
-              "opaque%", "transp%", "unknown%", "contradictions", "(NV SDK unknown%)");
-  int failures = 0;
-  for (const Anchor& a : anchors) {
-    AlphaImage image;
-    if (!loadF32(dir + "/" + a.name + "_1024.f32", image)) {
-      std::fprintf(stderr, "cannot read %s/%s_1024.f32\n", dir.c_str(), a.name);
-      return 1;
-    }
-    AlphaTest test;  // bilinear, clamp, > 0.5
-    BakeOptions options;
-    options.format = kFormat4State;
-    options.subdivisionLevel = 5;
-    BakeMesh m{mesh.uvs, mesh.indices, {}, std::span(&image, 1)};
-    std::vector<double> times;
-    Result<BakeResult> result = Status::error("not run");
-    for (int r = 0; r < runs; ++r) {
-      const auto t0 = std::chrono::steady_clock::now();
-      result = bakeOpacityMicromap(m, test, options);
-      times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-      if (!result) {
-        std::fprintf(stderr, "%s\n", result.message().c_str());
+  BakeOptions automatic = fixed;
+  automatic.automaticLevel = true;
+
+  std::vector<Input> inputs;
+  inputs.push_back({"circle L5", &circle, &grid, gridTest, level(5), 0.649, 0.088});
+  inputs.push_back({"noise L5", &noise, &grid, gridTest, level(5), 0.878, 0.391});
+  inputs.push_back({"cards L5", &leaf, &cards, cardTest, level(5), 0.463, 29.68});
+  inputs.push_back({"cards L7", &leaf, &cards, cardTest, level(7), 1.384, 7.56});
+  inputs.push_back({"cards L9", &leaf, &cards, cardTest, level(9), -1, -1});
+  inputs.push_back({"cards auto", &leaf, &cards, cardTest, automatic, 0.73, 19.0});
+  std::erase_if(inputs, [&](const Input& in) { return in.name.find(only) == std::string::npos; });
+
+  for (int r = 0; r < runs; ++r)
+    for (Input& in : inputs) {
+      BakeMesh m{in.mesh->uvs, in.mesh->indices, {}, std::span(in.image, 1)};
+      const auto start = std::chrono::steady_clock::now();
+      in.result = bakeOpacityMicromap(m, in.test, in.options);
+      in.times.push_back(
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+      if (!in.result) {
+        std::fprintf(stderr, "%s: %s\n", in.name.c_str(), in.result.message().c_str());
         return 1;
       }
     }
-    std::sort(times.begin(), times.end());
-    const double median = times[times.size() / 2];
-    const BakeStats& s = result->stats;
-    const double n = double(s.microTriangles);
 
-    // Random hit points: the state of the micro-triangle hit must agree with
-    // the alpha test there wherever it is known.
-    auto micromap = result->micromap();
-    if (!micromap) return std::fprintf(stderr, "%s\n", micromap.message().c_str()), 1;
-    std::mt19937_64 rng(2026);
-    std::uniform_real_distribution<double> unit(0, 1);
-    uint64_t contradictions = 0;
-    for (uint64_t k = 0; k < points; ++k) {
-      const uint32_t t = uint32_t(rng() % 20000);
-      double b1 = unit(rng), b2 = unit(rng);
-      if (b1 + b2 > 1) b1 = 1 - b1, b2 = 1 - b2;
-      const uint32_t* v = &mesh.indices[3 * t];
-      const double u = mesh.uvs[2 * v[0]] + b1 * (mesh.uvs[2 * v[1]] - mesh.uvs[2 * v[0]]) +
-                       b2 * (mesh.uvs[2 * v[2]] - mesh.uvs[2 * v[0]]);
-      const double w = mesh.uvs[2 * v[0] + 1] +
-                       b1 * (mesh.uvs[2 * v[1] + 1] - mesh.uvs[2 * v[0] + 1]) +
-                       b2 * (mesh.uvs[2 * v[2] + 1] - mesh.uvs[2 * v[0] + 1]);
-      const bool passes = test.passes(sampleAlpha(image, test, u, w));
-      const int64_t idx = result->signedIndices[t];
-      MicromapState state;
-      if (idx < 0)
-        state = MicromapState(-1 - idx);
-      else
-        state = micromap->stateAt(uint32_t(idx), float(b1), float(b2));
-      if ((state == MicromapState::kOpaque && !passes) ||
-          (state == MicromapState::kTransparent && passes))
-        ++contradictions;
+  std::printf("%-10s %8s %9s %6s %8s %8s %9s %9s %8s %10s %6s\n", "input", "ommx s", "SDK s*",
+              "ratio", "opaque%", "transp%", "unknown%", "SDK unk%*", "area unk%", "bytes",
+              "contra");
+  int failures = 0;
+  for (Input& in : inputs) {
+    std::sort(in.times.begin(), in.times.end());
+    const double median = in.times[in.times.size() / 2];
+    const BakeStats& s = in.result->stats;
+    const double n = double(s.microTriangles);
+    const uint64_t bad = contradictions(in, *in.result, points);
+    const uint64_t bytes = s.dataBytes + s.recordBytes + s.indexBytes;
+    char sdk[32] = "-", ratio[32] = "-", sdkUnknown[32] = "-";
+    if (in.sdkSeconds > 0) {
+      std::snprintf(sdk, sizeof sdk, "%.3f", in.sdkSeconds);
+      std::snprintf(ratio, sizeof ratio, "%.2fx", median / in.sdkSeconds);
+      std::snprintf(sdkUnknown, sizeof sdkUnknown, "%.2f", in.sdkUnknownPercent);
     }
-    const double unknown = 100 * (s.perState[2] + s.perState[3]) / n;
-    std::printf("%-7s %9.3f %9.2f %6.2fx %9.3f %9.3f %9.3f %14llu   (%.2f)\n", a.name, median,
-                a.seconds, a.seconds / median, 100 * s.perState[1] / n, 100 * s.perState[0] / n,
-                unknown, (unsigned long long)contradictions, a.unknownPercent);
-    std::printf("        %s\n", s.summary().c_str());
-    failures += contradictions != 0;
+    std::printf("%-10s %8.3f %9s %6s %8.3f %8.3f %9.3f %9s %8.3f %10llu %6llu\n", in.name.c_str(),
+                median, sdk, ratio, 100 * s.perState[1] / n, 100 * s.perState[0] / n,
+                100 * (s.perState[2] + s.perState[3]) / n, sdkUnknown,
+                100 * unknownArea(*in.result), (unsigned long long)bytes, (unsigned long long)bad);
+    if (in.options.automaticLevel) {
+      std::map<uint32_t, uint32_t> histogram;
+      for (uint32_t l : in.result->levels) ++histogram[l];
+      std::printf("           levels:");
+      for (auto [l, count] : histogram) std::printf(" %u:%u", l, count);
+      std::printf("\n");
+    }
+    std::printf("           %s\n", s.summary().c_str());
+    failures += bad != 0;
   }
   std::printf(
-      "(%d bakes per input, median; %llu random points per input; ommx threads: all cores)\n", runs,
-      (unsigned long long)points);
+      "(%d interleaved rounds, median per input; %llu random hit points per input; ommx threads: "
+      "%s. * SDK: issue 13's recorded figures at 2 threads (grids: the same inputs; cards: its own "
+      "600 cards of the same kind, not these); ratio = ommx / SDK)\n",
+      runs, (unsigned long long)points, threads ? std::to_string(threads).c_str() : "all cores");
   return failures ? 1 : 0;
 }
