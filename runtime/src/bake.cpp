@@ -1,7 +1,9 @@
 #include "ommx/bake.h"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -42,86 +44,114 @@ int wrapIndex(int i, int n, TextureAddress mode) {
 }
 
 // Min/max of the texels over power-of-two blocks, for O(1) conservative
-// bounds of a rectangle of texels.
+// bounds of a rectangle of texels. One flat array of (lo, hi) pairs, level
+// after level, so a query touches at most four adjacent-ish pairs.
 class MinMaxPyramid {
  public:
   explicit MinMaxPyramid(const AlphaImage& image) {
-    levels_.push_back({image.width, image.height, {}, {}});
-    levels_[0].lo = image.alpha;
-    levels_[0].hi = image.alpha;
-    while (levels_.back().w > 1 || levels_.back().h > 1) {
-      const Level& p = levels_.back();
-      Level l{(p.w + 1) / 2, (p.h + 1) / 2, {}, {}};
-      l.lo.resize(size_t(l.w) * l.h);
-      l.hi.resize(size_t(l.w) * l.h);
+    uint32_t w = image.width, h = image.height;
+    levels_.push_back({w, h, 0});
+    data_.resize(size_t(w) * h);
+    for (size_t i = 0; i < data_.size(); ++i) data_[i] = {image.alpha[i], image.alpha[i]};
+    while (w > 1 || h > 1) {
+      const Level p = levels_.back();
+      const Level l{(p.w + 1) / 2, (p.h + 1) / 2, data_.size()};
+      data_.resize(data_.size() + size_t(l.w) * l.h);
       for (uint32_t y = 0; y < l.h; ++y)
         for (uint32_t x = 0; x < l.w; ++x) {
-          float lo = INFINITY, hi = -INFINITY;
+          Pair m{INFINITY, -INFINITY};
           for (uint32_t dy = 0; dy < 2; ++dy)
             for (uint32_t dx = 0; dx < 2; ++dx) {
               const uint32_t sx = std::min(2 * x + dx, p.w - 1), sy = std::min(2 * y + dy, p.h - 1);
-              lo = std::min(lo, p.lo[size_t(sy) * p.w + sx]);
-              hi = std::max(hi, p.hi[size_t(sy) * p.w + sx]);
+              const Pair& q = data_[p.offset + size_t(sy) * p.w + sx];
+              m.lo = std::min(m.lo, q.lo), m.hi = std::max(m.hi, q.hi);
             }
-          l.lo[size_t(y) * l.w + x] = lo;
-          l.hi[size_t(y) * l.w + x] = hi;
+          data_[l.offset + size_t(y) * l.w + x] = m;
         }
-      levels_.push_back(std::move(l));
+      levels_.push_back(l);
+      w = l.w, h = l.h;
     }
   }
 
   // Bounds of texels [x0, x1] x [y0, y1] (inclusive, inside the image); may
   // cover a little more than asked, never less.
   void query(int x0, int x1, int y0, int y1, float& lo, float& hi) const {
-    const int span = std::max(x1 - x0, y1 - y0) + 1;
-    size_t k = 0;
-    while (k + 1 < levels_.size() && (1 << k) < span) ++k;
+    const uint32_t span = uint32_t(std::max(x1 - x0, y1 - y0)) + 1;
+    // The level whose blocks are at least `span` wide: at most 2x2 blocks.
+    const size_t k = std::min(size_t(std::bit_width(span - 1)), levels_.size() - 1);
     const Level& l = levels_[k];
     for (int by = y0 >> k; by <= (y1 >> k); ++by)
       for (int bx = x0 >> k; bx <= (x1 >> k); ++bx) {
-        const size_t i = size_t(by) * l.w + size_t(bx);
-        lo = std::min(lo, l.lo[i]);
-        hi = std::max(hi, l.hi[i]);
+        const Pair& q = data_[l.offset + size_t(by) * l.w + size_t(bx)];
+        lo = std::min(lo, q.lo);
+        hi = std::max(hi, q.hi);
       }
   }
 
  private:
+  struct Pair {
+    float lo, hi;
+  };
   struct Level {
     uint32_t w, h;
-    std::vector<float> lo, hi;
+    size_t offset;
   };
   std::vector<Level> levels_;
+  std::vector<Pair> data_;
 };
 
-// The intervals of texel indices that taps [lo, hi] on one axis resolve to.
-void axisIntervals(int lo, int hi, int n, TextureAddress mode,
-                   std::vector<std::pair<int, int>>& out, bool& border) {
-  out.clear();
+// floor() for the grid coordinates, which validation keeps within +-2^30:
+// std::floor is a library call without SSE4.1, and this is on every node.
+inline int floorInt(double x) {
+  const int i = int(x);
+  return i - (double(i) > x);
+}
+
+// The texel intervals that taps [lo, hi] on one axis resolve to: at most
+// three (a mirrored range shorter than two periods runs forward, back and
+// forward again). Returns the count; sets `border` if a tap falls outside
+// under clamp-to-border.
+int axisIntervals(int lo, int hi, int n, TextureAddress mode, std::pair<int, int> out[3],
+                  bool& border) {
   if (mode == TextureAddress::kClampToEdge || mode == TextureAddress::kClampToBorder) {
     if (mode == TextureAddress::kClampToBorder && (lo < 0 || hi >= n)) border = true;
-    const int a = std::clamp(lo, 0, n - 1), b = std::clamp(hi, 0, n - 1);
-    if (mode == TextureAddress::kClampToBorder && (hi < 0 || lo >= n)) return;  // all outside
-    out.push_back({a, b});
-    return;
+    if (mode == TextureAddress::kClampToBorder && (hi < 0 || lo >= n)) return 0;  // all outside
+    out[0] = {std::clamp(lo, 0, n - 1), std::clamp(hi, 0, n - 1)};
+    return 1;
   }
-  if (hi - lo + 1 >= (mode == TextureAddress::kRepeat ? n : 2 * n)) {
-    out.push_back({0, n - 1});
-    return;
+  const int64_t length = int64_t(hi) - lo + 1;
+  if (mode == TextureAddress::kRepeat) {
+    if (length >= n) return out[0] = {0, n - 1}, 1;
+    const int a = wrapIndex(lo, n, mode), b = a + int(length) - 1;
+    if (b < n) return out[0] = {a, b}, 1;
+    out[0] = {a, n - 1}, out[1] = {0, b - n};
+    return 2;
   }
-  // Walk the range, one run of consecutive texels at a time.
-  int i = lo;
-  while (i <= hi) {
-    const int t = wrapIndex(i, n, mode);
-    // Length of the run in which indices advance monotonically.
-    int runEnd = i;
-    const int step =
-        (mode == TextureAddress::kMirroredRepeat && wrapIndex(i + 1, n, mode) < t) ? -1 : 1;
-    while (runEnd + 1 <= hi && wrapIndex(runEnd + 1, n, mode) == wrapIndex(runEnd, n, mode) + step)
-      ++runEnd;
-    const int a = wrapIndex(i, n, mode), b = wrapIndex(runEnd, n, mode);
-    out.push_back({std::min(a, b), std::max(a, b)});
-    i = runEnd + 1;
+  // Mirrored: positions p in [0, 2n) read texel p (forward) or 2n-1-p (back).
+  if (length >= 2 * int64_t(n)) return out[0] = {0, n - 1}, 1;
+  const int period = 2 * n;
+  int p = lo % period;
+  if (p < 0) p += period;
+  int remaining = int(length), count = 0;
+  while (remaining > 0) {
+    const int segmentEnd = p < n ? n : period;  // exclusive
+    const int take = std::min(remaining, segmentEnd - p);
+    if (p < n)
+      out[count++] = {p, p + take - 1};
+    else
+      out[count++] = {period - (p + take), period - 1 - p};
+    remaining -= take;
+    p = (p + take) % period;
   }
+  return count;
+}
+
+// A texel's position in a bake's padded image: the index into it, or the
+// extra column/row (holding the border value) where clamp-to-border reads
+// outside.
+int paddedIndex(int i, int n, TextureAddress mode) {
+  if (mode == TextureAddress::kClampToBorder && (i < 0 || i >= n)) return n;
+  return wrapIndex(i, n, mode);
 }
 
 // ---- Regions ----------------------------------------------------------------
@@ -133,7 +163,10 @@ struct Region {
   Point p[3];  // in texel-grid space (bilinear: cell corners at integer coordinates)
 };
 
+Point midpoint(const Point& a, const Point& b) { return {(a.x + b.x) / 2, (a.y + b.y) / 2}; }
+
 // The renderer's alpha test as the bake models it: addressing, filtering.
+// (sampleAlpha's path: one lookup with the address arithmetic per tap.)
 struct Sampler {
   const AlphaImage* image;
   AlphaTest test;
@@ -174,12 +207,61 @@ struct Sampler {
   }
 };
 
-// The shared, read-only description of one bake: the sampler and the
-// min/max pyramid of its image.
+enum class Verdict : uint8_t { kPass, kFail, kMixed };
+
+// The shared, read-only description of one bake: the sampler, the min/max
+// pyramid of its image and the image padded with a border column and row.
 struct Context : Sampler {
   MinMaxPyramid pyramid;
+  std::vector<float> padded;        // (w+1) x (h+1); column w and row h hold the border value
+  double passAbove, failAtOrBelow;  // see decide()
 
-  Context(const AlphaImage& img, const AlphaTest& t) : Sampler(img, t), pyramid(img) {}
+  Context(const AlphaImage& img, const AlphaTest& t) : Sampler(img, t), pyramid(img) {
+    padded.assign(size_t(w + 1) * size_t(h + 1), t.border);
+    for (int y = 0; y < h; ++y)
+      std::copy_n(&img.alpha[size_t(y) * w], w, &padded[size_t(y) * (w + 1)]);
+  }
+
+  Verdict decide(double lo, double hi) const {
+    const double c = test.cutoff, m = test.margin;
+    switch (test.compare) {
+      case AlphaCompare::kGreater:
+        return lo > c + m ? Verdict::kPass : hi <= c - m ? Verdict::kFail : Verdict::kMixed;
+      case AlphaCompare::kGreaterEqual:
+        return lo >= c + m ? Verdict::kPass : hi < c - m ? Verdict::kFail : Verdict::kMixed;
+      case AlphaCompare::kLess:
+        return hi < c - m ? Verdict::kPass : lo >= c + m ? Verdict::kFail : Verdict::kMixed;
+      case AlphaCompare::kLessEqual:
+        return hi <= c - m ? Verdict::kPass : lo > c + m ? Verdict::kFail : Verdict::kMixed;
+    }
+    return Verdict::kMixed;
+  }
+};
+
+// The per-thread classifier. Everything here rests on one monotonicity:
+// decide(lo, hi) is kMixed for an interval inside the true range of the
+// filtered alpha over a region only if it is kMixed for the true range too,
+// and a verdict of kPass/kFail for bounds that contain the true range holds
+// for the true range. So the work stops as soon as either side is known:
+// conservative bounds that decide, or two witnesses (a corner, an edge
+// extreme) that prove the region mixed.
+class Classifier {
+ public:
+  explicit Classifier(const Context& ctx) : c_(ctx) {}
+
+  // Prepares the tap tables for a triangle whose grid corners are `g`: the
+  // address mode of every column and row the triangle can reach, resolved
+  // once, so a tap is two table reads and one image read.
+  void beginTriangle(const Point g[3]) {
+    int x0, x1, y0, y1;
+    tapRange({{g[0], g[1], g[2]}}, x0, x1, y0, y1);
+    // Beyond this, tables are built per small region on demand (huge UVs).
+    constexpr int64_t kMaxTable = 1 << 16;
+    if (int64_t(x1) - x0 < kMaxTable && int64_t(y1) - y0 < kMaxTable)
+      buildTables(x0, x1, y0, y1);
+    else
+      colEnd_ = colBase_ - 1;  // empty: cover() builds as needed
+  }
 
   // The taps whose value can influence the region (inclusive texel range).
   void tapRange(const Region& r, int& x0, int& x1, int& y0, int& y1) const {
@@ -187,54 +269,138 @@ struct Context : Sampler {
                  xmax = std::max({r.p[0].x, r.p[1].x, r.p[2].x});
     const double ymin = std::min({r.p[0].y, r.p[1].y, r.p[2].y}),
                  ymax = std::max({r.p[0].y, r.p[1].y, r.p[2].y});
-    x0 = int(std::floor(xmin)), y0 = int(std::floor(ymin));
-    x1 = int(std::floor(xmax)) + (bilinear ? 1 : 0),
-    y1 = int(std::floor(ymax)) + (bilinear ? 1 : 0);
+    x0 = floorInt(xmin), y0 = floorInt(ymin);
+    x1 = floorInt(xmax) + (c_.bilinear ? 1 : 0);
+    y1 = floorInt(ymax) + (c_.bilinear ? 1 : 0);
   }
 
-  // Conservative bounds of the filtered alpha over the region: the extremes
-  // of every tap that can contribute.
-  void coarseBounds(const Region& r, float& lo, float& hi, std::vector<std::pair<int, int>>& xs,
-                    std::vector<std::pair<int, int>>& ys) const {
-    int x0, x1, y0, y1;
-    tapRange(r, x0, x1, y0, y1);
-    lo = INFINITY, hi = -INFINITY;
+  // Regions touching at most this many filter cells are decided exactly
+  // (cells are clipped); larger ones are split first.
+  bool small(int x0, int x1, int y0, int y1) const {
+    const int cells = c_.bilinear ? (x1 - x0) * (y1 - y0) : (x1 - x0 + 1) * (y1 - y0 + 1);
+    return cells <= kExactCells;
+  }
+
+  // Conservative bounds: the extremes of every tap that can contribute.
+  Verdict coarse(int x0, int x1, int y0, int y1) {
+    float lo = INFINITY, hi = -INFINITY;
+    if (int64_t(x1 - x0 + 1) * (y1 - y0 + 1) <= kDirectTaps) {
+      cover(x0, x1, y0, y1);
+      for (int y = y0; y <= y1; ++y) {
+        const float* row = rowPointer(y);
+        for (int x = x0; x <= x1; ++x) {
+          const float a = row[col(x)];
+          lo = std::min(lo, a), hi = std::max(hi, a);
+        }
+      }
+      return c_.decide(lo, hi);
+    }
+    std::pair<int, int> xs[3], ys[3];
     bool border = false;
-    axisIntervals(x0, x1, w, test.addressU, xs, border);
-    axisIntervals(y0, y1, h, test.addressV, ys, border);
-    if (border) lo = std::min(lo, test.border), hi = std::max(hi, test.border);
-    for (auto [ya, yb] : ys)
-      for (auto [xa, xb] : xs) pyramid.query(xa, xb, ya, yb, lo, hi);
+    const int nx = axisIntervals(x0, x1, c_.w, c_.test.addressU, xs, border);
+    const int ny = axisIntervals(y0, y1, c_.h, c_.test.addressV, ys, border);
+    if (border) lo = std::min(lo, c_.test.border), hi = std::max(hi, c_.test.border);
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i)
+        c_.pyramid.query(xs[i].first, xs[i].second, ys[j].first, ys[j].second, lo, hi);
+    return c_.decide(lo, hi);
   }
 
-  // Exact extremes of the filtered alpha over the region.
-  void exactBounds(const Region& r, double& lo, double& hi) const {
-    lo = INFINITY, hi = -INFINITY;
-    for (const Point& p : r.p) {  // the corners always belong to the region
+  // The exact verdict for a region whose coarse bounds did not decide.
+  // `lo`, `hi`: the filtered alpha's range over points of the region seen so
+  // far (the corners, once sampled).
+  Verdict refine(const Region& r, int x0, int x1, int y0, int y1, int depth = 0,
+                 double lo = INFINITY, double hi = -INFINITY) {
+    if (small(x0, x1, y0, y1) || depth > 24) return exact(r, x0, x1, y0, y1);
+    // Points that disagree prove the region mixed without splitting it
+    // (most undecided micro-triangles are crossed by the cutoff): the
+    // corners, then the edge midpoints the parts are cut at.
+    if (depth == 0)
+      for (const Point& p : r.p) {
+        const double a = sample(p);
+        lo = std::min(lo, a), hi = std::max(hi, a);
+      }
+    const Point m01 = midpoint(r.p[0], r.p[1]), m12 = midpoint(r.p[1], r.p[2]),
+                m20 = midpoint(r.p[2], r.p[0]);
+    for (const Point& p : {m01, m12, m20}) {
       const double a = sample(p);
       lo = std::min(lo, a), hi = std::max(hi, a);
     }
-    int x0, x1, y0, y1;
-    tapRange(r, x0, x1, y0, y1);
-    if (!bilinear) {
-      // Nearest: every texel square the region touches.
-      for (int y = y0; y <= y1; ++y)
-        for (int x = x0; x <= x1; ++x) {
-          Point poly[8];
-          if (clip(r, x, y, poly) == 0) continue;
-          const double a = tap(x, y);
-          lo = std::min(lo, a), hi = std::max(hi, a);
-        }
-      return;
+    if (c_.decide(lo, hi) == Verdict::kMixed) return Verdict::kMixed;
+    // Split at the edge midpoints: the region is mixed as soon as one part
+    // is, or two parts disagree.
+    const Region parts[4] = {
+        {{m01, m12, m20}}, {{r.p[0], m01, m20}}, {{m01, r.p[1], m12}}, {{m20, m12, r.p[2]}}};
+    Verdict first = Verdict::kMixed;
+    for (int k = 0; k < 4; ++k) {
+      int a0, a1, b0, b1;
+      tapRange(parts[k], a0, a1, b0, b1);
+      Verdict v = coarse(a0, a1, b0, b1);
+      if (v == Verdict::kMixed) v = refine(parts[k], a0, a1, b0, b1, depth + 1, lo, hi);
+      if (v == Verdict::kMixed || (k > 0 && v != first)) return Verdict::kMixed;
+      first = v;
     }
-    for (int y = y0; y < y1; ++y)
+    return first;
+  }
+
+  double sample(Point g) {
+    const int x = floorInt(g.x), y = floorInt(g.y);
+    cover(x, x + 1, y, y + 1);
+    const float* r0 = rowPointer(y);
+    if (!c_.bilinear) return r0[col(x)];
+    const float* r1 = rowPointer(y + 1);
+    const double s = g.x - x, t = g.y - y;
+    const double a = r0[col(x)], b = r0[col(x + 1)], c = r1[col(x)], d = r1[col(x + 1)];
+    return a * (1 - s) * (1 - t) + b * s * (1 - t) + c * (1 - s) * t + d * s * t;
+  }
+
+ private:
+  static constexpr int kDirectTaps = 100;  // coarse bounds tap by tap up to this many taps
+  static constexpr int kExactCells = 36;   // tuned on the cards: instruction counts
+
+  // Exact: the corners first (they belong to the region), then only the
+  // cells whose taps could overturn the corners' verdict, each clipped.
+  Verdict exact(const Region& r, int x0, int x1, int y0, int y1) {
+    cover(x0, x1, y0, y1);
+    double lo = INFINITY, hi = -INFINITY;
+    for (const Point& p : r.p) {
+      const double a = sample(p);
+      lo = std::min(lo, a), hi = std::max(hi, a);
+    }
+    const Verdict target = c_.decide(lo, hi);
+    if (target == Verdict::kMixed) return target;
+    // Inside one cell (common when micro-triangles are smaller than texels)
+    // the region needs no clipping.
+    const bool oneCell = c_.bilinear ? (x1 - x0 == 1 && y1 - y0 == 1) : (x0 == x1 && y0 == y1);
+    if (!c_.bilinear) {
+      // Nearest: every texel square the region touches has its value.
+      for (int y = y0; y <= y1; ++y) {
+        const float* row = rowPointer(y);
+        for (int x = x0; x <= x1; ++x) {
+          const double a = row[col(x)];
+          if (c_.decide(a, a) == target) continue;
+          Point poly[8];
+          if (oneCell || clip(r, x, y, poly) > 0) return Verdict::kMixed;
+        }
+      }
+      return target;
+    }
+    for (int y = y0; y < y1; ++y) {
+      const float* r0 = rowPointer(y);
+      const float* r1 = rowPointer(y + 1);
       for (int x = x0; x < x1; ++x) {
-        const double a = tap(x, y), b = tap(x + 1, y), c = tap(x, y + 1), d = tap(x + 1, y + 1);
-        const double cmin = std::min({a, b, c, d}), cmax = std::max({a, b, c, d});
-        if (cmin >= lo && cmax <= hi) continue;  // cannot widen the bounds
+        const double a = r0[col(x)], b = r0[col(x + 1)], c = r1[col(x)], d = r1[col(x + 1)];
+        if (c_.decide(std::min(std::min(a, b), std::min(c, d)),
+                      std::max(std::max(a, b), std::max(c, d))) == target)
+          continue;
         Point poly[8];
-        const int n = clip(r, x, y, poly);
-        if (n == 0) continue;
+        int n;
+        if (oneCell) {
+          std::copy(r.p, r.p + 3, poly);
+          n = 3;
+        } else {
+          n = clip(r, x, y, poly);
+        }
         // f(s, t) = a + (b-a) s + (c-a) t + (a-b-c+d) s t on the cell. Its
         // extremes over a convex polygon lie on the boundary: at vertices or
         // where the quadratic along an edge turns.
@@ -254,7 +420,10 @@ struct Context : Sampler {
             }
           }
         }
+        if (c_.decide(lo, hi) == Verdict::kMixed) return Verdict::kMixed;
       }
+    }
+    return target;
   }
 
   // The region clipped to the unit square at (x, y) (Sutherland-Hodgman,
@@ -298,105 +467,191 @@ struct Context : Sampler {
     return n;
   }
 
-  enum class Verdict { kPass, kFail, kMixed };
-  Verdict decide(double lo, double hi) const {
-    const double c = test.cutoff, m = test.margin;
-    switch (test.compare) {
-      case AlphaCompare::kGreater:
-        return lo > c + m ? Verdict::kPass : hi <= c - m ? Verdict::kFail : Verdict::kMixed;
-      case AlphaCompare::kGreaterEqual:
-        return lo >= c + m ? Verdict::kPass : hi < c - m ? Verdict::kFail : Verdict::kMixed;
-      case AlphaCompare::kLess:
-        return hi < c - m ? Verdict::kPass : lo >= c + m ? Verdict::kFail : Verdict::kMixed;
-      case AlphaCompare::kLessEqual:
-        return hi <= c - m ? Verdict::kPass : lo > c + m ? Verdict::kFail : Verdict::kMixed;
-    }
-    return Verdict::kMixed;
+  void buildTables(int x0, int x1, int y0, int y1) {
+    colBase_ = x0, colEnd_ = x1, rowBase_ = y0, rowEnd_ = y1;
+    cols_.resize(size_t(x1 - x0 + 1));
+    rows_.resize(size_t(y1 - y0 + 1));
+    for (int x = x0; x <= x1; ++x) cols_[size_t(x - x0)] = paddedIndex(x, c_.w, c_.test.addressU);
+    for (int y = y0; y <= y1; ++y)
+      rows_[size_t(y - y0)] = size_t(paddedIndex(y, c_.h, c_.test.addressV)) * size_t(c_.w + 1);
   }
+  // Makes sure the tables reach [x0, x1] x [y0, y1].
+  void cover(int x0, int x1, int y0, int y1) {
+    if (x0 >= colBase_ && x1 <= colEnd_ && y0 >= rowBase_ && y1 <= rowEnd_) return;
+    constexpr int kSlack = 256;
+    buildTables(x0 - kSlack, x1 + kSlack, y0 - kSlack, y1 + kSlack);
+  }
+  int col(int x) const { return cols_[size_t(x - colBase_)]; }
+  const float* rowPointer(int y) const { return c_.padded.data() + rows_[size_t(y - rowBase_)]; }
+
+  const Context& c_;
+  std::vector<int> cols_;
+  std::vector<size_t> rows_;
+  int colBase_ = 0, colEnd_ = -1, rowBase_ = 0, rowEnd_ = -1;
 };
 
 // ---- One triangle ---------------------------------------------------------
 
+// 4-state codes, two bits per micro-triangle in bird-curve order (the
+// VK_KHR_opacity_micromap 4-state layout), at the level baked.
 struct TriangleBake {
   uint32_t level = 0;
-  std::vector<uint8_t> states;          // one per micro-triangle, bird-curve order
-  std::vector<uint32_t> mixedPerLevel;  // undecided nodes per level (for the memory budget)
+  std::vector<uint8_t> packed;
+  // Automatic levels and budgets: per level 0..level, the unknown count and
+  // whether every micro-triangle has one state (a special index).
+  std::vector<uint32_t> unknownPerLevel;
+  std::vector<uint8_t> uniformPerLevel;
 };
+
+// Parent state of the four children packed in one byte. A parent is known
+// only if its four children agree on it (its region is their union); an
+// unknown parent leans the way its centroid does, and its centroid is the
+// centroid of its central child, which the bird curve always puts second.
+struct Reduction {
+  uint8_t parent[256];
+  uint8_t count[256][4];  // how many of the four codes are each state
+  uint32_t counts[256];   // the same, one byte per state
+  Reduction() {
+    for (int byte = 0; byte < 256; ++byte) {
+      const int s[4] = {byte & 3, (byte >> 2) & 3, (byte >> 4) & 3, (byte >> 6) & 3};
+      for (int k = 0; k < 4; ++k) count[byte][k] = 0;
+      for (int k = 0; k < 4; ++k) ++count[byte][s[k]];
+      counts[byte] = 0;
+      for (int k = 0; k < 4; ++k) counts[byte] |= uint32_t(count[byte][k]) << (8 * k);
+      if (s[0] == s[1] && s[1] == s[2] && s[2] == s[3] && s[0] < 2) {
+        parent[byte] = uint8_t(s[0]);
+      } else {
+        const bool leansOpaque =
+            s[1] == int(MicromapState::kOpaque) || s[1] == int(MicromapState::kUnknownOpaque);
+        parent[byte] = uint8_t(leansOpaque ? MicromapState::kUnknownOpaque
+                                           : MicromapState::kUnknownTransparent);
+      }
+    }
+  }
+};
+const Reduction& reduction() {
+  static const Reduction r;
+  return r;
+}
+
+// The 4-state data one level coarser (level >= 1).
+std::vector<uint8_t> reduceOnce(const std::vector<uint8_t>& packed, uint32_t level) {
+  const Reduction& red = reduction();
+  const uint64_t parents = microTriangleCount(level - 1);
+  std::vector<uint8_t> out(size_t(triangleDataSize(level - 1, kFormat4State)), 0);
+  for (uint64_t p = 0; p < parents; ++p)
+    out[p / 4] |= uint8_t(red.parent[packed[p]] << (2 * (p % 4)));
+  return out;
+}
+
+// Counts of each state in 4-state data of `level`.
+std::array<uint64_t, 4> countStates(const std::vector<uint8_t>& packed, uint32_t level) {
+  std::array<uint64_t, 4> n{0, 0, 0, 0};
+  if (level == 0) {
+    ++n[packed[0] & 3];
+    return n;
+  }
+  // Four 8-bit counters in one word per byte value, flushed before they can
+  // overflow (63 bytes add at most 252 to a counter).
+  const Reduction& red = reduction();
+  for (size_t i = 0; i < packed.size();) {
+    const size_t end = std::min(packed.size(), i + 63);
+    uint32_t sum = 0;
+    for (; i < end; ++i) sum += red.counts[packed[i]];
+    for (int k = 0; k < 4; ++k) n[k] += (sum >> (8 * k)) & 0xff;
+  }
+  return n;
+}
 
 class TriangleBaker {
  public:
-  TriangleBaker(const Context& ctx, uint32_t format, UnknownResolution resolve)
-      : ctx_(ctx), format_(format), resolve_(resolve) {}
+  explicit TriangleBaker(const Context& ctx) : ctx_(ctx), classifier_(ctx) {}
 
-  void bake(const Point uv[3], uint32_t level, TriangleBake& out) {
+  void bake(const Point uv[3], uint32_t level, bool levelStatistics, TriangleBake& out) {
     level_ = level;
     for (int i = 0; i < 3; ++i) grid_[i] = ctx_.toGrid(uv[i].x, uv[i].y);
+    classifier_.beginTriangle(grid_);
+    states_.resize(size_t(microTriangleCount(level)));
+    visit(0, {0, 0, true}, 0, {{grid_[0], grid_[1], grid_[2]}});
+    // Pack two bits per state.
     out.level = level;
-    out.states.assign(size_t(microTriangleCount(level)), 0);
-    out.mixedPerLevel.assign(level + 1, 0);
-    states_ = out.states.data();
-    mixed_ = out.mixedPerLevel.data();
-    visit(0, 0, {{grid_[0], grid_[1], grid_[2]}});
+    out.packed.assign(size_t(triangleDataSize(level, kFormat4State)), 0);
+    for (size_t i = 0; i < states_.size(); ++i)
+      out.packed[i / 4] |= uint8_t(states_[i] << (2 * (i % 4)));
+    out.unknownPerLevel.clear(), out.uniformPerLevel.clear();
+    if (!levelStatistics) return;
+    out.unknownPerLevel.assign(level + 1, 0);
+    out.uniformPerLevel.assign(level + 1, 0);
+    std::vector<uint8_t> data = out.packed;
+    for (uint32_t l = level + 1; l-- > 0;) {
+      const auto n = countStates(data, l);
+      out.unknownPerLevel[l] = uint32_t(n[2] + n[3]);
+      out.uniformPerLevel[l] = std::find(n.begin(), n.end(), microTriangleCount(l)) != n.end();
+      if (l > 0) data = reduceOnce(data, l);
+    }
   }
 
  private:
-  Point at(const Barycentric& b) const {
-    return {grid_[0].x + b.u * (grid_[1].x - grid_[0].x) + b.v * (grid_[2].x - grid_[0].x),
-            grid_[0].y + b.u * (grid_[1].y - grid_[0].y) + b.v * (grid_[2].y - grid_[0].y)};
+  // The grid position of lattice point (i, j) of the level being baked.
+  Point at(uint32_t i, uint32_t j, uint32_t level) const {
+    const double s = 1.0 / double(1u << level);
+    const double u = i * s, v = j * s;
+    return {grid_[0].x + u * (grid_[1].x - grid_[0].x) + v * (grid_[2].x - grid_[0].x),
+            grid_[0].y + u * (grid_[1].y - grid_[0].y) + v * (grid_[2].y - grid_[0].y)};
   }
 
   void fill(uint32_t level, uint32_t index, uint8_t state) {
     const uint64_t span = uint64_t(1) << (2 * (level_ - level));
-    std::memset(states_ + index * span, state, span);
+    std::memset(states_.data() + index * span, state, span);
   }
 
-  void visit(uint32_t level, uint32_t index, const Region& r) {
-    float lo, hi;
-    ctx_.coarseBounds(r, lo, hi, xs_, ys_);
-    Context::Verdict v = ctx_.decide(lo, hi);
-    if (v == Context::Verdict::kMixed && level == level_) {
-      double elo, ehi;
-      ctx_.exactBounds(r, elo, ehi);
-      v = ctx_.decide(elo, ehi);
-    }
-    if (v == Context::Verdict::kPass) return fill(level, index, uint8_t(MicromapState::kOpaque));
-    if (v == Context::Verdict::kFail)
-      return fill(level, index, uint8_t(MicromapState::kTransparent));
-    ++mixed_[level];
+  // A node of the subdivision: its lattice cell, bird-curve index and region.
+  // Its four children are the bird curve's indices 4*index..4*index+3.
+  void visit(uint32_t level, MicroTriangleCell cell, uint32_t index, const Region& r) {
+    int x0, x1, y0, y1;
+    classifier_.tapRange(r, x0, x1, y0, y1);
+    Verdict v = classifier_.coarse(x0, x1, y0, y1);
+    // Exact where it pays: at the leaves always; above them when the node
+    // is small enough that its exact verdict costs less than its children.
+    if (v == Verdict::kMixed && (level == level_ || classifier_.small(x0, x1, y0, y1)))
+      v = classifier_.refine(r, x0, x1, y0, y1);
+    if (v == Verdict::kPass) return fill(level, index, uint8_t(MicromapState::kOpaque));
+    if (v == Verdict::kFail) return fill(level, index, uint8_t(MicromapState::kTransparent));
     if (level == level_) {
-      // Undecided: unknown in 4-state (the centroid's side chooses which
-      // unknown), resolved by the rule in 2-state.
+      // Undecided: the centroid's side chooses which unknown.
       const Point c{(r.p[0].x + r.p[1].x + r.p[2].x) / 3, (r.p[0].y + r.p[1].y + r.p[2].y) / 3};
-      const bool centrePasses = ctx_.test.passes(float(ctx_.sample(c)));
-      uint8_t s;
-      if (format_ == kFormat4State) {
-        s = uint8_t(centrePasses ? MicromapState::kUnknownOpaque
-                                 : MicromapState::kUnknownTransparent);
-      } else {
-        const bool opaque = resolve_ == UnknownResolution::kOpaque ||
-                            (resolve_ == UnknownResolution::kMajority && centrePasses);
-        s = uint8_t(opaque ? MicromapState::kOpaque : MicromapState::kTransparent);
-      }
-      states_[index] = s;
+      const bool centrePasses = ctx_.test.passes(float(classifier_.sample(c)));
+      states_[index] = uint8_t(centrePasses ? MicromapState::kUnknownOpaque
+                                            : MicromapState::kUnknownTransparent);
       return;
     }
-    for (uint32_t child = 4 * index; child < 4 * index + 4; ++child) {
-      const auto b = microTriangleVertices(child, level + 1);
-      visit(level + 1, child, {{at(b[0]), at(b[1]), at(b[2])}});
+    const uint32_t l = level + 1, u = 2 * cell.iu, w = 2 * cell.iv;
+    MicroTriangleCell children[4];
+    if (cell.upright) {
+      children[0] = {u, w, true}, children[1] = {u + 1, w, true}, children[2] = {u, w + 1, true};
+      children[3] = {u, w, false};
+    } else {
+      children[0] = {u + 1, w + 1, false}, children[1] = {u, w + 1, false};
+      children[2] = {u + 1, w, false}, children[3] = {u + 1, w + 1, true};
+    }
+    for (const MicroTriangleCell& k : children) {
+      // The corners as microTriangleVertices lists them.
+      const Region child =
+          k.upright
+              ? Region{{at(k.iu, k.iv, l), at(k.iu + 1, k.iv, l), at(k.iu, k.iv + 1, l)}}
+              : Region{{at(k.iu + 1, k.iv + 1, l), at(k.iu, k.iv + 1, l), at(k.iu + 1, k.iv, l)}};
+      visit(l, k, birdCurveIndexOfCell(k, l), child);
     }
   }
 
   const Context& ctx_;
-  uint32_t format_;
-  UnknownResolution resolve_;
+  Classifier classifier_;
   uint32_t level_ = 0;
   Point grid_[3];
-  uint8_t* states_ = nullptr;
-  uint32_t* mixed_ = nullptr;
-  std::vector<std::pair<int, int>> xs_, ys_;
+  std::vector<uint8_t> states_;  // one per micro-triangle, reused across triangles
 };
 
-uint32_t automaticLevel(const Point uv[3], const AlphaImage& image, const BakeOptions& o) {
+uint32_t footprintLevel(const Point uv[3], const AlphaImage& image, const BakeOptions& o) {
   const double ax = (uv[1].x - uv[0].x) * image.width, ay = (uv[1].y - uv[0].y) * image.height;
   const double bx = (uv[2].x - uv[0].x) * image.width, by = (uv[2].y - uv[0].y) * image.height;
   const double texels = std::fabs(ax * by - ay * bx) / 2;
@@ -406,8 +661,6 @@ uint32_t automaticLevel(const Point uv[3], const AlphaImage& image, const BakeOp
   const double level = std::ceil(std::log(texels / perMicro) / std::log(4.0));
   return uint32_t(std::clamp(level, 0.0, double(o.maxSubdivisionLevel)));
 }
-
-uint64_t packedBytes(uint32_t level, uint32_t format) { return triangleDataSize(level, format); }
 
 }  // namespace
 
@@ -507,9 +760,18 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
     if (vertex(i) >= vertexCount)
       return Status::error("bake: index " + std::to_string(i) + " = " + std::to_string(vertex(i)) +
                            " is past the " + std::to_string(vertexCount) + " vertices");
-  for (size_t i = 0; i < mesh.uvs.size(); ++i)
-    if (!std::isfinite(mesh.uvs[i]))
-      return Status::error("bake: UV of vertex " + std::to_string(i / 2) + " is not finite");
+  {
+    // Grid coordinates stay within +-2^30 texels, so they fit an int.
+    const double limit = double(1 << 30) / (double(std::max(image.width, image.height)) + 1);
+    for (size_t i = 0; i < mesh.uvs.size(); ++i) {
+      if (!std::isfinite(mesh.uvs[i]))
+        return Status::error("bake: UV of vertex " + std::to_string(i / 2) + " is not finite");
+      if (std::fabs(mesh.uvs[i]) > limit)
+        return Status::error("bake: UV of vertex " + std::to_string(i / 2) + " is " +
+                             std::to_string(mesh.uvs[i]) + ", more than 2^30 texels (" +
+                             std::to_string(limit) + " texture sizes) from the origin");
+    }
+  }
 
   const Context ctx(image, test);
   auto uvOf = [&](uint32_t t, Point out[3]) {
@@ -523,14 +785,20 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
   BakeResult result;
   BakeStats& stats = result.stats;
   stats.triangles = triangleCount;
-  std::vector<uint32_t> levels(triangleCount), representative(triangleCount);
+  const bool redistribute = options.automaticLevel && options.redistribute;
+  const bool levelStatistics = redistribute || options.memoryBudget != 0;
+  std::vector<uint32_t> footprint(triangleCount), levels(triangleCount),
+      representative(triangleCount);
   {
     std::unordered_map<std::string, uint32_t> seen;
     for (uint32_t t = 0; t < triangleCount; ++t) {
       Point uv[3];
       uvOf(t, uv);
-      levels[t] =
-          options.automaticLevel ? automaticLevel(uv, image, options) : options.subdivisionLevel;
+      footprint[t] =
+          options.automaticLevel ? footprintLevel(uv, image, options) : options.subdivisionLevel;
+      levels[t] = redistribute
+                      ? std::min(options.maxSubdivisionLevel, footprint[t] + options.refineLevels)
+                      : footprint[t];
       representative[t] = t;
       if (!options.deduplicate) continue;
       float key[7];
@@ -543,28 +811,32 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
   }
   stats.setupSeconds = secondsSince(start);
 
-  // ---- Classify, in parallel; the calling thread reports progress.
+  // ---- Classify, in parallel; the calling thread reports progress. The
+  // finest triangles go first so the threads finish together.
   const auto classifyStart = Clock::now();
   std::vector<TriangleBake> bakes(triangleCount);
   std::vector<uint32_t> work;
   for (uint32_t t = 0; t < triangleCount; ++t)
     if (representative[t] == t) work.push_back(t);
-  std::atomic<size_t> next{0}, done{0};
-  std::atomic<bool> cancelled{false};
-  auto runBakes = [&](const std::vector<uint32_t>& items) {
-    next = 0, done = 0;
+  std::stable_sort(work.begin(), work.end(),
+                   [&](uint32_t a, uint32_t b) { return levels[a] > levels[b]; });
+  {
+    std::atomic<size_t> next{0}, done{0};
+    std::atomic<bool> cancelled{false};
     const uint32_t threads =
         std::max(1u, options.threads ? options.threads : std::thread::hardware_concurrency());
+    // Small grabs when triangles are few (and costly), larger when many.
+    const size_t grab = work.size() >= size_t(threads) * 1024 ? 16 : 1;
     auto worker = [&] {
-      TriangleBaker baker(ctx, options.format, options.resolve2State);
+      TriangleBaker baker(ctx);
       for (;;) {
-        const size_t first = next.fetch_add(16);
-        if (first >= items.size() || cancelled) return;
-        const size_t last = std::min(items.size(), first + 16);
+        const size_t first = next.fetch_add(grab);
+        if (first >= work.size() || cancelled) return;
+        const size_t last = std::min(work.size(), first + grab);
         for (size_t i = first; i < last; ++i) {
           Point uv[3];
-          uvOf(items[i], uv);
-          baker.bake(uv, levels[items[i]], bakes[items[i]]);
+          uvOf(work[i], uv);
+          baker.bake(uv, levels[work[i]], levelStatistics, bakes[work[i]]);
         }
         done += last - first;
       }
@@ -573,25 +845,35 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
     for (uint32_t i = 1; i < threads; ++i) pool.emplace_back(worker);
     if (options.progress) {
       std::thread last(worker);
-      while (done < items.size() && !cancelled) {
-        if (!options.progress({uint32_t(done.load()), uint32_t(items.size())})) cancelled = true;
+      while (done < work.size() && !cancelled) {
+        if (!options.progress({uint32_t(done.load()), uint32_t(work.size())})) cancelled = true;
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
       }
       last.join();
-      if (!cancelled) options.progress({uint32_t(items.size()), uint32_t(items.size())});
+      if (!cancelled) options.progress({uint32_t(work.size()), uint32_t(work.size())});
     } else {
       worker();
     }
     for (auto& t : pool) t.join();
-  };
-  runBakes(work);
-  if (cancelled) return Status::error("bake: cancelled");
+    if (cancelled) return Status::error("bake: cancelled");
+  }
 
-  // ---- Memory budget: lower levels where that adds the least undecided
-  // area per byte saved, then bake those triangles again.
-  if (options.memoryBudget) {
-    uint64_t total = 0;
-    for (uint32_t t : work) total += packedBytes(levels[t], options.format);
+  // ---- Budget: lower levels where that adds the least unknown area (each
+  // triangle weighing the same) per byte saved, until the state data fits.
+  // The states of a lower level follow exactly from the baked ones, so
+  // nothing is baked twice.
+  if (levelStatistics) {
+    auto bytesAt = [&](uint32_t t, uint32_t l) -> uint64_t {
+      if (options.specialIndices && bakes[t].uniformPerLevel[l]) return 0;
+      return triangleDataSize(l, options.format);
+    };
+    auto areaAt = [&](uint32_t t, uint32_t l) {
+      return bakes[t].unknownPerLevel[l] / double(microTriangleCount(l));
+    };
+    uint64_t budget = options.memoryBudget, total = 0;
+    if (!budget)  // redistribute: the bytes the footprint rule alone would use
+      for (uint32_t t : work) budget += bytesAt(t, footprint[t]);
+    for (uint32_t t : work) total += bytesAt(t, levels[t]);
     struct Candidate {
       double cost;
       uint32_t triangle;
@@ -599,68 +881,90 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
     };
     auto costOf = [&](uint32_t t) {
       const uint32_t l = levels[t];
-      const auto& mixed = bakes[t].mixedPerLevel;
-      // Undecided area at level l-1 minus at level l, per byte saved.
-      const double lost =
-          (l >= 1 && l - 1 < mixed.size() ? mixed[l - 1] / std::pow(4.0, l - 1) : 0) -
-          (l < mixed.size() ? mixed[l] / std::pow(4.0, l) : 0);
-      const double saved =
-          double(packedBytes(l, options.format) - packedBytes(l - 1, options.format));
-      return saved > 0 ? std::max(0.0, lost) / saved : INFINITY;
+      const double saved = double(bytesAt(t, l)) - double(bytesAt(t, l - 1));
+      return saved > 0 ? std::max(0.0, areaAt(t, l - 1) - areaAt(t, l)) / saved : INFINITY;
     };
     std::priority_queue<Candidate> heap;
     for (uint32_t t : work)
       if (levels[t] > 0) heap.push({costOf(t), t});
-    std::vector<bool> changed(triangleCount, false);
-    while (total > options.memoryBudget && !heap.empty()) {
+    while (total > budget && !heap.empty()) {
       const Candidate c = heap.top();
       heap.pop();
       const uint32_t t = c.triangle;
-      total -= packedBytes(levels[t], options.format) - packedBytes(levels[t] - 1, options.format);
+      if (c.cost == INFINITY) break;  // nothing left saves a byte
+      total = total + bytesAt(t, levels[t] - 1) - bytesAt(t, levels[t]);
       --levels[t];
-      changed[t] = true;
       if (levels[t] > 0) heap.push({costOf(t), t});
     }
-    if (total > options.memoryBudget)
-      return Status::error("bake: the memory budget of " + std::to_string(options.memoryBudget) +
+    if (total > budget)
+      return Status::error("bake: the memory budget of " + std::to_string(budget) +
                            " bytes is below the " + std::to_string(total) +
                            " bytes of level 0 for every triangle");
-    std::vector<uint32_t> again;
     for (uint32_t t : work)
-      if (changed[t]) again.push_back(t);
-    runBakes(again);
-    if (cancelled) return Status::error("bake: cancelled");
-    for (uint32_t t = 0; t < triangleCount; ++t)
-      if (representative[t] != t) levels[t] = levels[representative[t]];
+      while (bakes[t].level > levels[t]) {
+        bakes[t].packed = reduceOnce(bakes[t].packed, bakes[t].level);
+        --bakes[t].level;
+      }
+    for (uint32_t t = 0; t < triangleCount; ++t) levels[t] = levels[representative[t]];
   }
   stats.classifySeconds = secondsSince(classifyStart);
 
-  // ---- Pack: special indices, state duplicates, records, data, indices.
+  // ---- Pack: 2-state resolution, special indices, state duplicates,
+  // records, data, indices.
   const auto packStart = Clock::now();
+  // 2-state: every 4-state code mapped to the state it resolves to.
+  uint8_t resolved[4] = {0, 1, 2, 3};
+  if (options.format == kFormat2State) {
+    const bool unknownOpaque = options.resolve2State != UnknownResolution::kTransparent;
+    const bool leanDecides = options.resolve2State == UnknownResolution::kMajority;
+    resolved[2] = uint8_t(!leanDecides && unknownOpaque);
+    resolved[3] = uint8_t(unknownOpaque);
+  }
+  uint8_t resolveByte[256], nibble[256];
+  for (int byte = 0; byte < 256; ++byte) {
+    resolveByte[byte] = nibble[byte] = 0;
+    for (int k = 0; k < 4; ++k) {
+      const uint8_t s = resolved[(byte >> (2 * k)) & 3];
+      resolveByte[byte] |= uint8_t(s << (2 * k));
+      nibble[byte] |= uint8_t((s & 1) << k);
+    }
+  }
   std::vector<int64_t> index(triangleCount);
   std::unordered_map<std::string, uint32_t> uniqueStates;
   std::map<std::pair<uint32_t, uint32_t>, uint32_t> histogram;
   std::vector<int64_t> repIndex(triangleCount, INT64_MIN);
+  std::vector<std::array<uint64_t, 4>> counts(triangleCount);
+  std::vector<uint8_t> packed;
   result.levels = levels;
   for (uint32_t t = 0; t < triangleCount; ++t) {
     const uint32_t r = representative[t];
     const TriangleBake& b = bakes[r];
-    for (uint8_t s : b.states) ++stats.perState[s];
-    stats.microTriangles += b.states.size();
+    const uint64_t micro = microTriangleCount(b.level);
+    stats.microTriangles += micro;
     if (repIndex[r] != INT64_MIN) {
+      for (int k = 0; k < 4; ++k) stats.perState[k] += counts[r][k];
       index[t] = repIndex[r];
       if (index[t] < 0) ++stats.specialTriangles;
       continue;
     }
-    const bool uniform =
-        std::all_of(b.states.begin(), b.states.end(), [&](uint8_t s) { return s == b.states[0]; });
-    if (options.specialIndices && uniform) {
-      index[t] = -1 - int64_t(b.states[0]);  // state 0 -> -1 (FULLY_TRANSPARENT), ..., 3 -> -4
+    std::vector<uint8_t> codes = b.packed;
+    if (options.format == kFormat2State)
+      for (uint8_t& byte : codes) byte = resolveByte[byte];
+    counts[r] = countStates(codes, b.level);
+    for (int k = 0; k < 4; ++k) stats.perState[k] += counts[r][k];
+    const auto uniform = std::find(counts[r].begin(), counts[r].end(), micro);
+    if (options.specialIndices && uniform != counts[r].end()) {
+      // state 0 -> -1 (FULLY_TRANSPARENT), ..., 3 -> -4
+      index[t] = -1 - int64_t(uniform - counts[r].begin());
       ++stats.specialTriangles;
     } else {
-      std::vector<uint8_t> packed(packedBytes(b.level, options.format), 0);
-      for (uint32_t i = 0; i < b.states.size(); ++i)
-        encodeState(packed.data(), 0, options.format, i, MicromapState(b.states[i]));
+      if (options.format == kFormat4State) {
+        packed = std::move(codes);
+      } else {
+        packed.assign(size_t(triangleDataSize(b.level, kFormat2State)), 0);
+        for (size_t i = 0; i < codes.size(); ++i)
+          packed[i / 2] |= uint8_t(nibble[codes[i]] << (4 * (i % 2)));
+      }
       std::string key(reinterpret_cast<const char*>(packed.data()), packed.size());
       key.push_back(char(b.level));
       auto [it, added] = uniqueStates.emplace(options.deduplicate ? key : std::to_string(t),

@@ -72,6 +72,12 @@ struct BakeOptions {
   // 0: no budget. Otherwise the baker lowers levels, where that adds the least
   // unknown area per byte saved, until the state data fits.
   uint64_t memoryBudget = 0;
+  // Automatic: bake up to `refineLevels` finer than the footprint rule, then
+  // lower levels as for memoryBudget until the state data fits it or, with no
+  // budget, the bytes the footprint rule alone would use: the same bytes,
+  // spent where they remove the most unknown area.
+  bool redistribute = false;
+  uint32_t refineLevels = 1;
   UnknownResolution resolve2State = UnknownResolution::kMajority;
   bool allowUint8Indices = true;  // UINT8 indices are KHR only
   bool specialIndices = true;     // whole triangles of one state become special indices
