@@ -3,9 +3,11 @@
 //   triangles), level 5, 4-state, bilinear, clamp, opaque where alpha > 0.5;
 // - cards: 300 foliage cards (600 triangles) over a 512x256 leaf texture,
 //   REPEAT on u and MIRRORED_REPEAT on v, alpha times 0.9, opaque where
-//   alpha >= 0.4 (glTF MASK), bilinear, 4-state, levels 5, 7, 9 and
-//   automatic (a level per triangle from its texel footprint, within the
-//   bytes the plain footprint rule would use).
+//   alpha >= 0.4 (glTF MASK), bilinear, 4-state, levels 5, 7, 9, the
+//   footprint rule ("fp": a level per triangle from its texel footprint, 4
+//   texels per micro-triangle) and automatic levels as ommx-bake's default
+//   ("auto": one level finer, lowered where it costs least until the state
+//   data is no more than fp's).
 // Runs are interleaved (every input once per round) and the median per input
 // is reported, beside the figures issue 13 recorded for NVIDIA's Opacity
 // Micro-Map SDK CPU baker (v1.9) on inputs of the same kind. Contradictions:
@@ -71,9 +73,11 @@ uint64_t contradictions(const Input& in, const BakeResult& r, uint64_t points) {
     if (b1 + b2 > 1) b1 = 1 - b1, b2 = 1 - b2;
     const uint32_t* v = &mesh.indices[3 * t];
     double uv[2];
-    for (int c = 0; c < 2; ++c)
-      uv[c] = mesh.uvs[2 * v[0] + c] + b1 * (mesh.uvs[2 * v[1] + c] - mesh.uvs[2 * v[0] + c]) +
-              b2 * (mesh.uvs[2 * v[2] + c] - mesh.uvs[2 * v[0] + c]);
+    for (int c = 0; c < 2; ++c) {  // in double: float differences of UVs round
+      const double a = mesh.uvs[2 * v[0] + c], p = mesh.uvs[2 * v[1] + c],
+                   q = mesh.uvs[2 * v[2] + c];
+      uv[c] = a + b1 * (p - a) + b2 * (q - a);
+    }
     const bool passes = in.test.passes(sampleAlpha(*in.image, in.test, uv[0], uv[1]));
     const int64_t idx = r.signedIndices[t];
     const MicromapState state =
@@ -141,8 +145,15 @@ int main(int argc, char** argv) {
     o.subdivisionLevel = l;
     return o;
   };
-  BakeOptions automatic = fixed;
-  automatic.automaticLevel = true;
+  // Automatic levels as ommx-bake uses them by default (4 texels per
+  // micro-triangle, redistributed within the footprint rule's bytes), and the
+  // footprint rule alone (what the SDK's dynamic subdivision does) for the
+  // same-bytes comparison.
+  BakeOptions footprint = fixed;
+  footprint.automaticLevel = true;
+  footprint.texelsPerMicroTriangle = 4;
+  BakeOptions automatic = footprint;
+  automatic.redistribute = true;
 
   std::vector<Input> inputs;
   inputs.push_back({"circle L5", &circle, &grid, gridTest, level(5), 0.649, 0.088});
@@ -150,6 +161,7 @@ int main(int argc, char** argv) {
   inputs.push_back({"cards L5", &leaf, &cards, cardTest, level(5), 0.463, 29.68});
   inputs.push_back({"cards L7", &leaf, &cards, cardTest, level(7), 1.384, 7.56});
   inputs.push_back({"cards L9", &leaf, &cards, cardTest, level(9), -1, -1});
+  inputs.push_back({"cards fp", &leaf, &cards, cardTest, footprint, -1, -1});
   inputs.push_back({"cards auto", &leaf, &cards, cardTest, automatic, 0.73, 19.0});
   std::erase_if(inputs, [&](const Input& in) { return in.name.find(only) == std::string::npos; });
 
@@ -187,7 +199,7 @@ int main(int argc, char** argv) {
                 median, sdk, ratio, 100 * s.perState[1] / n, 100 * s.perState[0] / n,
                 100 * (s.perState[2] + s.perState[3]) / n, sdkUnknown,
                 100 * unknownArea(*in.result), (unsigned long long)bytes, (unsigned long long)bad);
-    if (in.options.automaticLevel) {
+    if (in.options.automaticLevel) {  // the levels chosen
       std::map<uint32_t, uint32_t> histogram;
       for (uint32_t l : in.result->levels) ++histogram[l];
       std::printf("           levels:");

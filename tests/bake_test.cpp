@@ -3,6 +3,9 @@
 // indices, deduplication, levels, budgets, cancellation, bad input.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
+#include <cmath>
 #include <random>
 
 #include "ommx/bake.h"
@@ -261,4 +264,282 @@ TEST(Bake, RejectsBadInput) {
   BakeMesh nanMesh{nan, {}, {}, std::span(&image, 1)};
   EXPECT_EQ(bakeOpacityMicromap(nanMesh, AlphaTest{}, {}).message(),
             "bake: UV of vertex 2 is not finite");
+}
+
+namespace {
+
+// An independent, slow reference for the exact 4-state answer: the extremes
+// of the filtered alpha over a micro-triangle from every texel cell it
+// touches (clipped, vertices and the turning points along the clipped
+// edges), then the same cutoff-and-margin rule. Taps are read through
+// sampleAlpha with nearest filtering at texel centres, so addressing is the
+// library's public behaviour, not its internals.
+struct Reference {
+  const AlphaImage& image;
+  AlphaTest test;
+  AlphaTest nearest;
+  int w, h;
+
+  Reference(const AlphaImage& img, const AlphaTest& t) : image(img), test(t), nearest(t) {
+    nearest.filter = TextureFilter::kNearest;
+    w = int(img.width), h = int(img.height);
+  }
+  double tap(int x, int y) const {
+    return sampleAlpha(image, nearest, (x + 0.5) / w, (y + 0.5) / h);
+  }
+
+  // 1 pass, 0 fail, -1 mixed.
+  int verdict(double lo, double hi) const {
+    const double c = test.cutoff, m = test.margin;
+    switch (test.compare) {
+      case AlphaCompare::kGreater:
+        return lo > c + m ? 1 : hi <= c - m ? 0 : -1;
+      case AlphaCompare::kGreaterEqual:
+        return lo >= c + m ? 1 : hi < c - m ? 0 : -1;
+      case AlphaCompare::kLess:
+        return hi < c - m ? 1 : lo >= c + m ? 0 : -1;
+      case AlphaCompare::kLessEqual:
+        return hi <= c - m ? 1 : lo > c + m ? 0 : -1;
+    }
+    return -1;
+  }
+
+  // `eps` widens every cell by that many texels: nearest filtering jumps at
+  // cell edges, and a micro-triangle corner computed a rounding error away
+  // from an edge may be on either side of it.
+  int classify(const double uv[3][2], double eps = 0) const {
+    const bool bilinear = test.filter == TextureFilter::kBilinear;
+    const double shift = bilinear ? 0.5 : 0.0;
+    double g[3][2];
+    for (int k = 0; k < 3; ++k) g[k][0] = uv[k][0] * w - shift, g[k][1] = uv[k][1] * h - shift;
+    double lo = INFINITY, hi = -INFINITY;
+    auto add = [&](double a) { lo = std::min(lo, a), hi = std::max(hi, a); };
+    const int x0 = int(std::floor(std::min({g[0][0], g[1][0], g[2][0]}) - eps));
+    const int x1 = int(std::floor(std::max({g[0][0], g[1][0], g[2][0]}) + eps));
+    const int y0 = int(std::floor(std::min({g[0][1], g[1][1], g[2][1]}) - eps));
+    const int y1 = int(std::floor(std::max({g[0][1], g[1][1], g[2][1]}) + eps));
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        // Clip the triangle to the cell [x, x+1] x [y, y+1].
+        std::vector<std::array<double, 2>> poly = {
+            {g[0][0], g[0][1]}, {g[1][0], g[1][1]}, {g[2][0], g[2][1]}};
+        for (int e = 0; e < 4 && !poly.empty(); ++e) {
+          const int axis = e / 2;
+          const double k =
+              axis == 0 ? (e == 0 ? x - eps : x + 1 + eps) : (e == 2 ? y - eps : y + 1 + eps);
+          auto inside = [&](const std::array<double, 2>& p) {
+            return e % 2 == 0 ? p[axis] >= k : p[axis] <= k;
+          };
+          std::vector<std::array<double, 2>> out;
+          for (size_t i = 0; i < poly.size(); ++i) {
+            const auto& p = poly[i];
+            const auto& q = poly[(i + 1) % poly.size()];
+            if (inside(p)) out.push_back(p);
+            if (inside(p) != inside(q)) {
+              const double t = (k - p[axis]) / (q[axis] - p[axis]);
+              std::array<double, 2> c = {p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])};
+              c[axis] = k;
+              out.push_back(c);
+            }
+          }
+          poly = out;
+        }
+        if (poly.empty()) continue;
+        if (!bilinear) {
+          add(tap(x, y));
+          continue;
+        }
+        const double a = tap(x, y), b = tap(x + 1, y), c = tap(x, y + 1), d = tap(x + 1, y + 1);
+        auto f = [&](double s, double t) {
+          return a * (1 - s) * (1 - t) + b * s * (1 - t) + c * (1 - s) * t + d * s * t;
+        };
+        for (size_t i = 0; i < poly.size(); ++i) {
+          const auto& p = poly[i];
+          const auto& q = poly[(i + 1) % poly.size()];
+          const double s0 = p[0] - x, t0 = p[1] - y, ds = q[0] - p[0], dt = q[1] - p[1];
+          add(f(s0, t0));
+          // Along the edge f is quadratic in lambda; its turning point.
+          const double qa = (a - b - c + d) * ds * dt;
+          if (qa != 0) {
+            const double lin = (b - a) * ds + (c - a) * dt + (a - b - c + d) * (s0 * dt + t0 * ds);
+            const double lambda = -lin / (2 * qa);
+            if (lambda > 0 && lambda < 1) add(f(s0 + lambda * ds, t0 + lambda * dt));
+          }
+        }
+      }
+    return verdict(lo, hi);
+  }
+};
+
+}  // namespace
+
+// The fast paths (stopping at the first witness, exact decisions above the
+// leaves, split leaves, tap tables) must give exactly the exact answer: every
+// known state the reference's, every unknown one the reference finds mixed.
+// Micro-triangles range from many texels (level 1) to a fraction of one
+// (level 7), across a texture period edge, with every address mode.
+TEST(Bake, EqualsAnExactReferenceFromTexelDenseToCoarse) {
+  std::mt19937 rng(13);
+  // Smooth-ish random alpha (so the cutoff curves run through cells) on an
+  // odd-sized texture.
+  AlphaImage image;
+  image.width = 19, image.height = 11;
+  std::uniform_real_distribution<float> unit(0, 1);
+  for (uint32_t i = 0; i < image.width * image.height; ++i) image.alpha.push_back(unit(rng));
+  const std::vector<float> uvs = {0.1f,  0.05f, 1.9f,  0.3f,  0.4f,  1.7f,   // two periods
+                                  -0.6f, -0.4f, 0.35f, -0.5f, -0.2f, 0.45f,  // across 0
+                                  0.9f,  0.95f, 1.08f, 0.93f, 1.0f,  1.1f};  // across 1, small
+  uint64_t compared = 0, unknowns = 0, edgeCases = 0;
+  for (TextureFilter filter : {TextureFilter::kBilinear, TextureFilter::kNearest})
+    for (TextureAddress address : {TextureAddress::kClampToEdge, TextureAddress::kRepeat,
+                                   TextureAddress::kMirroredRepeat, TextureAddress::kClampToBorder})
+      for (AlphaCompare compare : {AlphaCompare::kGreater, AlphaCompare::kLessEqual})
+        for (uint32_t level : {1u, 4u, 7u}) {
+          AlphaTest test;
+          test.filter = filter;
+          test.addressU = address;
+          test.addressV =
+              address == TextureAddress::kRepeat ? TextureAddress::kMirroredRepeat : address;
+          test.compare = compare;
+          test.cutoff = 0.45f;
+          test.border = 0.8f;
+          BakeMesh mesh{uvs, {}, {}, std::span(&image, 1)};
+          BakeOptions options;
+          options.subdivisionLevel = level;
+          options.threads = 2;
+          auto r = bakeOpacityMicromap(mesh, test, options);
+          ASSERT_TRUE(r.ok()) << r.message();
+          auto micromap = r->micromap();
+          ASSERT_TRUE(micromap.ok());
+          const Reference ref(image, test);
+          for (uint32_t t = 0; t < 3; ++t)
+            for (uint32_t m = 0; m < microTriangleCount(level); ++m) {
+              const int64_t code = r->signedIndices[t];
+              const MicromapState s =
+                  code < 0 ? MicromapState(-1 - code) : micromap->state(uint32_t(code), m);
+              const auto b = microTriangleVertices(m, level);
+              double uv[3][2];
+              for (int k = 0; k < 3; ++k)
+                for (int c = 0; c < 2; ++c) {
+                  // In double throughout: a float difference of UVs is off by
+                  // a tenth of a texel's millionth, enough to cross an edge.
+                  const double a = uvs[6 * t + c], p = uvs[6 * t + 2 + c], q = uvs[6 * t + 4 + c];
+                  uv[k][c] = a + b[k].u * (p - a) + b[k].v * (q - a);
+                }
+              const int expected = ref.classify(uv);
+              const int got = s == MicromapState::kOpaque        ? 1
+                              : s == MicromapState::kTransparent ? 0
+                                                                 : -1;
+              // Unknown where the reference decides: only at a cell edge
+              // within rounding (nearest filtering).
+              if (got < 0 && expected >= 0 && filter == TextureFilter::kNearest &&
+                  ref.classify(uv, 1e-9) < 0) {
+                ++edgeCases;
+                ++compared;
+                ++unknowns;
+                continue;
+              }
+              ASSERT_EQ(got, expected)
+                  << "filter " << int(filter) << " address " << int(address) << " compare "
+                  << int(compare) << " level " << level << " triangle " << t << " micro " << m;
+              ++compared;
+              unknowns += got < 0;
+            }
+        }
+  EXPECT_GT(compared, 300000u);
+  EXPECT_LT(edgeCases, unknowns / 100) << "rounding at cell edges is rare";
+  EXPECT_GT(unknowns, compared / 50) << "the case needs cutoff crossings";
+  EXPECT_LT(unknowns, compared / 2);
+}
+
+// Automatic levels with redistribution: no more bytes than the footprint
+// rule, no more unknown area, the states still conservative; and lowering
+// levels after baking (exact reduction) gives the same states as baking at
+// the lower level directly.
+TEST(Bake, RedistributedLevelsBeatTheFootprintRuleAtTheSameBytes) {
+  std::mt19937 rng(14);
+  AlphaImage image;
+  image.width = 64, image.height = 32;
+  // A soft disc per period: boundaries through some triangles, not others.
+  for (uint32_t y = 0; y < image.height; ++y)
+    for (uint32_t x = 0; x < image.width; ++x) {
+      const double u = (x + 0.5) / image.width - 0.5, v = (y + 0.5) / image.height - 0.5;
+      image.alpha.push_back(float(std::clamp(0.5 + (0.3 - std::hypot(u, v)) * 8, 0.0, 1.0)));
+    }
+  std::vector<float> uvs;
+  std::uniform_real_distribution<float> pos(-1.5f, 2.5f), size(0.05f, 0.8f);
+  for (int k = 0; k < 40; ++k) {
+    const float x = pos(rng), y = pos(rng), s = size(rng);
+    uvs.insert(uvs.end(), {x, y, x + s, y + 0.2f * s, x + 0.3f * s, y + s});
+  }
+  AlphaTest test;
+  test.addressU = TextureAddress::kRepeat;
+  test.addressV = TextureAddress::kMirroredRepeat;
+  BakeMesh mesh{uvs, {}, {}, std::span(&image, 1)};
+  BakeOptions fp;
+  fp.automaticLevel = true;
+  fp.texelsPerMicroTriangle = 0.5f;
+  fp.threads = 2;
+  BakeOptions redistributed = fp;
+  redistributed.redistribute = true;
+  auto a = bakeOpacityMicromap(mesh, test, fp);
+  auto b = bakeOpacityMicromap(mesh, test, redistributed);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_LE(b->stats.dataBytes, a->stats.dataBytes);
+  auto unknownArea = [](const BakeResult& r) {
+    auto m = r.micromap();
+    double sum = 0;
+    for (size_t t = 0; t < r.signedIndices.size(); ++t) {
+      const int64_t i = r.signedIndices[t];
+      if (i < 0) {
+        sum += i <= -3;
+        continue;
+      }
+      const uint64_t n = microTriangleCount(r.levels[t]);
+      uint64_t u = 0;
+      for (uint32_t k = 0; k < n; ++k) {
+        const MicromapState s = m->state(uint32_t(i), k);
+        u += s == MicromapState::kUnknownOpaque || s == MicromapState::kUnknownTransparent;
+      }
+      sum += double(u) / double(n);
+    }
+    return sum;
+  };
+  EXPECT_LT(unknownArea(*b), unknownArea(*a));
+  bool someLowered = false, someRaised = false;
+  for (size_t t = 0; t < a->levels.size(); ++t)
+    someLowered |= b->levels[t]<a->levels[t], someRaised |= b->levels[t]> a->levels[t];
+  EXPECT_TRUE(someLowered && someRaised) << "bytes move between triangles";
+  uint64_t checked = 0;
+  EXPECT_EQ(contradictions(mesh, test, *b, rng, checked), 0u);
+  // Each triangle baked directly at the level redistribution chose: the
+  // same states (reduction is exact, leans included).
+  auto direct = b->micromap();
+  ASSERT_TRUE(direct.ok());
+  for (size_t t = 0; t < b->levels.size(); ++t) {
+    const std::vector<float> one(uvs.begin() + 6 * t, uvs.begin() + 6 * t + 6);
+    BakeMesh single{one, {}, {}, std::span(&image, 1)};
+    BakeOptions fixed;
+    fixed.subdivisionLevel = b->levels[t];
+    auto s = bakeOpacityMicromap(single, test, fixed);
+    ASSERT_TRUE(s.ok());
+    auto sm = s->micromap();
+    for (uint32_t k = 0; k < microTriangleCount(b->levels[t]); ++k) {
+      const int64_t bi = b->signedIndices[t], si = s->signedIndices[0];
+      const MicromapState want = si < 0 ? MicromapState(-1 - si) : sm->state(uint32_t(si), k);
+      const MicromapState got = bi < 0 ? MicromapState(-1 - bi) : direct->state(uint32_t(bi), k);
+      ASSERT_EQ(int(got), int(want)) << "triangle " << t << " micro " << k;
+    }
+  }
+}
+
+// Grid coordinates are ints inside the baker: UVs beyond 2^30 texels are an
+// error naming the vertex, not undefined behaviour.
+TEST(Bake, RejectsUvsBeyondTheGridRange) {
+  AlphaImage image{4, 4, std::vector<float>(16, 0.5f)};
+  const std::vector<float> uvs = {0, 0, 1, 0, 0, 3e8f};
+  BakeMesh mesh{uvs, {}, {}, std::span(&image, 1)};
+  const auto r = bakeOpacityMicromap(mesh, AlphaTest{}, {});
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.message().find("UV of vertex 2 is 300000000"), std::string::npos) << r.message();
 }

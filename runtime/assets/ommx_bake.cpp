@@ -23,10 +23,15 @@ Everything else in the asset is kept.
 
 Options:
   --format 2|4            2- or 4-state micromaps (default 4)
-  --level N               fixed subdivision level (default 5)
-  --auto                  a level per triangle from its texel footprint
-  --max-level N           upper bound for --auto (default 10)
-  --texels-per-micro F    --auto target: texels per micro-triangle (default 1)
+  --level N               one fixed subdivision level for every triangle
+  (no --level)            automatic levels: a level per triangle from its texel footprint
+                          and --texels-per-micro, baked one level finer and then lowered
+                          where that adds the least unknown area, until the state data is
+                          what the footprint rule alone would use (or --budget); the levels
+                          chosen are reported
+  --footprint-only        automatic levels from the footprint rule alone
+  --max-level N           upper bound for automatic levels (default 10)
+  --texels-per-micro F    automatic target: texels per micro-triangle (default 4)
   --budget BYTES          lower levels where it costs least until the state data fits
   --resolve opaque|transparent|majority   2-state: the state of undecided micro-triangles
   --target khr|ext        ext forbids UINT8 micromap indices (default khr)
@@ -131,6 +136,9 @@ ommx::TextureAddress addressOf(int wrap) {
 int main(int argc, char** argv) {
   std::string input, output, debugPrefix;
   ommx::BakeOptions options;
+  options.automaticLevel = true;
+  options.redistribute = true;
+  options.texelsPerMicroTriangle = 4;
   bool quiet = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -159,11 +167,15 @@ int main(int argc, char** argv) {
       const double f = number(2, 4);
       if (f != 2 && f != 4) return fail("--format: expected 2 or 4");
       options.format = f == 2 ? ommx::kFormat2State : ommx::kFormat4State;
-    } else if (a == "--level")
+    } else if (a == "--level") {
       options.subdivisionLevel = uint32_t(number(0, 12));
-    else if (a == "--auto")
+      options.automaticLevel = false;
+    } else if (a == "--auto") {  // the default; kept for scripts that ask for it
       options.automaticLevel = true;
-    else if (a == "--max-level")
+    } else if (a == "--footprint-only") {
+      options.automaticLevel = true;
+      options.redistribute = false;
+    } else if (a == "--max-level")
       options.maxSubdivisionLevel = uint32_t(number(0, 12));
     else if (a == "--texels-per-micro")
       options.texelsPerMicroTriangle = float(number(1e-3, 1e6));
@@ -286,7 +298,18 @@ int main(int argc, char** argv) {
       auto result = ommx::bakeOpacityMicromap(mesh, test, o);
       if (tty) std::fputc('\n', stderr);
       if (!result) return fail(where + ": " + result.message());
-      if (!quiet) std::fprintf(stderr, "%s: %s\n", where.c_str(), result->stats.summary().c_str());
+      if (!quiet) {
+        std::fprintf(stderr, "%s: %s\n", where.c_str(), result->stats.summary().c_str());
+        if (o.automaticLevel) {
+          uint32_t histogram[13] = {};
+          for (uint32_t l : result->levels) ++histogram[l];
+          std::string line;
+          for (uint32_t l = 0; l < 13; ++l)
+            if (histogram[l]) line += " " + std::to_string(l) + ":" + std::to_string(histogram[l]);
+          std::fprintf(stderr, "%s: levels chosen (level:triangles):%s\n", where.c_str(),
+                       line.c_str());
+        }
+      }
       if (!debugPrefix.empty()) {
         const std::string png =
             debugPrefix + std::to_string(mi) + "_" + std::to_string(pi) + ".png";
