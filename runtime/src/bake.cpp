@@ -11,6 +11,7 @@
 #include <mutex>
 #include <queue>
 #include <sstream>
+#include <string_view>
 #include <thread>
 #include <unordered_map>
 
@@ -575,9 +576,18 @@ class TriangleBaker {
     visit(0, {0, 0, true}, 0, {{grid_[0], grid_[1], grid_[2]}});
     // Pack two bits per state.
     out.level = level;
-    out.packed.assign(size_t(triangleDataSize(level, kFormat4State)), 0);
-    for (size_t i = 0; i < states_.size(); ++i)
-      out.packed[i / 4] |= uint8_t(states_[i] << (2 * (i % 4)));
+    out.packed.resize(size_t(triangleDataSize(level, kFormat4State)));
+    if (level == 0) {
+      out.packed[0] = states_[0];
+    } else {
+      // Four one-byte states (each 0..3) into one byte, a word at a time.
+      for (size_t i = 0; i < out.packed.size(); ++i) {
+        uint32_t w;
+        std::memcpy(&w, &states_[4 * i], 4);
+        out.packed[i] =
+            uint8_t((w & 0x3) | ((w >> 6) & 0xc) | ((w >> 12) & 0x30) | ((w >> 18) & 0xc0));
+      }
+    }
     out.unknownPerLevel.clear(), out.uniformPerLevel.clear();
     if (!levelStatistics) return;
     out.unknownPerLevel.assign(level + 1, 0);
@@ -649,6 +659,20 @@ class TriangleBaker {
   uint32_t level_ = 0;
   Point grid_[3];
   std::vector<uint8_t> states_;  // one per micro-triangle, reused across triangles
+};
+
+// A micromap triangle's identity for deduplication: level and state data
+// (and, when deduplication is off, the mesh triangle, so nothing matches).
+struct StateKey {
+  uint32_t level, triangle;
+  std::string_view data;
+  bool operator==(const StateKey&) const = default;
+};
+struct StateKeyHash {
+  size_t operator()(const StateKey& k) const {
+    return std::hash<std::string_view>()(k.data) ^ (size_t(k.level) * 0x9e3779b97f4a7c15ull) ^
+           (size_t(k.triangle) << 20);
+  }
 };
 
 uint32_t footprintLevel(const Point uv[3], const AlphaImage& image, const BakeOptions& o) {
@@ -930,11 +954,15 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
     }
   }
   std::vector<int64_t> index(triangleCount);
-  std::unordered_map<std::string, uint32_t> uniqueStates;
+  std::unordered_map<StateKey, uint32_t, StateKeyHash> uniqueStates;
+  {
+    uint64_t bytes = 0;  // reserved once: the data is appended triangle by triangle
+    for (uint32_t t : work) bytes += triangleDataSize(bakes[t].level, options.format);
+    result.data.reserve(size_t(bytes));
+  }
   std::map<std::pair<uint32_t, uint32_t>, uint32_t> histogram;
   std::vector<int64_t> repIndex(triangleCount, INT64_MIN);
   std::vector<std::array<uint64_t, 4>> counts(triangleCount);
-  std::vector<uint8_t> packed;
   result.levels = levels;
   for (uint32_t t = 0; t < triangleCount; ++t) {
     const uint32_t r = representative[t];
@@ -947,7 +975,8 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
       if (index[t] < 0) ++stats.specialTriangles;
       continue;
     }
-    std::vector<uint8_t> codes = b.packed;
+    // 2-state: resolve in place (the 4-state codes are not needed after).
+    std::vector<uint8_t>& codes = bakes[r].packed;
     if (options.format == kFormat2State)
       for (uint8_t& byte : codes) byte = resolveByte[byte];
     counts[r] = countStates(codes, b.level);
@@ -958,21 +987,22 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
       index[t] = -1 - int64_t(uniform - counts[r].begin());
       ++stats.specialTriangles;
     } else {
-      if (options.format == kFormat4State) {
-        packed = std::move(codes);
-      } else {
-        packed.assign(size_t(triangleDataSize(b.level, kFormat2State)), 0);
+      if (options.format == kFormat2State) {
+        std::vector<uint8_t> two(size_t(triangleDataSize(b.level, kFormat2State)), 0);
         for (size_t i = 0; i < codes.size(); ++i)
-          packed[i / 2] |= uint8_t(nibble[codes[i]] << (4 * (i % 2)));
+          two[i / 2] |= uint8_t(nibble[codes[i]] << (4 * (i % 2)));
+        codes = std::move(two);
       }
-      std::string key(reinterpret_cast<const char*>(packed.data()), packed.size());
-      key.push_back(char(b.level));
-      auto [it, added] = uniqueStates.emplace(options.deduplicate ? key : std::to_string(t),
-                                              uint32_t(result.triangles.size()));
+      // Keys view the data where it stays (bakes[]), so nothing is copied
+      // to look it up.
+      const StateKey key{
+          b.level, options.deduplicate ? 0u : t,
+          std::string_view(reinterpret_cast<const char*>(codes.data()), codes.size())};
+      auto [it, added] = uniqueStates.emplace(key, uint32_t(result.triangles.size()));
       if (added) {
         result.triangles.push_back(
             {uint32_t(result.data.size()), uint16_t(b.level), uint16_t(options.format)});
-        result.data.insert(result.data.end(), packed.begin(), packed.end());
+        result.data.insert(result.data.end(), codes.begin(), codes.end());
         ++histogram[{b.level, options.format}];
       } else {
         ++stats.stateDuplicates;
