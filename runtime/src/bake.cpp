@@ -44,63 +44,6 @@ int wrapIndex(int i, int n, TextureAddress mode) {
   }
 }
 
-// Min/max of the texels over power-of-two blocks, for O(1) conservative
-// bounds of a rectangle of texels. One flat array of (lo, hi) pairs, level
-// after level, so a query touches at most four adjacent-ish pairs.
-class MinMaxPyramid {
- public:
-  explicit MinMaxPyramid(const AlphaImage& image) {
-    uint32_t w = image.width, h = image.height;
-    levels_.push_back({w, h, 0});
-    data_.resize(size_t(w) * h);
-    for (size_t i = 0; i < data_.size(); ++i) data_[i] = {image.alpha[i], image.alpha[i]};
-    while (w > 1 || h > 1) {
-      const Level p = levels_.back();
-      const Level l{(p.w + 1) / 2, (p.h + 1) / 2, data_.size()};
-      data_.resize(data_.size() + size_t(l.w) * l.h);
-      for (uint32_t y = 0; y < l.h; ++y)
-        for (uint32_t x = 0; x < l.w; ++x) {
-          Pair m{INFINITY, -INFINITY};
-          for (uint32_t dy = 0; dy < 2; ++dy)
-            for (uint32_t dx = 0; dx < 2; ++dx) {
-              const uint32_t sx = std::min(2 * x + dx, p.w - 1), sy = std::min(2 * y + dy, p.h - 1);
-              const Pair& q = data_[p.offset + size_t(sy) * p.w + sx];
-              m.lo = std::min(m.lo, q.lo), m.hi = std::max(m.hi, q.hi);
-            }
-          data_[l.offset + size_t(y) * l.w + x] = m;
-        }
-      levels_.push_back(l);
-      w = l.w, h = l.h;
-    }
-  }
-
-  // Bounds of texels [x0, x1] x [y0, y1] (inclusive, inside the image); may
-  // cover a little more than asked, never less.
-  void query(int x0, int x1, int y0, int y1, float& lo, float& hi) const {
-    const uint32_t span = uint32_t(std::max(x1 - x0, y1 - y0)) + 1;
-    // The level whose blocks are at least `span` wide: at most 2x2 blocks.
-    const size_t k = std::min(size_t(std::bit_width(span - 1)), levels_.size() - 1);
-    const Level& l = levels_[k];
-    for (int by = y0 >> k; by <= (y1 >> k); ++by)
-      for (int bx = x0 >> k; bx <= (x1 >> k); ++bx) {
-        const Pair& q = data_[l.offset + size_t(by) * l.w + size_t(bx)];
-        lo = std::min(lo, q.lo);
-        hi = std::max(hi, q.hi);
-      }
-  }
-
- private:
-  struct Pair {
-    float lo, hi;
-  };
-  struct Level {
-    uint32_t w, h;
-    size_t offset;
-  };
-  std::vector<Level> levels_;
-  std::vector<Pair> data_;
-};
-
 // floor() for the grid coordinates, which validation keeps within +-2^30:
 // std::floor is a library call without SSE4.1, and this is on every node.
 inline int floorInt(double x) {
@@ -210,17 +153,50 @@ struct Sampler {
 
 enum class Verdict : uint8_t { kPass, kFail, kMixed };
 
-// The shared, read-only description of one bake: the sampler, the min/max
-// pyramid of its image and the image padded with a border column and row.
+// The shared, read-only description of one bake: the sampler, the image
+// padded with a border column and row, and summed-area tables of the alpha
+// test applied to each texel.
 struct Context : Sampler {
-  MinMaxPyramid pyramid;
-  std::vector<float> padded;        // (w+1) x (h+1); column w and row h hold the border value
-  double passAbove, failAtOrBelow;  // see decide()
+  std::vector<float> padded;  // (w+1) x (h+1); column w and row h hold the border value
+  // Summed-area tables of the texels that do not pass / do not fail on
+  // their own: a rectangle of taps passes (fails) exactly when its count is
+  // 0, so coarse bounds of any size cost four reads per texel interval.
+  // Entry (x, y) counts texels [0, x) x [0, y); w*h < 2^32 (validated).
+  struct Counts {
+    uint32_t notPass, notFail;
+  };
+  std::vector<Counts> sat;
+  bool borderPasses = false, borderFails = false;
 
-  Context(const AlphaImage& img, const AlphaTest& t) : Sampler(img, t), pyramid(img) {
+  Context(const AlphaImage& img, const AlphaTest& t) : Sampler(img, t) {
     padded.assign(size_t(w + 1) * size_t(h + 1), t.border);
     for (int y = 0; y < h; ++y)
       std::copy_n(&img.alpha[size_t(y) * w], w, &padded[size_t(y) * (w + 1)]);
+    sat.assign(size_t(w + 1) * size_t(h + 1), {0, 0});
+    for (int y = 0; y < h; ++y) {
+      Counts row{0, 0};
+      for (int x = 0; x < w; ++x) {
+        const double a = img.alpha[size_t(y) * w + x];
+        const Verdict v = decide(a, a);
+        row.notPass += v != Verdict::kPass, row.notFail += v != Verdict::kFail;
+        const Counts& above = sat[size_t(y) * (w + 1) + x + 1];
+        sat[size_t(y + 1) * (w + 1) + x + 1] = {above.notPass + row.notPass,
+                                                above.notFail + row.notFail};
+      }
+    }
+    const Verdict b = decide(t.border, t.border);
+    borderPasses = b == Verdict::kPass, borderFails = b == Verdict::kFail;
+  }
+
+  // Counts over texels [x0, x1] x [y0, y1] (inclusive, inside the image).
+  Counts count(int x0, int x1, int y0, int y1) const {
+    const size_t stride = size_t(w + 1);
+    const Counts& a = sat[size_t(y0) * stride + x0];
+    const Counts& b = sat[size_t(y0) * stride + x1 + 1];
+    const Counts& c = sat[size_t(y1 + 1) * stride + x0];
+    const Counts& d = sat[size_t(y1 + 1) * stride + x1 + 1];
+    return {d.notPass - b.notPass - c.notPass + a.notPass,
+            d.notFail - b.notFail - c.notFail + a.notFail};
   }
 
   Verdict decide(double lo, double hi) const {
@@ -282,29 +258,20 @@ class Classifier {
     return cells <= kExactCells;
   }
 
-  // Conservative bounds: the extremes of every tap that can contribute.
+  // Conservative bounds: whether every tap that can contribute passes (or
+  // fails) on its own, from the summed-area tables, per texel interval.
   Verdict coarse(int x0, int x1, int y0, int y1) {
-    float lo = INFINITY, hi = -INFINITY;
-    if (int64_t(x1 - x0 + 1) * (y1 - y0 + 1) <= kDirectTaps) {
-      cover(x0, x1, y0, y1);
-      for (int y = y0; y <= y1; ++y) {
-        const float* row = rowPointer(y);
-        for (int x = x0; x <= x1; ++x) {
-          const float a = row[col(x)];
-          lo = std::min(lo, a), hi = std::max(hi, a);
-        }
-      }
-      return c_.decide(lo, hi);
-    }
     std::pair<int, int> xs[3], ys[3];
     bool border = false;
     const int nx = axisIntervals(x0, x1, c_.w, c_.test.addressU, xs, border);
     const int ny = axisIntervals(y0, y1, c_.h, c_.test.addressV, ys, border);
-    if (border) lo = std::min(lo, c_.test.border), hi = std::max(hi, c_.test.border);
-    for (int j = 0; j < ny; ++j)
-      for (int i = 0; i < nx; ++i)
-        c_.pyramid.query(xs[i].first, xs[i].second, ys[j].first, ys[j].second, lo, hi);
-    return c_.decide(lo, hi);
+    bool canPass = !border || c_.borderPasses, canFail = !border || c_.borderFails;
+    for (int j = 0; j < ny && (canPass || canFail); ++j)
+      for (int i = 0; i < nx; ++i) {
+        const Context::Counts n = c_.count(xs[i].first, xs[i].second, ys[j].first, ys[j].second);
+        canPass &= n.notPass == 0, canFail &= n.notFail == 0;
+      }
+    return canPass ? Verdict::kPass : canFail ? Verdict::kFail : Verdict::kMixed;
   }
 
   // The exact verdict for a region whose coarse bounds did not decide.
@@ -356,8 +323,7 @@ class Classifier {
   }
 
  private:
-  static constexpr int kDirectTaps = 100;  // coarse bounds tap by tap up to this many taps
-  static constexpr int kExactCells = 36;   // tuned on the cards: instruction counts
+  static constexpr int kExactCells = 36;  // tuned on the cards: instruction counts
 
   // Exact: the corners first (they belong to the region), then only the
   // cells whose taps could overturn the corners' verdict, each clipped.
@@ -713,7 +679,7 @@ bool AlphaTest::passes(float a) const {
 }
 
 float sampleAlpha(const AlphaImage& image, const AlphaTest& test, double u, double v) {
-  const Sampler sampler(image, test);  // no pyramid: sampling needs none
+  const Sampler sampler(image, test);  // no tables: sampling needs none
   return float(sampler.sample(sampler.toGrid(u, v)));
 }
 
@@ -763,6 +729,10 @@ Result<BakeResult> bakeOpacityMicromap(const BakeMesh& mesh, const AlphaTest& te
     return Status::error("bake: mip level " + std::to_string(test.mipLevel) + " is " +
                          std::to_string(image.width) + "x" + std::to_string(image.height) +
                          " with " + std::to_string(image.alpha.size()) + " texels");
+  if (uint64_t(image.width) * image.height >= (uint64_t(1) << 32))
+    return Status::error("bake: mip level " + std::to_string(test.mipLevel) + " is " +
+                         std::to_string(image.width) + "x" + std::to_string(image.height) +
+                         ", 2^32 texels or more (the baker counts texels in 32 bits)");
   if (mesh.uvs.size() % 2) return Status::error("bake: the UV array has an odd number of floats");
   const size_t vertexCount = mesh.uvs.size() / 2;
   if (!mesh.indices32.empty() && !mesh.indices16.empty())
