@@ -400,7 +400,14 @@ class Classifier {
     int n = 3;
     for (int i = 0; i < 3; ++i) a[i] = r.p[i];
     const double edges[4] = {double(x), double(x + 1), double(y), double(y + 1)};
+    // Only the cell edges that cut the region's bounding box can clip it.
+    const double xmin = std::min({r.p[0].x, r.p[1].x, r.p[2].x}),
+                 xmax = std::max({r.p[0].x, r.p[1].x, r.p[2].x});
+    const double ymin = std::min({r.p[0].y, r.p[1].y, r.p[2].y}),
+                 ymax = std::max({r.p[0].y, r.p[1].y, r.p[2].y});
+    const bool cuts[4] = {xmin < edges[0], xmax > edges[1], ymin < edges[2], ymax > edges[3]};
     for (int e = 0; e < 4 && n > 0; ++e) {
+      if (!cuts[e]) continue;
       auto inside = [&](const Point& p) {
         switch (e) {
           case 0:
