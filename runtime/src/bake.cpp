@@ -311,6 +311,15 @@ class Classifier {
     return first;
   }
 
+  // The four taps of bilinear cell (x, y): (x, y), (x+1, y), (x, y+1), (x+1, y+1).
+  void cellTaps(int x, int y, double taps[4]) {
+    cover(x, x + 1, y, y + 1);
+    const float* r0 = rowPointer(y);
+    const float* r1 = rowPointer(y + 1);
+    taps[0] = r0[col(x)], taps[1] = r0[col(x + 1)], taps[2] = r1[col(x)], taps[3] = r1[col(x + 1)];
+  }
+  const Context& context() const { return c_; }
+
   double sample(Point g) {
     const int x = floorInt(g.x), y = floorInt(g.y);
     cover(x, x + 1, y, y + 1);
@@ -405,7 +414,7 @@ class Classifier {
                  xmax = std::max({r.p[0].x, r.p[1].x, r.p[2].x});
     const double ymin = std::min({r.p[0].y, r.p[1].y, r.p[2].y}),
                  ymax = std::max({r.p[0].y, r.p[1].y, r.p[2].y});
-    const bool cuts[4] = {xmin < edges[0], xmax > edges[1], ymin < edges[2], ymax > edges[3]};
+    const bool cuts[4] = {xmin<edges[0], xmax> edges[1], ymin<edges[2], ymax> edges[3]};
     for (int e = 0; e < 4 && n > 0; ++e) {
       if (!cuts[e]) continue;
       auto inside = [&](const Point& p) {
@@ -594,6 +603,21 @@ class TriangleBaker {
     int x0, x1, y0, y1;
     classifier_.tapRange(r, x0, x1, y0, y1);
     Verdict v = classifier_.coarse(x0, x1, y0, y1);
+    if (v == Verdict::kMixed && ctx_.bilinear && x1 - x0 == 1 && y1 - y0 == 1) {
+      // Inside one bilinear cell the whole subtree is one patch.
+      Patch patch;
+      patch.x = x0, patch.y = y0;
+      classifier_.cellTaps(x0, y0, patch.tap);
+      return visitPatch(level, cell, index, r, patch);
+    }
+    if (v == Verdict::kMixed && !ctx_.bilinear && x0 == x1 && y0 == y1) {
+      // Inside one texel under nearest filtering: every descendant has that
+      // one value, within the margin of the cutoff; unknown, leaning as it.
+      const bool passes = ctx_.test.passes(float(classifier_.sample(r.p[0])));
+      return fill(
+          level, index,
+          uint8_t(passes ? MicromapState::kUnknownOpaque : MicromapState::kUnknownTransparent));
+    }
     // Exact where it pays: at the leaves always; above them when the node
     // is small enough that its exact verdict costs less than its children.
     if (v == Verdict::kMixed && (level == level_ || classifier_.small(x0, x1, y0, y1)))
@@ -608,8 +632,18 @@ class TriangleBaker {
                                             : MicromapState::kUnknownTransparent);
       return;
     }
-    const uint32_t l = level + 1, u = 2 * cell.iu, w = 2 * cell.iv;
     MicroTriangleCell children[4];
+    Region regions[4];
+    split(level, cell, children, regions);
+    for (int k = 0; k < 4; ++k)
+      visit(level + 1, children[k], birdCurveIndexOfCell(children[k], level + 1), regions[k]);
+  }
+
+  // The four children of a node: lattice cells and regions (corners as
+  // microTriangleVertices lists them).
+  void split(uint32_t level, MicroTriangleCell cell, MicroTriangleCell children[4],
+             Region regions[4]) const {
+    const uint32_t l = level + 1, u = 2 * cell.iu, w = 2 * cell.iv;
     if (cell.upright) {
       children[0] = {u, w, true}, children[1] = {u + 1, w, true}, children[2] = {u, w + 1, true};
       children[3] = {u, w, false};
@@ -617,14 +651,70 @@ class TriangleBaker {
       children[0] = {u + 1, w + 1, false}, children[1] = {u, w + 1, false};
       children[2] = {u + 1, w, false}, children[3] = {u + 1, w + 1, true};
     }
-    for (const MicroTriangleCell& k : children) {
-      // The corners as microTriangleVertices lists them.
-      const Region child =
+    for (int i = 0; i < 4; ++i) {
+      const MicroTriangleCell& k = children[i];
+      regions[i] =
           k.upright
               ? Region{{at(k.iu, k.iv, l), at(k.iu + 1, k.iv, l), at(k.iu, k.iv + 1, l)}}
               : Region{{at(k.iu + 1, k.iv + 1, l), at(k.iu, k.iv + 1, l), at(k.iu + 1, k.iv, l)}};
-      visit(l, k, birdCurveIndexOfCell(k, l), child);
     }
+  }
+
+  // One bilinear cell's patch f(s, t) = a + (b-a) s + (c-a) t + (a-b-c+d) s t.
+  struct Patch {
+    int x, y;
+    double tap[4];
+    double f(const Point& p) const {
+      const double s = p.x - x, t = p.y - y;
+      const double a = tap[0], fb = tap[1] - a, fc = tap[2] - a, fd = a - tap[1] - tap[2] + tap[3];
+      return a + fb * s + fc * t + fd * s * t;
+    }
+  };
+
+  // A node inside one cell: its exact range is the patch's extremes on its
+  // boundary (corners and the turning points along its edges), no clipping
+  // and no texture reads; the children stay inside the cell.
+  void visitPatch(uint32_t level, MicroTriangleCell cell, uint32_t index, const Region& r,
+                  const Patch& patch) {
+    double lo = INFINITY, hi = -INFINITY;
+    for (const Point& p : r.p) {
+      const double v = patch.f(p);
+      lo = std::min(lo, v), hi = std::max(hi, v);
+    }
+    Verdict v = ctx_.decide(lo, hi);
+    if (v != Verdict::kMixed) {
+      const double a = patch.tap[0], fb = patch.tap[1] - a, fc = patch.tap[2] - a,
+                   fd = a - patch.tap[1] - patch.tap[2] + patch.tap[3];
+      for (int i = 0; i < 3 && v != Verdict::kMixed; ++i) {
+        const Point& p = r.p[i];
+        const Point& q = r.p[(i + 1) % 3];
+        const double s0 = p.x - patch.x, t0 = p.y - patch.y, ds = q.x - p.x, dt = q.y - p.y;
+        const double quad = fd * ds * dt;
+        if (quad == 0) continue;
+        const double lambda = -(fb * ds + fc * dt + fd * (s0 * dt + t0 * ds)) / (2 * quad);
+        if (lambda > 0 && lambda < 1) {
+          const double s = s0 + lambda * ds, t = t0 + lambda * dt;
+          const double value = a + fb * s + fc * t + fd * s * t;
+          lo = std::min(lo, value), hi = std::max(hi, value);
+          v = ctx_.decide(lo, hi);
+        }
+      }
+    }
+    if (v == Verdict::kPass) return fill(level, index, uint8_t(MicromapState::kOpaque));
+    if (v == Verdict::kFail) return fill(level, index, uint8_t(MicromapState::kTransparent));
+    if (level == level_) {
+      const Point c{(r.p[0].x + r.p[1].x + r.p[2].x) / 3, (r.p[0].y + r.p[1].y + r.p[2].y) / 3};
+      const bool centrePasses = ctx_.test.passes(float(patch.f(c)));
+      states_[index] = uint8_t(centrePasses ? MicromapState::kUnknownOpaque
+                                            : MicromapState::kUnknownTransparent);
+      return;
+    }
+    MicroTriangleCell children[4];
+    Region regions[4];
+    split(level, cell, children, regions);
+    for (int k = 0; k < 4; ++k)
+      visitPatch(level + 1, children[k], birdCurveIndexOfCell(children[k], level + 1), regions[k],
+                 patch);
   }
 
   const Context& ctx_;
