@@ -11,30 +11,37 @@ file(GLOB OMMX_GLSL_MODULES CONFIGURE_DEPENDS ${OMMX_GLSL_DIR}/ommx/*.glsl ${OMM
 
 function(ommx_embed_shader out_var source symbol)
   cmake_parse_arguments(ARG "" "OPTIMIZE" "DEFINES" ${ARGN})
-  if(ARG_OPTIMIZE)
-    ommx_embed_optimized_shader(${out_var} ${source} ${symbol} ${ARG_OPTIMIZE} ${ARG_DEFINES})
-    set(${out_var} ${${out_var}} PARENT_SCOPE)
-    return()
-  endif()
   get_filename_component(abs ${source} ABSOLUTE)
-  set(header ${CMAKE_CURRENT_BINARY_DIR}/shaders/${symbol}.h)
+  set(dir ${CMAKE_CURRENT_BINARY_DIR}/shaders)
+  set(header ${dir}/${symbol}.h)
   file(GLOB local_includes CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.glsl)
   set(defines)
   foreach(d IN LISTS ARG_DEFINES)
     list(APPEND defines -D${d})
   endforeach()
+  # glslangValidator prints the file name on success; keep the log only on
+  # failure. (No ';' in the script: it would split the CMake list.)
+  set(compile sh -c "\"$0\" \"$@\" > \"${header}.log\" 2>&1 || (cat \"${header}.log\" && false)"
+      ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 -I${OMMX_GLSL_DIR} ${defines})
+  if(ARG_OPTIMIZE)
+    set(steps
+      COMMAND ${compile} -o ${dir}/${symbol}.unoptimized.spv ${abs}
+      COMMAND ${SPIRV_OPT} ${ARG_OPTIMIZE} ${dir}/${symbol}.unoptimized.spv -o ${dir}/${symbol}.spv
+      COMMAND ${CMAKE_COMMAND} -DINPUT=${dir}/${symbol}.spv -DOUTPUT=${header} -DSYMBOL=${symbol}
+              -P ${OMMX_CMAKE_DIR}/embed_binary.cmake)
+  else()
+    set(steps COMMAND ${compile} --vn ${symbol} -o ${header} ${abs})
+  endif()
   add_custom_command(
     OUTPUT ${header}
-    COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_CURRENT_BINARY_DIR}/shaders
-    # glslangValidator prints the file name on success; keep the log only on failure.
-    COMMAND sh -c "\"$0\" \"$@\" > \"${header}.log\" 2>&1 || { cat \"${header}.log\"; exit 1; }"
-            ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 -I${OMMX_GLSL_DIR} ${defines}
-            --vn ${symbol} -o ${header} ${abs}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${dir}
+    ${steps}
     DEPENDS ${abs} ${OMMX_GLSL_MODULES} ${local_includes}
-    COMMENT "glslangValidator ${source} -> ${symbol}"
+    COMMENT "glslangValidator ${ARG_OPTIMIZE} ${source} -> ${symbol}"
     VERBATIM)
   set(${out_var} ${header} PARENT_SCOPE)
 endfunction()
+find_program(SPIRV_OPT spirv-opt REQUIRED)
 
 # ommx_embed_glslc(<out-var> <source> <symbol>): like ommx_embed_shader, but
 # compiled with ommx-glslc (for GL_EXT_opacity_micromap_ray_query_mode).
@@ -69,31 +76,6 @@ function(ommx_embed_spvasm out_var source symbol)
             -P ${OMMX_CMAKE_DIR}/embed_binary.cmake
     DEPENDS ${abs}
     COMMENT "spirv-as ${source} -> ${symbol}"
-    VERBATIM)
-  set(${out_var} ${dir}/${symbol}.h PARENT_SCOPE)
-endfunction()
-
-# The OPTIMIZE form of ommx_embed_shader: glslangValidator, then spirv-opt.
-find_program(SPIRV_OPT spirv-opt REQUIRED)
-function(ommx_embed_optimized_shader out_var source symbol flag)
-  get_filename_component(abs ${source} ABSOLUTE)
-  set(dir ${CMAKE_CURRENT_BINARY_DIR}/shaders)
-  file(GLOB local_includes CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.glsl)
-  set(defines)
-  foreach(d IN LISTS ARGN)
-    list(APPEND defines -D${d})
-  endforeach()
-  add_custom_command(
-    OUTPUT ${dir}/${symbol}.h
-    COMMAND ${CMAKE_COMMAND} -E make_directory ${dir}
-    COMMAND sh -c "\"$0\" \"$@\" > \"${dir}/${symbol}.log\" 2>&1 || { cat \"${dir}/${symbol}.log\"; exit 1; }"
-            ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 -I${OMMX_GLSL_DIR} ${defines}
-            -o ${dir}/${symbol}.unopt.spv ${abs}
-    COMMAND ${SPIRV_OPT} ${flag} ${dir}/${symbol}.unopt.spv -o ${dir}/${symbol}.spv
-    COMMAND ${CMAKE_COMMAND} -DINPUT=${dir}/${symbol}.spv -DOUTPUT=${dir}/${symbol}.h -DSYMBOL=${symbol}
-            -P ${OMMX_CMAKE_DIR}/embed_binary.cmake
-    DEPENDS ${abs} ${OMMX_GLSL_MODULES} ${local_includes}
-    COMMENT "glslangValidator + spirv-opt ${flag} ${source} -> ${symbol}"
     VERBATIM)
   set(${out_var} ${dir}/${symbol}.h PARENT_SCOPE)
 endfunction()
