@@ -25,8 +25,8 @@
 #include <vector>
 
 #include "bake_inputs.h"
-#include "ommx/bake.h"
-#include "ommx/bird_curve.h"
+#include "ommx/assets/bake.h"
+#include "ommx/core/bird_curve.h"
 
 using namespace ommx;
 

@@ -8,7 +8,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "ommx/bake.h"
+#include "ommx/assets/bake.h"
 
 namespace ommx::bench {
 

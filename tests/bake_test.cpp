@@ -8,8 +8,8 @@
 #include <cmath>
 #include <random>
 
-#include "ommx/bake.h"
-#include "ommx/bird_curve.h"
+#include "ommx/assets/bake.h"
+#include "ommx/core/bird_curve.h"
 
 using namespace ommx;
 

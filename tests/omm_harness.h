@@ -1,4 +1,4 @@
-// Runs the conformance case shape (semantics.md section 6) through the whole
+// Runs the conformance case shape (docs/semantics.md section 6) through the whole
 // emulation — micromaps, EmulatedBlas, SceneTables, lowered shader on
 // lavapipe — and compares every ray with the C++ rules.
 #pragma once
@@ -8,9 +8,9 @@
 #include <string>
 #include <vector>
 
-#include "ommx/scene_tables.h"
-#include "ommx/vk/compute.h"
-#include "ommx/vk/context.h"
+#include "ommx/runtime/scene_tables.h"
+#include "ommx/vkutil/compute.h"
+#include "ommx/vkutil/context.h"
 
 struct OmmTarget {
   // One triangle (0,0,0) (1,0,0) (0,1,0); primitiveCount is 1.
