@@ -9,6 +9,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <sstream>
 
 #include "ommx/assets/gltf_micromap.h"
 
@@ -152,6 +154,25 @@ TEST(Gltf, BakeWriteReadRoundTrip) {
   ASSERT_TRUE(cliRead.ok()) << cliRead.message();
   expectSameMicromaps(*cliRead, *bake);
   EXPECT_TRUE(fs::exists(dir / "debug_0_0.png"));
+
+  // Without --level: automatic levels, reported as a histogram over every
+  // triangle of the primitive (600 indices: 200 triangles).
+  const std::string autoCmd = std::string(OMMX_BAKE_TOOL) + " " + asset.string() + " -o " +
+                              (dir / "auto.gltf").string() + " 2> " + (dir / "auto.log").string();
+  ASSERT_EQ(std::system(autoCmd.c_str()), 0) << autoCmd;
+  std::ifstream log(dir / "auto.log");
+  const std::string text((std::istreambuf_iterator<char>(log)), std::istreambuf_iterator<char>());
+  const std::string marker = "levels chosen (level:triangles):";
+  const size_t at = text.find(marker);
+  ASSERT_NE(at, std::string::npos) << text;
+  std::istringstream histogram(text.substr(at + marker.size(), text.find('\n', at) - at));
+  uint32_t level = 0, count = 0, total = 0;
+  char colon = 0;
+  while (histogram >> level >> colon >> count) total += count;
+  EXPECT_EQ(total, 200u) << text;
+  auto autoModel = loadGltf((dir / "auto.gltf").string());
+  ASSERT_TRUE(autoModel.ok()) << autoModel.message();
+  ASSERT_TRUE(readGltfMicromaps(*autoModel).ok());
 }
 
 TEST(Gltf, MalformedExtensionsNameThePath) {
