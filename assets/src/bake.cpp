@@ -518,12 +518,23 @@ const Reduction& reduction() {
 }
 
 // The 4-state data one level coarser (level >= 1).
-std::vector<uint8_t> reduceOnce(const std::vector<uint8_t>& packed, uint32_t level) {
+void reduceOnce(const std::vector<uint8_t>& packed, uint32_t level, std::vector<uint8_t>& out) {
   const Reduction& red = reduction();
-  const uint64_t parents = microTriangleCount(level - 1);
-  std::vector<uint8_t> out(size_t(triangleDataSize(level - 1, kFormat4State)), 0);
-  for (uint64_t p = 0; p < parents; ++p)
-    out[p / 4] |= uint8_t(red.parent[packed[p]] << (2 * (p % 4)));
+  out.assign(size_t(triangleDataSize(level - 1, kFormat4State)), 0);
+  if (level == 1) {
+    out[0] = red.parent[packed[0]];
+    return;
+  }
+  // Each input byte is one parent; four parents make an output byte.
+  for (size_t i = 0; i < out.size(); ++i) {
+    const uint8_t* in = &packed[4 * i];
+    out[i] = uint8_t(red.parent[in[0]] | red.parent[in[1]] << 2 | red.parent[in[2]] << 4 |
+                     red.parent[in[3]] << 6);
+  }
+}
+std::vector<uint8_t> reduceOnce(const std::vector<uint8_t>& packed, uint32_t level) {
+  std::vector<uint8_t> out;
+  reduceOnce(packed, level, out);
   return out;
 }
 
@@ -574,12 +585,16 @@ class TriangleBaker {
     if (!levelStatistics) return;
     out.unknownPerLevel.assign(level + 1, 0);
     out.uniformPerLevel.assign(level + 1, 0);
-    std::vector<uint8_t> data = out.packed;
+    const std::vector<uint8_t>* data = &out.packed;
     for (uint32_t l = level + 1; l-- > 0;) {
-      const auto n = countStates(data, l);
+      const auto n = countStates(*data, l);
       out.unknownPerLevel[l] = uint32_t(n[2] + n[3]);
       out.uniformPerLevel[l] = std::find(n.begin(), n.end(), microTriangleCount(l)) != n.end();
-      if (l > 0) data = reduceOnce(data, l);
+      if (l == 0) break;
+      // Ping-pong between two scratch buffers kept across triangles.
+      std::vector<uint8_t>& next = data == &scratch_[0] ? scratch_[1] : scratch_[0];
+      reduceOnce(*data, l, next);
+      data = &next;
     }
   }
 
@@ -722,6 +737,7 @@ class TriangleBaker {
   uint32_t level_ = 0;
   Point grid_[3];
   std::vector<uint8_t> states_;  // one per micro-triangle, reused across triangles
+  std::vector<uint8_t> scratch_[2];
 };
 
 // A micromap triangle's identity for deduplication: level and state data
