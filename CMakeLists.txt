@@ -30,6 +30,7 @@ add_subdirectory(runtime/trace)
 add_subdirectory(runtime/assets)
 add_subdirectory(samples)
 add_subdirectory(benchmarks)
+add_subdirectory(layer)
 
 enable_testing()
 add_subdirectory(tests)

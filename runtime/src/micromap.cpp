@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "ommx/bird_curve.h"
+#include "ommx/micromap_layout.h"
 
 namespace ommx {
 namespace {
@@ -198,6 +199,9 @@ namespace {
 constexpr uint32_t kSerialMagic = 0x4D584D4Fu;  // "OMXM"
 constexpr uint32_t kSerialVersion = 1;
 constexpr size_t kSerialHeader = kMicromapVersionDataSize + 16 + 24;
+// The layer's GPU serializer writes this format from micromap_layout.h.
+static_assert(kSerialMagic == OMMX_MM_SERIAL_MAGIC && kSerialVersion == OMMX_MM_SERIAL_VERSION &&
+              kSerialHeader == OMMX_MM_SERIAL_HEADER_BYTES);
 
 // A fixed 128-bit identifier from a string (FNV-1a, two lanes).
 void uuidOf(const char* text, uint8_t out[VK_UUID_SIZE]) {
@@ -300,6 +304,65 @@ Result<Micromap> Micromap::deserialize(std::span<const uint8_t> bytes,
     return Status::error("serialized micromap: deserializedSize " + std::to_string(deserialized) +
                          " does not match the contents (" + std::to_string(m->size()) + ")");
   return m;
+}
+
+namespace {
+
+constexpr uint64_t alignUp8(uint64_t v) { return (v + 7u) & ~uint64_t(7); }
+
+// Offsets of the device image's parts for a histogram of `usageCount` bins,
+// `triangles` records and `dataBytes` packed states.
+struct ImageLayout {
+  uint64_t records, data, size;
+};
+ImageLayout imageLayout(uint64_t usageCount, uint64_t triangles, uint64_t dataBytes) {
+  ImageLayout l;
+  l.records = alignUp8(OMMX_MM_HEADER_BYTES + usageCount * OMMX_MM_USAGE_BYTES);
+  l.data = l.records + triangles * OMMX_MM_RECORD_BYTES;
+  l.size = alignUp8(l.data + dataBytes);
+  return l;
+}
+
+}  // namespace
+
+Result<uint64_t> micromapDeviceImageSize(std::span<const MicromapUsageKHR> usageCounts,
+                                         const PhysicalDeviceOpacityMicromapPropertiesKHR& limits) {
+  Result<HistogramTotals> totals = sumHistogram(usageCounts, false, limits);
+  if (!totals) return totals.status();
+  const ImageLayout l = imageLayout(usageCounts.size(), totals->triangles, totals->dataBytes);
+  // Records hold 32-bit offsets from the image start, and the header a 32-bit size.
+  if (l.size > UINT32_MAX)
+    return Status::error("usageCounts: the micromap image would take " + std::to_string(l.size) +
+                         " bytes; record offsets are 32-bit");
+  return l.size;
+}
+
+std::vector<uint8_t> Micromap::deviceImage() const {
+  const ImageLayout l = imageLayout(usage_.size(), triangles_.size(), data_.size());
+  std::vector<uint8_t> image(l.size, 0);
+  auto word = [&](uint64_t at, uint32_t v) { std::memcpy(image.data() + at, &v, 4); };
+  const uint64_t serialized = serializedSize();
+  word(4 * OMMX_MM_W_MAGIC, OMMX_MM_MAGIC);
+  word(4 * OMMX_MM_W_VERSION, OMMX_MM_VERSION);
+  word(4 * OMMX_MM_W_FLAGS, 0);
+  word(4 * OMMX_MM_W_TRIANGLE_COUNT, uint32_t(triangles_.size()));
+  word(4 * OMMX_MM_W_RECORDS_OFFSET, uint32_t(l.records));
+  word(4 * OMMX_MM_W_DATA_OFFSET, uint32_t(l.data));
+  word(4 * OMMX_MM_W_DATA_SIZE, uint32_t(data_.size()));
+  word(4 * OMMX_MM_W_USAGE_COUNT, uint32_t(usage_.size()));
+  word(4 * OMMX_MM_W_IMAGE_SIZE, uint32_t(l.size));
+  word(4 * OMMX_MM_W_SERIALIZED_SIZE_LO, uint32_t(serialized));
+  word(4 * OMMX_MM_W_SERIALIZED_SIZE_HI, uint32_t(serialized >> 32));
+  std::memcpy(image.data() + OMMX_MM_HEADER_BYTES, usage_.data(),
+              usage_.size() * sizeof(MicromapUsageKHR));
+  for (size_t i = 0; i < triangles_.size(); ++i) {
+    const MicromapTriangleKHR& t = triangles_[i];
+    const uint64_t at = l.records + i * OMMX_MM_RECORD_BYTES;
+    word(at + 4 * OMMX_MM_R_DATA_OFFSET, uint32_t(l.data + t.dataOffset));
+    word(at + 4 * OMMX_MM_R_LEVEL_FORMAT, uint32_t(t.subdivisionLevel) | uint32_t(t.format) << 16);
+  }
+  if (!data_.empty()) std::memcpy(image.data() + l.data, data_.data(), data_.size());
+  return image;
 }
 
 MicromapState Micromap::stateAt(uint32_t triangle, float u, float v) const {

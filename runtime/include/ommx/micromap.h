@@ -57,6 +57,14 @@ MicromapCompatibility micromapCompatibility(const uint8_t versionData[kMicromapV
 // The driver and compatibility UUIDs this build of the emulation writes.
 void emulationVersionData(uint8_t versionData[kMicromapVersionDataSize]);
 
+// The size of the device image (glsl/ommx/micromap_layout.h) of a micromap
+// built from this histogram: what the ommx layer reports as micromapSize.
+// Fails as micromapBuildSizes does, and when the image would exceed the
+// 32-bit offsets of its records.
+Result<uint64_t> micromapDeviceImageSize(
+    std::span<const MicromapUsageKHR> usageCounts,
+    const PhysicalDeviceOpacityMicromapPropertiesKHR& limits = emulatedMicromapProperties());
+
 class Micromap {
  public:
   static Result<Micromap> build(
@@ -87,6 +95,11 @@ class Micromap {
   static Result<Micromap> deserialize(
       std::span<const uint8_t> bytes,
       const PhysicalDeviceOpacityMicromapPropertiesKHR& limits = emulatedMicromapProperties());
+
+  // The device image (glsl/ommx/micromap_layout.h): the exact bytes the
+  // layer's GPU build writes for the same inputs. Its size is
+  // micromapDeviceImageSize(usageCounts()).
+  std::vector<uint8_t> deviceImage() const;
 
   // Precondition: triangle < triangleCount(), microIndex < 4^level.
   MicromapState state(uint32_t triangle, uint32_t microIndex) const {

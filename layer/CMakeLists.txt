@@ -1,0 +1,48 @@
+# VK_LAYER_OMMX_opacity_micromap: an explicit Vulkan layer exposing
+# VK_EXT_opacity_micromap on devices without it. Built as a module into
+# build/layer/ next to its manifest, so VK_ADD_LAYER_PATH=build/layer finds it.
+include(GNUInstallDirs)
+
+set(layer_shaders)
+set(build_passes Sizes Scan Records Data)
+set(copy_passes Clone Serialize DeserializeHeader DeserializeBody)
+foreach(pass IN ITEMS 0 1 2 3)
+  list(GET build_passes ${pass} name)
+  ommx_embed_shader(h shaders/build.comp kBuild${name}Spv DEFINES PASS=${pass})
+  list(APPEND layer_shaders ${h})
+  list(GET copy_passes ${pass} name)
+  ommx_embed_shader(h shaders/copy.comp k${name}Spv DEFINES PASS=${pass})
+  list(APPEND layer_shaders ${h})
+endforeach()
+ommx_embed_shader(h shaders/query.comp kQueryWriteSpv DEFINES PASS=0)
+list(APPEND layer_shaders ${h})
+ommx_embed_shader(h shaders/query.comp kQueryCopySpv DEFINES PASS=1)
+list(APPEND layer_shaders ${h})
+
+add_library(VkLayer_ommx_opacity_micromap MODULE src/layer.cpp src/micromaps.cpp ${layer_shaders})
+target_include_directories(VkLayer_ommx_opacity_micromap PRIVATE ${CMAKE_CURRENT_BINARY_DIR}
+                                                                  ${OMMX_GLSL_DIR})
+# The layer links the host micromap rules (sizes, version data) statically.
+set_target_properties(ommx_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_link_libraries(VkLayer_ommx_opacity_micromap PRIVATE ommx_core Vulkan::Headers)
+set(layer_map ${CMAKE_CURRENT_SOURCE_DIR}/VkLayer_ommx_opacity_micromap.map)
+# Only the three loader entry points leave the module; -Bsymbolic keeps the
+# layer's calls to its own functions from binding to other layers' exports.
+target_link_options(VkLayer_ommx_opacity_micromap PRIVATE -Wl,--version-script=${layer_map}
+                    -Wl,-Bsymbolic -Wl,--no-undefined)
+set_target_properties(VkLayer_ommx_opacity_micromap PROPERTIES
+  LINK_DEPENDS ${layer_map}
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/layer
+  CXX_VISIBILITY_PRESET hidden)
+
+# Build-tree manifest: the library next to it.
+set(OMMX_LAYER_LIBRARY_PATH ./libVkLayer_ommx_opacity_micromap.so)
+configure_file(VkLayer_ommx_opacity_micromap.json.in
+               ${CMAKE_BINARY_DIR}/layer/VkLayer_ommx_opacity_micromap.json @ONLY)
+# Installed manifest: the absolute path of the installed library.
+set(OMMX_LAYER_LIBRARY_PATH ${CMAKE_INSTALL_FULL_LIBDIR}/libVkLayer_ommx_opacity_micromap.so)
+configure_file(VkLayer_ommx_opacity_micromap.json.in
+               ${CMAKE_CURRENT_BINARY_DIR}/install/VkLayer_ommx_opacity_micromap.json @ONLY)
+install(TARGETS VkLayer_ommx_opacity_micromap LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/install/VkLayer_ommx_opacity_micromap.json
+        DESTINATION ${CMAKE_INSTALL_DATAROOTDIR}/vulkan/explicit_layer.d)

@@ -1,0 +1,691 @@
+// VK_EXT_opacity_micromap's commands: micromap objects, GPU builds, copies,
+// serialization and the two micromap query types, all recorded as layer
+// compute dispatches into the application's command buffer.
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <thread>
+
+#include "layer.h"
+#include "ommx/micromap.h"
+#include "ommx/micromap_layout.h"
+#include "shaders/kBuildDataSpv.h"
+#include "shaders/kBuildRecordsSpv.h"
+#include "shaders/kBuildScanSpv.h"
+#include "shaders/kBuildSizesSpv.h"
+#include "shaders/kCloneSpv.h"
+#include "shaders/kDeserializeBodySpv.h"
+#include "shaders/kDeserializeHeaderSpv.h"
+#include "shaders/kQueryCopySpv.h"
+#include "shaders/kQueryWriteSpv.h"
+#include "shaders/kSerializeSpv.h"
+
+namespace ommx::layer {
+namespace {
+
+// Push constants, mirrored from layer/shaders/*.comp.
+struct BuildPush {
+  uint64_t triangles, data, image, scratch, trianglesAvail, dataAvail, stride;
+  uint32_t triangleCount, recordsStart, dataStart, dataBytes, imageSize, max2, max4, blockCount;
+};
+struct ClonePush {
+  uint64_t src, dst, srcCapacity, dstCapacity;
+};
+struct SerializePush {
+  uint64_t src, dst, srcCapacity;
+  uint32_t version[8];
+};
+struct DeserializePush {
+  uint64_t src, dst, srcAvail, dstCapacity;
+  uint32_t version[8];
+  uint32_t max2, max4, maxTriangles, pad;
+};
+struct QueryWritePush {
+  uint64_t micromap, slot, capacity;
+  uint32_t serialization, pad;
+};
+struct QueryCopyPush {
+  uint64_t pool, dst, stride;
+  uint32_t first, count, flags, pad;
+};
+constexpr uint32_t kPushBytes = 128;
+static_assert(sizeof(BuildPush) == 88 && sizeof(SerializePush) == 56 &&
+              sizeof(DeserializePush) == 80 && sizeof(QueryCopyPush) == 40);
+static_assert(sizeof(DeserializePush) <= kPushBytes);
+
+constexpr uint32_t kMaxGroups = 65535;  // maxComputeWorkGroupCount[0] minimum
+
+uint64_t handleOf(const void* p) { return reinterpret_cast<uint64_t>(p); }
+
+// ----------------------------------------------------------- dispatching
+
+// The layer does not know how the application synchronised its inputs
+// against the layer's compute and transfer work, nor how it will consume
+// the outputs; a full memory barrier on each side (and between passes)
+// orders them all. HOST_READ: query results are read by vkGetQueryPoolResults.
+void barrier(DeviceData& d, VkCommandBuffer cb, bool host) {
+  VkMemoryBarrier b{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_MEMORY_WRITE_BIT,
+                    VK_ACCESS_MEMORY_READ_BIT | VK_ACCESS_MEMORY_WRITE_BIT};
+  VkPipelineStageFlags dst = VK_PIPELINE_STAGE_ALL_COMMANDS_BIT;
+  if (host) {
+    b.dstAccessMask |= VK_ACCESS_HOST_READ_BIT;
+    dst |= VK_PIPELINE_STAGE_HOST_BIT;
+  }
+  d.vk.CmdPipelineBarrier(cb, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, dst, 0, 1, &b, 0, nullptr, 0,
+                          nullptr);
+}
+
+template <class P>
+void dispatch(DeviceData& d, VkCommandBuffer cb, LayerPipeline which, const P& push,
+              uint32_t groups) {
+  if (groups == 0) return;
+  d.vk.CmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, d.pipeline(which));
+  d.vk.CmdPushConstants(cb, d.pipelineLayout, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(P), &push);
+  // Blocks past 65535 go to the second dimension; the shaders skip the excess.
+  const uint32_t x = std::min(groups, kMaxGroups);
+  d.vk.CmdDispatch(cb, x, (groups + x - 1) / x, 1);
+}
+
+uint32_t groupsFor(uint64_t items, uint32_t perGroup) {
+  return uint32_t(std::min<uint64_t>((items + perGroup - 1) / perGroup, kMaxGroups));
+}
+
+void versionWords(uint32_t out[8]) {
+  uint8_t bytes[kMicromapVersionDataSize];
+  emulationVersionData(bytes);
+  std::memcpy(out, bytes, sizeof(bytes));
+}
+
+PhysicalDeviceOpacityMicromapPropertiesKHR limitsOf(const DeviceData& d) {
+  PhysicalDeviceOpacityMicromapPropertiesKHR p = emulatedMicromapProperties();
+  p.maxOpacity2StateSubdivisionLevel = d.maxLevel;
+  p.maxOpacity4StateSubdivisionLevel = d.maxLevel;
+  p.maxOpacityLossy4StateSubdivisionLevel = d.maxLevel;
+  return p;
+}
+
+std::vector<MicromapUsageKHR> usageOf(const VkMicromapBuildInfoEXT& info) {
+  std::vector<MicromapUsageKHR> usage(info.usageCountsCount);
+  for (uint32_t i = 0; i < info.usageCountsCount; ++i) {
+    const VkMicromapUsageEXT& u = info.pUsageCounts ? info.pUsageCounts[i] : *info.ppUsageCounts[i];
+    usage[i] = {u.count, u.subdivisionLevel, u.format};
+  }
+  return usage;
+}
+
+struct BuildPlan {
+  uint64_t triangles = 0, dataBytes = 0, imageSize = 0, serializedSize = 0;
+  uint64_t recordsStart = 0, dataStart = 0;
+  uint32_t blocks = 0;
+  uint64_t scratchSize = 0;
+};
+
+// What a build of this histogram writes, or the reason it is refused.
+Result<BuildPlan> planBuild(const DeviceData& d, const std::vector<MicromapUsageKHR>& usage) {
+  auto image = micromapDeviceImageSize(usage, limitsOf(d));
+  if (!image) return image.status();
+  BuildPlan p;
+  for (const auto& u : usage) {
+    p.triangles += u.count;
+    p.dataBytes += uint64_t(u.count) * triangleDataSize(u.subdivisionLevel, u.format);
+  }
+  p.imageSize = *image;
+  p.recordsStart = (OMMX_MM_HEADER_BYTES + usage.size() * OMMX_MM_USAGE_BYTES + 7) & ~uint64_t(7);
+  p.dataStart = p.recordsStart + p.triangles * OMMX_MM_RECORD_BYTES;
+  p.serializedSize = OMMX_MM_SERIAL_HEADER_BYTES + usage.size() * OMMX_MM_USAGE_BYTES +
+                     p.triangles * OMMX_MM_RECORD_BYTES + p.dataBytes;
+  p.blocks = uint32_t((p.triangles + 255) / 256);
+  // Per triangle {start, size, source offset}, then one sum per block.
+  p.scratchSize = std::max<uint64_t>(4, p.triangles * 12 + uint64_t(p.blocks) * 4);
+  return p;
+}
+
+void writeWords(DeviceData& d, VkCommandBuffer cb, const Micromap& m,
+                const std::vector<uint32_t>& words) {
+  const VkDeviceSize bytes = words.size() * 4;
+  for (VkDeviceSize at = 0; at < bytes; at += 65536)
+    d.vk.CmdUpdateBuffer(cb, m.buffer, m.offset + at, std::min<VkDeviceSize>(65536, bytes - at),
+                         reinterpret_cast<const uint8_t*>(words.data()) + at);
+}
+
+std::vector<uint32_t> invalidHeader() {
+  std::vector<uint32_t> h(OMMX_MM_HEADER_WORDS, 0);
+  h[OMMX_MM_W_MAGIC] = OMMX_MM_MAGIC;
+  h[OMMX_MM_W_VERSION] = OMMX_MM_VERSION;
+  h[OMMX_MM_W_FLAGS] = OMMX_MM_FLAG_INVALID;
+  h[OMMX_MM_W_RECORDS_OFFSET] = OMMX_MM_HEADER_BYTES;
+  h[OMMX_MM_W_DATA_OFFSET] = OMMX_MM_HEADER_BYTES;
+  h[OMMX_MM_W_IMAGE_SIZE] = OMMX_MM_HEADER_BYTES;
+  h[OMMX_MM_W_SERIALIZED_SIZE_LO] = OMMX_MM_SERIAL_HEADER_BYTES;
+  return h;
+}
+
+// ---------------------------------------------------------------- objects
+
+VKAPI_ATTR VkResult VKAPI_CALL CreateMicromapEXT(VkDevice device,
+                                                 const VkMicromapCreateInfoEXT* info,
+                                                 const VkAllocationCallbacks*,
+                                                 VkMicromapEXT* out) {
+  DeviceData& d = *deviceData(device);
+  if (info->deviceAddress != 0 ||
+      (info->createFlags & VK_MICROMAP_CREATE_DEVICE_ADDRESS_CAPTURE_REPLAY_BIT_EXT)) {
+    report("vkCreateMicromapEXT: micromapCaptureReplay is not supported (deviceAddress must be 0)");
+    return VK_ERROR_INVALID_OPAQUE_CAPTURE_ADDRESS_KHR;
+  }
+  auto m = std::make_unique<Micromap>();
+  m->buffer = info->buffer;
+  m->offset = info->offset;
+  m->size = info->size;
+  m->type = info->type;
+  VkBufferDeviceAddressInfo a{VK_STRUCTURE_TYPE_BUFFER_DEVICE_ADDRESS_INFO, nullptr, info->buffer};
+  m->address = d.vk.GetBufferDeviceAddress(device, &a) + info->offset;
+  std::lock_guard lock(d.mutex);
+  *out = reinterpret_cast<VkMicromapEXT>(m.get());
+  d.micromaps[handleOf(m.get())] = std::move(m);
+  return VK_SUCCESS;
+}
+
+VKAPI_ATTR void VKAPI_CALL DestroyMicromapEXT(VkDevice device, VkMicromapEXT micromap,
+                                              const VkAllocationCallbacks*) {
+  DeviceData& d = *deviceData(device);
+  std::lock_guard lock(d.mutex);
+  d.micromaps.erase(uint64_t(micromap));
+  d.objectNames.erase(uint64_t(micromap));
+}
+
+VKAPI_ATTR void VKAPI_CALL GetMicromapBuildSizesEXT(VkDevice device,
+                                                    VkAccelerationStructureBuildTypeKHR,
+                                                    const VkMicromapBuildInfoEXT* info,
+                                                    VkMicromapBuildSizesInfoEXT* sizes) {
+  DeviceData& d = *deviceData(device);
+  auto plan = planBuild(d, usageOf(*info));
+  sizes->discardable = VK_FALSE;
+  if (!plan) {
+    // Undefined by the spec; the build of such a histogram writes only an
+    // INVALID header, which these sizes hold.
+    report("vkGetMicromapBuildSizesEXT: " + plan.message());
+    sizes->micromapSize = OMMX_MM_HEADER_BYTES;
+    sizes->buildScratchSize = 4;
+    return;
+  }
+  sizes->micromapSize = plan->imageSize;
+  sizes->buildScratchSize = plan->scratchSize;
+}
+
+VKAPI_ATTR void VKAPI_CALL GetDeviceMicromapCompatibilityEXT(
+    VkDevice, const VkMicromapVersionInfoEXT* info, VkAccelerationStructureCompatibilityKHR* out) {
+  *out = micromapCompatibility(info->pVersionData) == MicromapCompatibility::kCompatible
+             ? VK_ACCELERATION_STRUCTURE_COMPATIBILITY_COMPATIBLE_KHR
+             : VK_ACCELERATION_STRUCTURE_COMPATIBILITY_INCOMPATIBLE_KHR;
+}
+
+// --------------------------------------------------------------- commands
+
+void recordBuild(DeviceData& d, VkCommandBuffer cb, const VkMicromapBuildInfoEXT& info) {
+  Micromap* m = d.micromap(info.dstMicromap);
+  if (!m) return;
+  auto plan = planBuild(d, usageOf(info));
+  if (!plan || plan->imageSize > m->size) {
+    report("vkCmdBuildMicromapsEXT: " +
+           (plan ? "the micromap's " + std::to_string(m->size) + " bytes cannot hold the " +
+                       std::to_string(plan->imageSize) + " the histogram needs"
+                 : plan.message()) +
+           "; the micromap is built empty and INVALID");
+    if (m->size >= OMMX_MM_HEADER_BYTES) writeWords(d, cb, *m, invalidHeader());
+    return;
+  }
+  const std::vector<MicromapUsageKHR> usage = usageOf(info);
+  std::vector<uint32_t> head(plan->recordsStart / 4, 0);
+  head[OMMX_MM_W_MAGIC] = OMMX_MM_MAGIC;
+  head[OMMX_MM_W_VERSION] = OMMX_MM_VERSION;
+  head[OMMX_MM_W_TRIANGLE_COUNT] = uint32_t(plan->triangles);
+  head[OMMX_MM_W_RECORDS_OFFSET] = uint32_t(plan->recordsStart);
+  head[OMMX_MM_W_DATA_OFFSET] = uint32_t(plan->dataStart);
+  head[OMMX_MM_W_DATA_SIZE] = uint32_t(plan->dataBytes);
+  head[OMMX_MM_W_USAGE_COUNT] = uint32_t(usage.size());
+  head[OMMX_MM_W_IMAGE_SIZE] = uint32_t(plan->imageSize);
+  head[OMMX_MM_W_SERIALIZED_SIZE_LO] = uint32_t(plan->serializedSize);
+  head[OMMX_MM_W_SERIALIZED_SIZE_HI] = uint32_t(plan->serializedSize >> 32);
+  std::memcpy(head.data() + OMMX_MM_HEADER_WORDS, usage.data(), usage.size() * 12);
+  writeWords(d, cb, *m, head);
+  if (plan->triangles == 0 && plan->imageSize == plan->dataStart) return;
+
+  BuildPush p{};
+  p.triangles = info.triangleArray.deviceAddress;
+  p.data = info.data.deviceAddress;
+  p.image = m->address;
+  p.scratch = info.scratchData.deviceAddress;
+  // Inputs are read only inside the buffers they lie in; a misaligned
+  // address or stride counts as no input at all.
+  const bool aligned = p.triangles % 4 == 0 && info.triangleArrayStride % 4 == 0 &&
+                       info.triangleArrayStride >= 8;
+  p.trianglesAvail = aligned ? d.availableAt(p.triangles) : 0;
+  p.dataAvail = d.availableAt(p.data);
+  p.stride = info.triangleArrayStride;
+  p.triangleCount = uint32_t(plan->triangles);
+  p.recordsStart = uint32_t(plan->recordsStart);
+  p.dataStart = uint32_t(plan->dataStart);
+  p.dataBytes = uint32_t(plan->dataBytes);
+  p.imageSize = uint32_t(plan->imageSize);
+  p.max2 = p.max4 = d.maxLevel;
+  p.blockCount = plan->blocks;
+  if (p.triangleCount > 0 &&
+      (p.scratch % 4 || d.availableAt(p.scratch) < plan->scratchSize)) {
+    report("vkCmdBuildMicromapsEXT: scratchData does not hold the " +
+           std::to_string(plan->scratchSize) +
+           " bytes vkGetMicromapBuildSizesEXT asked for; the micromap is built empty and INVALID");
+    writeWords(d, cb, *m, invalidHeader());
+    return;
+  }
+  barrier(d, cb, false);
+  if (p.triangleCount > 0) {
+    dispatch(d, cb, LayerPipeline::kBuildSizes, p, p.blockCount);
+    barrier(d, cb, false);
+    dispatch(d, cb, LayerPipeline::kBuildScan, p, 1);
+    barrier(d, cb, false);
+    dispatch(d, cb, LayerPipeline::kBuildRecords, p, p.blockCount);
+    barrier(d, cb, false);
+  }
+  dispatch(d, cb, LayerPipeline::kBuildData, p,
+           groupsFor((plan->imageSize - plan->dataStart) / 4, 256));
+}
+
+VKAPI_ATTR void VKAPI_CALL CmdBuildMicromapsEXT(VkCommandBuffer cb, uint32_t count,
+                                                const VkMicromapBuildInfoEXT* infos) {
+  DeviceData& d = *deviceData(cb);
+  std::lock_guard lock(d.mutex);
+  barrier(d, cb, false);
+  for (uint32_t i = 0; i < count; ++i) recordBuild(d, cb, infos[i]);
+  barrier(d, cb, false);
+  restoreState(d, cb);
+}
+
+VKAPI_ATTR void VKAPI_CALL CmdCopyMicromapEXT(VkCommandBuffer cb, const VkCopyMicromapInfoEXT* info) {
+  DeviceData& d = *deviceData(cb);
+  std::lock_guard lock(d.mutex);
+  Micromap* src = d.micromap(info->src);
+  Micromap* dst = d.micromap(info->dst);
+  if (!src || !dst) return;
+  // CLONE and COMPACT are the same copy: the image is already dense and
+  // its records are relative to its start.
+  ClonePush p{src->address, dst->address, src->size, dst->size};
+  barrier(d, cb, false);
+  dispatch(d, cb, LayerPipeline::kClone, p, groupsFor(std::min(src->size, dst->size) / 4, 256));
+  barrier(d, cb, false);
+  restoreState(d, cb);
+}
+
+VKAPI_ATTR void VKAPI_CALL CmdCopyMicromapToMemoryEXT(VkCommandBuffer cb,
+                                                      const VkCopyMicromapToMemoryInfoEXT* info) {
+  DeviceData& d = *deviceData(cb);
+  std::lock_guard lock(d.mutex);
+  Micromap* src = d.micromap(info->src);
+  if (!src) return;
+  SerializePush p{src->address, info->dst.deviceAddress, src->size, {}};
+  versionWords(p.version);
+  barrier(d, cb, false);
+  dispatch(d, cb, LayerPipeline::kSerialize, p,
+           groupsFor((std::min<uint64_t>(src->size, UINT32_MAX) + 24 + 3) / 4, 256));
+  barrier(d, cb, false);
+  restoreState(d, cb);
+}
+
+VKAPI_ATTR void VKAPI_CALL CmdCopyMemoryToMicromapEXT(VkCommandBuffer cb,
+                                                      const VkCopyMemoryToMicromapInfoEXT* info) {
+  DeviceData& d = *deviceData(cb);
+  std::lock_guard lock(d.mutex);
+  Micromap* dst = d.micromap(info->dst);
+  if (!dst) return;
+  DeserializePush p{};
+  p.src = info->src.deviceAddress;
+  p.dst = dst->address;
+  p.srcAvail = p.src % 4 ? 0 : d.availableAt(p.src);
+  p.dstCapacity = dst->size;
+  versionWords(p.version);
+  p.max2 = p.max4 = d.maxLevel;
+  p.maxTriangles = emulatedMicromapProperties().maxMicromapTriangles;
+  barrier(d, cb, false);
+  dispatch(d, cb, LayerPipeline::kDeserializeHeader, p, 1);
+  barrier(d, cb, false);
+  dispatch(d, cb, LayerPipeline::kDeserializeBody, p, groupsFor(dst->size / 4, 256));
+  barrier(d, cb, false);
+  restoreState(d, cb);
+}
+
+VKAPI_ATTR void VKAPI_CALL CmdWriteMicromapsPropertiesEXT(VkCommandBuffer cb, uint32_t count,
+                                                          const VkMicromapEXT* micromaps,
+                                                          VkQueryType type, VkQueryPool pool,
+                                                          uint32_t first) {
+  DeviceData& d = *deviceData(cb);
+  std::lock_guard lock(d.mutex);
+  QueryPool* q = d.queryPool(pool);
+  if (!q) return;
+  barrier(d, cb, false);
+  for (uint32_t i = 0; i < count && first + i < q->count; ++i) {
+    Micromap* m = d.micromap(micromaps[i]);
+    if (!m) continue;
+    QueryWritePush p{m->address, q->address + (first + i) * kQuerySlotBytes, m->size,
+                     type == VK_QUERY_TYPE_MICROMAP_SERIALIZATION_SIZE_EXT ? 1u : 0u, 0};
+    dispatch(d, cb, LayerPipeline::kQueryWrite, p, 1);
+  }
+  barrier(d, cb, true);
+  restoreState(d, cb);
+}
+
+// Host commands: micromapHostCommands is VK_FALSE; calling them is invalid
+// usage, answered with an error rather than a crash.
+VkResult hostCommand(const char* name) {
+  report(std::string(name) + ": micromapHostCommands is not supported by the ommx layer");
+  return VK_ERROR_FEATURE_NOT_PRESENT;
+}
+VKAPI_ATTR VkResult VKAPI_CALL BuildMicromapsEXT(VkDevice, VkDeferredOperationKHR, uint32_t,
+                                                 const VkMicromapBuildInfoEXT*) {
+  return hostCommand("vkBuildMicromapsEXT");
+}
+VKAPI_ATTR VkResult VKAPI_CALL CopyMicromapEXT(VkDevice, VkDeferredOperationKHR,
+                                               const VkCopyMicromapInfoEXT*) {
+  return hostCommand("vkCopyMicromapEXT");
+}
+VKAPI_ATTR VkResult VKAPI_CALL CopyMicromapToMemoryEXT(VkDevice, VkDeferredOperationKHR,
+                                                       const VkCopyMicromapToMemoryInfoEXT*) {
+  return hostCommand("vkCopyMicromapToMemoryEXT");
+}
+VKAPI_ATTR VkResult VKAPI_CALL CopyMemoryToMicromapEXT(VkDevice, VkDeferredOperationKHR,
+                                                       const VkCopyMemoryToMicromapInfoEXT*) {
+  return hostCommand("vkCopyMemoryToMicromapEXT");
+}
+VKAPI_ATTR VkResult VKAPI_CALL WriteMicromapsPropertiesEXT(VkDevice, uint32_t, const VkMicromapEXT*,
+                                                           VkQueryType, size_t, void*, size_t) {
+  return hostCommand("vkWriteMicromapsPropertiesEXT");
+}
+
+// ------------------------------------------------------------ query pools
+
+bool isMicromapQuery(VkQueryType t) {
+  return t == VK_QUERY_TYPE_MICROMAP_SERIALIZATION_SIZE_EXT ||
+         t == VK_QUERY_TYPE_MICROMAP_COMPACTED_SIZE_EXT;
+}
+
+VKAPI_ATTR VkResult VKAPI_CALL CreateQueryPool(VkDevice device, const VkQueryPoolCreateInfo* info,
+                                               const VkAllocationCallbacks* allocator,
+                                               VkQueryPool* out) {
+  DeviceData& d = *deviceData(device);
+  if (!isMicromapQuery(info->queryType))
+    return d.vk.CreateQueryPool(device, info, allocator, out);
+  auto q = std::make_unique<QueryPool>();
+  q->type = info->queryType;
+  q->count = info->queryCount;
+  VkBufferCreateInfo b{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
+  b.size = std::max<VkDeviceSize>(1, info->queryCount) * kQuerySlotBytes;
+  b.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_SHADER_DEVICE_ADDRESS_BIT |
+            VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+  VkResult r = d.vk.CreateBuffer(device, &b, nullptr, &q->buffer);
+  if (r != VK_SUCCESS) return r;
+  VkMemoryRequirements req;
+  d.vk.GetBufferMemoryRequirements(device, q->buffer, &req);
+  uint32_t type = UINT32_MAX;
+  const VkMemoryPropertyFlags want =
+      VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
+  for (uint32_t i = 0; i < d.memory.memoryTypeCount && type == UINT32_MAX; ++i)
+    if ((req.memoryTypeBits & (1u << i)) && (d.memory.memoryTypes[i].propertyFlags & want) == want)
+      type = i;
+  if (type == UINT32_MAX) {
+    d.vk.DestroyBuffer(device, q->buffer, nullptr);
+    return VK_ERROR_OUT_OF_DEVICE_MEMORY;
+  }
+  VkMemoryAllocateFlagsInfo flags{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_FLAGS_INFO, nullptr,
+                                  VK_MEMORY_ALLOCATE_DEVICE_ADDRESS_BIT, 0};
+  VkMemoryAllocateInfo a{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO, &flags, req.size, type};
+  r = d.vk.AllocateMemory(device, &a, nullptr, &q->memory);
+  if (r == VK_SUCCESS) r = d.vk.BindBufferMemory(device, q->buffer, q->memory, 0);
+  void* mapped = nullptr;
+  if (r == VK_SUCCESS) r = d.vk.MapMemory(device, q->memory, 0, VK_WHOLE_SIZE, 0, &mapped);
+  if (r != VK_SUCCESS) {
+    d.vk.DestroyBuffer(device, q->buffer, nullptr);
+    if (q->memory) d.vk.FreeMemory(device, q->memory, nullptr);
+    return r;
+  }
+  q->mapped = static_cast<uint8_t*>(mapped);
+  std::memset(q->mapped, 0, b.size);
+  VkBufferDeviceAddressInfo ai{VK_STRUCTURE_TYPE_BUFFER_DEVICE_ADDRESS_INFO, nullptr, q->buffer};
+  q->address = d.vk.GetBufferDeviceAddress(device, &ai);
+  std::lock_guard lock(d.mutex);
+  *out = reinterpret_cast<VkQueryPool>(q.get());
+  d.queryPools[handleOf(q.get())] = std::move(q);
+  return VK_SUCCESS;
+}
+
+void destroyPool(DeviceData& d, QueryPool& q) {
+  d.vk.DestroyBuffer(d.device, q.buffer, nullptr);
+  d.vk.FreeMemory(d.device, q.memory, nullptr);
+}
+
+VKAPI_ATTR void VKAPI_CALL DestroyQueryPool(VkDevice device, VkQueryPool pool,
+                                            const VkAllocationCallbacks* allocator) {
+  DeviceData& d = *deviceData(device);
+  std::unique_ptr<QueryPool> q;
+  {
+    std::lock_guard lock(d.mutex);
+    auto it = d.queryPools.find(uint64_t(pool));
+    if (it != d.queryPools.end()) {
+      q = std::move(it->second);
+      d.queryPools.erase(it);
+      d.objectNames.erase(uint64_t(pool));
+    }
+  }
+  if (q) return destroyPool(d, *q);
+  d.vk.DestroyQueryPool(device, pool, allocator);
+}
+
+VKAPI_ATTR VkResult VKAPI_CALL GetQueryPoolResults(VkDevice device, VkQueryPool pool,
+                                                   uint32_t first, uint32_t count, size_t dataSize,
+                                                   void* data, VkDeviceSize stride,
+                                                   VkQueryResultFlags flags) {
+  DeviceData& d = *deviceData(device);
+  QueryPool* q;
+  {
+    std::lock_guard lock(d.mutex);
+    q = d.queryPool(pool);
+  }
+  if (!q) return d.vk.GetQueryPoolResults(device, pool, first, count, dataSize, data, stride, flags);
+  if (first >= q->count) return VK_SUCCESS;
+  count = std::min(count, q->count - first);  // past the pool: invalid usage, never read
+  const bool is64 = flags & VK_QUERY_RESULT_64_BIT;
+  const bool wait = flags & VK_QUERY_RESULT_WAIT_BIT;
+  VkResult result = VK_SUCCESS;
+  for (uint32_t i = 0; i < count; ++i) {
+    const volatile uint8_t* slot = q->mapped + (first + i) * kQuerySlotBytes;
+    auto available = [&] { return *reinterpret_cast<const volatile uint32_t*>(slot + 8) != 0; };
+    // A query that is never written would block forever; the spec allows
+    // VK_ERROR_DEVICE_LOST after a finite time.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    while (wait && !available()) {
+      if (std::chrono::steady_clock::now() > deadline) return VK_ERROR_DEVICE_LOST;
+      std::this_thread::sleep_for(std::chrono::microseconds(100));
+    }
+    const bool avail = available();
+    uint64_t value;
+    std::memcpy(&value, const_cast<const uint8_t*>(slot), 8);
+    if (!avail) {
+      result = VK_NOT_READY;
+      value = 0;  // PARTIAL: an intermediate value no larger than the result
+    }
+    uint8_t* out = static_cast<uint8_t*>(data) + i * stride;
+    const bool writeValue = avail || (flags & VK_QUERY_RESULT_PARTIAL_BIT);
+    if (is64) {
+      if (writeValue) std::memcpy(out, &value, 8);
+      if (flags & VK_QUERY_RESULT_WITH_AVAILABILITY_BIT) {
+        const uint64_t a = avail;
+        std::memcpy(out + 8, &a, 8);
+      }
+    } else {
+      const uint32_t v = value > UINT32_MAX ? UINT32_MAX : uint32_t(value);
+      if (writeValue) std::memcpy(out, &v, 4);
+      if (flags & VK_QUERY_RESULT_WITH_AVAILABILITY_BIT) {
+        const uint32_t a = avail;
+        std::memcpy(out + 4, &a, 4);
+      }
+    }
+  }
+  return result;
+}
+
+VKAPI_ATTR void VKAPI_CALL CmdResetQueryPool(VkCommandBuffer cb, VkQueryPool pool, uint32_t first,
+                                             uint32_t count) {
+  DeviceData& d = *deviceData(cb);
+  std::lock_guard lock(d.mutex);
+  QueryPool* q = d.queryPool(pool);
+  if (!q) return d.vk.CmdResetQueryPool(cb, pool, first, count);
+  if (first >= q->count) return;
+  count = std::min(count, q->count - first);
+  if (count == 0) return;
+  barrier(d, cb, false);
+  d.vk.CmdFillBuffer(cb, q->buffer, first * kQuerySlotBytes, count * kQuerySlotBytes, 0);
+  barrier(d, cb, true);
+}
+
+VKAPI_ATTR void VKAPI_CALL ResetQueryPool(VkDevice device, VkQueryPool pool, uint32_t first,
+                                          uint32_t count) {
+  DeviceData& d = *deviceData(device);
+  QueryPool* q;
+  {
+    std::lock_guard lock(d.mutex);
+    q = d.queryPool(pool);
+  }
+  if (!q) return d.vk.ResetQueryPool(device, pool, first, count);
+  if (first >= q->count) return;
+  count = std::min(count, q->count - first);
+  std::memset(q->mapped + first * kQuerySlotBytes, 0, count * kQuerySlotBytes);
+}
+
+VKAPI_ATTR void VKAPI_CALL CmdCopyQueryPoolResults(VkCommandBuffer cb, VkQueryPool pool,
+                                                   uint32_t first, uint32_t count, VkBuffer dst,
+                                                   VkDeviceSize offset, VkDeviceSize stride,
+                                                   VkQueryResultFlags flags) {
+  DeviceData& d = *deviceData(cb);
+  std::lock_guard lock(d.mutex);
+  QueryPool* q = d.queryPool(pool);
+  if (!q) return d.vk.CmdCopyQueryPoolResults(cb, pool, first, count, dst, offset, stride, flags);
+  if (first >= q->count) return;
+  count = std::min(count, q->count - first);
+  // TRANSFER_DST buffers get a device address at creation for this copy.
+  VkBufferDeviceAddressInfo ai{VK_STRUCTURE_TYPE_BUFFER_DEVICE_ADDRESS_INFO, nullptr, dst};
+  QueryCopyPush p{q->address, d.vk.GetBufferDeviceAddress(d.device, &ai) + offset, stride, first,
+                  count, flags, 0};
+  barrier(d, cb, false);
+  dispatch(d, cb, LayerPipeline::kQueryCopy, p, groupsFor(count, 64));
+  barrier(d, cb, false);
+  restoreState(d, cb);
+}
+
+struct Hook {
+  const char* name;
+  PFN_vkVoidFunction fn;
+};
+#define OMMX_HOOK(name, fn) {name, reinterpret_cast<PFN_vkVoidFunction>(fn)}
+const Hook kHooks[] = {
+    OMMX_HOOK("vkCreateMicromapEXT", CreateMicromapEXT),
+    OMMX_HOOK("vkDestroyMicromapEXT", DestroyMicromapEXT),
+    OMMX_HOOK("vkGetMicromapBuildSizesEXT", GetMicromapBuildSizesEXT),
+    OMMX_HOOK("vkGetDeviceMicromapCompatibilityEXT", GetDeviceMicromapCompatibilityEXT),
+    OMMX_HOOK("vkCmdBuildMicromapsEXT", CmdBuildMicromapsEXT),
+    OMMX_HOOK("vkCmdCopyMicromapEXT", CmdCopyMicromapEXT),
+    OMMX_HOOK("vkCmdCopyMicromapToMemoryEXT", CmdCopyMicromapToMemoryEXT),
+    OMMX_HOOK("vkCmdCopyMemoryToMicromapEXT", CmdCopyMemoryToMicromapEXT),
+    OMMX_HOOK("vkCmdWriteMicromapsPropertiesEXT", CmdWriteMicromapsPropertiesEXT),
+    OMMX_HOOK("vkBuildMicromapsEXT", BuildMicromapsEXT),
+    OMMX_HOOK("vkCopyMicromapEXT", CopyMicromapEXT),
+    OMMX_HOOK("vkCopyMicromapToMemoryEXT", CopyMicromapToMemoryEXT),
+    OMMX_HOOK("vkCopyMemoryToMicromapEXT", CopyMemoryToMicromapEXT),
+    OMMX_HOOK("vkWriteMicromapsPropertiesEXT", WriteMicromapsPropertiesEXT),
+    OMMX_HOOK("vkCreateQueryPool", CreateQueryPool),
+    OMMX_HOOK("vkDestroyQueryPool", DestroyQueryPool),
+    OMMX_HOOK("vkGetQueryPoolResults", GetQueryPoolResults),
+    OMMX_HOOK("vkCmdResetQueryPool", CmdResetQueryPool),
+    OMMX_HOOK("vkResetQueryPool", ResetQueryPool),
+    OMMX_HOOK("vkResetQueryPoolEXT", ResetQueryPool),
+    OMMX_HOOK("vkCmdCopyQueryPoolResults", CmdCopyQueryPoolResults),
+};
+
+}  // namespace
+
+PFN_vkVoidFunction micromapHook(const char* name) {
+  for (const Hook& h : kHooks)
+    if (std::strcmp(h.name, name) == 0) return h.fn;
+  return nullptr;
+}
+
+Micromap* DeviceData::micromap(VkMicromapEXT handle) {
+  auto it = micromaps.find(uint64_t(handle));
+  return it == micromaps.end() ? nullptr : it->second.get();
+}
+
+QueryPool* DeviceData::queryPool(VkQueryPool handle) {
+  auto it = queryPools.find(uint64_t(handle));
+  return it == queryPools.end() ? nullptr : it->second.get();
+}
+
+VkPipeline DeviceData::pipeline(LayerPipeline which) {
+  VkPipeline& p = pipelines[size_t(which)];
+  if (p) return p;
+  if (!pipelineLayout) {
+    VkPushConstantRange range{VK_SHADER_STAGE_COMPUTE_BIT, 0, kPushBytes};
+    VkPipelineLayoutCreateInfo li{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
+    li.pushConstantRangeCount = 1;
+    li.pPushConstantRanges = &range;
+    vk.CreatePipelineLayout(device, &li, nullptr, &pipelineLayout);
+  }
+  struct Code {
+    const uint32_t* words;
+    size_t bytes;
+  };
+  static const Code kCode[] = {
+      {kBuildSizesSpv, sizeof(kBuildSizesSpv)},
+      {kBuildScanSpv, sizeof(kBuildScanSpv)},
+      {kBuildRecordsSpv, sizeof(kBuildRecordsSpv)},
+      {kBuildDataSpv, sizeof(kBuildDataSpv)},
+      {kCloneSpv, sizeof(kCloneSpv)},
+      {kSerializeSpv, sizeof(kSerializeSpv)},
+      {kDeserializeHeaderSpv, sizeof(kDeserializeHeaderSpv)},
+      {kDeserializeBodySpv, sizeof(kDeserializeBodySpv)},
+      {kQueryWriteSpv, sizeof(kQueryWriteSpv)},
+      {kQueryCopySpv, sizeof(kQueryCopySpv)},
+  };
+  static_assert(std::size(kCode) == size_t(LayerPipeline::kCount));
+  VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+  mi.codeSize = kCode[size_t(which)].bytes;
+  mi.pCode = kCode[size_t(which)].words;
+  VkShaderModule module = VK_NULL_HANDLE;
+  vk.CreateShaderModule(device, &mi, nullptr, &module);
+  VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
+  ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
+  ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+  ci.stage.module = module;
+  ci.stage.pName = "main";
+  ci.layout = pipelineLayout;
+  vk.CreateComputePipelines(device, VK_NULL_HANDLE, 1, &ci, nullptr, &p);
+  vk.DestroyShaderModule(device, module, nullptr);
+  return p;
+}
+
+void restoreState(DeviceData& d, VkCommandBuffer cb) {
+  auto it = d.commandBuffers.find(cb);
+  if (it == d.commandBuffers.end()) return;
+  const CommandBufferState& s = it->second;
+  if (s.computePipeline)
+    d.vk.CmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, s.computePipeline);
+  // The layer's push-constant layout disturbed the application's values.
+  for (const auto& p : s.pushes)
+    d.vk.CmdPushConstants(cb, p.layout, p.stages, p.offset, p.size, s.pushBytes.data() + p.offset);
+}
+
+void destroyLayerObjects(DeviceData& d) {
+  for (VkPipeline p : d.pipelines)
+    if (p) d.vk.DestroyPipeline(d.device, p, nullptr);
+  if (d.pipelineLayout) d.vk.DestroyPipelineLayout(d.device, d.pipelineLayout, nullptr);
+  for (auto& [h, q] : d.queryPools) destroyPool(d, *q);
+  d.queryPools.clear();
+  d.micromaps.clear();
+}
+
+}  // namespace ommx::layer
