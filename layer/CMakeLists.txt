@@ -24,7 +24,7 @@ target_include_directories(VkLayer_ommx_opacity_micromap PRIVATE ${CMAKE_CURRENT
                                                                   ${OMMX_GLSL_DIR})
 # The layer links the host micromap rules (sizes, version data) statically.
 set_target_properties(ommx_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_link_libraries(VkLayer_ommx_opacity_micromap PRIVATE ommx_core Vulkan::Headers)
+target_link_libraries(VkLayer_ommx_opacity_micromap PRIVATE ommx::core Vulkan::Headers)
 set(layer_map ${CMAKE_CURRENT_SOURCE_DIR}/VkLayer_ommx_opacity_micromap.map)
 # Only the three loader entry points leave the module; -Bsymbolic keeps the
 # layer's calls to its own functions from binding to other layers' exports.
@@ -43,6 +43,8 @@ configure_file(VkLayer_ommx_opacity_micromap.json.in
 set(OMMX_LAYER_LIBRARY_PATH ${CMAKE_INSTALL_FULL_LIBDIR}/libVkLayer_ommx_opacity_micromap.so)
 configure_file(VkLayer_ommx_opacity_micromap.json.in
                ${CMAKE_CURRENT_BINARY_DIR}/install/VkLayer_ommx_opacity_micromap.json @ONLY)
-install(TARGETS VkLayer_ommx_opacity_micromap LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(FILES ${CMAKE_CURRENT_BINARY_DIR}/install/VkLayer_ommx_opacity_micromap.json
-        DESTINATION ${CMAKE_INSTALL_DATAROOTDIR}/vulkan/explicit_layer.d)
+if(OMMX_INSTALL)
+  install(TARGETS VkLayer_ommx_opacity_micromap LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/install/VkLayer_ommx_opacity_micromap.json
+          DESTINATION ${CMAKE_INSTALL_DATAROOTDIR}/vulkan/explicit_layer.d)
+endif()

@@ -7,7 +7,7 @@
 #include <cstdlib>
 #include <cstring>
 
-#include "ommx/micromap.h"
+#include "ommx/core/micromap.h"
 
 namespace ommx::layer {
 namespace {
@@ -252,6 +252,7 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
   if (!inst || !link) return VK_ERROR_INITIALIZATION_FAILED;
   PFN_vkGetInstanceProcAddr gipa = link->u.pLayerInfo->pfnNextGetInstanceProcAddr;
   PFN_vkGetDeviceProcAddr gdpa = link->u.pLayerInfo->pfnNextGetDeviceProcAddr;
+  link->u.pLayerInfo = link->u.pLayerInfo->pNext;  // the next layer finds its own link
   auto create = reinterpret_cast<PFN_vkCreateDevice>(gipa(inst->instance, "vkCreateDevice"));
 
   bool wantsExtension = false;
@@ -660,6 +661,7 @@ VKAPI_ATTR void VKAPI_CALL CmdPushConstants(VkCommandBuffer cb, VkPipelineLayout
 // Debug names, tags and private data of the layer's own handles never reach
 // the driver, which has never heard of them.
 bool isLayerHandle(DeviceData& d, VkObjectType type, uint64_t handle) {
+  if (!d.active) return false;
   std::lock_guard lock(d.mutex);
   if (type == VK_OBJECT_TYPE_MICROMAP_EXT) return true;
   return type == VK_OBJECT_TYPE_QUERY_POOL && d.queryPools.count(handle);
@@ -782,6 +784,13 @@ VKAPI_ATTR PFN_vkVoidFunction VKAPI_CALL GetInstanceProcAddr(VkInstance instance
                                                              const char* name) {
   for (const Hook& h : kInstanceHooks)
     if (std::strcmp(h.name, name) == 0) return h.fn;
+  // The loader fills the device table's debug-utils entries (instance
+  // extension commands) through vkGetInstanceProcAddr; these hooks forward
+  // on devices where the layer is inactive.
+  if (std::strcmp(name, "vkSetDebugUtilsObjectNameEXT") == 0)
+    return reinterpret_cast<PFN_vkVoidFunction>(SetDebugUtilsObjectNameEXT);
+  if (std::strcmp(name, "vkSetDebugUtilsObjectTagEXT") == 0)
+    return reinterpret_cast<PFN_vkVoidFunction>(SetDebugUtilsObjectTagEXT);
   InstanceData* inst = instance ? instanceData(instance) : nullptr;
   return inst ? inst->nextGipa(instance, name) : nullptr;
 }

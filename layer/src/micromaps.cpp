@@ -7,7 +7,7 @@
 #include <thread>
 
 #include "layer.h"
-#include "ommx/micromap.h"
+#include "ommx/core/micromap.h"
 #include "ommx/micromap_layout.h"
 #include "shaders/kBuildDataSpv.h"
 #include "shaders/kBuildRecordsSpv.h"
