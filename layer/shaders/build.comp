@@ -35,6 +35,8 @@ layout(push_constant) uniform Push {
   uint max2;
   uint max4;
   uint blockCount;
+  uint dataAligned;  // data is 4-byte aligned: whole words may be read
+  uint pad;
 } pc;
 
 const uint kValid = 0x80000000u;
@@ -140,26 +142,75 @@ uint findTriangle(uint pos) {
   return lo;
 }
 
+// Each invocation writes kChunkWords consecutive words of the data area: one
+// search for the triangle at the chunk's start, then a walk forward, and a
+// source word carried from one destination word to the next (memory
+// accesses through device addresses dominate on lavapipe).
+const uint kChunkWords = 16u;
+
+uint cachedAddr = 0xFFFFFFFFu, cachedWord = 0u;
+uint dataWordAt(uint a) {  // a: 4-aligned data offset with [a, a + 4) inside the buffer, or the tail
+  if (a != cachedAddr) {
+    cachedWord = uint64_t(a) + 4ul <= pc.dataAvail
+                     ? loadWord(pc.data + a)
+                     : loadWordPartial(pc.data + a, uint(pc.dataAvail - min(uint64_t(a), pc.dataAvail)));
+    cachedAddr = a;
+  }
+  return cachedWord;
+}
+
+// The 4 source bytes at data offset `src` (any alignment), all inside one
+// triangle's region, itself inside [0, dataAvail).
+uint sourceWord(uint src) {
+  const uint a = src & ~3u;
+  const uint shift = (src & 3u) * 8u;
+  const uint lo = dataWordAt(a);
+  if (shift == 0u) return lo;
+  return (lo >> shift) | (dataWordAt(a + 4u) << (32u - shift));
+}
+
 void main() {
   const uint words = (pc.imageSize - pc.dataStart) / 4u;
-  for (uint w = invocationIndex(); w < words; w += invocationCount()) {
-    const uint p = w * 4u;
-    uint word = 0u;
-    if (p < pc.dataBytes && pc.triangleCount > 0u) {
-      uint t = findTriangle(p);
-      for (uint k = 0u; k < 4u; ++k) {
-        const uint pos = p + k;
-        if (pos >= pc.dataBytes) break;
-        while (t + 1u < pc.triangleCount && startOf(t + 1u) <= pos) ++t;
-        const uint start = startOf(t);
-        const uint sizeValid = loadWord(triScratch(t) + 4ul);
-        if ((sizeValid & kValid) != 0u && pos - start < (sizeValid & ~kValid)) {
-          const uint src = loadWord(triScratch(t) + 8ul);
-          word |= loadByte(pc.data + src + (pos - start)) << (8u * k);
+  const uint chunks = (words + kChunkWords - 1u) / kChunkWords;
+  for (uint c = invocationIndex(); c < chunks; c += invocationCount()) {
+    const uint w0 = c * kChunkWords;
+    uint t = 0u, start = 0u, sizeValid = 0u, src = 0u;
+    const bool any = pc.triangleCount > 0u && w0 * 4u < pc.dataBytes;
+    if (any) {
+      t = findTriangle(w0 * 4u);
+      start = startOf(t);
+      sizeValid = loadWord(triScratch(t) + 4ul);
+      src = loadWord(triScratch(t) + 8ul);
+    }
+    for (uint w = w0; w < min(w0 + kChunkWords, words); ++w) {
+      const uint p = w * 4u;
+      uint word = 0u;
+      if (any && p < pc.dataBytes) {
+        while (uint64_t(p) >= uint64_t(start) + (sizeValid & ~kValid) && t + 1u < pc.triangleCount) {
+          ++t;
+          start = startOf(t);
+          sizeValid = loadWord(triScratch(t) + 4ul);
+          src = loadWord(triScratch(t) + 8ul);
+        }
+        const bool valid = (sizeValid & kValid) != 0u;
+        if (pc.dataAligned != 0u && valid &&
+            uint64_t(p) + 4ul <= uint64_t(start) + (sizeValid & ~kValid)) {
+          word = sourceWord(src + (p - start));  // the word lies inside one triangle's data
+        } else {
+          // Triangle boundaries, unaligned data, invalid triangles: byte by byte.
+          uint u = t;
+          for (uint k = 0u; k < 4u; ++k) {
+            const uint pos = p + k;
+            if (pos >= pc.dataBytes) break;
+            while (u + 1u < pc.triangleCount && startOf(u + 1u) <= pos) ++u;
+            const uint st = startOf(u), sv = loadWord(triScratch(u) + 4ul);
+            if ((sv & kValid) != 0u && pos - st < (sv & ~kValid))
+              word |= loadByte(pc.data + loadWord(triScratch(u) + 8ul) + (pos - st)) << (8u * k);
+          }
         }
       }
+      storeWord(pc.image + pc.dataStart + p, word);
     }
-    storeWord(pc.image + pc.dataStart + p, word);
   }
 }
 #endif

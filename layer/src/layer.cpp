@@ -113,8 +113,8 @@ bool emulates(InstanceData& inst, VkPhysicalDevice pd) {
 VKAPI_ATTR VkResult VKAPI_CALL CreateInstance(const VkInstanceCreateInfo* info,
                                               const VkAllocationCallbacks* allocator,
                                               VkInstance* instance) {
-  auto* link = const_cast<VkLayerInstanceCreateInfo*>(
-      findInChain<VkLayerInstanceCreateInfo>(info->pNext, VK_STRUCTURE_TYPE_LOADER_INSTANCE_CREATE_INFO));
+  auto* link = const_cast<VkLayerInstanceCreateInfo*>(findInChain<VkLayerInstanceCreateInfo>(
+      info->pNext, VK_STRUCTURE_TYPE_LOADER_INSTANCE_CREATE_INFO));
   while (link && link->function != VK_LAYER_LINK_INFO)
     link = const_cast<VkLayerInstanceCreateInfo*>(findInChain<VkLayerInstanceCreateInfo>(
         link->pNext, VK_STRUCTURE_TYPE_LOADER_INSTANCE_CREATE_INFO));
@@ -131,8 +131,7 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateInstance(const VkInstanceCreateInfo* info,
                          ? info->pApplicationInfo->apiVersion
                          : VK_API_VERSION_1_0;
   data->nextGipa = gipa;
-#define OMMX_LOAD(name) \
-  data->name = reinterpret_cast<PFN_vk##name>(gipa(*instance, "vk" #name));
+#define OMMX_LOAD(name) data->name = reinterpret_cast<PFN_vk##name>(gipa(*instance, "vk" #name));
   OMMX_LOAD(DestroyInstance)
   OMMX_LOAD(EnumerateDeviceExtensionProperties)
   OMMX_LOAD(GetPhysicalDeviceFeatures2)
@@ -208,7 +207,8 @@ VKAPI_ATTR void VKAPI_CALL GetPhysicalDeviceFeatures2(VkPhysicalDevice pd,
   if (!emulates(*inst, pd)) return inst->GetPhysicalDeviceFeatures2(pd, features);
   // The driver (and a validation layer below) must not see the struct of an
   // extension the device lacks.
-  ChainUnlink unlink(&features->pNext, VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_OPACITY_MICROMAP_FEATURES_EXT);
+  ChainUnlink unlink(&features->pNext,
+                     VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_OPACITY_MICROMAP_FEATURES_EXT);
   inst->GetPhysicalDeviceFeatures2(pd, features);
   unlink.restore();
   if (auto* f = const_cast<VkPhysicalDeviceOpacityMicromapFeaturesEXT*>(
@@ -244,8 +244,8 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
                                             const VkAllocationCallbacks* allocator,
                                             VkDevice* device) {
   InstanceData* inst = instanceData(pd);
-  auto* link = const_cast<VkLayerDeviceCreateInfo*>(
-      findInChain<VkLayerDeviceCreateInfo>(info->pNext, VK_STRUCTURE_TYPE_LOADER_DEVICE_CREATE_INFO));
+  auto* link = const_cast<VkLayerDeviceCreateInfo*>(findInChain<VkLayerDeviceCreateInfo>(
+      info->pNext, VK_STRUCTURE_TYPE_LOADER_DEVICE_CREATE_INFO));
   while (link && link->function != VK_LAYER_LINK_INFO)
     link = const_cast<VkLayerDeviceCreateInfo*>(findInChain<VkLayerDeviceCreateInfo>(
         link->pNext, VK_STRUCTURE_TYPE_LOADER_DEVICE_CREATE_INFO));
@@ -257,8 +257,8 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
 
   bool wantsExtension = false;
   for (uint32_t i = 0; i < info->enabledExtensionCount; ++i)
-    wantsExtension |= std::strcmp(info->ppEnabledExtensionNames[i],
-                                  VK_EXT_OPACITY_MICROMAP_EXTENSION_NAME) == 0;
+    wantsExtension |=
+        std::strcmp(info->ppEnabledExtensionNames[i], VK_EXT_OPACITY_MICROMAP_EXTENSION_NAME) == 0;
   const bool active = wantsExtension && emulates(*inst, pd);
 
   VkDeviceCreateInfo modified = *info;
@@ -276,8 +276,9 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
     // The emulation reads and writes through device addresses, with 64-bit
     // arithmetic and byte access at the ends of buffers.
     if (VK_API_VERSION_MINOR(inst->apiVersion) < 2 && VK_API_VERSION_MAJOR(inst->apiVersion) == 1) {
-      report("VK_LAYER_OMMX_opacity_micromap: the instance's apiVersion must be at least 1.2 "
-             "(the emulation needs Vulkan 1.2 bufferDeviceAddress and storageBuffer8BitAccess)");
+      report(
+          "VK_LAYER_OMMX_opacity_micromap: the instance's apiVersion must be at least 1.2 "
+          "(the emulation needs Vulkan 1.2 bufferDeviceAddress and storageBuffer8BitAccess)");
       return VK_ERROR_FEATURE_NOT_PRESENT;
     }
     VkPhysicalDeviceVulkan12Features has12{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES};
@@ -300,8 +301,9 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
 
     // Enable the prerequisites where the application left them off; the
     // application's structures are changed for the call and restored.
-    app12 = const_cast<VkPhysicalDeviceVulkan12Features*>(findInChain<VkPhysicalDeviceVulkan12Features>(
-        modified.pNext, VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES));
+    app12 =
+        const_cast<VkPhysicalDeviceVulkan12Features*>(findInChain<VkPhysicalDeviceVulkan12Features>(
+            modified.pNext, VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES));
     auto* appBda = const_cast<VkPhysicalDeviceBufferDeviceAddressFeatures*>(
         findInChain<VkPhysicalDeviceBufferDeviceAddressFeatures>(
             modified.pNext, VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_BUFFER_DEVICE_ADDRESS_FEATURES));
@@ -315,9 +317,10 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
     } else if (appBda || app8) {
       // Individual structs: Vulkan12Features must not be added next to them.
       if (!appBda || !app8) {
-        report("VK_LAYER_OMMX_opacity_micromap: enable bufferDeviceAddress and "
-               "storageBuffer8BitAccess (or chain VkPhysicalDeviceVulkan12Features); the "
-               "micromap emulation needs both");
+        report(
+            "VK_LAYER_OMMX_opacity_micromap: enable bufferDeviceAddress and "
+            "storageBuffer8BitAccess (or chain VkPhysicalDeviceVulkan12Features); the "
+            "micromap emulation needs both");
         return VK_ERROR_FEATURE_NOT_PRESENT;
       }
       appBda->bufferDeviceAddress = VK_TRUE;  // restored below with the others
@@ -357,11 +360,11 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
     PFN_vkVoidFunction f = gdpa(*device, name);
     return f ? f : (alias ? gdpa(*device, alias) : nullptr);
   };
-#define OMMX_LOAD(name)                                                                        \
-  data->vk.name = reinterpret_cast<PFN_vk##name>(load("vk" #name, nullptr));                  \
-  if (!data->vk.name)                                                                         \
-    data->vk.name = reinterpret_cast<PFN_vk##name>(load((std::string("vk") + #name + "KHR").c_str(), \
-                                                        nullptr));
+#define OMMX_LOAD(name)                                                      \
+  data->vk.name = reinterpret_cast<PFN_vk##name>(load("vk" #name, nullptr)); \
+  if (!data->vk.name)                                                        \
+    data->vk.name = reinterpret_cast<PFN_vk##name>(                          \
+        load((std::string("vk") + #name + "KHR").c_str(), nullptr));
   OMMX_LAYER_DEVICE_FUNCTIONS(OMMX_LOAD)
 #undef OMMX_LOAD
   std::unique_lock lock(gMapsMutex);
@@ -385,7 +388,8 @@ VKAPI_ATTR void VKAPI_CALL DestroyDevice(VkDevice device, const VkAllocationCall
 // ------------------------------------------------------------ translation
 
 constexpr VkBufferUsageFlags kMicromapUsage =
-    VK_BUFFER_USAGE_MICROMAP_BUILD_INPUT_READ_ONLY_BIT_EXT | VK_BUFFER_USAGE_MICROMAP_STORAGE_BIT_EXT;
+    VK_BUFFER_USAGE_MICROMAP_BUILD_INPUT_READ_ONLY_BIT_EXT |
+    VK_BUFFER_USAGE_MICROMAP_STORAGE_BIT_EXT;
 
 // MICROMAP_BUILD_INPUT_READ_ONLY: the build shader reads it at a device
 // address. MICROMAP_STORAGE: the layer's shaders read and write it and
@@ -436,8 +440,8 @@ VKAPI_ATTR void VKAPI_CALL DestroyBuffer(VkDevice device, VkBuffer buffer,
   d.vk.DestroyBuffer(device, buffer, allocator);
 }
 
-VKAPI_ATTR VkDeviceAddress VKAPI_CALL GetBufferDeviceAddress(VkDevice device,
-                                                             const VkBufferDeviceAddressInfo* info) {
+VKAPI_ATTR VkDeviceAddress VKAPI_CALL
+GetBufferDeviceAddress(VkDevice device, const VkBufferDeviceAddressInfo* info) {
   DeviceData& d = *deviceData(device);
   const VkDeviceAddress address = d.vk.GetBufferDeviceAddress(device, info);
   std::lock_guard lock(d.mutex);
@@ -515,7 +519,8 @@ struct TranslatedDependency {
   std::vector<VkImageMemoryBarrier2> images;
   explicit TranslatedDependency(const VkDependencyInfo& in) : info(in) {
     memory.assign(in.pMemoryBarriers, in.pMemoryBarriers + in.memoryBarrierCount);
-    buffers.assign(in.pBufferMemoryBarriers, in.pBufferMemoryBarriers + in.bufferMemoryBarrierCount);
+    buffers.assign(in.pBufferMemoryBarriers,
+                   in.pBufferMemoryBarriers + in.bufferMemoryBarrierCount);
     images.assign(in.pImageMemoryBarriers, in.pImageMemoryBarriers + in.imageMemoryBarrierCount);
     auto fix = [](auto& b) {
       b.srcStageMask = translateStages(b.srcStageMask, b.srcAccessMask);
@@ -667,8 +672,8 @@ bool isLayerHandle(DeviceData& d, VkObjectType type, uint64_t handle) {
   return type == VK_OBJECT_TYPE_QUERY_POOL && d.queryPools.count(handle);
 }
 
-VKAPI_ATTR VkResult VKAPI_CALL SetDebugUtilsObjectNameEXT(VkDevice device,
-                                                          const VkDebugUtilsObjectNameInfoEXT* info) {
+VKAPI_ATTR VkResult VKAPI_CALL
+SetDebugUtilsObjectNameEXT(VkDevice device, const VkDebugUtilsObjectNameInfoEXT* info) {
   DeviceData& d = *deviceData(device);
   if (!isLayerHandle(d, info->objectType, info->objectHandle))
     return d.vk.SetDebugUtilsObjectNameEXT(device, info);
@@ -688,7 +693,8 @@ VKAPI_ATTR VkResult VKAPI_CALL SetDebugUtilsObjectTagEXT(VkDevice device,
 VKAPI_ATTR VkResult VKAPI_CALL SetPrivateData(VkDevice device, VkObjectType type, uint64_t handle,
                                               VkPrivateDataSlot slot, uint64_t value) {
   DeviceData& d = *deviceData(device);
-  if (!isLayerHandle(d, type, handle)) return d.vk.SetPrivateData(device, type, handle, slot, value);
+  if (!isLayerHandle(d, type, handle))
+    return d.vk.SetPrivateData(device, type, handle, slot, value);
   std::lock_guard lock(d.mutex);
   d.privateData[{uint64_t(slot), handle}] = value;
   return VK_SUCCESS;
@@ -697,7 +703,8 @@ VKAPI_ATTR VkResult VKAPI_CALL SetPrivateData(VkDevice device, VkObjectType type
 VKAPI_ATTR void VKAPI_CALL GetPrivateData(VkDevice device, VkObjectType type, uint64_t handle,
                                           VkPrivateDataSlot slot, uint64_t* value) {
   DeviceData& d = *deviceData(device);
-  if (!isLayerHandle(d, type, handle)) return d.vk.GetPrivateData(device, type, handle, slot, value);
+  if (!isLayerHandle(d, type, handle))
+    return d.vk.GetPrivateData(device, type, handle, slot, value);
   std::lock_guard lock(d.mutex);
   auto it = d.privateData.find({uint64_t(slot), handle});
   *value = it == d.privateData.end() ? 0 : it->second;
@@ -709,7 +716,8 @@ struct Hook {
   const char* name;
   PFN_vkVoidFunction fn;
 };
-#define OMMX_HOOK(name, fn) {name, reinterpret_cast<PFN_vkVoidFunction>(fn)}
+#define OMMX_HOOK(name, fn) \
+  { name, reinterpret_cast<PFN_vkVoidFunction>(fn) }
 const Hook kDeviceHooks[] = {
     OMMX_HOOK("vkGetDeviceProcAddr", GetDeviceProcAddr),
     OMMX_HOOK("vkDestroyDevice", DestroyDevice),
@@ -764,8 +772,7 @@ VKAPI_ATTR PFN_vkVoidFunction VKAPI_CALL GetDeviceProcAddr(VkDevice device, cons
   return d->nextGdpa(device, name);
 }
 
-VKAPI_ATTR PFN_vkVoidFunction VKAPI_CALL GetInstanceProcAddr(VkInstance instance,
-                                                             const char* name);
+VKAPI_ATTR PFN_vkVoidFunction VKAPI_CALL GetInstanceProcAddr(VkInstance instance, const char* name);
 
 const Hook kInstanceHooks[] = {
     OMMX_HOOK("vkGetInstanceProcAddr", GetInstanceProcAddr),
@@ -824,7 +831,8 @@ VkDeviceSize DeviceData::availableAt(VkDeviceAddress address) const {
 extern "C" {
 using namespace ommx::layer;
 
-OMMX_EXPORT VKAPI_ATTR VkResult VKAPI_CALL vkNegotiateLoaderLayerInterfaceVersion(VkNegotiateLayerInterface* v) {
+OMMX_EXPORT VKAPI_ATTR VkResult VKAPI_CALL
+vkNegotiateLoaderLayerInterfaceVersion(VkNegotiateLayerInterface* v) {
   if (!v || v->sType != LAYER_NEGOTIATE_INTERFACE_STRUCT) return VK_ERROR_INITIALIZATION_FAILED;
   if (v->loaderLayerInterfaceVersion < 2) return VK_ERROR_INITIALIZATION_FAILED;
   v->loaderLayerInterfaceVersion = 2;
@@ -835,11 +843,12 @@ OMMX_EXPORT VKAPI_ATTR VkResult VKAPI_CALL vkNegotiateLoaderLayerInterfaceVersio
 }
 
 OMMX_EXPORT VKAPI_ATTR PFN_vkVoidFunction VKAPI_CALL vkGetInstanceProcAddr(VkInstance instance,
-                                                               const char* name) {
+                                                                           const char* name) {
   return GetInstanceProcAddr(instance, name);
 }
 
-OMMX_EXPORT VKAPI_ATTR PFN_vkVoidFunction VKAPI_CALL vkGetDeviceProcAddr(VkDevice device, const char* name) {
+OMMX_EXPORT VKAPI_ATTR PFN_vkVoidFunction VKAPI_CALL vkGetDeviceProcAddr(VkDevice device,
+                                                                         const char* name) {
   return GetDeviceProcAddr(device, name);
 }
 }

@@ -41,19 +41,24 @@ struct InstanceData {
 };
 
 // The device-level functions the layer calls down to.
-#define OMMX_LAYER_DEVICE_FUNCTIONS(X)                                                        \
-  X(DestroyDevice) X(CreateBuffer) X(DestroyBuffer) X(GetBufferDeviceAddress)                \
-  X(GetBufferMemoryRequirements) X(GetDeviceBufferMemoryRequirements) X(AllocateMemory)      \
-  X(FreeMemory) X(BindBufferMemory) X(MapMemory) X(UnmapMemory) X(CreateShaderModule)         \
-  X(DestroyShaderModule) X(CreatePipelineLayout) X(DestroyPipelineLayout)                    \
-  X(CreateComputePipelines) X(DestroyPipeline) X(CmdBindPipeline) X(CmdPushConstants)        \
-  X(CmdDispatch) X(CmdPipelineBarrier) X(CmdPipelineBarrier2) X(CmdSetEvent2)                \
-  X(CmdWaitEvents2) X(CmdWriteTimestamp2) X(QueueSubmit2) X(CmdUpdateBuffer)                 \
-  X(CmdFillBuffer) X(CreateQueryPool) X(DestroyQueryPool) X(GetQueryPoolResults)             \
-  X(CmdResetQueryPool) X(ResetQueryPool) X(CmdCopyQueryPoolResults) X(BeginCommandBuffer)    \
-  X(AllocateCommandBuffers) X(FreeCommandBuffers) X(DestroyCommandPool) X(ResetCommandPool)  \
-  X(SetDebugUtilsObjectNameEXT) X(SetDebugUtilsObjectTagEXT) X(SetPrivateData)               \
-  X(GetPrivateData)
+#define OMMX_LAYER_DEVICE_FUNCTIONS(X)                                                            \
+  X(DestroyDevice)                                                                                \
+  X(CreateBuffer) X(DestroyBuffer) X(GetBufferDeviceAddress) X(GetBufferMemoryRequirements)       \
+      X(GetDeviceBufferMemoryRequirements) X(AllocateMemory) X(FreeMemory) X(BindBufferMemory)    \
+          X(MapMemory) X(UnmapMemory) X(CreateShaderModule) X(DestroyShaderModule)                \
+              X(CreatePipelineLayout) X(DestroyPipelineLayout) X(CreateComputePipelines)          \
+                  X(DestroyPipeline) X(CmdBindPipeline) X(CmdPushConstants) X(CmdDispatch)        \
+                      X(CmdPipelineBarrier) X(CmdPipelineBarrier2) X(CmdSetEvent2)                \
+                          X(CmdWaitEvents2) X(CmdWriteTimestamp2) X(QueueSubmit2)                 \
+                              X(CmdUpdateBuffer) X(CmdFillBuffer) X(CreateQueryPool)              \
+                                  X(DestroyQueryPool) X(GetQueryPoolResults) X(CmdResetQueryPool) \
+                                      X(ResetQueryPool) X(CmdCopyQueryPoolResults)                \
+                                          X(BeginCommandBuffer) X(AllocateCommandBuffers)         \
+                                              X(FreeCommandBuffers) X(DestroyCommandPool)         \
+                                                  X(ResetCommandPool)                             \
+                                                      X(SetDebugUtilsObjectNameEXT)               \
+                                                          X(SetDebugUtilsObjectTagEXT)            \
+                                                              X(SetPrivateData) X(GetPrivateData)
 
 struct DeviceDispatch {
 #define OMMX_DECLARE(name) PFN_vk##name name = nullptr;
@@ -122,8 +127,8 @@ struct DeviceData {
   uint32_t maxLevel = 12;  // for 2- and 4-state
   VkPhysicalDeviceMemoryProperties memory{};
 
-  std::mutex mutex;  // everything below
-  std::unordered_map<VkBuffer, VkDeviceSize> bufferSizes;   // buffers with device addresses
+  std::mutex mutex;                                        // everything below
+  std::unordered_map<VkBuffer, VkDeviceSize> bufferSizes;  // buffers with device addresses
   std::multimap<VkDeviceAddress, std::pair<VkDeviceAddress, VkBuffer>> addressRanges;
   std::unordered_map<VkBuffer, VkDeviceAddress> bufferAddresses;
   std::unordered_map<uint64_t, std::unique_ptr<Micromap>> micromaps;

@@ -27,6 +27,7 @@ namespace {
 struct BuildPush {
   uint64_t triangles, data, image, scratch, trianglesAvail, dataAvail, stride;
   uint32_t triangleCount, recordsStart, dataStart, dataBytes, imageSize, max2, max4, blockCount;
+  uint32_t dataAligned, pad;
 };
 struct ClonePush {
   uint64_t src, dst, srcCapacity, dstCapacity;
@@ -49,7 +50,7 @@ struct QueryCopyPush {
   uint32_t first, count, flags, pad;
 };
 constexpr uint32_t kPushBytes = 128;
-static_assert(sizeof(BuildPush) == 88 && sizeof(SerializePush) == 56 &&
+static_assert(sizeof(BuildPush) == 96 && sizeof(SerializePush) == 56 &&
               sizeof(DeserializePush) == 80 && sizeof(QueryCopyPush) == 40);
 static_assert(sizeof(DeserializePush) <= kPushBytes);
 
@@ -164,8 +165,7 @@ std::vector<uint32_t> invalidHeader() {
 
 VKAPI_ATTR VkResult VKAPI_CALL CreateMicromapEXT(VkDevice device,
                                                  const VkMicromapCreateInfoEXT* info,
-                                                 const VkAllocationCallbacks*,
-                                                 VkMicromapEXT* out) {
+                                                 const VkAllocationCallbacks*, VkMicromapEXT* out) {
   DeviceData& d = *deviceData(device);
   if (info->deviceAddress != 0 ||
       (info->createFlags & VK_MICROMAP_CREATE_DEVICE_ADDRESS_CAPTURE_REPLAY_BIT_EXT)) {
@@ -247,8 +247,6 @@ void recordBuild(DeviceData& d, VkCommandBuffer cb, const VkMicromapBuildInfoEXT
   head[OMMX_MM_W_SERIALIZED_SIZE_LO] = uint32_t(plan->serializedSize);
   head[OMMX_MM_W_SERIALIZED_SIZE_HI] = uint32_t(plan->serializedSize >> 32);
   std::memcpy(head.data() + OMMX_MM_HEADER_WORDS, usage.data(), usage.size() * 12);
-  writeWords(d, cb, *m, head);
-  if (plan->triangles == 0 && plan->imageSize == plan->dataStart) return;
 
   BuildPush p{};
   p.triangles = info.triangleArray.deviceAddress;
@@ -257,8 +255,8 @@ void recordBuild(DeviceData& d, VkCommandBuffer cb, const VkMicromapBuildInfoEXT
   p.scratch = info.scratchData.deviceAddress;
   // Inputs are read only inside the buffers they lie in; a misaligned
   // address or stride counts as no input at all.
-  const bool aligned = p.triangles % 4 == 0 && info.triangleArrayStride % 4 == 0 &&
-                       info.triangleArrayStride >= 8;
+  const bool aligned =
+      p.triangles % 4 == 0 && info.triangleArrayStride % 4 == 0 && info.triangleArrayStride >= 8;
   p.trianglesAvail = aligned ? d.availableAt(p.triangles) : 0;
   p.dataAvail = d.availableAt(p.data);
   p.stride = info.triangleArrayStride;
@@ -269,14 +267,16 @@ void recordBuild(DeviceData& d, VkCommandBuffer cb, const VkMicromapBuildInfoEXT
   p.imageSize = uint32_t(plan->imageSize);
   p.max2 = p.max4 = d.maxLevel;
   p.blockCount = plan->blocks;
-  if (p.triangleCount > 0 &&
-      (p.scratch % 4 || d.availableAt(p.scratch) < plan->scratchSize)) {
+  p.dataAligned = p.data % 4 == 0;
+  if (p.triangleCount > 0 && (p.scratch % 4 || d.availableAt(p.scratch) < plan->scratchSize)) {
     report("vkCmdBuildMicromapsEXT: scratchData does not hold the " +
            std::to_string(plan->scratchSize) +
            " bytes vkGetMicromapBuildSizesEXT asked for; the micromap is built empty and INVALID");
     writeWords(d, cb, *m, invalidHeader());
     return;
   }
+  writeWords(d, cb, *m, head);
+  if (plan->triangles == 0 && plan->imageSize == plan->dataStart) return;
   barrier(d, cb, false);
   if (p.triangleCount > 0) {
     dispatch(d, cb, LayerPipeline::kBuildSizes, p, p.blockCount);
@@ -287,7 +287,7 @@ void recordBuild(DeviceData& d, VkCommandBuffer cb, const VkMicromapBuildInfoEXT
     barrier(d, cb, false);
   }
   dispatch(d, cb, LayerPipeline::kBuildData, p,
-           groupsFor((plan->imageSize - plan->dataStart) / 4, 256));
+           groupsFor((plan->imageSize - plan->dataStart) / 4, 256 * 16));  // 16 words each
 }
 
 VKAPI_ATTR void VKAPI_CALL CmdBuildMicromapsEXT(VkCommandBuffer cb, uint32_t count,
@@ -300,7 +300,8 @@ VKAPI_ATTR void VKAPI_CALL CmdBuildMicromapsEXT(VkCommandBuffer cb, uint32_t cou
   restoreState(d, cb);
 }
 
-VKAPI_ATTR void VKAPI_CALL CmdCopyMicromapEXT(VkCommandBuffer cb, const VkCopyMicromapInfoEXT* info) {
+VKAPI_ATTR void VKAPI_CALL CmdCopyMicromapEXT(VkCommandBuffer cb,
+                                              const VkCopyMicromapInfoEXT* info) {
   DeviceData& d = *deviceData(cb);
   std::lock_guard lock(d.mutex);
   Micromap* src = d.micromap(info->src);
@@ -410,8 +411,7 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateQueryPool(VkDevice device, const VkQueryPoo
                                                const VkAllocationCallbacks* allocator,
                                                VkQueryPool* out) {
   DeviceData& d = *deviceData(device);
-  if (!isMicromapQuery(info->queryType))
-    return d.vk.CreateQueryPool(device, info, allocator, out);
+  if (!isMicromapQuery(info->queryType)) return d.vk.CreateQueryPool(device, info, allocator, out);
   auto q = std::make_unique<QueryPool>();
   q->type = info->queryType;
   q->count = info->queryCount;
@@ -487,7 +487,8 @@ VKAPI_ATTR VkResult VKAPI_CALL GetQueryPoolResults(VkDevice device, VkQueryPool 
     std::lock_guard lock(d.mutex);
     q = d.queryPool(pool);
   }
-  if (!q) return d.vk.GetQueryPoolResults(device, pool, first, count, dataSize, data, stride, flags);
+  if (!q)
+    return d.vk.GetQueryPoolResults(device, pool, first, count, dataSize, data, stride, flags);
   if (first >= q->count) return VK_SUCCESS;
   count = std::min(count, q->count - first);  // past the pool: invalid usage, never read
   const bool is64 = flags & VK_QUERY_RESULT_64_BIT;
@@ -570,8 +571,9 @@ VKAPI_ATTR void VKAPI_CALL CmdCopyQueryPoolResults(VkCommandBuffer cb, VkQueryPo
   count = std::min(count, q->count - first);
   // TRANSFER_DST buffers get a device address at creation for this copy.
   VkBufferDeviceAddressInfo ai{VK_STRUCTURE_TYPE_BUFFER_DEVICE_ADDRESS_INFO, nullptr, dst};
-  QueryCopyPush p{q->address, d.vk.GetBufferDeviceAddress(d.device, &ai) + offset, stride, first,
-                  count, flags, 0};
+  QueryCopyPush p{
+      q->address, d.vk.GetBufferDeviceAddress(d.device, &ai) + offset, stride, first, count, flags,
+      0};
   barrier(d, cb, false);
   dispatch(d, cb, LayerPipeline::kQueryCopy, p, groupsFor(count, 64));
   barrier(d, cb, false);
@@ -582,7 +584,8 @@ struct Hook {
   const char* name;
   PFN_vkVoidFunction fn;
 };
-#define OMMX_HOOK(name, fn) {name, reinterpret_cast<PFN_vkVoidFunction>(fn)}
+#define OMMX_HOOK(name, fn) \
+  { name, reinterpret_cast<PFN_vkVoidFunction>(fn) }
 const Hook kHooks[] = {
     OMMX_HOOK("vkCreateMicromapEXT", CreateMicromapEXT),
     OMMX_HOOK("vkDestroyMicromapEXT", DestroyMicromapEXT),

@@ -16,15 +16,15 @@
 #include <string>
 #include <vector>
 
-#include "ommx/core/micromap.h"  // oracle only
 #include "kAppPushSpv.h"
+#include "ommx/core/micromap.h"  // oracle only
 
 namespace {
 
-#define VK_CHECK(expr)                                                  \
-  do {                                                                  \
-    VkResult r_ = (expr);                                               \
-    ASSERT_EQ(r_, VK_SUCCESS) << #expr;                                 \
+#define VK_CHECK(expr)                  \
+  do {                                  \
+    VkResult r_ = (expr);               \
+    ASSERT_EQ(r_, VK_SUCCESS) << #expr; \
   } while (0)
 
 constexpr const char* kOmmLayer = "VK_LAYER_OMMX_opacity_micromap";
@@ -109,10 +109,12 @@ class Gpu {
         VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_ACCELERATION_STRUCTURE_FEATURES_KHR,
         micromap ? &omm : nullptr};
     as.accelerationStructure = VK_TRUE;
-    VkPhysicalDeviceVulkan13Features f13{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_3_FEATURES, &as};
+    VkPhysicalDeviceVulkan13Features f13{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_3_FEATURES,
+                                         &as};
     f13.synchronization2 = VK_TRUE;
     f13.privateData = VK_TRUE;
-    VkPhysicalDeviceVulkan12Features f12{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES, &f13};
+    VkPhysicalDeviceVulkan12Features f12{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES,
+                                         &f13};
     f12.bufferDeviceAddress = VK_TRUE;
     f12.hostQueryReset = VK_TRUE;
     f12.descriptorIndexing = VK_TRUE;
@@ -184,7 +186,8 @@ class Gpu {
     uint32_t type = 0;
     const VkMemoryPropertyFlags want =
         VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
-    while (!((req.memoryTypeBits >> type) & 1u) || (mp.memoryTypes[type].propertyFlags & want) != want)
+    while (!((req.memoryTypeBits >> type) & 1u) ||
+           (mp.memoryTypes[type].propertyFlags & want) != want)
       ++type;
     VkMemoryAllocateFlagsInfo flags{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_FLAGS_INFO, nullptr,
                                     VK_MEMORY_ALLOCATE_DEVICE_ADDRESS_BIT};
@@ -235,8 +238,8 @@ class Gpu {
   Mm micromap(VkDeviceSize size, VkDeviceSize guard = 256) {
     Mm m;
     m.size = size;
-    m.storage = buffer(size + guard, VK_BUFFER_USAGE_MICROMAP_STORAGE_BIT_EXT |
-                                         VK_BUFFER_USAGE_TRANSFER_SRC_BIT);
+    m.storage = buffer(size + guard,
+                       VK_BUFFER_USAGE_MICROMAP_STORAGE_BIT_EXT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT);
     std::memset(m.storage.mapped, 0xA5, size + guard);
     VkMicromapCreateInfoEXT ci{VK_STRUCTURE_TYPE_MICROMAP_CREATE_INFO_EXT};
     ci.buffer = m.storage.buffer;
@@ -363,8 +366,8 @@ VkMicromapBuildInfoEXT buildInfo(const Inputs& in) {
 
 void barrier2(VkCommandBuffer cb, VkPipelineStageFlags2 srcStage, VkAccessFlags2 srcAccess,
               VkPipelineStageFlags2 dstStage, VkAccessFlags2 dstAccess) {
-  VkMemoryBarrier2 mb{VK_STRUCTURE_TYPE_MEMORY_BARRIER_2, nullptr, srcStage, srcAccess, dstStage,
-                      dstAccess};
+  VkMemoryBarrier2 mb{
+      VK_STRUCTURE_TYPE_MEMORY_BARRIER_2, nullptr, srcStage, srcAccess, dstStage, dstAccess};
   VkDependencyInfo dep{VK_STRUCTURE_TYPE_DEPENDENCY_INFO};
   dep.memoryBarrierCount = 1;
   dep.pMemoryBarriers = &mb;
@@ -561,10 +564,11 @@ TEST_F(LayerTest, EveryFormatAndLevelUpToTheMaximum) {
   const double gpuS = std::chrono::duration<double>(t1 - t0).count();
   const double hostS = std::chrono::duration<double>(t2 - t1).count();
   // Throughput, for the record (the GPU time includes staging and submission).
-  std::printf("micromap build, %llu micro-triangles: GPU (layer, lavapipe) %.3f s = %.3g/s, "
-              "host ommx::Micromap::build %.3f s = %.3g/s\n",
-              (unsigned long long)microTriangles, gpuS, microTriangles / gpuS, hostS,
-              microTriangles / hostS);
+  std::printf(
+      "micromap build, %llu micro-triangles: GPU (layer, lavapipe) %.3f s = %.3g/s, "
+      "host ommx::Micromap::build %.3f s = %.3g/s\n",
+      (unsigned long long)microTriangles, gpuS, microTriangles / gpuS, hostS,
+      microTriangles / hostS);
 }
 
 TEST_F(LayerTest, CloneAndCompactCopyTheImage) {
@@ -853,8 +857,12 @@ TEST_F(LayerTest, ApplicationComputeStateIsPreserved) {
   VkShaderModule module;
   vkCreateShaderModule(dev, &mi, nullptr, &module);
   VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
-  ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, nullptr, 0,
-              VK_SHADER_STAGE_COMPUTE_BIT, module, "main"};
+  ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO,
+              nullptr,
+              0,
+              VK_SHADER_STAGE_COMPUTE_BIT,
+              module,
+              "main"};
   ci.layout = layout;
   VkPipeline pipeline;
   vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &ci, nullptr, &pipeline);
@@ -865,8 +873,8 @@ TEST_F(LayerTest, ApplicationComputeStateIsPreserved) {
   dpi.pPoolSizes = &ps;
   VkDescriptorPool dpool;
   vkCreateDescriptorPool(dev, &dpi, nullptr, &dpool);
-  VkDescriptorSetAllocateInfo dsai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO, nullptr, dpool, 1,
-                                   &setLayout};
+  VkDescriptorSetAllocateInfo dsai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO, nullptr, dpool,
+                                   1, &setLayout};
   VkDescriptorSet set;
   vkAllocateDescriptorSets(dev, &dsai, &set);
   Buffer out = gpu().buffer(16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
@@ -982,8 +990,8 @@ TEST_F(LayerTest, BadInputsStayInBounds) {
   gpu().submit(cb);
 
   // Only record 0 is valid; it is packed first, its bytes copied.
-  EXPECT_EQ(word(m, 3), 4u);   // triangle count from the histogram
-  EXPECT_EQ(word(m, 16), 96u); // record 0 -> data start
+  EXPECT_EQ(word(m, 3), 4u);    // triangle count from the histogram
+  EXPECT_EQ(word(m, 16), 96u);  // record 0 -> data start
   EXPECT_EQ(word(m, 17), 2u | 2u << 16);
   for (uint32_t r = 1; r < 4; ++r) {
     EXPECT_EQ(word(m, 16 + 2 * r), 0u) << "record " << r;
@@ -1017,12 +1025,14 @@ TEST_F(LayerTest, MicromapDebugNamesStayInTheLayer) {
   ni.objectType = VK_OBJECT_TYPE_MICROMAP_EXT;
   ni.objectHandle = uint64_t(m.handle);
   ni.pObjectName = "leaf micromap";
-  EXPECT_EQ(setName(gpu().device, &ni), VK_SUCCESS);  // the validation layer would reject the handle
+  EXPECT_EQ(setName(gpu().device, &ni),
+            VK_SUCCESS);  // the validation layer would reject the handle
 
   VkPrivateDataSlotCreateInfo si{VK_STRUCTURE_TYPE_PRIVATE_DATA_SLOT_CREATE_INFO};
   VkPrivateDataSlot slot;
   VK_CHECK(vkCreatePrivateDataSlot(gpu().device, &si, nullptr, &slot));
-  VK_CHECK(vkSetPrivateData(gpu().device, VK_OBJECT_TYPE_MICROMAP_EXT, uint64_t(m.handle), slot, 42));
+  VK_CHECK(
+      vkSetPrivateData(gpu().device, VK_OBJECT_TYPE_MICROMAP_EXT, uint64_t(m.handle), slot, 42));
   uint64_t v = 0;
   vkGetPrivateData(gpu().device, VK_OBJECT_TYPE_MICROMAP_EXT, uint64_t(m.handle), slot, &v);
   EXPECT_EQ(v, 42u);
