@@ -1040,3 +1040,67 @@ TEST_F(LayerTest, MicromapDebugNamesStayInTheLayer) {
 }
 
 }  // namespace
+
+namespace {
+
+// The extension's usage bits and stage bits reach the validation layer
+// below translated (it would report bits of an extension the device lacks).
+TEST_F(LayerTest, UsageAndStageBitsAreTranslated) {
+  VkBufferCreateInfo bi{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
+  bi.size = 4096;
+  bi.usage = VK_BUFFER_USAGE_MICROMAP_STORAGE_BIT_EXT |
+             VK_BUFFER_USAGE_MICROMAP_BUILD_INPUT_READ_ONLY_BIT_EXT;
+  VkDeviceBufferMemoryRequirements dr{VK_STRUCTURE_TYPE_DEVICE_BUFFER_MEMORY_REQUIREMENTS};
+  dr.pCreateInfo = &bi;
+  VkMemoryRequirements2 req{VK_STRUCTURE_TYPE_MEMORY_REQUIREMENTS_2};
+  vkGetDeviceBufferMemoryRequirements(gpu().device, &dr, &req);
+  EXPECT_GE(req.memoryRequirements.size, 4096u);
+  EXPECT_NE(req.memoryRequirements.memoryTypeBits, 0u);
+
+  // A micromap build signalled to a second submission through a semaphore
+  // whose masks name the micromap build stage.
+  std::mt19937 rng(6);
+  Inputs in = makeInputs(rng, {{3, 1}, {2, 2}});
+  VkSemaphoreCreateInfo si{VK_STRUCTURE_TYPE_SEMAPHORE_CREATE_INFO};
+  VkSemaphore sem;
+  VK_CHECK(vkCreateSemaphore(gpu().device, &si, nullptr, &sem));
+  Gpu::Mm src = gpuBuild(gpu(), in);
+  Gpu::Mm dst = gpu().micromap(src.size);
+  VkCommandBuffer first = gpu().begin(), second = gpu().begin();
+  barrier2(first, VK_PIPELINE_STAGE_2_HOST_BIT, VK_ACCESS_2_HOST_WRITE_BIT,
+           VK_PIPELINE_STAGE_2_MICROMAP_BUILD_BIT_EXT, VK_ACCESS_2_MICROMAP_READ_BIT_EXT);
+  vkEndCommandBuffer(first);
+  VkCopyMicromapInfoEXT ci{VK_STRUCTURE_TYPE_COPY_MICROMAP_INFO_EXT};
+  ci.src = src.handle;
+  ci.dst = dst.handle;
+  ci.mode = VK_COPY_MICROMAP_MODE_CLONE_EXT;
+  gpu().CmdCopyMicromapEXT(second, &ci);
+  barrier2(second, VK_PIPELINE_STAGE_2_MICROMAP_BUILD_BIT_EXT, VK_ACCESS_2_MICROMAP_WRITE_BIT_EXT,
+           VK_PIPELINE_STAGE_2_HOST_BIT, VK_ACCESS_2_HOST_READ_BIT);
+  vkEndCommandBuffer(second);
+  VkSemaphoreSubmitInfo signal{VK_STRUCTURE_TYPE_SEMAPHORE_SUBMIT_INFO};
+  signal.semaphore = sem;
+  signal.stageMask = VK_PIPELINE_STAGE_2_MICROMAP_BUILD_BIT_EXT;
+  VkSemaphoreSubmitInfo wait = signal;
+  VkCommandBufferSubmitInfo c1{VK_STRUCTURE_TYPE_COMMAND_BUFFER_SUBMIT_INFO};
+  c1.commandBuffer = first;
+  VkCommandBufferSubmitInfo c2 = c1;
+  c2.commandBuffer = second;
+  VkSubmitInfo2 s[2] = {{VK_STRUCTURE_TYPE_SUBMIT_INFO_2}, {VK_STRUCTURE_TYPE_SUBMIT_INFO_2}};
+  s[0].commandBufferInfoCount = 1;
+  s[0].pCommandBufferInfos = &c1;
+  s[0].signalSemaphoreInfoCount = 1;
+  s[0].pSignalSemaphoreInfos = &signal;
+  s[1].waitSemaphoreInfoCount = 1;
+  s[1].pWaitSemaphoreInfos = &wait;
+  s[1].commandBufferInfoCount = 1;
+  s[1].pCommandBufferInfos = &c2;
+  VK_CHECK(vkQueueSubmit2(gpu().queue, 2, s, VK_NULL_HANDLE));
+  vkQueueWaitIdle(gpu().queue);
+  expectImage(dst, hostBuild(in));
+  VkCommandBuffer both[] = {first, second};
+  vkFreeCommandBuffers(gpu().device, gpu().pool, 2, both);
+  vkDestroySemaphore(gpu().device, sem, nullptr);
+}
+
+}  // namespace
