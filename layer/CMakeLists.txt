@@ -32,13 +32,13 @@ target_link_options(VkLayer_ommx_opacity_micromap PRIVATE -Wl,--version-script=$
                     -Wl,-Bsymbolic -Wl,--no-undefined)
 set_target_properties(VkLayer_ommx_opacity_micromap PROPERTIES
   LINK_DEPENDS ${layer_map}
-  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/layer
+  LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/layer
   CXX_VISIBILITY_PRESET hidden)
 
 # Build-tree manifest: the library next to it.
 set(OMMX_LAYER_LIBRARY_PATH ./libVkLayer_ommx_opacity_micromap.so)
 configure_file(VkLayer_ommx_opacity_micromap.json.in
-               ${CMAKE_BINARY_DIR}/layer/VkLayer_ommx_opacity_micromap.json @ONLY)
+               ${PROJECT_BINARY_DIR}/layer/VkLayer_ommx_opacity_micromap.json @ONLY)
 # Installed manifest: the absolute path of the installed library.
 set(OMMX_LAYER_LIBRARY_PATH ${CMAKE_INSTALL_FULL_LIBDIR}/libVkLayer_ommx_opacity_micromap.so)
 configure_file(VkLayer_ommx_opacity_micromap.json.in

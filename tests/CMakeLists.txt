@@ -33,10 +33,15 @@ ommx_embed_shader(omm_shape_c1_h shaders/omm_shape.comp kOmmShapeConstOpaque2Sta
   DEFINES "OMM_FLAGS=(gl_RayFlagsOpaqueEXT|gl_RayFlagsForceOpacityMicromap2StateEXT)")
 ommx_embed_shader(omm_shape_c2_h shaders/omm_shape.comp kOmmShapeConst2StateCullNoOpaqueSpv
   DEFINES "OMM_FLAGS=(gl_RayFlagsCullNoOpaqueEXT|gl_RayFlagsForceOpacityMicromap2StateEXT)")
+ommx_embed_shader(omm_shape_o_h shaders/omm_shape.comp kOmmShapeOptimizedSpv OPTIMIZE -O)
+ommx_embed_shader(omm_shape_os_h shaders/omm_shape.comp kOmmShapeSizeOptimizedSpv OPTIMIZE -Os)
+ommx_embed_shader(omm_shape_structured_o_h shaders/omm_shape_structured.comp kOmmShapeStructuredOptimizedSpv
+                  OPTIMIZE -O)
 ommx_test(gpu_tests
   SOURCES gpu_glsl_equivalence_test.cpp gpu_ray_query_test.cpp gpu_lowering_test.cpp omm_harness.cpp
           ${glsl_equivalence_h} ${ray_query_smoke_h} ${omm_shape_h} ${omm_shape_structured_h}
           ${omm_shape_c1_h} ${omm_shape_c2_h} ${hand_lookup_h} ${omm_shape_fs_h} ${omm_shape_hc_h}
+          ${omm_shape_o_h} ${omm_shape_os_h} ${omm_shape_structured_o_h}
   LIBS ommx_vkutil ommx_passes ommx_glslc)
 target_compile_definitions(gpu_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                              OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
@@ -72,10 +77,22 @@ add_dependencies(gltf_tests ommx-bake)
 add_test(NAME Cli.Tools COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE_DIR:ommx-opt>
                                  ${CMAKE_CURRENT_SOURCE_DIR}/shaders ${OMMX_GLSL_DIR})
 
+# The package as other projects take it: an installed prefix found with
+# find_package(ommx), and the source tree added with add_subdirectory.
+add_test(NAME Package.FindPackage
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/package_test.sh install ${PROJECT_BINARY_DIR}
+                 ${PROJECT_BINARY_DIR}/package-test/find_package)
+add_test(NAME Package.AddSubdirectory
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/package_test.sh subdirectory ${PROJECT_SOURCE_DIR}
+                 ${PROJECT_BINARY_DIR}/package-test/add_subdirectory)
+set_tests_properties(Package.FindPackage Package.AddSubdirectory PROPERTIES TIMEOUT 900)
+add_test(NAME Setup.BackportsSource COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/setup_sources_test.sh
+                                            ${PROJECT_SOURCE_DIR}/scripts/setup.sh)
+
 # The Vulkan layer, driven through the raw Vulkan API with the validation
 # layer (synchronization validation on) below it; ommx core is only the
 # oracle of expected micromap bytes.
 ommx_embed_shader(app_push_h layer/shaders/app_push.comp kAppPushSpv)
 ommx_test(layer_tests SOURCES layer/layer_test.cpp ${app_push_h} LIBS ommx::core Vulkan::Vulkan)
-target_compile_definitions(layer_tests PRIVATE OMMX_LAYER_DIR="${CMAKE_BINARY_DIR}/layer")
+target_compile_definitions(layer_tests PRIVATE OMMX_LAYER_DIR="${PROJECT_BINARY_DIR}/layer")
 add_dependencies(layer_tests VkLayer_ommx_opacity_micromap)
