@@ -180,8 +180,8 @@ VKAPI_ATTR VkResult VKAPI_CALL EnumerateDeviceExtensionProperties(VkPhysicalDevi
     *count = 1;
     return VK_SUCCESS;
   }
-  if (layerName || !inst || driverHasExtension(*inst, pd) ||
-      !driverHasAccelerationStructures(*inst, pd))
+  if (!inst) return VK_ERROR_INITIALIZATION_FAILED;
+  if (layerName || driverHasExtension(*inst, pd) || !driverHasAccelerationStructures(*inst, pd))
     return inst->EnumerateDeviceExtensionProperties(pd, layerName, count, props);
   uint32_t n = 0;
   VkResult r = inst->EnumerateDeviceExtensionProperties(pd, nullptr, &n, nullptr);
@@ -269,6 +269,8 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
   VkPhysicalDeviceVulkan12Features saved12{};
   VkPhysicalDeviceFeatures2* appFeatures2 = nullptr;
   VkPhysicalDeviceFeatures savedCore{};
+  VkPhysicalDeviceBufferDeviceAddressFeatures savedBda{}, *restoreBda = nullptr;
+  VkPhysicalDevice8BitStorageFeatures saved8{}, *restore8 = nullptr;
   ChainUnlink unlinkFeature(const_cast<void**>(&modified.pNext),
                             VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_OPACITY_MICROMAP_FEATURES_EXT);
   if (!active) unlinkFeature.restore();
@@ -323,7 +325,11 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
             "micromap emulation needs both");
         return VK_ERROR_FEATURE_NOT_PRESENT;
       }
-      appBda->bufferDeviceAddress = VK_TRUE;  // restored below with the others
+      savedBda = *appBda;
+      saved8 = *app8;
+      restoreBda = appBda;
+      restore8 = app8;
+      appBda->bufferDeviceAddress = VK_TRUE;  // restored after the call, as the others
       app8->storageBuffer8BitAccess = VK_TRUE;
     } else {
       added12.bufferDeviceAddress = VK_TRUE;
@@ -345,6 +351,8 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
   VkResult r = create(pd, &modified, allocator, device);
   if (app12) *app12 = saved12;
   if (appFeatures2) appFeatures2->features = savedCore;
+  if (restoreBda) *restoreBda = savedBda;
+  if (restore8) *restore8 = saved8;
   unlinkFeature.restore();
   if (r != VK_SUCCESS) return r;
 
