@@ -142,74 +142,67 @@ uint findTriangle(uint pos) {
   return lo;
 }
 
-// Each invocation writes kChunkWords consecutive words of the data area: one
-// search for the triangle at the chunk's start, then a walk forward, and a
-// source word carried from one destination word to the next (memory
-// accesses through device addresses dominate on lavapipe).
-const uint kChunkWords = 16u;
+// Each invocation writes kChunkWords consecutive words of the
+// data area (kChunkWords * 4 bytes): one search for the triangle at the chunk's start; a chunk
+// inside one valid triangle's data (the bulk of large triangles) is a
+// straight copy of 17 aligned source words, funnel-shifted; other chunks
+// go word by word, and byte by byte at triangle boundaries. Memory
+// accesses through device addresses dominate on lavapipe.
+const uint kChunkWords = 64u;
 
-uint cachedAddr = 0xFFFFFFFFu, cachedWord = 0u;
-uint dataWordAt(uint a) {  // a: 4-aligned data offset with [a, a + 4) inside the buffer, or the tail
-  if (a != cachedAddr) {
-    cachedWord = uint64_t(a) + 4ul <= pc.dataAvail
-                     ? loadWord(pc.data + a)
-                     : loadWordPartial(pc.data + a, uint(pc.dataAvail - min(uint64_t(a), pc.dataAvail)));
-    cachedAddr = a;
-  }
-  return cachedWord;
+uint dataWordBounded(uint a) {  // the 4-aligned data word at `a`, bytes past dataAvail read as 0
+  return uint64_t(a) + 4ul <= pc.dataAvail
+             ? loadWord(pc.data + a)
+             : loadWordPartial(pc.data + a, uint(pc.dataAvail - min(uint64_t(a), pc.dataAvail)));
 }
 
-// The 4 source bytes at data offset `src` (any alignment), all inside one
-// triangle's region, itself inside [0, dataAvail).
-uint sourceWord(uint src) {
-  const uint a = src & ~3u;
-  const uint shift = (src & 3u) * 8u;
-  const uint lo = dataWordAt(a);
-  if (shift == 0u) return lo;
-  return (lo >> shift) | (dataWordAt(a + 4u) << (32u - shift));
+uint dataByteAt(uint t, uint pos) {  // the byte at packed position pos, 0 outside valid data
+  while (t + 1u < pc.triangleCount && startOf(t + 1u) <= pos) ++t;
+  const uint st = startOf(t), sv = loadWord(triScratch(t) + 4ul);
+  if ((sv & kValid) == 0u || pos - st >= (sv & ~kValid)) return 0u;
+  return loadByte(pc.data + loadWord(triScratch(t) + 8ul) + (pos - st));
 }
 
 void main() {
   const uint words = (pc.imageSize - pc.dataStart) / 4u;
   const uint chunks = (words + kChunkWords - 1u) / kChunkWords;
   for (uint c = invocationIndex(); c < chunks; c += invocationCount()) {
-    const uint w0 = c * kChunkWords;
-    uint t = 0u, start = 0u, sizeValid = 0u, src = 0u;
-    const bool any = pc.triangleCount > 0u && w0 * 4u < pc.dataBytes;
-    if (any) {
-      t = findTriangle(w0 * 4u);
-      start = startOf(t);
-      sizeValid = loadWord(triScratch(t) + 4ul);
-      src = loadWord(triScratch(t) + 8ul);
+    const uint w0 = c * kChunkWords, p0 = w0 * 4u;
+    const uint64_t dst = pc.image + pc.dataStart + p0;
+    const uint n = min(kChunkWords, words - w0);
+    if (pc.triangleCount == 0u || p0 >= pc.dataBytes) {
+      for (uint j = 0u; j < n; ++j) storeWord(dst + 4u * j, 0u);  // padding
+      continue;
     }
-    for (uint w = w0; w < min(w0 + kChunkWords, words); ++w) {
-      const uint p = w * 4u;
-      uint word = 0u;
-      if (any && p < pc.dataBytes) {
-        while (uint64_t(p) >= uint64_t(start) + (sizeValid & ~kValid) && t + 1u < pc.triangleCount) {
-          ++t;
-          start = startOf(t);
-          sizeValid = loadWord(triScratch(t) + 4ul);
-          src = loadWord(triScratch(t) + 8ul);
+    const uint t = findTriangle(p0);
+    const uint start = startOf(t), sizeValid = loadWord(triScratch(t) + 4ul);
+    const uint64_t end = uint64_t(start) + (sizeValid & ~kValid);
+    bool done = false;
+    if (pc.dataAligned != 0u && (sizeValid & kValid) != 0u && n == kChunkWords &&
+        uint64_t(p0) + 4u * kChunkWords <= end) {
+      const uint src = loadWord(triScratch(t) + 8ul) + (p0 - start);
+      const uint a = src & ~3u, shift = (src & 3u) * 8u;
+      if (shift == 0u) {
+        for (uint j = 0u; j < kChunkWords; ++j) storeWord(dst + 4u * j, loadWord(pc.data + a + 4u * j));
+        done = true;
+      } else if (uint64_t(a) + 4u * (kChunkWords + 1u) <= pc.dataAvail) {
+        uint prev = loadWord(pc.data + a);
+        for (uint j = 0u; j < kChunkWords; ++j) {
+          const uint next = loadWord(pc.data + a + 4u * (j + 1u));
+          storeWord(dst + 4u * j, (prev >> shift) | (next << (32u - shift)));
+          prev = next;
         }
-        const bool valid = (sizeValid & kValid) != 0u;
-        if (pc.dataAligned != 0u && valid &&
-            uint64_t(p) + 4ul <= uint64_t(start) + (sizeValid & ~kValid)) {
-          word = sourceWord(src + (p - start));  // the word lies inside one triangle's data
-        } else {
-          // Triangle boundaries, unaligned data, invalid triangles: byte by byte.
-          uint u = t;
-          for (uint k = 0u; k < 4u; ++k) {
-            const uint pos = p + k;
-            if (pos >= pc.dataBytes) break;
-            while (u + 1u < pc.triangleCount && startOf(u + 1u) <= pos) ++u;
-            const uint st = startOf(u), sv = loadWord(triScratch(u) + 4ul);
-            if ((sv & kValid) != 0u && pos - st < (sv & ~kValid))
-              word |= loadByte(pc.data + loadWord(triScratch(u) + 8ul) + (pos - st)) << (8u * k);
-          }
-        }
+        done = true;
       }
-      storeWord(pc.image + pc.dataStart + p, word);
+    }
+    if (done) continue;
+    // Triangle boundaries, invalid triangles, unaligned data, buffer ends.
+    for (uint j = 0u; j < n; ++j) {
+      const uint p = p0 + 4u * j;
+      uint word = 0u;
+      for (uint k = 0u; k < 4u; ++k)
+        if (p + k < pc.dataBytes) word |= dataByteAt(t, p + k) << (8u * k);
+      storeWord(dst + 4u * j, word);
     }
   }
 }

@@ -287,7 +287,7 @@ void recordBuild(DeviceData& d, VkCommandBuffer cb, const VkMicromapBuildInfoEXT
     barrier(d, cb, false);
   }
   dispatch(d, cb, LayerPipeline::kBuildData, p,
-           groupsFor((plan->imageSize - plan->dataStart) / 4, 256 * 16));  // 16 words each
+           groupsFor((plan->imageSize - plan->dataStart) / 4, 256 * 64));  // 64 words each
 }
 
 VKAPI_ATTR void VKAPI_CALL CmdBuildMicromapsEXT(VkCommandBuffer cb, uint32_t count,

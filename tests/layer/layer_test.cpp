@@ -555,6 +555,7 @@ TEST_F(LayerTest, EveryFormatAndLevelUpToTheMaximum) {
       microTriangles += uint64_t(1) << (2 * level);
     }
   Inputs in = makeInputs(rng, tris);
+  gpuBuild(gpu(), in);  // the first build also compiles the layer's pipelines
   const auto t0 = std::chrono::steady_clock::now();
   Gpu::Mm m = gpuBuild(gpu(), in);
   const auto t1 = std::chrono::steady_clock::now();
@@ -563,7 +564,8 @@ TEST_F(LayerTest, EveryFormatAndLevelUpToTheMaximum) {
   expectImage(m, host);
   const double gpuS = std::chrono::duration<double>(t1 - t0).count();
   const double hostS = std::chrono::duration<double>(t2 - t1).count();
-  // Throughput, for the record (the GPU time includes staging and submission).
+  // Throughput, for the record (the GPU time includes the staging copy of
+  // the inputs and the submission; pipelines already exist).
   std::printf(
       "micromap build, %llu micro-triangles: GPU (layer, lavapipe) %.3f s = %.3g/s, "
       "host ommx::Micromap::build %.3f s = %.3g/s\n",
