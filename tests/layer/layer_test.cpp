@@ -14,6 +14,7 @@
 #include <numeric>
 #include <random>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "kAppPushSpv.h"
@@ -1103,6 +1104,91 @@ TEST_F(LayerTest, UsageAndStageBitsAreTranslated) {
   VkCommandBuffer both[] = {first, second};
   vkFreeCommandBuffers(gpu().device, gpu().pool, 2, both);
   vkDestroySemaphore(gpu().device, sem, nullptr);
+}
+
+}  // namespace
+
+namespace {
+
+// Two threads record builds at once (each with its own command pool, as
+// Vulkan requires), one of them giving the histogram through ppUsageCounts.
+TEST_F(LayerTest, ThreadsRecordBuildsAtOnce) {
+  std::mt19937 rng(12);
+  std::vector<Inputs> inputs;
+  for (int i = 0; i < 2; ++i) {
+    std::vector<std::pair<uint32_t, uint32_t>> tris;
+    for (int k = 0; k < 120; ++k) tris.push_back({rng() % 5, 1 + rng() % 2});
+    inputs.push_back(makeInputs(rng, tris));
+  }
+  struct Job {
+    Gpu::Mm m;
+    Buffer tri, data, scratch;
+    VkCommandPool pool;
+    VkCommandBuffer cb;
+    std::vector<const VkMicromapUsageEXT*> pointers;
+  };
+  std::vector<Job> jobs(2);
+  for (int i = 0; i < 2; ++i) {
+    Job& j = jobs[i];
+    const Inputs& in = inputs[i];
+    VkMicromapBuildInfoEXT bi = buildInfo(in);
+    VkMicromapBuildSizesInfoEXT sizes{VK_STRUCTURE_TYPE_MICROMAP_BUILD_SIZES_INFO_EXT};
+    gpu().GetMicromapBuildSizesEXT(gpu().device, VK_ACCELERATION_STRUCTURE_BUILD_TYPE_DEVICE_KHR,
+                                   &bi, &sizes);
+    j.m = gpu().micromap(sizes.micromapSize);
+    const VkBufferUsageFlags usage = VK_BUFFER_USAGE_MICROMAP_BUILD_INPUT_READ_ONLY_BIT_EXT;
+    j.tri = gpu().buffer(in.triangles.size(), usage);
+    j.data = gpu().buffer(in.data.size(), usage);
+    j.scratch = gpu().buffer(sizes.buildScratchSize, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    std::memcpy(j.tri.mapped, in.triangles.data(), in.triangles.size());
+    std::memcpy(j.data.mapped, in.data.data(), in.data.size());
+    VkCommandPoolCreateInfo pi{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
+    vkCreateCommandPool(gpu().device, &pi, nullptr, &j.pool);
+    VkCommandBufferAllocateInfo ai{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO, nullptr, j.pool,
+                                   VK_COMMAND_BUFFER_LEVEL_PRIMARY, 1};
+    vkAllocateCommandBuffers(gpu().device, &ai, &j.cb);
+    for (const auto& u : in.usage) j.pointers.push_back(&u);
+  }
+  auto record = [&](int i) {
+    Job& j = jobs[i];
+    VkMicromapBuildInfoEXT bi = buildInfo(inputs[i]);
+    if (i == 1) {
+      bi.pUsageCounts = nullptr;
+      bi.ppUsageCounts = j.pointers.data();
+    }
+    bi.dstMicromap = j.m.handle;
+    bi.triangleArray.deviceAddress = j.tri.address;
+    bi.data.deviceAddress = j.data.address;
+    bi.scratchData.deviceAddress = j.scratch.address;
+    VkCommandBufferBeginInfo begin{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
+    vkBeginCommandBuffer(j.cb, &begin);
+    for (int rep = 0; rep < 20; ++rep) {  // many records, to overlap the threads
+      barrier2(j.cb, VK_PIPELINE_STAGE_2_MICROMAP_BUILD_BIT_EXT,
+               VK_ACCESS_2_MICROMAP_READ_BIT_EXT | VK_ACCESS_2_MICROMAP_WRITE_BIT_EXT,
+               VK_PIPELINE_STAGE_2_MICROMAP_BUILD_BIT_EXT, VK_ACCESS_2_MICROMAP_WRITE_BIT_EXT);
+      gpu().CmdBuildMicromapsEXT(j.cb, 1, &bi);
+    }
+    barrier2(j.cb, VK_PIPELINE_STAGE_2_MICROMAP_BUILD_BIT_EXT, VK_ACCESS_2_MICROMAP_WRITE_BIT_EXT,
+             VK_PIPELINE_STAGE_2_HOST_BIT, VK_ACCESS_2_HOST_READ_BIT);
+    vkEndCommandBuffer(j.cb);
+  };
+  std::thread a(record, 0), b(record, 1);
+  a.join();
+  b.join();
+  for (int i = 0; i < 2; ++i) {
+    VkCommandBufferSubmitInfo ci{VK_STRUCTURE_TYPE_COMMAND_BUFFER_SUBMIT_INFO};
+    ci.commandBuffer = jobs[i].cb;
+    VkSubmitInfo2 si{VK_STRUCTURE_TYPE_SUBMIT_INFO_2};
+    si.commandBufferInfoCount = 1;
+    si.pCommandBufferInfos = &ci;
+    vkQueueSubmit2(gpu().queue, 1, &si, VK_NULL_HANDLE);
+  }
+  vkQueueWaitIdle(gpu().queue);
+  for (int i = 0; i < 2; ++i) {
+    SCOPED_TRACE("thread " + std::to_string(i));
+    expectImage(jobs[i].m, hostBuild(inputs[i]));
+    vkDestroyCommandPool(gpu().device, jobs[i].pool, nullptr);
+  }
 }
 
 }  // namespace
