@@ -39,8 +39,12 @@ set_target_properties(VkLayer_ommx_opacity_micromap PROPERTIES
 set(OMMX_LAYER_LIBRARY_PATH ./libVkLayer_ommx_opacity_micromap.so)
 configure_file(VkLayer_ommx_opacity_micromap.json.in
                ${PROJECT_BINARY_DIR}/layer/VkLayer_ommx_opacity_micromap.json @ONLY)
-# Installed manifest: the absolute path of the installed library.
-set(OMMX_LAYER_LIBRARY_PATH ${CMAKE_INSTALL_FULL_LIBDIR}/libVkLayer_ommx_opacity_micromap.so)
+# Installed manifest: the library relative to the manifest (the loader
+# resolves a relative path against the manifest's folder), so the install
+# works under any prefix, including `cmake --install --prefix`.
+file(RELATIVE_PATH layer_rel /${CMAKE_INSTALL_DATAROOTDIR}/vulkan/explicit_layer.d
+     /${CMAKE_INSTALL_LIBDIR}/libVkLayer_ommx_opacity_micromap.so)
+set(OMMX_LAYER_LIBRARY_PATH ${layer_rel})
 configure_file(VkLayer_ommx_opacity_micromap.json.in
                ${CMAKE_CURRENT_BINARY_DIR}/install/VkLayer_ommx_opacity_micromap.json @ONLY)
 if(OMMX_INSTALL)

@@ -56,7 +56,9 @@ class Gpu {
  public:
   // `micromap`: enable VK_EXT_opacity_micromap and its feature.
   explicit Gpu(bool micromap = true) {
-    setenv("VK_ADD_LAYER_PATH", OMMX_LAYER_DIR, 1);
+    // The build tree's layer, unless the environment names another folder
+    // (an installed manifest: VK_ADD_LAYER_PATH=PREFIX/share/vulkan/explicit_layer.d).
+    setenv("VK_ADD_LAYER_PATH", OMMX_LAYER_DIR, 0);
     VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
     app.apiVersion = VK_API_VERSION_1_3;
     const char* layers[] = {kOmmLayer, kValidation};  // first is closest to the application
