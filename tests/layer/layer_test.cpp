@@ -1194,3 +1194,44 @@ TEST_F(LayerTest, ThreadsRecordBuildsAtOnce) {
 }
 
 }  // namespace
+
+namespace {
+
+// A prerequisite the emulation cannot have (here: Vulkan 1.2, for
+// bufferDeviceAddress and 8-bit storage) fails vkCreateDevice with
+// VK_ERROR_FEATURE_NOT_PRESENT before the driver sees the request.
+TEST(LayerPrerequisites, DeviceCreationFailsWithoutVulkan12) {
+  setenv("VK_ADD_LAYER_PATH", OMMX_LAYER_DIR, 0);
+  VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
+  app.apiVersion = VK_API_VERSION_1_1;
+  const char* layers[] = {kOmmLayer};
+  VkInstanceCreateInfo ii{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
+  ii.pApplicationInfo = &app;
+  ii.enabledLayerCount = 1;
+  ii.ppEnabledLayerNames = layers;
+  VkInstance instance;
+  ASSERT_EQ(vkCreateInstance(&ii, nullptr, &instance), VK_SUCCESS);
+  uint32_t n = 1;
+  VkPhysicalDevice physical;
+  vkEnumeratePhysicalDevices(instance, &n, &physical);
+  ASSERT_EQ(n, 1u);
+  const char* extensions[] = {
+      VK_KHR_ACCELERATION_STRUCTURE_EXTENSION_NAME, VK_KHR_DEFERRED_HOST_OPERATIONS_EXTENSION_NAME,
+      VK_KHR_BUFFER_DEVICE_ADDRESS_EXTENSION_NAME, VK_EXT_DESCRIPTOR_INDEXING_EXTENSION_NAME,
+      VK_EXT_OPACITY_MICROMAP_EXTENSION_NAME};
+  const float priority = 1.0f;
+  VkDeviceQueueCreateInfo qi{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};
+  qi.queueCount = 1;
+  qi.pQueuePriorities = &priority;
+  VkDeviceCreateInfo di{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
+  di.queueCreateInfoCount = 1;
+  di.pQueueCreateInfos = &qi;
+  di.enabledExtensionCount = 5;
+  di.ppEnabledExtensionNames = extensions;
+  VkDevice device = VK_NULL_HANDLE;
+  EXPECT_EQ(vkCreateDevice(physical, &di, nullptr, &device), VK_ERROR_FEATURE_NOT_PRESENT);
+  if (device) vkDestroyDevice(device, nullptr);
+  vkDestroyInstance(instance, nullptr);
+}
+
+}  // namespace
