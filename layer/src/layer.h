@@ -41,24 +41,53 @@ struct InstanceData {
 };
 
 // The device-level functions the layer calls down to.
-#define OMMX_LAYER_DEVICE_FUNCTIONS(X)                                                            \
-  X(DestroyDevice)                                                                                \
-  X(CreateBuffer) X(DestroyBuffer) X(GetBufferDeviceAddress) X(GetBufferMemoryRequirements)       \
-      X(GetDeviceBufferMemoryRequirements) X(AllocateMemory) X(FreeMemory) X(BindBufferMemory)    \
-          X(MapMemory) X(UnmapMemory) X(CreateShaderModule) X(DestroyShaderModule)                \
-              X(CreatePipelineLayout) X(DestroyPipelineLayout) X(CreateComputePipelines)          \
-                  X(DestroyPipeline) X(CmdBindPipeline) X(CmdPushConstants) X(CmdDispatch)        \
-                      X(CmdPipelineBarrier) X(CmdPipelineBarrier2) X(CmdSetEvent2)                \
-                          X(CmdWaitEvents2) X(CmdWriteTimestamp2) X(QueueSubmit2)                 \
-                              X(CmdUpdateBuffer) X(CmdFillBuffer) X(CreateQueryPool)              \
-                                  X(DestroyQueryPool) X(GetQueryPoolResults) X(CmdResetQueryPool) \
-                                      X(ResetQueryPool) X(CmdCopyQueryPoolResults)                \
-                                          X(BeginCommandBuffer) X(AllocateCommandBuffers)         \
-                                              X(FreeCommandBuffers) X(DestroyCommandPool)         \
-                                                  X(ResetCommandPool)                             \
-                                                      X(SetDebugUtilsObjectNameEXT)               \
-                                                          X(SetDebugUtilsObjectTagEXT)            \
-                                                              X(SetPrivateData) X(GetPrivateData)
+// One function a line (clang-format cannot settle on a macro list).
+// clang-format off
+#define OMMX_LAYER_DEVICE_FUNCTIONS(X) \
+  X(DestroyDevice) \
+  X(CreateBuffer) \
+  X(DestroyBuffer) \
+  X(GetBufferDeviceAddress) \
+  X(GetBufferMemoryRequirements) \
+  X(GetDeviceBufferMemoryRequirements) \
+  X(AllocateMemory) \
+  X(FreeMemory) \
+  X(BindBufferMemory) \
+  X(MapMemory) \
+  X(UnmapMemory) \
+  X(CreateShaderModule) \
+  X(DestroyShaderModule) \
+  X(CreatePipelineLayout) \
+  X(DestroyPipelineLayout) \
+  X(CreateComputePipelines) \
+  X(DestroyPipeline) \
+  X(CmdBindPipeline) \
+  X(CmdPushConstants) \
+  X(CmdDispatch) \
+  X(CmdPipelineBarrier) \
+  X(CmdPipelineBarrier2) \
+  X(CmdSetEvent2) \
+  X(CmdWaitEvents2) \
+  X(CmdWriteTimestamp2) \
+  X(QueueSubmit2) \
+  X(CmdUpdateBuffer) \
+  X(CmdFillBuffer) \
+  X(CreateQueryPool) \
+  X(DestroyQueryPool) \
+  X(GetQueryPoolResults) \
+  X(CmdResetQueryPool) \
+  X(ResetQueryPool) \
+  X(CmdCopyQueryPoolResults) \
+  X(BeginCommandBuffer) \
+  X(AllocateCommandBuffers) \
+  X(FreeCommandBuffers) \
+  X(DestroyCommandPool) \
+  X(ResetCommandPool) \
+  X(SetDebugUtilsObjectNameEXT) \
+  X(SetDebugUtilsObjectTagEXT) \
+  X(SetPrivateData) \
+  X(GetPrivateData)
+// clang-format on
 
 struct DeviceDispatch {
 #define OMMX_DECLARE(name) PFN_vk##name name = nullptr;
