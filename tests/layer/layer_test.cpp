@@ -1235,3 +1235,22 @@ TEST(LayerPrerequisites, DeviceCreationFailsWithoutVulkan12) {
 }
 
 }  // namespace
+
+namespace {
+
+// Two devices at once (each in its own instance) keep their own micromaps,
+// pipelines and address maps.
+TEST_F(LayerTest, TwoDevicesAtOnce) {
+  Gpu other;
+  ASSERT_TRUE(other.error.empty()) << other.error;
+  std::mt19937 rng(99);
+  Inputs a = makeInputs(rng, {{4, 2}, {1, 1}, {3, 1}});
+  Inputs b = makeInputs(rng, {{2, 2}, {5, 1}});
+  Gpu::Mm ma = gpuBuild(gpu(), a);
+  Gpu::Mm mb = gpuBuild(other, b);
+  expectImage(ma, hostBuild(a));
+  expectImage(mb, hostBuild(b));
+  other.destroyMicromaps();
+}
+
+}  // namespace
