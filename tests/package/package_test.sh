@@ -17,6 +17,13 @@ case "$mode" in
              bin/ommx-opt bin/ommx-glslc bin/ommx-bake bin/ommx-trace; do
       [ -e "$work/prefix/$f" ] || { echo "package_test: $f not installed"; exit 1; }
     done
+    # The layer: its manifest in the explicit-layer folder, naming (relative
+    # to itself) the installed library.
+    manifest="$work/prefix/share/vulkan/explicit_layer.d/VkLayer_ommx_opacity_micromap.json"
+    [ -f "$manifest" ] || { echo "package_test: layer manifest not installed"; exit 1; }
+    library=$(sed -nE 's/.*"library_path" *: *"([^"]+)".*/\1/p' "$manifest")
+    (cd "$(dirname "$manifest")" && [ -f "$library" ]) ||
+      { echo "package_test: the manifest's library_path '$library' does not resolve"; exit 1; }
     # Test-only code stays out of the package.
     if find "$work/prefix" -path '*vkutil*' -o -path '*trace/*.h' | grep -q .; then
       echo "package_test: test-only headers were installed"; exit 1
