@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <mutex>
 
 #include "ommx/core/micromap.h"
 
@@ -102,8 +103,27 @@ bool driverHasAccelerationStructures(InstanceData& inst, VkPhysicalDevice pd) {
   return false;
 }
 
+// Until traversal of micromap geometry is emulated (BLAS pNext, TLAS
+// instance flags, lowered shaders), an application that attached micromaps
+// to its geometry would get traversal that silently ignores them. So the
+// layer hides the extension unless OMMX_LAYER_EXPOSE_INCOMPLETE=1 asks for
+// the micromap objects alone, and says so once.
+bool incompleteExposed() {
+  const char* v = std::getenv("OMMX_LAYER_EXPOSE_INCOMPLETE");
+  if (v && std::strcmp(v, "1") == 0) return true;
+  static std::once_flag told;
+  std::call_once(told, [] {
+    report(
+        "VK_LAYER_OMMX_opacity_micromap: traversal of micromap geometry is not emulated yet, "
+        "so VK_EXT_opacity_micromap stays hidden; OMMX_LAYER_EXPOSE_INCOMPLETE=1 exposes its "
+        "micromap objects (create, build, copy, serialize, query) alone");
+  });
+  return false;
+}
+
 // Whether the layer emulates the extension on this physical device.
 bool emulates(InstanceData& inst, VkPhysicalDevice pd) {
+  if (!incompleteExposed()) return false;
   return forceEnabled() ||
          (!driverHasExtension(inst, pd) && driverHasAccelerationStructures(inst, pd));
 }
@@ -181,7 +201,7 @@ VKAPI_ATTR VkResult VKAPI_CALL EnumerateDeviceExtensionProperties(VkPhysicalDevi
     return VK_SUCCESS;
   }
   if (!inst) return VK_ERROR_INITIALIZATION_FAILED;
-  if (layerName || driverHasExtension(*inst, pd) || !driverHasAccelerationStructures(*inst, pd))
+  if (layerName || !emulates(*inst, pd) || driverHasExtension(*inst, pd))
     return inst->EnumerateDeviceExtensionProperties(pd, layerName, count, props);
   uint32_t n = 0;
   VkResult r = inst->EnumerateDeviceExtensionProperties(pd, nullptr, &n, nullptr);

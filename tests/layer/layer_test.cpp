@@ -59,6 +59,9 @@ class Gpu {
     // The build tree's layer, unless the environment names another folder
     // (an installed manifest: VK_ADD_LAYER_PATH=PREFIX/share/vulkan/explicit_layer.d).
     setenv("VK_ADD_LAYER_PATH", OMMX_LAYER_DIR, 0);
+    // The micromap objects are what these tests exercise; the layer hides
+    // them until traversal is emulated (see HidesTheExtensionUnlessAsked).
+    setenv("OMMX_LAYER_EXPOSE_INCOMPLETE", "1", 0);
     VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
     app.apiVersion = VK_API_VERSION_1_3;
     const char* layers[] = {kOmmLayer, kValidation};  // first is closest to the application
@@ -475,6 +478,25 @@ TEST_F(LayerTest, ReportsExtensionFeaturesAndProperties) {
 
   // Host commands are not offered: the entry point fails instead of crashing.
   EXPECT_NE(gpu().BuildMicromapsEXT(gpu().device, VK_NULL_HANDLE, 0, nullptr), VK_SUCCESS);
+}
+
+// Traversal of micromap geometry is not emulated yet: unless asked, the layer
+// must not offer an extension whose micromaps traversal would ignore.
+TEST_F(LayerTest, HidesTheExtensionUnlessAsked) {
+  auto offered = [&] {
+    uint32_t n = 0;
+    vkEnumerateDeviceExtensionProperties(gpu().physical, nullptr, &n, nullptr);
+    std::vector<VkExtensionProperties> ext(n);
+    vkEnumerateDeviceExtensionProperties(gpu().physical, nullptr, &n, ext.data());
+    return std::any_of(ext.begin(), ext.end(), [](const auto& e) {
+      return std::strcmp(e.extensionName, VK_EXT_OPACITY_MICROMAP_EXTENSION_NAME) == 0;
+    });
+  };
+  unsetenv("OMMX_LAYER_EXPOSE_INCOMPLETE");
+  const bool hidden = !offered();
+  setenv("OMMX_LAYER_EXPOSE_INCOMPLETE", "1", 1);
+  EXPECT_TRUE(hidden);
+  EXPECT_TRUE(offered());
 }
 
 TEST(LayerPassThrough, DeviceWithoutTheExtensionIsUntouched) {
@@ -1202,6 +1224,7 @@ namespace {
 // VK_ERROR_FEATURE_NOT_PRESENT before the driver sees the request.
 TEST(LayerPrerequisites, DeviceCreationFailsWithoutVulkan12) {
   setenv("VK_ADD_LAYER_PATH", OMMX_LAYER_DIR, 0);
+  setenv("OMMX_LAYER_EXPOSE_INCOMPLETE", "1", 0);
   VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
   app.apiVersion = VK_API_VERSION_1_1;
   const char* layers[] = {kOmmLayer};
