@@ -51,6 +51,7 @@ add_subdirectory(passes)
 add_subdirectory(glslc)
 add_subdirectory(runtime)
 add_subdirectory(assets)
+add_subdirectory(layer)  # VK_LAYER_OMMX_opacity_micromap
 if(OMMX_BUILD_TESTS OR OMMX_BUILD_SAMPLES OR OMMX_BUILD_TOOLS)
   add_subdirectory(vkutil)  # never installed: a small device/compute helper
   add_subdirectory(trace)

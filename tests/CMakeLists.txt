@@ -102,3 +102,11 @@ add_test(NAME Setup.BackportsSource COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/set
 # be used uninitialized when the variant holding an int is destroyed (a
 # known false positive of its variant analysis at -O2 and above).
 set_source_files_properties(status_test.cpp PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+
+# The Vulkan layer, driven through the raw Vulkan API with the validation
+# layer (synchronization validation on) below it; ommx core is only the
+# oracle of expected micromap bytes.
+ommx_embed_shader(app_push_h layer/shaders/app_push.comp kAppPushSpv)
+ommx_test(layer_tests SOURCES layer/layer_test.cpp ${app_push_h} LIBS ommx::core Vulkan::Vulkan)
+target_compile_definitions(layer_tests PRIVATE OMMX_LAYER_DIR="${PROJECT_BINARY_DIR}/layer")
+add_dependencies(layer_tests VkLayer_ommx_opacity_micromap)

@@ -142,3 +142,51 @@ TEST(MicromapBuild, RejectsTooManyTriangles) {
   // The default limit is far above this.
   EXPECT_TRUE(micromapBuildSizes(usage).ok());
 }
+
+namespace {
+
+uint32_t wordAt(const std::vector<uint8_t>& bytes, size_t at) {
+  uint32_t v;
+  std::memcpy(&v, bytes.data() + at, 4);
+  return v;
+}
+
+// The device image of glsl/ommx/micromap_layout.h, checked against the
+// layout worked out by hand for two triangles given in reverse data order.
+TEST(MicromapDeviceImage, LayoutOfTwoTriangles) {
+  Inputs in;
+  in.usage = {{1, 0, 1}, {1, 2, 2}};  // a 1-byte 2-state and a 4-byte 4-state triangle
+  in.data = {0xAA, 0xBB, 0x11, 0x22, 0x33, 0x44, 0x01};
+  in.add(6, 0, 1);  // triangle 0: the last byte
+  in.add(2, 2, 2);  // triangle 1: bytes 2..5
+  auto m = Micromap::build(in.input());
+  ASSERT_TRUE(m.ok()) << m.message();
+  const std::vector<uint8_t> image = m->deviceImage();
+  // 48 header + 2 usage bins (24) = 72 -> records at 72, data at 88, 5 bytes -> 96.
+  ASSERT_EQ(image.size(), 96u);
+  EXPECT_EQ(micromapDeviceImageSize(in.usage).value(), 96u);
+  EXPECT_EQ(wordAt(image, 0), 0x444D584Fu);
+  EXPECT_EQ(wordAt(image, 4), 1u);   // version
+  EXPECT_EQ(wordAt(image, 8), 0u);   // flags
+  EXPECT_EQ(wordAt(image, 12), 2u);  // triangles
+  EXPECT_EQ(wordAt(image, 16), 72u);
+  EXPECT_EQ(wordAt(image, 20), 88u);
+  EXPECT_EQ(wordAt(image, 24), 5u);  // data bytes
+  EXPECT_EQ(wordAt(image, 28), 2u);  // usage bins
+  EXPECT_EQ(wordAt(image, 32), 96u);
+  EXPECT_EQ(wordAt(image, 36), 72u + 24u + 16u + 5u);  // serialized size
+  EXPECT_EQ(wordAt(image, 48 + 12 + 4), 2u);           // second bin's level
+  EXPECT_EQ(wordAt(image, 72), 88u);                   // triangle 0 first in the data
+  EXPECT_EQ(wordAt(image, 76), 0u | 1u << 16);
+  EXPECT_EQ(wordAt(image, 80), 89u);
+  EXPECT_EQ(wordAt(image, 84), 2u | 2u << 16);
+  const std::vector<uint8_t> data(image.begin() + 88, image.end());
+  EXPECT_EQ(data, (std::vector<uint8_t>{0x01, 0x11, 0x22, 0x33, 0x44, 0, 0, 0}));
+}
+
+TEST(MicromapDeviceImage, SizeRefusesWhatTheBuildRefuses) {
+  std::vector<MicromapUsageKHR> usage = {{1, 16, 1}};
+  EXPECT_FALSE(micromapDeviceImageSize(usage).ok());
+}
+
+}  // namespace

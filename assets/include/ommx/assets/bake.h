@@ -76,6 +76,12 @@ struct BakeOptions {
   // triangle; a bake that would need more than this many bytes is refused
   // before it starts (0: no limit).
   uint64_t maxWorkingBytes = uint64_t(2) << 30;
+  // Automatic: bake up to `refineLevels` finer than the footprint rule, then
+  // lower levels as for memoryBudget until the state data fits it or, with no
+  // budget, the bytes the footprint rule alone would use: the same bytes,
+  // spent where they remove the most unknown area.
+  bool redistribute = false;
+  uint32_t refineLevels = 1;
   UnknownResolution resolve2State = UnknownResolution::kMajority;
   bool allowUint8Indices = true;  // UINT8 indices are KHR only
   bool specialIndices = true;     // whole triangles of one state become special indices
