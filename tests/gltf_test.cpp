@@ -7,6 +7,7 @@
 
 #include <sys/wait.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -643,4 +644,24 @@ TEST_F(GltfMalformed, EmptyObjectsAreWrittenAsObjects) {
   ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
   auto baked = loadGltf((dir_ / "fuzz_empty.glb").string());
   ASSERT_TRUE(baked.ok()) << baked.message();
+}
+
+TEST(GltfFuzzFound, ASliverTheCoarseBoundsNeverDecideBakesInBoundedTime) {
+  // Found by the fuzzer: a triangle whose refinement kept splitting 4-way
+  // (up to 4^24 steps) made ommx-bake run for minutes at level 3.
+  auto model = loadGltf((fs::path(OMMX_TESTDATA_DIR) / "gltf" / "fuzz_refine_hang.gltf").string());
+  ASSERT_TRUE(model.ok()) << model.message();
+  auto input = readGltfBakeInput(*model, 0, 0);
+  ASSERT_TRUE(input.ok()) << input.message();
+  ASSERT_TRUE(input->bake);
+  BakeOptions o;
+  o.automaticLevel = true;
+  o.maxSubdivisionLevel = 3;
+  o.threads = 1;
+  const auto start = std::chrono::steady_clock::now();
+  auto bake = bakeOpacityMicromap(input->mesh(), input->test, o);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  ASSERT_TRUE(bake.ok()) << bake.message();
+  EXPECT_LT(seconds, 5.0);
 }

@@ -279,6 +279,12 @@ class Classifier {
   // far (the corners, once sampled).
   Verdict refine(const Region& r, int x0, int x1, int y0, int y1, int depth = 0,
                  double lo = INFINITY, double hi = -INFINITY) {
+    // Splitting is 4-way, so a region the coarse bounds never decide (a
+    // sliver along a run of texels, from far-apart UVs) could take 4^24
+    // steps; past a fixed number of steps for one region it stays mixed,
+    // which is always conservative.
+    if (depth == 0) refineSteps_ = 0;
+    if (++refineSteps_ > kMaxRefineSteps) return Verdict::kMixed;
     if (small(x0, x1, y0, y1) || depth > 24) return exact(r, x0, x1, y0, y1);
     // Points that disagree prove the region mixed without splitting it
     // (most undecided micro-triangles are crossed by the cutoff): the
@@ -333,6 +339,8 @@ class Classifier {
 
  private:
   static constexpr int kExactCells = 36;  // tuned on the cards: instruction counts
+  static constexpr int kMaxRefineSteps = 1 << 12;
+  int refineSteps_ = 0;
 
   // Exact: the corners first (they belong to the region), then only the
   // cells whose taps could overturn the corners' verdict, each clipped.
