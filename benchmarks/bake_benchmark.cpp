@@ -43,17 +43,6 @@ struct Input {
   Result<BakeResult> result = Status::error("not run");
 };
 
-// splitmix64 for the hit points (deterministic across standard libraries).
-struct Stream {
-  uint64_t state;
-  uint64_t next() {
-    uint64_t z = (state += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-  }
-  double unit() { return double(next() >> 11) / 9007199254740992.0; }
-};
 
 // Random hit points: the state of the micro-triangle hit must agree with the
 // alpha test there wherever it is known.
@@ -63,7 +52,7 @@ uint64_t contradictions(const Input& in, const BakeResult& r, uint64_t points) {
     std::fprintf(stderr, "%s: %s\n", in.name.c_str(), micromap.message().c_str());
     return points;
   }
-  Stream rng{2026};
+  bench::Stream rng{2026};
   const auto& mesh = *in.mesh;
   const uint32_t triangles = uint32_t(mesh.indices.size() / 3);
   uint64_t bad = 0;

@@ -35,17 +35,6 @@ double valueNoise(uint32_t octave, uint32_t freq, double u, double v) {
   return (a + (b - a) * wx) * (1 - wy) + (c + (d - c) * wx) * wy;
 }
 
-// splitmix64: the card layout's deterministic stream.
-struct Stream {
-  uint64_t state;
-  uint64_t next() {
-    uint64_t z = (state += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-  }
-  double unit() { return double(next() >> 11) / 9007199254740992.0; }  // [0, 1)
-};
 
 struct Vec {
   double x, y;

@@ -12,6 +12,19 @@
 
 namespace ommx::bench {
 
+// splitmix64: a deterministic stream of random numbers, the same across
+// standard libraries (for the card layout and the benchmark's hit points).
+struct Stream {
+  uint64_t state;
+  uint64_t next() {
+    uint64_t z = (state += 0x9e3779b97f4a7c15ull);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+  }
+  double unit() { return double(next() >> 11) / 9007199254740992.0; }  // [0, 1)
+};
+
 struct UvMesh {
   std::vector<float> uvs;         // two floats per vertex
   std::vector<uint32_t> indices;  // three per triangle
