@@ -43,7 +43,6 @@ struct Input {
   Result<BakeResult> result = Status::error("not run");
 };
 
-
 // Random hit points: the state of the micro-triangle hit must agree with the
 // alpha test there wherever it is known.
 uint64_t contradictions(const Input& in, const BakeResult& r, uint64_t points) {
@@ -114,7 +113,8 @@ int main(int argc, char** argv) {
   const bench::UvMesh grid = bench::gridMesh(100), cards = bench::cardMesh(300, 13);
   std::printf(
       "inputs generated in %.2f s; texels above 0.5: circle %.2f%%, noise %.2f%% (the "
-      "noise texture of sessions 1-2, of the same construction but other lattice values: 42.94%%); leaf "
+      "noise texture of sessions 1-2, of the same construction but other lattice values: 42.94%%); "
+      "leaf "
       "texels passing (alpha*0.9 >= 0.4): %.2f%%\n",
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
       100 * bench::fractionAbove(circle, 0.5f), 100 * bench::fractionAbove(noise, 0.5f),

@@ -35,7 +35,6 @@ double valueNoise(uint32_t octave, uint32_t freq, double u, double v) {
   return (a + (b - a) * wx) * (1 - wy) + (c + (d - c) * wx) * wy;
 }
 
-
 struct Vec {
   double x, y;
 };

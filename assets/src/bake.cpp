@@ -615,6 +615,16 @@ class TriangleBaker {
             grid_[0].y + u * (grid_[1].y - grid_[0].y) + v * (grid_[2].y - grid_[0].y)};
   }
 
+  // An undecided micro-triangle: the side of the alpha test its centroid's
+  // value (`alphaAt`) falls on chooses which unknown state it gets.
+  template <class AlphaAt>
+  void leafUndecided(uint32_t index, const Region& r, AlphaAt&& alphaAt) {
+    const Point c{(r.p[0].x + r.p[1].x + r.p[2].x) / 3, (r.p[0].y + r.p[1].y + r.p[2].y) / 3};
+    const bool centrePasses = ctx_.test.passes(float(alphaAt(c)));
+    states_[index] =
+        uint8_t(centrePasses ? MicromapState::kUnknownOpaque : MicromapState::kUnknownTransparent);
+  }
+
   void fill(uint32_t level, uint32_t index, uint8_t state) {
     const uint64_t span = uint64_t(1) << (2 * (level_ - level));
     std::memset(states_.data() + index * span, state, span);
@@ -647,14 +657,8 @@ class TriangleBaker {
       v = classifier_.refine(r, x0, x1, y0, y1);
     if (v == Verdict::kPass) return fill(level, index, uint8_t(MicromapState::kOpaque));
     if (v == Verdict::kFail) return fill(level, index, uint8_t(MicromapState::kTransparent));
-    if (level == level_) {
-      // Undecided: the centroid's side chooses which unknown.
-      const Point c{(r.p[0].x + r.p[1].x + r.p[2].x) / 3, (r.p[0].y + r.p[1].y + r.p[2].y) / 3};
-      const bool centrePasses = ctx_.test.passes(float(classifier_.sample(c)));
-      states_[index] = uint8_t(centrePasses ? MicromapState::kUnknownOpaque
-                                            : MicromapState::kUnknownTransparent);
-      return;
-    }
+    if (level == level_)
+      return leafUndecided(index, r, [&](const Point& c) { return classifier_.sample(c); });
     MicroTriangleCell children[4];
     Region regions[4];
     split(level, cell, children, regions);
@@ -725,13 +729,7 @@ class TriangleBaker {
     }
     if (v == Verdict::kPass) return fill(level, index, uint8_t(MicromapState::kOpaque));
     if (v == Verdict::kFail) return fill(level, index, uint8_t(MicromapState::kTransparent));
-    if (level == level_) {
-      const Point c{(r.p[0].x + r.p[1].x + r.p[2].x) / 3, (r.p[0].y + r.p[1].y + r.p[2].y) / 3};
-      const bool centrePasses = ctx_.test.passes(float(patch.f(c)));
-      states_[index] = uint8_t(centrePasses ? MicromapState::kUnknownOpaque
-                                            : MicromapState::kUnknownTransparent);
-      return;
-    }
+    if (level == level_) return leafUndecided(index, r, [&](const Point& c) { return patch.f(c); });
     MicroTriangleCell children[4];
     Region regions[4];
     split(level, cell, children, regions);
