@@ -26,6 +26,8 @@
 #ifndef OMMX_MICROMAP_LAYOUT_H
 #define OMMX_MICROMAP_LAYOUT_H
 
+#include "ommx/constants.h"
+
 #define OMMX_MM_MAGIC 0x444D584Fu /* "OXMD" */
 #define OMMX_MM_VERSION 1u
 
@@ -60,8 +62,9 @@
 #define OMMX_MM_R_DATA_OFFSET 0u
 #define OMMX_MM_R_LEVEL_FORMAT 1u
 #define OMMX_MM_FORMAT_NONE 0u
-#define OMMX_MM_FORMAT_2_STATE 1u
-#define OMMX_MM_FORMAT_4_STATE 2u
+/* The two formats are the extension's own values (ommx/constants.h). */
+#define OMMX_MM_FORMAT_2_STATE OMMX_FORMAT_2_STATE
+#define OMMX_MM_FORMAT_4_STATE OMMX_FORMAT_4_STATE
 
 /* Serialized form (vkCmdCopyMicromapToMemoryEXT, ommx::Micromap::serialize):
  * 32 version bytes, u64 serializedSize, u64 deserializedSize, then the words
