@@ -71,35 +71,35 @@ struct Leaf {
   }
 };
 
-}  // namespace
-
-AlphaImage circleTexture(uint32_t size) {
+// A width x height texture whose texel (x, y) is alphaAt(x, y), row-major.
+template <class AlphaAt>
+AlphaImage texture(uint32_t width, uint32_t height, AlphaAt&& alphaAt) {
   AlphaImage img;
-  img.width = img.height = size;
-  img.alpha.resize(size_t(size) * size);
-  for (uint32_t y = 0; y < size; ++y)
-    for (uint32_t x = 0; x < size; ++x) {
-      // float arithmetic: bit-exact with the texture the recorded SDK figures used.
-      const float u = (x + 0.5f) / float(size) - 0.5f, v = (y + 0.5f) / float(size) - 0.5f;
-      const float r = std::sqrt(u * u + v * v);
-      img.alpha[size_t(y) * size + x] = std::clamp(0.5f + (0.4f - r) * 64.0f, 0.0f, 1.0f);
-    }
+  img.width = width, img.height = height;
+  img.alpha.resize(size_t(width) * height);
+  for (uint32_t y = 0; y < height; ++y)
+    for (uint32_t x = 0; x < width; ++x) img.alpha[size_t(y) * width + x] = alphaAt(x, y);
   return img;
 }
 
+}  // namespace
+
+AlphaImage circleTexture(uint32_t size) {
+  return texture(size, size, [&](uint32_t x, uint32_t y) {
+    // float arithmetic: bit-exact with the texture the recorded SDK figures used.
+    const float u = (x + 0.5f) / float(size) - 0.5f, v = (y + 0.5f) / float(size) - 0.5f;
+    const float r = std::sqrt(u * u + v * v);
+    return std::clamp(0.5f + (0.4f - r) * 64.0f, 0.0f, 1.0f);
+  });
+}
+
 AlphaImage noiseTexture(uint32_t size) {
-  AlphaImage img;
-  img.width = img.height = size;
-  img.alpha.resize(size_t(size) * size);
-  for (uint32_t y = 0; y < size; ++y)
-    for (uint32_t x = 0; x < size; ++x) {
-      const double u = (x + 0.5) / size, v = (y + 0.5) / size;
-      double n = 0, amplitude = 0.5;
-      for (uint32_t o = 0; o < 4; ++o, amplitude /= 2)
-        n += amplitude * valueNoise(o, 8u << o, u, v);
-      img.alpha[size_t(y) * size + x] = float(std::clamp((n - 0.47) * 6 + 0.5, 0.0, 1.0));
-    }
-  return img;
+  return texture(size, size, [&](uint32_t x, uint32_t y) {
+    const double u = (x + 0.5) / size, v = (y + 0.5) / size;
+    double n = 0, amplitude = 0.5;
+    for (uint32_t o = 0; o < 4; ++o, amplitude /= 2) n += amplitude * valueNoise(o, 8u << o, u, v);
+    return float(std::clamp((n - 0.47) * 6 + 0.5, 0.0, 1.0));
+  });
 }
 
 AlphaImage leafTexture(uint32_t width, uint32_t height, float alphaFactor) {
@@ -109,18 +109,13 @@ AlphaImage leafTexture(uint32_t width, uint32_t height, float alphaFactor) {
       {{30, 226}, {232, 30}, 56, {{120, 140}, {160, 95}, {95, 175}}, {9, 6, 4}},
       {{284, 70}, {494, 206}, 46, {{380, 130}, {420, 160}, {350, 110}}, {7, 11, 5}},
   };
-  AlphaImage img;
-  img.width = width, img.height = height;
-  img.alpha.resize(size_t(width) * height);
-  for (uint32_t y = 0; y < height; ++y)
-    for (uint32_t x = 0; x < width; ++x) {
-      const Vec p{(x + 0.5) / sx, (y + 0.5) / sy};
-      const double d = std::max(leaves[0].inside(p), leaves[1].inside(p));
-      const double edge = std::clamp(0.5 + d / 2.5, 0.0, 1.0);
-      const double body = 0.75 + 0.25 * valueNoise(7, 16, (x + 0.5) / width, (y + 0.5) / height);
-      img.alpha[size_t(y) * width + x] = float(edge * body * alphaFactor);
-    }
-  return img;
+  return texture(width, height, [&](uint32_t x, uint32_t y) {
+    const Vec p{(x + 0.5) / sx, (y + 0.5) / sy};
+    const double d = std::max(leaves[0].inside(p), leaves[1].inside(p));
+    const double edge = std::clamp(0.5 + d / 2.5, 0.0, 1.0);
+    const double body = 0.75 + 0.25 * valueNoise(7, 16, (x + 0.5) / width, (y + 0.5) / height);
+    return float(edge * body * alphaFactor);
+  });
 }
 
 UvMesh gridMesh(uint32_t n) {
