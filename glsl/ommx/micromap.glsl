@@ -3,13 +3,16 @@
 //   #extension GL_GOOGLE_include_directive : require
 //   #include "ommx/micromap.glsl"
 // and glslangValidator -I<ommx>/glsl (installed: -I<prefix>/include). Every function is pure; the functions
-// that read the runtime's tables live in ommx/tables.glsl.
+// that read the runtime's tables live in ommx/tables.glsl, those that read the
+// layer's registry in ommx/registry.glsl.
 #ifndef OMMX_MICROMAP_GLSL
 #define OMMX_MICROMAP_GLSL
 
 // Every constant of the extension (formats, states, index types, instance
 // and ray flags, outcomes) comes from the one definition shared with C++.
 #include "ommx/constants.h"
+// The geometry flags and index type codes both lookups' records use.
+#include "ommx/table_layout.h"
 
 // ---- Bird curve -----------------------------------------------------------
 
@@ -91,6 +94,14 @@ bool ommxSpecialIndexState(uint raw, uint indexType, out uint state) {
   else { state = 0u; return false; }
   state = all - (raw & all);
   return state <= 3u;
+}
+
+// The VkIndexType of an index type code (OMMX_GEOMETRY_INDEX_MASK).
+uint ommxIndexTypeOfCode(uint indexCode) {
+  if (indexCode == OMMX_INDEX_CODE_UINT8) return OMMX_INDEX_TYPE_UINT8;
+  if (indexCode == OMMX_INDEX_CODE_UINT16) return OMMX_INDEX_TYPE_UINT16;
+  if (indexCode == OMMX_INDEX_CODE_UINT32) return OMMX_INDEX_TYPE_UINT32;
+  return OMMX_INDEX_TYPE_NONE;
 }
 
 // ---- Opacity rules (docs/semantics.md section 4) -------------------------------

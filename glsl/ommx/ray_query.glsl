@@ -12,67 +12,36 @@
 #define OMMX_RAY_QUERY_GLSL
 
 #extension GL_EXT_ray_query : require
+// The backend: the runtime's table buffer unless the shader included the
+// layer's registry (ommx/registry.glsl) first. Either brings
+// ommx/candidate.glsl, which holds the classification; everything below is a
+// thin wrapper feeding it a ray query's candidate.
+#ifndef OMMX_BACKEND_GLSL
 #include "ommx/tables.glsl"
+#endif
 
 // OMMX_RAY_FLAGS_EMULATED (ommx/constants.h): the ray flags the driver must
 // not see; the helpers apply them instead.
 
 // What a conforming implementation does with the current candidate.
-uint ommxCandidateOutcome(rayQueryEXT q, uint rayFlags, bool micromapsEnabled, uint instanceCount) {
-  // One classification at the end, fed by whichever source applies: fewer
-  // paths through this loop body keep SIMD lanes together.
-  uint instance = uint(rayQueryGetIntersectionInstanceIdEXT(q, false));
+uint ommxCandidateOutcome(rayQueryEXT q, uint rayFlags, bool micromapsEnabled) {
   bool triangle =
       rayQueryGetIntersectionTypeEXT(q, false) == gl_RayQueryCandidateIntersectionTriangleEXT;
-  uint instanceFlags = ommxInstanceFlagsWord(instance, instanceCount);
-  uint geometry = ~0u;
-  if ((instanceFlags & OMMX_INSTANCE_NEEDS_LOOKUP) != 0u || ommxDriverReturnsAll(micromapsEnabled))
-    geometry = ommxGeometryRecord(instance, uint(rayQueryGetIntersectionGeometryIndexEXT(q, false)));
-  bool attached = false, opaque;
-  uint state = OMMX_STATE_TRANSPARENT;
-  if (geometry == ~0u) {
-    // No micromap and unchanged instance flags: the driver's opacity is
-    // exact but for the ray flags it did not get. A triangle it returned is
-    // non-opaque in its view.
-    opaque = !triangle && rayQueryGetIntersectionCandidateAABBOpaqueEXT(q);
-    instanceFlags = 0u;
-  } else {
-    uint geometryFlags = ommxWords[geometry + OMMX_GEOMETRY_FLAGS];
-    opaque = (geometryFlags & OMMX_GEOMETRY_OPAQUE) != 0u;
-    uint primitive = uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false));
-    primitive = ommxAppPrimitive(geometry, geometryFlags, primitive);
-    if (triangle && micromapsEnabled)
-      ommxTriangleOpacity(geometry, primitive, rayQueryGetIntersectionBarycentricsEXT(q, false), attached,
-                          state, opaque);
-  }
-  // AABBs and triangles without a micromap: attached is false, so this is
-  // ommxClassifyAabb / the geometry-opacity rule.
-  return ommxClassifyTriangle(attached, state, opaque, instanceFlags, rayFlags);
+  // CandidateAABBOpaque is only asked of AABB candidates.
+  bool aabbOpaque = !triangle && rayQueryGetIntersectionCandidateAABBOpaqueEXT(q);
+  return ommxOutcomeOf(uint(rayQueryGetIntersectionInstanceCustomIndexEXT(q, false)),
+                       uint(rayQueryGetIntersectionInstanceIdEXT(q, false)),
+                       uint(rayQueryGetIntersectionGeometryIndexEXT(q, false)),
+                       uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false)),
+                       rayQueryGetIntersectionBarycentricsEXT(q, false), triangle, aabbOpaque,
+                       rayFlags, micromapsEnabled);
 }
 
-// ---- The application's view of partitioned geometry -------------------------
+// ---- The application's view of a hit -----------------------------------------
 // The pass replaces rayQueryGetIntersection{GeometryIndex,PrimitiveIndex}EXT
-// (q, committed) by these. Barycentrics need no mapping: partitions move
-// whole triangles. Hits of instances without partitions cost the instance
-// record's flags word.
-
-// The geometry record of a hit on partitioned geometry, or ~0u.
-uint ommxRemapRecord(uint instance, uint geometryIndex) {
-  uint flags = ommxInstanceFlagsWord(instance, ommxWords[OMMX_HEADER_INSTANCE_COUNT]);
-  if ((flags & OMMX_INSTANCE_REMAPS) == 0u) return ~0u;
-  return ommxGeometryRecord(instance, geometryIndex);
-}
-
-int ommxAppGeometryIndex(uint instance, int geometryIndex) {
-  uint record = ommxRemapRecord(instance, uint(geometryIndex));
-  return record == ~0u ? geometryIndex : int(ommxWords[record + OMMX_GEOMETRY_APP_GEOMETRY]);
-}
-
-int ommxAppPrimitiveIndex(uint instance, int geometryIndex, int primitive) {
-  uint record = ommxRemapRecord(instance, uint(geometryIndex));
-  if (record == ~0u) return primitive;
-  return int(ommxAppPrimitive(record, ommxWords[record + OMMX_GEOMETRY_FLAGS], uint(primitive)));
-}
+// (q, committed) by these where the runtime partitioned geometry (table
+// mode), and rayQueryGetIntersectionInstanceCustomIndexEXT by these where
+// the layer moved the custom index into its registry (layer mode).
 
 int ommxCandidateGeometryIndex(rayQueryEXT q) {
   return ommxAppGeometryIndex(uint(rayQueryGetIntersectionInstanceIdEXT(q, false)),
@@ -92,13 +61,13 @@ int ommxCommittedPrimitiveIndex(rayQueryEXT q) {
                                rayQueryGetIntersectionGeometryIndexEXT(q, true),
                                rayQueryGetIntersectionPrimitiveIndexEXT(q, true));
 }
-
-// The flags the driver gets for a ray query the application initialized
-// with `rayFlags`: those the helpers apply themselves removed, and NoOpaque
-// added where the driver must return every candidate (ommxDriverReturnsAll).
-uint ommxDriverRayFlags(uint rayFlags, bool micromapsEnabled) {
-  return (rayFlags & ~OMMX_RAY_FLAGS_EMULATED) |
-         (ommxDriverReturnsAll(micromapsEnabled) ? OMMX_RAY_NO_OPAQUE : 0u);
+int ommxCandidateCustomIndex(rayQueryEXT q) {
+  return int(ommxAppCustomIndexOf(uint(rayQueryGetIntersectionInstanceCustomIndexEXT(q, false)),
+                                  uint(rayQueryGetIntersectionInstanceIdEXT(q, false))));
+}
+int ommxCommittedCustomIndex(rayQueryEXT q) {
+  return int(ommxAppCustomIndexOf(uint(rayQueryGetIntersectionInstanceCustomIndexEXT(q, true)),
+                                  uint(rayQueryGetIntersectionInstanceIdEXT(q, true))));
 }
 
 // One candidate found by the driver's rayQueryProceedEXT, under micromaps:
@@ -110,8 +79,7 @@ uint ommxDriverRayFlags(uint rayFlags, bool micromapsEnabled) {
 // SIMD drivers a nested loop keeps lanes whose candidate is ready idle until
 // every lane's is, and the application's loop and ours then run apart.
 bool ommxFilterCandidate(rayQueryEXT q, uint rayFlags, bool micromapsEnabled) {
-  uint outcome =
-      ommxCandidateOutcome(q, rayFlags, micromapsEnabled, ommxWords[OMMX_HEADER_INSTANCE_COUNT]);
+  uint outcome = ommxCandidateOutcome(q, rayFlags, micromapsEnabled);
   if (outcome == OMMX_OUTCOME_NON_OPAQUE) return true;
   if (outcome != OMMX_OUTCOME_OPAQUE) return false;
   if (rayQueryGetIntersectionTypeEXT(q, false) != gl_RayQueryCandidateIntersectionTriangleEXT)
@@ -132,8 +100,7 @@ bool ommxRayQueryProceed(rayQueryEXT q, uint rayFlags, bool micromapsEnabled) {
 // rayQueryGetIntersectionCandidateAABBOpaqueEXT after the instance and ray
 // overrides the driver did not see.
 bool ommxCandidateAabbOpaque(rayQueryEXT q, uint rayFlags) {
-  return ommxCandidateOutcome(q, rayFlags, true, ommxWords[OMMX_HEADER_INSTANCE_COUNT]) ==
-         OMMX_OUTCOME_OPAQUE;
+  return ommxCandidateOutcome(q, rayFlags, true) == OMMX_OUTCOME_OPAQUE;
 }
 
 // For shaders written by hand (debug views, custom traversal): the micromap
@@ -142,17 +109,17 @@ bool ommxCandidateAabbOpaque(rayQueryEXT q, uint rayFlags) {
 // the state it stands for.
 bool ommxCandidateMicromapState(rayQueryEXT q, out uint state) {
   state = OMMX_STATE_TRANSPARENT;
-  if (rayQueryGetIntersectionTypeEXT(q, false) != gl_RayQueryCandidateIntersectionTriangleEXT) return false;
-  uint instance = uint(rayQueryGetIntersectionInstanceIdEXT(q, false));
-  uint flags = ommxInstanceFlagsWord(instance, ommxWords[OMMX_HEADER_INSTANCE_COUNT]);
-  if ((flags & OMMX_INSTANCE_NEEDS_LOOKUP) == 0u) return false;
-  uint geometry = ommxGeometryRecord(instance, uint(rayQueryGetIntersectionGeometryIndexEXT(q, false)));
-  if (geometry == ~0u) return false;
-  uint primitive = uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false));
-  primitive = ommxAppPrimitive(geometry, ommxWords[geometry + OMMX_GEOMETRY_FLAGS], primitive);
+  if (rayQueryGetIntersectionTypeEXT(q, false) != gl_RayQueryCandidateIntersectionTriangleEXT)
+    return false;
+  uint instanceFlags;
   bool attached, geometryOpaque;
-  ommxTriangleOpacity(geometry, primitive, rayQueryGetIntersectionBarycentricsEXT(q, false), attached,
-                      state, geometryOpaque);
+  if (!ommxCandidateSource(uint(rayQueryGetIntersectionInstanceCustomIndexEXT(q, false)),
+                           uint(rayQueryGetIntersectionInstanceIdEXT(q, false)),
+                           uint(rayQueryGetIntersectionGeometryIndexEXT(q, false)),
+                           uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false)),
+                           rayQueryGetIntersectionBarycentricsEXT(q, false), true, true,
+                           instanceFlags, attached, state, geometryOpaque))
+    return false;
   return attached;
 }
 

@@ -2,9 +2,16 @@
 // from the buffer the runtime fills (layout: ommx/table_layout.h). These are
 // the very functions the lowering pass links into shaders; a shader author
 // may call them by hand (debug views, custom traversal). Before including,
-// a shader may define OMMX_TABLES_SET and OMMX_TABLES_BINDING.
+// a shader may define OMMX_TABLES_SET and OMMX_TABLES_BINDING. This is the
+// table backend of ommx/candidate.glsl (which it includes, and whose
+// contract the functions at the end fulfil); ommx/registry.glsl is the
+// layer's.
 #ifndef OMMX_TABLES_GLSL
 #define OMMX_TABLES_GLSL
+#ifdef OMMX_BACKEND_GLSL
+#error "ommx/tables.glsl and ommx/registry.glsl are two backends of one lookup: include one"
+#endif
+#define OMMX_BACKEND_GLSL
 
 #include "ommx/micromap.glsl"
 #include "ommx/table_layout.h"
@@ -44,13 +51,6 @@ uint ommxReadMicromapIndex(uint indexByteOffset, uint indexCode, uint primitive)
   uint word = ommxWords[address >> 2u];
   if (size == 4u) return word;
   return (word >> ((address & 3u) * 8u)) & (size == 1u ? 0xFFu : 0xFFFFu);
-}
-
-uint ommxIndexTypeOfCode(uint indexCode) {
-  if (indexCode == OMMX_INDEX_CODE_UINT8) return OMMX_INDEX_TYPE_UINT8;
-  if (indexCode == OMMX_INDEX_CODE_UINT16) return OMMX_INDEX_TYPE_UINT16;
-  if (indexCode == OMMX_INDEX_CODE_UINT32) return OMMX_INDEX_TYPE_UINT32;
-  return OMMX_INDEX_TYPE_NONE;
 }
 
 // The state of micro-triangle at barycentrics `bary` of micromap triangle
@@ -104,5 +104,56 @@ uint ommxAppPrimitive(uint geometry, uint geometryFlags, uint primitive) {
 bool ommxDriverReturnsAll(bool micromapsEnabled) {
   return !micromapsEnabled && (ommxWords[OMMX_HEADER_FLAGS] & OMMX_HEADER_OPAQUE_BY_MICROMAP) != 0u;
 }
+
+// ---- The backend contract of ommx/candidate.glsl ----------------------------
+
+bool ommxCandidateSource(uint driverCustomIndex, uint instanceId, uint geometryIndex,
+                         uint primitive, vec2 bary, bool triangle, bool micromapsEnabled,
+                         out uint instanceFlags, out bool micromapAttached, out uint state,
+                         out bool geometryOpaque) {
+  micromapAttached = false;
+  state = OMMX_STATE_TRANSPARENT;
+  geometryOpaque = false;
+  uint instanceCount = ommxWords[OMMX_HEADER_INSTANCE_COUNT];
+  instanceFlags = ommxInstanceFlagsWord(instanceId, instanceCount);
+  uint geometry = ~0u;
+  // An instance the tables do not know has no record to look in, even when
+  // the driver returns every candidate.
+  if (instanceId < instanceCount && ((instanceFlags & OMMX_INSTANCE_NEEDS_LOOKUP) != 0u ||
+                                     ommxDriverReturnsAll(micromapsEnabled)))
+    geometry = ommxGeometryRecord(instanceId, geometryIndex);
+  if (geometry == ~0u) return false;
+  uint geometryFlags = ommxWords[geometry + OMMX_GEOMETRY_FLAGS];
+  geometryOpaque = (geometryFlags & OMMX_GEOMETRY_OPAQUE) != 0u;
+  primitive = ommxAppPrimitive(geometry, geometryFlags, primitive);
+  if (triangle && micromapsEnabled)
+    ommxTriangleOpacity(geometry, primitive, bary, micromapAttached, state, geometryOpaque);
+  return true;
+}
+
+// The runtime leaves the application's custom indices in the TLAS.
+uint ommxAppCustomIndexOf(uint driverCustomIndex, uint instanceId) { return driverCustomIndex; }
+
+// The geometry record of a hit on partitioned geometry, or ~0u. Hits of
+// instances without partitions cost the instance record's flags word.
+// Barycentrics need no mapping: partitions move whole triangles.
+uint ommxRemapRecord(uint instance, uint geometryIndex) {
+  uint flags = ommxInstanceFlagsWord(instance, ommxWords[OMMX_HEADER_INSTANCE_COUNT]);
+  if ((flags & OMMX_INSTANCE_REMAPS) == 0u) return ~0u;
+  return ommxGeometryRecord(instance, geometryIndex);
+}
+
+int ommxAppGeometryIndex(uint instance, int geometryIndex) {
+  uint record = ommxRemapRecord(instance, uint(geometryIndex));
+  return record == ~0u ? geometryIndex : int(ommxWords[record + OMMX_GEOMETRY_APP_GEOMETRY]);
+}
+
+int ommxAppPrimitiveIndex(uint instance, int geometryIndex, int primitive) {
+  uint record = ommxRemapRecord(instance, uint(geometryIndex));
+  if (record == ~0u) return primitive;
+  return int(ommxAppPrimitive(record, ommxWords[record + OMMX_GEOMETRY_FLAGS], uint(primitive)));
+}
+
+#include "ommx/candidate.glsl"
 
 #endif  // OMMX_TABLES_GLSL

@@ -1,11 +1,15 @@
 #version 460
 // The lowering pass's library: glsl/ommx/ray_query.glsl compiled once at
-// build time. main() only keeps the exported helpers alive; the pass copies
-// ommxFilterCandidate, ommxRayQueryProceed, ommxCandidateAabbOpaque,
-// ommxDriverRayFlags and the hit-index remaps (with what they use) into the
-// shaders it lowers.
+// build time per backend — the runtime's table buffer (default) or, with
+// OMMX_LIBRARY_REGISTRY defined, the layer's registry. main() only keeps the
+// exported helpers alive; the pass copies ommxFilterCandidate,
+// ommxRayQueryProceed, ommxCandidateAabbOpaque, ommxDriverRayFlags and the
+// hit-attribute helpers (with what they use) into the shaders it lowers.
 #extension GL_EXT_ray_query : require
 #extension GL_GOOGLE_include_directive : require
+#ifdef OMMX_LIBRARY_REGISTRY
+#include "ommx/registry.glsl"
+#endif
 #include "ommx/ray_query.glsl"
 
 layout(local_size_x = 1) in;
@@ -22,4 +26,5 @@ void main() {
   ommxLibrarySink[3] = uint(ommxCandidateGeometryIndex(q) + ommxCommittedGeometryIndex(q) +
                             ommxCandidatePrimitiveIndex(q) + ommxCommittedPrimitiveIndex(q));
   ommxLibrarySink[4] = ommxDriverRayFlags(flags, flags != 2u);
+  ommxLibrarySink[6] = uint(ommxCandidateCustomIndex(q) + ommxCommittedCustomIndex(q));
 }
