@@ -1,16 +1,22 @@
 # ommx::passes — the SPIR-V lowering pass (MicromapLowering) and ommx-opt.
 find_package(SPIRV-Tools REQUIRED)
 
-# The GLSL helpers the pass links into shaders, compiled once at build time.
+# The GLSL helpers the pass links into shaders, compiled once at build time
+# per backend: the runtime's table buffer, the layer's registry.
 ommx_embed_shader(lowering_library_h library/lowering_library.comp kOmmxLoweringLibrary)
+ommx_embed_shader(lowering_library_registry_h library/lowering_library.comp
+                  kOmmxLoweringLibraryRegistry DEFINES OMMX_LIBRARY_REGISTRY)
 
 add_library(ommx_passes STATIC
   src/control_flow.cpp
   src/spirv_module.cpp
   src/module_builder.cpp
   src/library_linker.cpp
+  src/module_requirements.cpp
+  src/helper_library.cpp
+  src/prefilter.cpp
   src/lower_opacity_micromap.cpp
-  ${lowering_library_h})
+  ${lowering_library_h} ${lowering_library_registry_h})
 add_library(ommx::passes ALIAS ommx_passes)
 target_include_directories(ommx_passes
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>

@@ -8,8 +8,10 @@ namespace ommx::spirv {
 
 LibraryLinker::LibraryLinker(ModuleBuilder& target, const Module& library)
     : target_(target), library_(library) {
-  for (const Instruction& inst : library.globals)
+  for (const Instruction& inst : library.globals) {
     if (inst.resultId()) globals_[inst.resultId()] = &inst;
+    if (inst.opcode() == SpvOpTypeForwardPointer) forwardPointers_[inst.words[1]] = inst.words[2];
+  }
   for (const Instruction& inst : library.extInstImports) globals_[inst.resultId()] = &inst;
   uint32_t current = 0;
   for (const Instruction& inst : library.functions) {
@@ -88,8 +90,27 @@ uint32_t LibraryLinker::importGlobal(const Instruction& inst, IdMap& ids) {
   return id;
 }
 
+// A pointer type that may be part of a cycle (a block holding a pointer to
+// itself): its id is taken and declared ahead in the target first, so that
+// importing the pointee can refer to it, then the pointer is added with
+// that id. Without a cycle the ahead declaration is redundant but valid, as
+// in the library.
+uint32_t LibraryLinker::importForwardDeclared(const Instruction& pointer, IdMap& ids) {
+  const uint32_t id = target_.module().takeId();
+  ids[pointer.resultId()] = id;
+  target_.module().globals.push_back(InstructionBuilder(SpvOpTypeForwardPointer)
+                                         .id(id)
+                                         .literal(forwardPointers_.at(pointer.resultId()))
+                                         .build());
+  Instruction copy = remap(pointer, ids, true);
+  target_.addWithId(std::move(copy));
+  copyDecorations(pointer.resultId(), id, ids);
+  return id;
+}
+
 uint32_t LibraryLinker::map(uint32_t id, IdMap& ids) {
   if (auto it = ids.find(id); it != ids.end()) return it->second;
+  if (forwardPointers_.count(id)) return importForwardDeclared(*globals_.at(id), ids);
   if (auto g = globals_.find(id); g != globals_.end()) {
     const uint32_t mapped = importGlobal(*g->second, ids);
     ids[id] = mapped;

@@ -4,7 +4,10 @@
 // decorated aggregates are added once, and ids are renumbered. One function
 // may be imported in several variants, each with some library ids replaced
 // by target ids first (e.g. the pointer type of a ray-query parameter, for a
-// target that keeps ray queries in another storage class).
+// target that keeps ray queries in another storage class, or a library spec
+// constant by the target constant it stands for). What the copied code needs
+// the module to declare (capabilities, addressing model) is
+// module_requirements.h's job.
 #pragma once
 
 #include <map>
@@ -51,12 +54,16 @@ class LibraryLinker {
   Instruction expandFunctionType(const Instruction& function, IdMap& ids);
   const ParameterExpansion* expansion_ = nullptr;  // of the variant being imported
   uint32_t importGlobal(const Instruction& inst, IdMap& ids);
+  uint32_t importForwardDeclared(const Instruction& pointer, IdMap& ids);
   void copyDecorations(uint32_t libraryId, uint32_t targetId, IdMap& ids);
   Instruction remap(const Instruction& inst, IdMap& ids, bool keepResult);
 
   ModuleBuilder& target_;
   const Module& library_;
   std::map<uint32_t, const Instruction*> globals_;
+  // Pointer types the library declares ahead with OpTypeForwardPointer (the
+  // buffer_reference blocks glslang emits) -> their storage class.
+  std::map<uint32_t, uint32_t> forwardPointers_;
   std::map<uint32_t, std::vector<const Instruction*>> functionBodies_;  // OpFunction..OpFunctionEnd
   std::map<uint32_t, std::vector<const Instruction*>> decorations_;
   std::map<uint32_t, std::string> names_;

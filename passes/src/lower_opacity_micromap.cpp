@@ -6,8 +6,10 @@
 //   4. give every ray-query object a "shadow": a uint holding the ray flags
 //      the application passed (variables, array elements, function
 //      parameters and the arguments that feed them);
-//   5. link the GLSL helpers (glsl/ommx/ray_query.glsl) into the module and
-//      bind the table buffer they read;
+//   5. link the GLSL helpers (glsl/ommx/ray_query.glsl) into the module:
+//      table mode binds the table buffer they read; layer mode
+//      (LoweringOptions::registryAddress) bakes the registry's address in
+//      and makes the module address PhysicalStorageBuffer64;
 //   6. rewrite the ray-query instructions:
 //        Initialize        store the flags in the shadow, give the driver
 //                          the flags without OpaqueKHR, CullNoOpaqueKHR and
@@ -23,6 +25,9 @@
 //        GeometryIndex, PrimitiveIndex
 //                          ommx{Candidate,Committed}...(q): the application's
 //                          values where the runtime partitioned geometry
+//                          (table mode)
+//        InstanceCustomIndex ommx{Candidate,Committed}CustomIndex(q): the
+//                          application's, from the registry (layer mode)
 //   7. list the new globals in the entry points' interfaces and validate.
 #include "ommx/passes/lower_opacity_micromap.h"
 
@@ -30,15 +35,19 @@
 #include <spirv-tools/libspirv.hpp>
 
 #include <algorithm>
+#include <cstdio>
 #include <map>
 #include <memory>
 #include <optional>
 #include <set>
 
 #include "control_flow.h"
+#include "helper_library.h"
 #include "kOmmxLoweringLibrary.h"
+#include "kOmmxLoweringLibraryRegistry.h"
 #include "library_linker.h"
 #include "module_builder.h"
+#include "module_requirements.h"
 #include "ommx/constants.h"
 #include "ommx/table_layout.h"
 #include "spirv_module.h"
@@ -51,18 +60,10 @@ using spirv::InstructionBuilder;
 using spirv::Module;
 using spirv::ModuleBuilder;
 
-// The linked-in helpers, parsed once per MicromapLowering.
+// The linked-in helpers of both backends, parsed once per MicromapLowering.
 struct MicromapLowering::Library {
-  Module module;
-  uint32_t proceed = 0;     // ommxRayQueryProceed(rayQueryEXT, uint, bool)
-  uint32_t filter = 0;      // ommxFilterCandidate(rayQueryEXT, uint, bool)
-  uint32_t aabbOpaque = 0;  // ommxCandidateAabbOpaque(rayQueryEXT, uint)
-  // The application's view of partitioned geometry, [candidate, committed]:
-  uint32_t geometryIndex[2] = {0, 0};   // ommx{Candidate,Committed}GeometryIndex(rayQueryEXT)
-  uint32_t primitiveIndex[2] = {0, 0};  // ommx{Candidate,Committed}PrimitiveIndex(rayQueryEXT)
-  uint32_t driverRayFlags = 0;          // ommxDriverRayFlags(uint, bool)
-  uint32_t rayQueryPointerType = 0;     // the helpers' ray-query parameter type (Private)
-  uint32_t tableVariable = 0;
+  spirv::HelperLibrary tables;    // table mode
+  spirv::HelperLibrary registry;  // layer mode
 };
 
 namespace {
@@ -94,9 +95,16 @@ uint32_t rayQueryOperandIndex(const Instruction& inst) { return inst.resultIndex
 class Pass {
  public:
   Pass(Module& module, const MicromapLowering::Library& library, const LoweringOptions& options)
-      : m_(module), builder_(module), library_(library), options_(options) {}
+      : m_(module),
+        builder_(module),
+        layerMode_(options.registryAddress.has_value()),
+        library_(layerMode_ ? library.registry : library.tables),
+        options_(options) {
+    stats_.layerMode = layerMode_;
+  }
 
   Result<LoweringStats> run() {
+    if (Status s = checkOptions(); !s) return s;
     if (Status s = checkScope(); !s) return s;
     if (Status s = decideSemantics(); !s) return s;
     removeExtensionDeclarations();
@@ -104,8 +112,9 @@ class Pass {
     if (!findRayQueryType()) return stats_;  // nothing traces: declarations removed, done
     if (Status s = createShadows(); !s) return s;
     if (sites_.empty()) return stats_;
-    if (Status s = chooseTableBinding(); !s) return s;
-    importHelpers();
+    if (!layerMode_)
+      if (Status s = chooseTableBinding(); !s) return s;
+    if (Status s = importHelpers(); !s) return s;
     if (Status s = rewriteSites(); !s) return s;
     listInterfaceVariables();
     return stats_;
@@ -113,6 +122,23 @@ class Pass {
 
  private:
   // ---- 1. Scope --------------------------------------------------------
+  Status checkOptions() {
+    if (!layerMode_) return {};
+    const uint64_t address = *options_.registryAddress;
+    if (options_.tableSet || options_.tableBinding)
+      return Status::error(
+          "error: LoweringOptions: tableSet/tableBinding place the table buffer, which layer "
+          "mode (registryAddress) does not bind");
+    char hex[24];
+    std::snprintf(hex, sizeof hex, "0x%llx", static_cast<unsigned long long>(address));
+    if (address == 0)
+      return Status::error("error: LoweringOptions: registryAddress 0 is not a device address");
+    if (address % 8 != 0)
+      return Status::error(std::string("error: LoweringOptions: registryAddress ") + hex +
+                           " is not 8-byte aligned (ommx/registry_layout.h)");
+    return {};
+  }
+
   Status checkScope() {
     for (const Instruction& ep : m_.entryPoints)
       if (ep.words[1] == SpvExecutionModelAnyHitKHR)
@@ -402,37 +428,61 @@ class Pass {
   // storage class (glslang uses Private; other compilers Function), and, for
   // elements of ray-query arrays, per array type and index types, since an
   // element can only be passed as its array and indices.
-  void importHelpers() {
+  Status importHelpers() {
     spirv::LibraryLinker linker(builder_, library_.module);
+    // Layer mode: the registry's address words replace the library's spec
+    // constants, in every function that reads them.
+    std::map<uint32_t, uint32_t> baked;
+    if (layerMode_) {
+      const uint64_t address = *options_.registryAddress;
+      baked[library_.registryAddress[0]] = builder_.constantUint(uint32_t(address));
+      baked[library_.registryAddress[1]] = builder_.constantUint(uint32_t(address >> 32));
+    }
+    // Only what the sites can call: the partition remaps are table mode's,
+    // the custom-index reads layer mode's.
+    std::vector<uint32_t Helpers::*> fields = {&Helpers::proceed, &Helpers::aabbOpaque,
+                                               &Helpers::filter};
+    std::vector<uint32_t> functions = {library_.proceed, library_.aabbOpaque, library_.filter};
+    for (int c = 0; c < 2; ++c) {
+      if (layerMode_) {
+        functions.push_back(library_.customIndex[c]);
+      } else {
+        functions.push_back(library_.geometryIndex[c]);
+        functions.push_back(library_.primitiveIndex[c]);
+      }
+    }
     for (const Site& site : sites_) {
       const RayQueryPath& path = pathOf_.at(rayQueryOf(*site.inst));
       VariantKey key{typeOf_[path.root], {}};
       for (uint32_t index : path.indices) key.second.push_back(typeOf_[index]);
       if (helpers_.count(key)) continue;
-      const std::vector<uint32_t> functions = {library_.proceed,
-                                               library_.aabbOpaque,
-                                               library_.geometryIndex[0],
-                                               library_.geometryIndex[1],
-                                               library_.primitiveIndex[0],
-                                               library_.primitiveIndex[1],
-                                               library_.filter};
       std::vector<uint32_t> ids;
       if (key.second.empty()) {
-        ids = linker.importFunctions(functions, {{library_.rayQueryPointerType, key.first}});
+        std::map<uint32_t, uint32_t> overrides = baked;
+        overrides[library_.rayQueryPointerType] = key.first;
+        ids = linker.importFunctions(functions, overrides);
       } else {
         spirv::ParameterExpansion e;
         e.parameterType = library_.rayQueryPointerType;
         e.rootType = key.first;
         e.indexTypes = key.second;
         e.elementType = builder_.typePointer(pointer(key.first)->first, rayQueryType_);
-        ids = linker.importFunctions(functions, {}, &e);
+        ids = linker.importFunctions(functions, baked, &e);
       }
       Helpers& h = helpers_[key];
-      h.proceed = ids[0], h.aabbOpaque = ids[1];
-      h.geometryIndex[0] = ids[2], h.geometryIndex[1] = ids[3];
-      h.primitiveIndex[0] = ids[4], h.primitiveIndex[1] = ids[5];
-      h.filter = ids[6];
+      for (size_t i = 0; i < fields.size(); ++i) h.*fields[i] = ids[i];
+      auto id = ids.begin() + fields.size();
+      for (int c = 0; c < 2; ++c) {
+        if (layerMode_) {
+          h.customIndex[c] = *id++;
+        } else {
+          h.geometryIndex[c] = *id++;
+          h.primitiveIndex[c] = *id++;
+        }
+      }
     }
+    if (Status s = spirv::importRequirements(m_, library_.module); !s) return s;
+    if (layerMode_) return {};
     driverRayFlags_ = linker.importFunction(library_.driverRayFlags, {});
     tableVariable_ = linker.importedVariable(library_.tableVariable);
     newGlobals_.push_back(tableVariable_);
@@ -442,6 +492,7 @@ class Pass {
         if (a.words[2] == SpvDecorationBinding) a.words[3] = stats_.tableBinding;
       }
     if (m_.version < kVersion1_3) requireExtension("SPV_KHR_storage_buffer_storage_class");
+    return {};
   }
 
   void requireExtension(const std::string& name) {
@@ -457,7 +508,8 @@ class Pass {
   };
   struct Helpers {
     uint32_t proceed = 0, aabbOpaque = 0, filter = 0;
-    uint32_t geometryIndex[2] = {0, 0}, primitiveIndex[2] = {0, 0};
+    uint32_t geometryIndex[2] = {0, 0}, primitiveIndex[2] = {0, 0};  // table mode
+    uint32_t customIndex[2] = {0, 0};                                // layer mode
   };
   // A ray-query pointer as a memory object declaration and the indices into it.
   struct RayQueryPath {
@@ -499,7 +551,14 @@ class Pass {
           break;
         case SpvOpRayQueryGetIntersectionGeometryIndexKHR:
         case SpvOpRayQueryGetIntersectionPrimitiveIndexKHR:
-          if (Status s = rewriteHitAttribute(site); !s) return s;
+          // The layer gives the driver the application's geometries as they are.
+          if (!layerMode_)
+            if (Status s = rewriteHitAttribute(site); !s) return s;
+          break;
+        case SpvOpRayQueryGetIntersectionInstanceCustomIndexKHR:
+          // The driver's custom index is the layer's slot.
+          if (layerMode_)
+            if (Status s = rewriteHitAttribute(site); !s) return s;
           break;
         default:
           break;  // the driver's answer is the native one
@@ -526,7 +585,9 @@ class Pass {
     const uint32_t flags = inst.words[3];
     insertBefore(site, InstructionBuilder(SpvOpStore).id(shadow).id(asUint(site, flags)).build());
     const Instruction* constant = builder_.global(flags);
-    const uint32_t enabled = enabledValue(site);
+    // Layer mode never asks the driver for every candidate
+    // (ommxDriverReturnsAll is false there): the flags are only masked.
+    const uint32_t enabled = layerMode_ ? builder_.constantBool(true) : enabledValue(site);
     const Instruction* enabledConstant = builder_.global(enabled);
     if (!enabledConstant || enabledConstant->opcode() != SpvOpConstantTrue) {
       // Micromaps may not apply here: the tables decide whether the driver
@@ -573,7 +634,8 @@ class Pass {
   }
 
   // Geometry and primitive index of a hit: partitioned geometry reports the
-  // application's values through the tables.
+  // application's values through the tables. Custom index of a hit (layer
+  // mode): the application's, through the registry.
   Status rewriteHitAttribute(Site& site) {
     Instruction& inst = *site.inst;
     const Instruction* committed = builder_.global(inst.words[4]);
@@ -585,9 +647,17 @@ class Pass {
     for (uint32_t index : path.indices) key.second.push_back(typeOf_[index]);
     const Helpers& h = helpers_.at(key);
     uint32_t helper, helperType;
-    helper = inst.opcode() == SpvOpRayQueryGetIntersectionGeometryIndexKHR
-                 ? h.geometryIndex[which]
-                 : h.primitiveIndex[which];
+    switch (inst.opcode()) {
+      case SpvOpRayQueryGetIntersectionGeometryIndexKHR:
+        helper = h.geometryIndex[which];
+        break;
+      case SpvOpRayQueryGetIntersectionPrimitiveIndexKHR:
+        helper = h.primitiveIndex[which];
+        break;
+      default:
+        helper = h.customIndex[which];
+        break;
+    }
     helperType = functionReturnType(helper);
     const uint32_t resultType = inst.typeId(), result = inst.resultId();
     const bool cast = helperType != resultType;  // e.g. a uint result where the helper returns int
@@ -602,7 +672,7 @@ class Pass {
     } else {
       *site.inst = call.build();
     }
-    ++stats_.otherSites;
+    ++(helper == h.customIndex[which] ? stats_.customIndexSites : stats_.otherSites);
     return {};
   }
 
@@ -911,7 +981,8 @@ class Pass {
 
   Module& m_;
   ModuleBuilder builder_;
-  const MicromapLowering::Library& library_;
+  const bool layerMode_;
+  const spirv::HelperLibrary& library_;  // the backend's
   const LoweringOptions& options_;
   LoweringStats stats_;
 
@@ -955,47 +1026,16 @@ const char* toString(MicromapSemantics s) {
 
 MicromapLowering::MicromapLowering() {
   auto lib = std::make_unique<Library>();
-  auto parsed = spirv::parseModule(kOmmxLoweringLibrary);
-  // The library is built with the project; failing to parse it is a build defect.
-  if (!parsed) std::abort();
-  lib->module = std::move(*parsed);
-  spirv::ModuleBuilder b(lib->module);
-  spirv::LibraryLinker index(b, lib->module);
-  lib->proceed = index.findFunction("ommxRayQueryProceed");
-  lib->filter = index.findFunction("ommxFilterCandidate");
-  lib->driverRayFlags = index.findFunction("ommxDriverRayFlags");
-  lib->aabbOpaque = index.findFunction("ommxCandidateAabbOpaque");
-  const char* kinds[2] = {"Candidate", "Committed"};
-  for (int c = 0; c < 2; ++c) {
-    lib->geometryIndex[c] = index.findFunction(std::string("ommx") + kinds[c] + "GeometryIndex");
-    lib->primitiveIndex[c] = index.findFunction(std::string("ommx") + kinds[c] + "PrimitiveIndex");
-    if (!lib->geometryIndex[c] || !lib->primitiveIndex[c]) std::abort();
-  }
-  for (const Instruction& inst : lib->module.functions)
-    if (inst.opcode() == SpvOpFunctionParameter && inst.resultIndex) {
-      const Instruction* t = b.global(inst.typeId());
-      const Instruction* pointee = t ? b.global(t->words[3]) : nullptr;
-      if (pointee && pointee->opcode() == SpvOpTypeRayQueryKHR)
-        lib->rayQueryPointerType = inst.typeId();
+  auto tables = spirv::loadHelperLibrary(kOmmxLoweringLibrary, spirv::Backend::kTables);
+  auto registry = spirv::loadHelperLibrary(kOmmxLoweringLibraryRegistry, spirv::Backend::kRegistry);
+  // The libraries are built with the project; failing to load one is a build defect.
+  for (const Status& s : {tables.status(), registry.status()})
+    if (!s) {
+      std::fprintf(stderr, "ommx: %s\n", s.message().c_str());
+      std::abort();
     }
-  for (const Instruction& inst : lib->module.debug)
-    if (inst.opcode() == SpvOpName && inst.literalString(2) == "ommxTablesBlockInstance")
-      lib->tableVariable = inst.words[1];
-  if (!lib->tableVariable) {
-    // glslang names an anonymous block instance ""; find the OmmxTables block's variable.
-    uint32_t blockType = 0;
-    for (const Instruction& inst : lib->module.debug)
-      if (inst.opcode() == SpvOpName && inst.literalString(2) == "OmmxTables")
-        blockType = inst.words[1];
-    for (const Instruction& inst : lib->module.globals)
-      if (inst.opcode() == SpvOpVariable) {
-        const Instruction* t = b.global(inst.typeId());
-        if (t && t->words[3] == blockType) lib->tableVariable = inst.resultId();
-      }
-  }
-  if (!lib->proceed || !lib->filter || !lib->driverRayFlags || !lib->aabbOpaque ||
-      !lib->rayQueryPointerType || !lib->tableVariable)
-    std::abort();
+  lib->tables = std::move(*tables);
+  lib->registry = std::move(*registry);
   library_ = std::move(lib);
 }
 

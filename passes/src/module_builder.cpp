@@ -58,13 +58,18 @@ uint32_t ModuleBuilder::findOrAdd(Instruction inst) {
 }
 
 uint32_t ModuleBuilder::addUnique(Instruction inst) {
-  const uint32_t id = module_.takeId();
-  inst.words[inst.resultIndex] = id;
+  inst.words[inst.resultIndex] = module_.takeId();
+  const uint32_t id = inst.resultId();
+  addWithId(std::move(inst));
+  return id;
+}
+
+void ModuleBuilder::addWithId(Instruction inst) {
+  const uint32_t id = inst.resultId();
   module_.globals.push_back(std::move(inst));
   const Instruction& stored = module_.globals.back();
   byId_[id] = &stored;
   if (isDedupable(stored.opcode())) byKey_.emplace(key(stored), id);
-  return id;
 }
 
 uint32_t ModuleBuilder::typeVoid() {

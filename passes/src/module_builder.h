@@ -22,6 +22,9 @@ class ModuleBuilder {
   uint32_t findOrAdd(Instruction inst);
   // Appends a global that must stay distinct (variables, struct types).
   uint32_t addUnique(Instruction inst);
+  // Appends a global whose result id was taken earlier (a pointer type
+  // declared ahead by OpTypeForwardPointer), keeping that id.
+  void addWithId(Instruction inst);
 
   uint32_t typeVoid();
   uint32_t typeBool();

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdio>
+#include <exception>
 #include <functional>
 #include <optional>
 #include <string>
@@ -51,7 +52,8 @@ class ArgumentWalker {
 enum class Parsed { kNotMine, kDone, kError };
 
 // Parses `arg` if it is a lowering option (--mode, --ommx-set,
-// --ommx-binding, --target-env, --skip-validation, --print-stats); `take`
+// --ommx-binding, --registry-address, --target-env, --skip-validation,
+// --print-stats); `take`
 // fetches its value. On kError, `error` says why.
 inline Parsed parseLoweringOption(const std::string& arg,
                                   const std::function<bool(std::string&)>& take,
@@ -77,6 +79,20 @@ inline Parsed parseLoweringOption(const std::string& arg,
     (arg == "--ommx-set" ? options.tableSet : options.tableBinding) = uint32_t(std::stoul(v));
     return Parsed::kDone;
   }
+  if (arg == "--registry-address") {
+    // Layer mode, for inspecting what the layer hands the driver.
+    size_t end = 0;
+    unsigned long long address = 0;
+    try {
+      if (take(v)) address = std::stoull(v, &end, 0);
+    } catch (const std::exception&) {
+      end = 0;
+    }
+    if (end == 0 || end != v.size())
+      return error = "--registry-address: expected an integer (0x... for hex)", Parsed::kError;
+    options.registryAddress = address;
+    return Parsed::kDone;
+  }
   if (arg == "--target-env") {
     if (!take(v)) return error = "--target-env needs vulkan1.2 or vulkan1.3", Parsed::kError;
     if (v == "vulkan1.2")
@@ -99,7 +115,9 @@ inline void printLoweringStats(const char* tool, const LoweringStats& s) {
                "conditions), %u other sites rewritten; %u extension declarations removed; ",
                tool, toString(s.semantics), s.rayQueryObjects, s.initializeSites, s.proceedSites,
                s.fusedProceedSites, s.otherSites, s.declarationsRemoved);
-  if (s.tableBound)
+  if (s.layerMode)
+    std::fprintf(stderr, "layer mode, %u custom-index reads rewritten\n", s.customIndexSites);
+  else if (s.tableBound)
     std::fprintf(stderr, "table buffer at set %u binding %u\n", s.tableSet, s.tableBinding);
   else
     std::fprintf(stderr, "no table buffer needed\n");

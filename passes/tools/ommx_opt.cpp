@@ -27,6 +27,8 @@ Options:
   --ommx-set <N>             Descriptor set of the table buffer
                              (default: one past the highest set the module uses).
   --ommx-binding <N>         Binding of the table buffer (default: 0).
+  --registry-address <A>     Layer mode: read the ommx layer's registry at device
+                             address A (0x... for hex) instead of a table buffer.
   --target-env <env>         vulkan1.2 (default) or vulkan1.3: validation rules.
   --skip-validation          Do not run spirv-val on the output.
   --print-stats              Print what was rewritten to stderr.

@@ -4,7 +4,9 @@
 // micromap, GLSL_EXT_opacity_micromap_ray_query_mode), or any ray-query
 // shader that may trace a scene with micromaps. Output: SPIR-V for any
 // Vulkan 1.2+ driver with VK_KHR_ray_query, with the same results, reading
-// the micromaps from the ommx table buffer (docs/table-layout.md).
+// the micromaps from the ommx table buffer (docs/table-layout.md), or, in
+// layer mode, from the ommx layer's registry through device addresses
+// (glsl/ommx/registry_layout.h; docs/lowering.md, "Layer mode").
 //
 // Thread-safe: a MicromapLowering holds only immutable state; run() may be
 // called from many threads at once.
@@ -36,6 +38,12 @@ struct LoweringOptions {
   // descriptor set the module uses (0 if none), binding 0.
   std::optional<uint32_t> tableSet;
   std::optional<uint32_t> tableBinding;
+  // Layer mode: the device address of the layer's registry (8-aligned, not
+  // 0), baked into the module. No descriptor is added; the module addresses
+  // PhysicalStorageBuffer64 (the device needs bufferDeviceAddress). Custom
+  // index reads return the application's custom index from the registry;
+  // tableSet/tableBinding must then be unset.
+  std::optional<uint64_t> registryAddress;
   TargetEnv targetEnv = TargetEnv::kVulkan1_2;
   // Run spirv-val on the output; a failure is an error.
   bool validate = true;
@@ -47,9 +55,12 @@ struct LoweringStats {
   uint32_t initializeSites = 0;    // OpRayQueryInitializeKHR rewritten
   uint32_t proceedSites = 0;       // OpRayQueryProceedKHR rewritten
   uint32_t fusedProceedSites = 0;  // of which loop conditions, filtered in the application's loop
-  uint32_t otherSites = 0;         // GetRayFlags / CandidateAABBOpaque replaced
+  uint32_t otherSites =
+      0;  // GetRayFlags / CandidateAABBOpaque / geometry, primitive index replaced
+  uint32_t customIndexSites = 0;  // InstanceCustomIndex reads replaced (layer mode)
+  bool layerMode = false;         // registryAddress was set
   uint32_t tableSet = 0, tableBinding = 0;
-  bool tableBound = false;           // false when the module has no ray queries
+  bool tableBound = false;           // false when the module has no ray queries, and in layer mode
   uint32_t declarationsRemoved = 0;  // capabilities, extensions, modes of the extension
 };
 
@@ -75,6 +86,14 @@ class MicromapLowering {
  private:
   std::unique_ptr<const Library> library_;
 };
+
+// Whether `spirv` may need the pass: it declares a ray-query or opacity
+// micromap capability. Reads only the header and the capabilities that
+// open every module (no parse, no allocation), for the layer to call at
+// vkCreateShaderModule. False for anything that is not SPIR-V or whose
+// capability section is cut short: such a module goes to the driver as the
+// application gave it.
+bool mayNeedMicromapLowering(std::span<const uint32_t> spirv);
 
 // One-shot convenience; parses the embedded library each call.
 Result<LoweringResult> lowerOpacityMicromaps(std::span<const uint32_t> spirv,
