@@ -1,0 +1,327 @@
+// Layer mode on lavapipe: shaders lowered with LoweringOptions::
+// registryAddress read a registry built by hand (tests/registry_harness.h),
+// the oracle of the lookup before the layer builds registries itself. Every
+// ray's outcome and custom index must be what the C++ rules say of the
+// records, and what docs/lowering.md says where the records are undefined.
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <random>
+
+#include "gpu_fixture.h"
+#include "kOmmShapeOptimizedSpv.h"
+#include "kOmmShapeSizeOptimizedSpv.h"
+#include "kOmmShapeStructuredOptimizedSpv.h"
+#include "kRegistryShapeOptimizedSpv.h"
+#include "omm_harness.h"
+#include "ommx/glslc/glsl_frontend.h"
+#include "ommx/micromap_layout.h"
+#include "ommx/passes/lower_opacity_micromap.h"
+#include "registry_harness.h"
+
+using namespace ommx;
+
+namespace {
+
+Micromap randomMicromap(std::mt19937& rng, uint32_t level, uint32_t format, uint32_t count) {
+  const uint64_t bytes = triangleDataSize(level, format);
+  std::vector<uint8_t> data(bytes * count);
+  for (auto& b : data) b = uint8_t(rng());
+  std::vector<MicromapTriangleKHR> tris;
+  for (uint32_t i = 0; i < count; ++i)
+    tris.push_back({uint32_t(i * bytes), uint16_t(level), uint16_t(format)});
+  const MicromapUsageKHR usage{count, level, format};
+  auto m = Micromap::build({std::span(&usage, 1), tris.data(), 8, data});
+  EXPECT_TRUE(m.ok()) << m.message();
+  return std::move(*m);
+}
+
+std::vector<uint32_t> allRayFlagCombinations() {
+  std::vector<uint32_t> out;
+  for (uint32_t opacity : {0u, 0x1u, 0x2u, 0x40u, 0x80u})
+    for (uint32_t force2 : {0u, 0x400u})
+      for (uint32_t terminate : {0u, 0x4u}) out.push_back(opacity | force2 | terminate);
+  return out;
+}
+
+// tests/shaders/registry_shape.comp through ommx::glslc.
+std::vector<uint32_t> compileRegistryShape() {
+  const std::string path = std::string(OMMX_TEST_SHADER_DIR) + "/registry_shape.comp";
+  std::ifstream in(path);
+  EXPECT_TRUE(in.good()) << path;
+  const std::string source((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  GlslCompileOptions o;
+  o.fileName = path;
+  o.includeDirs = {OMMX_GLSL_DIR};
+  auto r = compileGlsl(source, o);
+  EXPECT_TRUE(r.ok()) << r.message();
+  return r.ok() ? r->spirv : std::vector<uint32_t>{};
+}
+
+// Lowers `module` in layer mode for whatever registry the harness built.
+std::function<std::vector<uint32_t>(uint64_t)> layerLowering(std::span<const uint32_t> module,
+                                                             LoweringStats* stats = nullptr) {
+  return [module, stats](uint64_t registry) {
+    LoweringOptions o;
+    o.registryAddress = registry;
+    auto r = lowerOpacityMicromaps(module, o);
+    EXPECT_TRUE(r.ok()) << r.message();
+    if (!r) return std::vector<uint32_t>{};
+    if (stats) *stats = r->stats;
+    return r->spirv;
+  };
+}
+
+void expectConforms(const RegReport& r) {
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
+  EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
+  // The cases are not degenerate: every outcome occurs.
+  EXPECT_GT(r.perOutcome[0], 0u);
+  EXPECT_GT(r.perOutcome[1], 0u);
+  EXPECT_GT(r.perOutcome[2], 0u);
+}
+
+// Sample points: `limit` micro-triangle centroids at `level` of every
+// primitive of every geometry of instance `instance`.
+void addPoints(RegScene& scene, uint32_t instance, uint32_t level, uint32_t limit) {
+  const RegBlas& blas = scene.blases[scene.instances[instance].blas];
+  for (uint32_t g = 0; g < blas.geometries.size(); ++g)
+    for (uint32_t p = 0; p < blas.geometries[g].primitiveCount; ++p)
+      for (auto c : microTriangleCentroids(level, limit))
+        scene.points.push_back({instance, g, p, c[0], c[1]});
+}
+
+uint32_t allOnes(uint32_t indexType) {
+  return indexType == kIndexTypeUint8 ? 0xFFu : indexType == kIndexTypeUint16 ? 0xFFFFu : ~0u;
+}
+
+// The four instance flags of docs/semantics.md section 4, every combination.
+uint32_t instanceFlagCombination(uint32_t k) {
+  return ((k & 1) ? uint32_t(kInstanceForceOpaque) : 0u) |
+         ((k & 2) ? uint32_t(kInstanceForceNoOpaque) : 0u) |
+         ((k & 4) ? uint32_t(kInstanceForceOpacityMicromap2State) : 0u) |
+         ((k & 8) ? uint32_t(kInstanceDisableOpacityMicromaps) : 0u);
+}
+
+}  // namespace
+
+class GpuLayerMode : public GpuTest {};
+
+// Every instance flag combination on 2- and 4-state micromaps over opaque
+// and non-opaque geometry; special indices of every index type, with and
+// without a (null) micromap; baseTriangle; a BLAS of three geometries of
+// several primitives; a BLAS without micromaps; each with every legal ray
+// flag combination. Custom indices come back as the application's.
+TEST_F(GpuLayerMode, RegistryLookupFollowsTheRules) {
+  std::mt19937 rng(71);
+  const Micromap m4 = randomMicromap(rng, 3, kFormat4State, 3);
+  const Micromap m2 = randomMicromap(rng, 3, kFormat2State, 3);
+  RegScene scene;
+  uint32_t customIndex = 0x12345;
+  auto addInstance = [&](uint32_t blas, uint32_t flags, uint32_t level, uint32_t limit) {
+    scene.instances.push_back({blas, flags, customIndex, RegSlot::kPrepared});
+    customIndex = (customIndex * 2654435761u + 17u) & 0xFFFFFFu;
+    addPoints(scene, uint32_t(scene.instances.size() - 1), level, limit);
+  };
+  for (const Micromap* m : {&m4, &m2})
+    for (bool opaque : {false, true}) {
+      RegGeometry g;
+      g.opaque = opaque;
+      g.hasMicromap = true;
+      g.micromap = m;
+      g.baseTriangle = 1;  // index NONE: primitive 0 + 1
+      scene.blases.push_back({{g}});
+      for (uint32_t k = 0; k < 16; ++k)
+        addInstance(uint32_t(scene.blases.size() - 1), instanceFlagCombination(k), 3, 16);
+    }
+  // Special indices and plain indices through every index type, the same
+  // with a null micromap (where a plain index has nothing to name).
+  for (uint32_t type :
+       {uint32_t(kIndexTypeUint8), uint32_t(kIndexTypeUint16), uint32_t(kIndexTypeUint32)})
+    for (bool null : {false, true}) {
+      RegGeometry g;
+      g.hasMicromap = true;
+      g.indexType = type;
+      g.indices = {allOnes(type), allOnes(type) - 1, allOnes(type) - 2, allOnes(type) - 3, 1, 0};
+      g.primitiveCount = uint32_t(g.indices.size());
+      g.baseTriangle = 1;
+      g.micromap = null ? nullptr : &m4;
+      scene.blases.push_back({{g}});
+      for (uint32_t flags :
+           {0u, uint32_t(kInstanceForceOpacityMicromap2State), uint32_t(kInstanceForceOpaque)})
+        addInstance(uint32_t(scene.blases.size() - 1), flags, 2, 4);
+    }
+  {
+    // Three geometries: plain opaque, a micromap through 16-bit indices, plain non-opaque.
+    RegGeometry plainOpaque, indexed, plain;
+    plainOpaque.opaque = true;
+    plainOpaque.primitiveCount = 2;
+    indexed.hasMicromap = true;
+    indexed.indexType = kIndexTypeUint16;
+    indexed.indices = {2, 0, 0xFFFE};
+    indexed.primitiveCount = 3;
+    indexed.micromap = &m2;
+    plain.primitiveCount = 2;
+    scene.blases.push_back({{plainOpaque, indexed, plain}});
+    for (uint32_t k : {0u, 1u, 2u, 4u, 8u})
+      addInstance(uint32_t(scene.blases.size() - 1), instanceFlagCombination(k), 3, 8);
+  }
+  {
+    // No micromaps at all: the driver's view is exact, the custom index still the application's.
+    RegGeometry plain;
+    scene.blases.push_back({{plain}});
+    for (uint32_t k : {0u, 1u, 2u})
+      addInstance(uint32_t(scene.blases.size() - 1), instanceFlagCombination(k), 2, 4);
+  }
+  LoweringStats stats;
+  const auto shader = compileRegistryShape();
+  RegReport r =
+      runRegistryScene(ctx(), scene, allRayFlagCombinations(), layerLowering(shader, &stats));
+  expectConforms(r);
+  EXPECT_GT(r.appCustomIndices, r.rays / 4);
+  EXPECT_TRUE(stats.layerMode);
+  EXPECT_EQ(stats.customIndexSites, 2u);  // candidate and committed
+  EXPECT_EQ(stats.fusedProceedSites, 1u);
+}
+
+// Registry contents the layer never writes must neither crash nor lose the
+// device, and come out as docs/lowering.md says: an instance the registry
+// does not find keeps the driver's view and custom index; a geometry it
+// cannot reach the driver's view with the application's custom index; a
+// triangle whose micromap cannot be read the geometry's own opacity.
+TEST_F(GpuLayerMode, CorruptRegistryDataComesOutAsDocumented) {
+  std::mt19937 rng(72);
+  const Micromap m = randomMicromap(rng, 3, kFormat4State, 2);
+  RegGeometry good;
+  good.hasMicromap = true;
+  good.micromap = &m;
+  RegScene scene;
+  auto withGeometry = [&](RegGeometry g, bool nullEntry = false,
+                          std::optional<uint32_t> geometryCount = std::nullopt) {
+    RegBlas b{{g}, geometryCount, nullEntry};
+    scene.blases.push_back(b);
+    return uint32_t(scene.blases.size() - 1);
+  };
+  std::vector<uint32_t> blases;
+  blases.push_back(withGeometry(good));             // 0: for the slot cases
+  blases.push_back(withGeometry(good, true));       // the instance has no BLAS entry
+  blases.push_back(withGeometry(good, false, 0u));  // geometry past the record count
+  RegGeometry g = good;
+  g.recordPrimitiveCount = 0;  // primitive past the record's count
+  blases.push_back(withGeometry(g));
+  g = good;
+  g.indexType = kIndexTypeUint32;
+  g.indices = {100};  // index past the micromap's triangles
+  blases.push_back(withGeometry(g));
+  g.indices = {5};
+  g.baseTriangle = 0xFFFFFFFEu;  // index + baseTriangle wraps
+  blases.push_back(withGeometry(g));
+  g = good;
+  g.indexType = kIndexTypeUint16;
+  g.indices = {0};
+  g.nullIndexCopy = true;  // an index type without an index copy
+  blases.push_back(withGeometry(g));
+  g = good;
+  g.corruptImage = [](std::vector<uint8_t>& image) { image[OMMX_MM_W_FLAGS * 4] |= 1; };
+  blases.push_back(withGeometry(g));  // an INVALID image
+  g.corruptImage = [](std::vector<uint8_t>& image) { image[OMMX_MM_W_MAGIC * 4] ^= 0xFF; };
+  blases.push_back(withGeometry(g));  // not an image
+  g.corruptImage = [](std::vector<uint8_t>& image) {
+    uint32_t records;
+    std::memcpy(&records, &image[OMMX_MM_W_RECORDS_OFFSET * 4], 4);
+    const size_t at = records + OMMX_MM_R_LEVEL_FORMAT * 4;  // triangle 0
+    const uint32_t level = 3;                                // format NONE
+    std::memcpy(&image[at], &level, 4);
+  };
+  blases.push_back(withGeometry(g));
+  const RegSlot slots[] = {RegSlot::kZero, RegSlot::kPastCapacity, RegSlot::kPastCount};
+  uint32_t customIndex = 0x1000;
+  for (uint32_t flags : {0u, uint32_t(kInstanceForceOpaque), uint32_t(kInstanceForceNoOpaque)}) {
+    for (RegSlot slot : slots) scene.instances.push_back({blases[0], flags, customIndex++, slot});
+    for (size_t b = 1; b < blases.size(); ++b)
+      scene.instances.push_back({blases[b], flags, customIndex++, RegSlot::kPrepared});
+    scene.instances.push_back({blases[0], flags, customIndex++, RegSlot::kPrepared});  // intact
+  }
+  for (uint32_t i = 0; i < scene.instances.size(); ++i) addPoints(scene, i, 3, 64);
+  const auto shader = compileRegistryShape();
+  RegReport r = runRegistryScene(ctx(), scene, allRayFlagCombinations(), layerLowering(shader));
+  expectConforms(r);
+  // Once more after the corrupt reads: the device is still usable.
+  RegScene intact;
+  intact.blases = {scene.blases[0]};
+  intact.instances = {{0, 0, 7, RegSlot::kPrepared}};
+  addPoints(intact, 0, 3, 64);
+  RegReport again = runRegistryScene(ctx(), intact, {0u}, layerLowering(shader));
+  ASSERT_TRUE(again.error.empty()) << again.error;
+  EXPECT_EQ(again.mismatches, 0u);
+}
+
+// KHR semantics with micromaps off: micromap geometry (built non-opaque by
+// the layer) falls back to its geometry opacity from the record.
+TEST_F(GpuLayerMode, MicromapsOffFallBackToTheGeometryRecord) {
+  std::mt19937 rng(73);
+  const Micromap m = randomMicromap(rng, 3, kFormat4State, 1);
+  RegScene scene;
+  for (bool opaque : {false, true}) {
+    RegGeometry g;
+    g.opaque = opaque;
+    g.hasMicromap = true;
+    g.micromap = &m;
+    scene.blases.push_back({{g}});
+    for (uint32_t k = 0; k < 16; ++k) {
+      scene.instances.push_back({uint32_t(scene.blases.size() - 1), instanceFlagCombination(k),
+                                 k + 1, RegSlot::kPrepared});
+      addPoints(scene, uint32_t(scene.instances.size() - 1), 3, 4);
+    }
+  }
+  const auto shader = compileRegistryShape();
+  auto lowerKhrOff = [&](uint64_t registry) {
+    LoweringOptions o;
+    o.registryAddress = registry;
+    o.semantics = MicromapSemantics::kKhr;  // without OpacityMicromapIdKHR: off
+    auto l = lowerOpacityMicromaps(shader, o);
+    EXPECT_TRUE(l.ok()) << l.message();
+    return l.ok() ? l->spirv : std::vector<uint32_t>{};
+  };
+  RegReport r = runRegistryScene(ctx(), scene, allRayFlagCombinations(), lowerKhrOff, 2, false);
+  expectConforms(r);
+}
+
+// What applications ship, in layer mode: the shapes after spirv-opt -O /
+// -Os, whose loop bodies are folded into the continue block. The proceed
+// must still be filtered in the application's own loop (the fast form), and
+// every ray conform.
+TEST_F(GpuLayerMode, OptimizedModulesKeepTheFastFormAndConform) {
+  std::mt19937 rng(74);
+  const Micromap m4 = randomMicromap(rng, 3, kFormat4State, 1);
+  const Micromap m2 = randomMicromap(rng, 2, kFormat2State, 1);
+  RegScene scene;
+  for (const Micromap* m : {&m4, &m2})
+    for (bool opaque : {false, true}) {
+      RegGeometry g;
+      g.opaque = opaque;
+      g.hasMicromap = true;
+      g.micromap = m;
+      scene.blases.push_back({{g}});
+      for (uint32_t k = 0; k < 16; ++k) {
+        scene.instances.push_back({uint32_t(scene.blases.size() - 1), instanceFlagCombination(k),
+                                   100 + k, RegSlot::kPrepared});
+        addPoints(scene, uint32_t(scene.instances.size() - 1), 3, 8);
+      }
+    }
+  struct Module {
+    std::span<const uint32_t> spirv;
+    uint32_t wordsPerRay;
+  } modules[] = {{kOmmShapeOptimizedSpv, 1},
+                 {kOmmShapeSizeOptimizedSpv, 1},
+                 {kOmmShapeStructuredOptimizedSpv, 1},
+                 {kRegistryShapeOptimizedSpv, 2}};
+  for (const Module& module : modules) {
+    LoweringStats stats;
+    RegReport r = runRegistryScene(ctx(), scene, allRayFlagCombinations(),
+                                   layerLowering(module.spirv, &stats), module.wordsPerRay);
+    EXPECT_EQ(stats.fusedProceedSites, 1u) << "the nested fallback was used";
+    expectConforms(r);
+  }
+}
