@@ -6,6 +6,7 @@
 #include <fstream>
 #include <functional>
 #include <iterator>
+#include <map>
 #include <random>
 #include <set>
 #include <thread>
@@ -133,11 +134,15 @@ void main() {
     o.fileName = "loop_shape.comp";
     auto compiled = compileGlsl(head + "  " + shape.loop + "\n  result[1] = n;\n}\n", o);
     ASSERT_TRUE(compiled.ok()) << compiled.message();
-    auto r = lower(compiled->spirv);  // validates
-    ASSERT_TRUE(r.ok()) << r.message();
-    EXPECT_EQ(r->stats.fusedProceedSites, shape.fused);
-    EXPECT_GE(r->stats.proceedSites, r->stats.fusedProceedSites);
-    EXPECT_GE(r->stats.proceedSites, 1u);
+    LoweringOptions layer;
+    layer.registryAddress = 0x10000;
+    for (const LoweringOptions& options : {LoweringOptions{}, layer}) {
+      auto r = lower(compiled->spirv, options);  // validates
+      ASSERT_TRUE(r.ok()) << r.message();
+      EXPECT_EQ(r->stats.fusedProceedSites, shape.fused);
+      EXPECT_GE(r->stats.proceedSites, r->stats.fusedProceedSites);
+      EXPECT_GE(r->stats.proceedSites, 1u);
+    }
   }
 }
 
@@ -261,14 +266,18 @@ TEST(Lowering, MalformedModulesGetPreciseErrors) {
        },
        "OpExecutionModeId"},
   };
-  for (const Malformation& m : corpus) {
-    auto w = valid;
-    m.mutate(w);
-    auto r = lower(w);
-    ASSERT_FALSE(r.ok()) << m.name;
-    EXPECT_NE(r.message().find(m.expected), std::string::npos) << m.name << ": " << r.message();
-    EXPECT_EQ(r.message().rfind("error: ", 0), 0u) << m.name << ": " << r.message();
-  }
+  LoweringOptions layer;
+  layer.registryAddress = 0x7f0000001000ull;
+  for (const LoweringOptions& options : {LoweringOptions{}, layer})
+    for (const Malformation& m : corpus) {
+      SCOPED_TRACE(options.registryAddress ? "layer mode" : "table mode");
+      auto w = valid;
+      m.mutate(w);
+      auto r = lower(w, options);
+      ASSERT_FALSE(r.ok()) << m.name;
+      EXPECT_NE(r.message().find(m.expected), std::string::npos) << m.name << ": " << r.message();
+      EXPECT_EQ(r.message().rfind("error: ", 0), 0u) << m.name << ": " << r.message();
+    }
 }
 
 // A bounded in-process fuzz run (the libFuzzer target in passes/fuzz does the
@@ -311,4 +320,275 @@ TEST(Lowering, SurvivesRandomCorruption) {
     }
   }
   EXPECT_GT(errors, 1000);
+}
+
+TEST(Lowering, LayerModeSurvivesRandomCorruption) {
+  const auto valid = compileFile("omm_shape_structured.comp");
+  MicromapLowering lowering;
+  LoweringOptions o;
+  o.registryAddress = 0x123400000100ull;
+  std::mt19937 rng(7);
+  int errors = 0;
+  for (int i = 0; i < 1000; ++i) {
+    auto w = valid;
+    for (int e = 0; e < 1 + int(rng() % 3); ++e) {
+      const size_t at = rng() % w.size();
+      w[at] = (rng() % 2) ? rng() : (w[at] ^ (1u << (rng() % 32)));
+    }
+    auto r = lowering.run(w, o);
+    if (!r.ok()) {
+      ++errors;
+      ASSERT_EQ(r.message().rfind("error: ", 0), 0u) << r.message();
+    }
+  }
+  EXPECT_GT(errors, 100);
+}
+
+// ---- Layer mode ----------------------------------------------------------
+
+namespace {
+
+constexpr uint64_t kRegistry = 0x0000123487654300ull;  // both words non-zero, 8-aligned
+
+struct Summary {
+  uint32_t addressing = 0;
+  std::set<uint32_t> capabilities;
+  std::set<std::string> extensions;
+  uint32_t descriptorSets = 0;             // OpDecorate ... DescriptorSet
+  std::set<uint32_t> specIds;              // OpDecorate ... SpecId n
+  std::set<uint32_t> uintConstants;        // values of 32-bit OpConstants
+  std::map<uint32_t, uint32_t> definedBy;  // result id -> opcode
+};
+
+Summary summarize(const std::vector<uint32_t>& w) {
+  Summary s;
+  for (size_t at = 5; at < w.size(); at += w[at] >> 16) {
+    const uint32_t op = w[at] & 0xFFFF, count = w[at] >> 16;
+    if (op == 17) s.capabilities.insert(w[at + 1]);
+    if (op == 10) s.extensions.insert(reinterpret_cast<const char*>(&w[at + 1]));
+    if (op == 14) s.addressing = w[at + 1];
+    if (op == 71 && w[at + 2] == 34 /*DescriptorSet*/) ++s.descriptorSets;
+    if (op == 71 && w[at + 2] == 1 /*SpecId*/) s.specIds.insert(w[at + 3]);
+    if (op == 43 && count == 4) s.uintConstants.insert(w[at + 3]);
+    // Instructions with a result type and result id: the id is word 2.
+    if (op == 57 /*OpFunctionCall*/ || op == 124 /*OpBitcast*/ || (op >= 6016 && op <= 6032))
+      s.definedBy[w[at + 2]] = op;
+  }
+  return s;
+}
+
+constexpr uint32_t kOpCustomIndex = 6019;    // OpRayQueryGetIntersectionInstanceCustomIndexKHR
+constexpr uint32_t kOpGeometryIndex = 6022;  // OpRayQueryGetIntersectionGeometryIndexKHR
+
+std::vector<uint32_t> resultsOf(const std::vector<uint32_t>& w, uint32_t opcode) {
+  std::vector<uint32_t> out;
+  for (size_t at = 5; at < w.size(); at += w[at] >> 16)
+    if ((w[at] & 0xFFFF) == opcode) out.push_back(w[at + 2]);
+  return out;
+}
+
+std::vector<uint32_t> compileSource(const std::string& source, const char* name) {
+  GlslCompileOptions o;
+  o.fileName = name;
+  o.includeDirs = {OMMX_GLSL_DIR};
+  auto r = compileGlsl(source, o);
+  EXPECT_TRUE(r.ok()) << r.message();
+  return r.ok() ? r->spirv : std::vector<uint32_t>{};
+}
+
+}  // namespace
+
+TEST(LayerMode, EveryRayQueryStageValidatesWithoutADescriptor) {
+  for (const char* file :
+       {"stages/omm_stage.vert", "stages/omm_stage.frag", "stages/omm_stage.rgen",
+        "stages/omm_stage.rchit", "stages/omm_stage.rmiss", "omm_shape.comp",
+        "omm_shape_structured.comp", "omm_shape_khr_spec.comp", "registry_shape.comp"}) {
+    for (TargetEnv env : {TargetEnv::kVulkan1_2, TargetEnv::kVulkan1_3}) {
+      SCOPED_TRACE(file);
+      const auto input = compileFile(file, env);
+      LoweringOptions o;
+      o.targetEnv = env;
+      o.registryAddress = kRegistry;
+      auto r = lower(input, o);  // validates
+      ASSERT_TRUE(r.ok()) << r.message();
+      EXPECT_TRUE(r->stats.layerMode);
+      EXPECT_FALSE(r->stats.tableBound);
+      expectNoTraceOfTheExtension(r->spirv);
+      const Summary in = summarize(input), out = summarize(r->spirv);
+      EXPECT_EQ(out.descriptorSets, in.descriptorSets) << "a descriptor was added";
+      EXPECT_EQ(out.addressing, 5348u) << "not PhysicalStorageBuffer64";
+      EXPECT_TRUE(out.capabilities.count(5347)) << "no PhysicalStorageBufferAddresses";
+      EXPECT_FALSE(out.capabilities.count(11)) << "Int64 is not needed";
+      // The address is baked in as constants, not left to specialization.
+      EXPECT_TRUE(out.uintConstants.count(uint32_t(kRegistry)));
+      EXPECT_TRUE(out.uintConstants.count(uint32_t(kRegistry >> 32)));
+      EXPECT_EQ(out.specIds, in.specIds);
+    }
+  }
+}
+
+TEST(LayerMode, CustomIndexReadsAreTheApplicationsOnlyInLayerMode) {
+  const auto input = compileFile("registry_shape.comp");
+  const std::vector<uint32_t> reads = resultsOf(input, kOpCustomIndex);
+  ASSERT_EQ(reads.size(), 2u);  // candidate and committed
+  LoweringOptions layer;
+  layer.registryAddress = kRegistry;
+  auto l = lower(input, layer);
+  ASSERT_TRUE(l.ok()) << l.message();
+  EXPECT_EQ(l->stats.customIndexSites, 2u);
+  const Summary ls = summarize(l->spirv);
+  for (uint32_t id : reads) {
+    ASSERT_TRUE(ls.definedBy.count(id)) << "%" << id;
+    EXPECT_TRUE(ls.definedBy.at(id) == 57 || ls.definedBy.at(id) == 124)
+        << "%" << id << " is still the driver's read (opcode " << ls.definedBy.at(id) << ")";
+  }
+  auto t = lower(input);
+  ASSERT_TRUE(t.ok()) << t.message();
+  EXPECT_EQ(t->stats.customIndexSites, 0u);
+  const Summary ts = summarize(t->spirv);
+  for (uint32_t id : reads) EXPECT_EQ(ts.definedBy.at(id), kOpCustomIndex) << "%" << id;
+}
+
+// Partitions are the runtime's (table mode): the layer hands the driver the
+// application's geometries, so geometry and primitive indices stay the
+// driver's.
+TEST(LayerMode, GeometryIndexReadsStayTheDrivers) {
+  const auto input = compileSource(R"(#version 460
+#extension GL_EXT_ray_query : require
+layout(local_size_x = 1) in;
+layout(set = 0, binding = 0) uniform accelerationStructureEXT scene;
+layout(set = 0, binding = 1, std430) buffer Out { int result[]; };
+void main() {
+  rayQueryEXT q;
+  rayQueryInitializeEXT(q, scene, 0u, 0xFF, vec3(0), 0.0, vec3(0, 0, -1), 1.0);
+  while (rayQueryProceedEXT(q)) result[0] = rayQueryGetIntersectionGeometryIndexEXT(q, false);
+  result[1] = rayQueryGetIntersectionGeometryIndexEXT(q, true);
+}
+)",
+                                   "geometry_index.comp");
+  const auto reads = resultsOf(input, kOpGeometryIndex);
+  ASSERT_EQ(reads.size(), 2u);
+  LoweringOptions layer;
+  layer.registryAddress = kRegistry;
+  auto l = lower(input, layer);
+  ASSERT_TRUE(l.ok()) << l.message();
+  const Summary ls = summarize(l->spirv);
+  for (uint32_t id : reads) EXPECT_EQ(ls.definedBy.at(id), kOpGeometryIndex) << "%" << id;
+  auto t = lower(input);
+  ASSERT_TRUE(t.ok()) << t.message();
+  const Summary ts = summarize(t->spirv);
+  for (uint32_t id : reads) EXPECT_EQ(ts.definedBy.at(id), 57u) << "%" << id;
+}
+
+// An application that already uses buffer references: its addressing model
+// and its own pointer types stay, the registry's are added beside them.
+TEST(LayerMode, ModulesUsingDeviceAddressesKeepWorking) {
+  const auto input = compileSource(R"(#version 460
+#extension GL_EXT_ray_query : require
+#extension GL_EXT_buffer_reference : require
+#extension GL_EXT_opacity_micromap : require
+layout(local_size_x = 1) in;
+layout(buffer_reference) buffer Node;
+layout(buffer_reference, std430) buffer Node { Node next; uint value; };
+layout(set = 0, binding = 0) uniform accelerationStructureEXT scene;
+layout(push_constant) uniform P { Node head; } pc;
+void main() {
+  rayQueryEXT q;
+  rayQueryInitializeEXT(q, scene, gl_RayFlagsForceOpacityMicromap2StateEXT, 0xFF, vec3(0), 0.0,
+                        vec3(0, 0, -1), 1.0);
+  uint n = 0u;
+  while (rayQueryProceedEXT(q)) n += uint(rayQueryGetIntersectionInstanceCustomIndexEXT(q, false));
+  pc.head.next.value = n;
+}
+)",
+                                   "device_addresses.comp");
+  ASSERT_EQ(summarize(input).addressing, 5348u);
+  for (TargetEnv env : {TargetEnv::kVulkan1_2, TargetEnv::kVulkan1_3}) {
+    LoweringOptions o;
+    o.registryAddress = kRegistry;
+    o.targetEnv = env;
+    auto r = lower(input, o);  // validates
+    ASSERT_TRUE(r.ok()) << r.message();
+    EXPECT_EQ(summarize(r->spirv).addressing, 5348u);
+    EXPECT_EQ(r->stats.fusedProceedSites, 1u);
+    EXPECT_EQ(r->stats.customIndexSites, 1u);
+    auto t = lower(input, LoweringOptions{.targetEnv = env});
+    ASSERT_TRUE(t.ok()) << t.message();
+  }
+}
+
+TEST(LayerMode, OptionsAreCheckedWithPreciseErrors) {
+  const auto input = compileFile("omm_shape.comp");
+  struct Case {
+    LoweringOptions options;
+    const char* expected;
+  } cases[] = {
+      {{.registryAddress = 0}, "registryAddress 0 is not a device address"},
+      {{.registryAddress = 0x1004}, "registryAddress 0x1004 is not 8-byte aligned"},
+      {{.tableSet = 2, .registryAddress = 0x1000}, "layer mode (registryAddress) does not bind"},
+      {{.tableBinding = 1, .registryAddress = 0x1000}, "does not bind"},
+  };
+  for (const Case& c : cases) {
+    auto r = lower(input, c.options);
+    ASSERT_FALSE(r.ok()) << c.expected;
+    EXPECT_NE(r.message().find(c.expected), std::string::npos) << r.message();
+    EXPECT_EQ(r.message().rfind("error: ", 0), 0u) << r.message();
+  }
+}
+
+// A module without ray queries is left as it is in layer mode too: no
+// addressing model change for a module that reads no registry.
+TEST(LayerMode, ModuleWithoutRayQueriesIsUnchanged) {
+  const auto plain = compileSource(
+      "#version 460\nlayout(local_size_x=1) in; layout(set=0,binding=0) buffer B { uint x; };\n"
+      "void main() { x = 1u; }\n",
+      "plain.comp");
+  LoweringOptions o;
+  o.registryAddress = kRegistry;
+  auto r = lower(plain, o);
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_EQ(r->spirv, plain);
+}
+
+// ---- mayNeedMicromapLowering ------------------------------------------------
+
+TEST(MayNeedMicromapLowering, FindsRayQueriesFromTheCapabilitiesAlone) {
+  for (const char* file : {"omm_shape.comp", "omm_shape_khr_spec.comp", "stages/omm_stage.frag",
+                           "stages/omm_stage.rgen"})
+    EXPECT_TRUE(mayNeedMicromapLowering(compileFile(file))) << file;
+  const auto plain = compileSource(
+      "#version 460\nlayout(local_size_x=1) in; layout(set=0,binding=0) buffer B { uint x; };\n"
+      "void main() { x = 1u; }\n",
+      "plain.comp");
+  EXPECT_FALSE(mayNeedMicromapLowering(plain));
+  // A ray tracing pipeline stage without ray queries.
+  const auto miss = compileSource(
+      "#version 460\n#extension GL_EXT_ray_tracing : require\n"
+      "layout(location = 0) rayPayloadInEXT vec3 c;\nvoid main() { c = vec3(0); }\n",
+      "miss.rmiss");
+  ASSERT_FALSE(miss.empty());
+  EXPECT_FALSE(mayNeedMicromapLowering(miss));
+}
+
+TEST(MayNeedMicromapLowering, MalformedInputIsNotLoweredAndDoesNotCrash) {
+  const auto valid = compileFile("omm_shape.comp");
+  EXPECT_FALSE(mayNeedMicromapLowering({}));
+  EXPECT_FALSE(mayNeedMicromapLowering(std::span(valid).first(4)));
+  auto badMagic = valid;
+  badMagic[0] = 0x03022307;
+  EXPECT_FALSE(mayNeedMicromapLowering(badMagic));
+  auto zeroCount = valid;
+  zeroCount[5] &= 0xFFFFu;  // the first OpCapability has word count 0
+  EXPECT_FALSE(mayNeedMicromapLowering(zeroCount));
+  auto pastEnd = std::vector<uint32_t>(valid.begin(), valid.begin() + 6);
+  pastEnd[5] = (3u << 16) | 17u;  // OpCapability of 3 words in a 6-word module
+  EXPECT_FALSE(mayNeedMicromapLowering(pastEnd));
+  std::mt19937 rng(5);
+  for (int i = 0; i < 20000; ++i) {  // no crash, no read past the span (ASan in the fuzz build)
+    std::vector<uint32_t> w(valid.begin(), valid.begin() + std::min<size_t>(valid.size(), 40));
+    w.resize(rng() % w.size());
+    for (auto& x : w)
+      if (rng() % 8 == 0) x = rng();
+    (void)mayNeedMicromapLowering(w);
+  }
 }

@@ -11,9 +11,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   static const ommx::MicromapLowering lowering;
   std::vector<uint32_t> words(size / 4);
   if (!words.empty()) std::memcpy(words.data(), data, words.size() * 4);
+  // The layer's cheap test runs on every module it sees.
+  (void)ommx::mayNeedMicromapLowering(words);
   ommx::LoweringOptions options;
   // Validation would reject most mutants early; the pass itself is the target.
   options.validate = (size % 2) == 0;
+  // Layer mode takes another library and another import path.
+  if (size % 3 == 0) options.registryAddress = 0x10000;
   auto result = lowering.run(words, options);
   if (!result.ok() && result.message().rfind("error: ", 0) != 0) __builtin_trap();
   return 0;
