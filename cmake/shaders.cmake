@@ -14,7 +14,10 @@ function(ommx_embed_shader out_var source symbol)
   get_filename_component(abs ${source} ABSOLUTE)
   set(dir ${CMAKE_CURRENT_BINARY_DIR}/shaders)
   set(header ${dir}/${symbol}.h)
-  file(GLOB local_includes CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.glsl)
+  # Includes beside the shader and in the folder's shaders/.
+  get_filename_component(source_dir ${abs} DIRECTORY)
+  file(GLOB local_includes CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.glsl
+       ${source_dir}/*.glsl)
   set(defines)
   foreach(d IN LISTS ARG_DEFINES)
     list(APPEND defines -D${d})

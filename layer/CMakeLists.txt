@@ -18,13 +18,27 @@ ommx_embed_shader(h shaders/query.comp kQueryWriteSpv DEFINES PASS=0)
 list(APPEND layer_shaders ${h})
 ommx_embed_shader(h shaders/query.comp kQueryCopySpv DEFINES PASS=1)
 list(APPEND layer_shaders ${h})
+ommx_embed_shader(h shaders/acceleration.comp kIndexCopySpv DEFINES PASS=0)
+list(APPEND layer_shaders ${h})
+ommx_embed_shader(h shaders/acceleration.comp kInstancePrepSpv DEFINES PASS=1)
+list(APPEND layer_shaders ${h})
+ommx_embed_shader(h shaders/placeholder.comp kPlaceholderSpv)
+list(APPEND layer_shaders ${h})
 
-add_library(VkLayer_ommx_opacity_micromap MODULE src/layer.cpp src/micromaps.cpp ${layer_shaders})
+add_library(VkLayer_ommx_opacity_micromap MODULE
+  src/layer.cpp
+  src/micromaps.cpp
+  src/memory.cpp
+  src/registry.cpp
+  src/acceleration_structures.cpp
+  src/shader_modules.cpp
+  ${layer_shaders})
 target_include_directories(VkLayer_ommx_opacity_micromap PRIVATE ${CMAKE_CURRENT_BINARY_DIR}
                                                                   ${OMMX_GLSL_DIR})
-# The layer links the host micromap rules (sizes, version data) statically.
-set_target_properties(ommx_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_link_libraries(VkLayer_ommx_opacity_micromap PRIVATE ommx::core Vulkan::Headers)
+# The layer links the host micromap rules (sizes, version data) and the
+# lowering pass statically.
+set_target_properties(ommx_core ommx_passes PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_link_libraries(VkLayer_ommx_opacity_micromap PRIVATE ommx::core ommx::passes Vulkan::Headers)
 set(layer_map ${CMAKE_CURRENT_SOURCE_DIR}/VkLayer_ommx_opacity_micromap.map)
 # Only the three loader entry points leave the module; -Bsymbolic keeps the
 # layer's calls to its own functions from binding to other layers' exports.

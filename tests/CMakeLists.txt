@@ -110,6 +110,11 @@ set_source_files_properties(status_test.cpp PROPERTIES COMPILE_OPTIONS -Wno-mayb
 # layer (synchronization validation on) below it; ommx core is only the
 # oracle of expected micromap bytes.
 ommx_embed_shader(app_push_h layer/shaders/app_push.comp kAppPushSpv)
-ommx_test(layer_tests SOURCES layer/layer_test.cpp ${app_push_h} LIBS ommx::core Vulkan::Vulkan)
+# Shipped the way applications ship: optimized by spirv-opt -O.
+ommx_embed_shader(layer_trace_h layer/shaders/trace.comp kLayerTraceSpv OPTIMIZE -O)
+ommx_embed_shader(layer_trace_vert_h layer/shaders/trace.vert kLayerTraceVertSpv OPTIMIZE -O)
+ommx_embed_shader(layer_trace_rgen_h layer/shaders/trace.rgen kLayerTraceRgenSpv OPTIMIZE -O)
+ommx_test(layer_tests SOURCES layer/layer_test.cpp layer/traversal_test.cpp ${app_push_h}
+          ${layer_trace_h} ${layer_trace_vert_h} ${layer_trace_rgen_h} LIBS ommx::core Vulkan::Vulkan)
 target_compile_definitions(layer_tests PRIVATE OMMX_LAYER_DIR="${PROJECT_BINARY_DIR}/layer")
 add_dependencies(layer_tests VkLayer_ommx_opacity_micromap)

@@ -44,44 +44,6 @@ uint32_t maxSubdivisionLevel() {
   return uint32_t(level);
 }
 
-template <class T>
-const T* findInChain(const void* pNext, VkStructureType sType) {
-  for (auto* s = static_cast<const VkBaseInStructure*>(pNext); s; s = s->pNext)
-    if (s->sType == sType) return reinterpret_cast<const T*>(s);
-  return nullptr;
-}
-
-// Removes the first structure of `sType` from a chain the caller owns for
-// the duration of a call; restore() puts it back.
-struct ChainUnlink {
-  VkBaseOutStructure* prev = nullptr;
-  VkBaseOutStructure* removed = nullptr;
-  void** headSlot = nullptr;
-  ChainUnlink(void** head, VkStructureType sType) {
-    headSlot = head;
-    VkBaseOutStructure* p = nullptr;
-    for (auto* s = static_cast<VkBaseOutStructure*>(*head); s; p = s, s = s->pNext) {
-      if (s->sType != sType) continue;
-      removed = s;
-      prev = p;
-      if (p)
-        p->pNext = s->pNext;
-      else
-        *head = s->pNext;
-      return;
-    }
-  }
-  void restore() {
-    if (!removed) return;
-    if (prev)
-      prev->pNext = removed;
-    else
-      *headSlot = removed;
-    removed = nullptr;
-  }
-  ~ChainUnlink() { restore(); }
-};
-
 bool driverHasExtension(InstanceData& inst, VkPhysicalDevice pd) {
   uint32_t n = 0;
   inst.EnumerateDeviceExtensionProperties(pd, nullptr, &n, nullptr);
@@ -103,27 +65,8 @@ bool driverHasAccelerationStructures(InstanceData& inst, VkPhysicalDevice pd) {
   return false;
 }
 
-// Until traversal of micromap geometry is emulated (BLAS pNext, TLAS
-// instance flags, lowered shaders), an application that attached micromaps
-// to its geometry would get traversal that silently ignores them. So the
-// layer hides the extension unless OMMX_LAYER_EXPOSE_INCOMPLETE=1 asks for
-// the micromap objects alone, and says so once.
-bool incompleteExposed() {
-  const char* v = std::getenv("OMMX_LAYER_EXPOSE_INCOMPLETE");
-  if (v && std::strcmp(v, "1") == 0) return true;
-  static std::once_flag told;
-  std::call_once(told, [] {
-    report(
-        "VK_LAYER_OMMX_opacity_micromap: traversal of micromap geometry is not emulated yet, "
-        "so VK_EXT_opacity_micromap stays hidden; OMMX_LAYER_EXPOSE_INCOMPLETE=1 exposes its "
-        "micromap objects (create, build, copy, serialize, query) alone");
-  });
-  return false;
-}
-
 // Whether the layer emulates the extension on this physical device.
 bool emulates(InstanceData& inst, VkPhysicalDevice pd) {
-  if (!incompleteExposed()) return false;
   return forceEnabled() ||
          (!driverHasExtension(inst, pd) && driverHasAccelerationStructures(inst, pd));
 }
@@ -157,6 +100,9 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateInstance(const VkInstanceCreateInfo* info,
   OMMX_LOAD(GetPhysicalDeviceFeatures2)
   OMMX_LOAD(GetPhysicalDeviceProperties2)
   OMMX_LOAD(GetPhysicalDeviceMemoryProperties)
+  OMMX_LOAD(CreateDebugUtilsMessengerEXT)
+  OMMX_LOAD(DestroyDebugUtilsMessengerEXT)
+  OMMX_LOAD(SubmitDebugUtilsMessageEXT)
 #undef OMMX_LOAD
   if (!data->GetPhysicalDeviceFeatures2)
     data->GetPhysicalDeviceFeatures2 = reinterpret_cast<PFN_vkGetPhysicalDeviceFeatures2>(
@@ -237,6 +183,15 @@ VKAPI_ATTR void VKAPI_CALL GetPhysicalDeviceFeatures2(VkPhysicalDevice pd,
     f->micromap = VK_TRUE;
     f->micromapCaptureReplay = VK_FALSE;
     f->micromapHostCommands = VK_FALSE;  // the host commands are not implemented
+  }
+  // Host and indirect acceleration-structure builds cannot run the layer's
+  // TLAS prep or record what a BLAS build leaves for lowered shaders.
+  if (auto* as = const_cast<VkPhysicalDeviceAccelerationStructureFeaturesKHR*>(
+          findInChain<VkPhysicalDeviceAccelerationStructureFeaturesKHR>(
+              features->pNext,
+              VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_ACCELERATION_STRUCTURE_FEATURES_KHR))) {
+    as->accelerationStructureHostCommands = VK_FALSE;
+    as->accelerationStructureIndirectBuild = VK_FALSE;
   }
 }
 
@@ -395,6 +350,16 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
         load((std::string("vk") + #name + "KHR").c_str(), nullptr));
   OMMX_LAYER_DEVICE_FUNCTIONS(OMMX_LOAD)
 #undef OMMX_LOAD
+  data->vk.CreateShadersEXT =
+      reinterpret_cast<PFN_CreateShadersEXT>(load("vkCreateShadersEXT", nullptr));
+  if (active) {
+    if (VkResult rr = createRegistry(*data); rr != VK_SUCCESS) {
+      report("VK_LAYER_OMMX_opacity_micromap: the registry buffer could not be created");
+      data->vk.DestroyDevice(*device, allocator);
+      *device = VK_NULL_HANDLE;
+      return rr;
+    }
+  }
   std::unique_lock lock(gMapsMutex);
   gDevices[dispatchKey(*device)] = std::move(data);
   return VK_SUCCESS;
@@ -784,6 +749,8 @@ const Hook kDeviceHooks[] = {
 PFN_vkVoidFunction deviceHook(const char* name) {
   for (const Hook& h : kDeviceHooks)
     if (std::strcmp(h.name, name) == 0) return h.fn;
+  if (PFN_vkVoidFunction f = accelerationStructureHook(name)) return f;
+  if (PFN_vkVoidFunction f = shaderModuleHook(name)) return f;
   return micromapHook(name);
 }
 
@@ -800,9 +767,29 @@ VKAPI_ATTR PFN_vkVoidFunction VKAPI_CALL GetDeviceProcAddr(VkDevice device, cons
   return d->nextGdpa(device, name);
 }
 
+// Counted so that the layer's errors go where the application listens.
+VKAPI_ATTR VkResult VKAPI_CALL CreateDebugUtilsMessengerEXT(
+    VkInstance instance, const VkDebugUtilsMessengerCreateInfoEXT* info,
+    const VkAllocationCallbacks* allocator, VkDebugUtilsMessengerEXT* messenger) {
+  InstanceData* inst = instanceData(instance);
+  VkResult r = inst->CreateDebugUtilsMessengerEXT(instance, info, allocator, messenger);
+  if (r == VK_SUCCESS) ++inst->messengers;
+  return r;
+}
+
+VKAPI_ATTR void VKAPI_CALL DestroyDebugUtilsMessengerEXT(VkInstance instance,
+                                                         VkDebugUtilsMessengerEXT messenger,
+                                                         const VkAllocationCallbacks* allocator) {
+  InstanceData* inst = instanceData(instance);
+  if (messenger && inst->messengers > 0) --inst->messengers;
+  inst->DestroyDebugUtilsMessengerEXT(instance, messenger, allocator);
+}
+
 VKAPI_ATTR PFN_vkVoidFunction VKAPI_CALL GetInstanceProcAddr(VkInstance instance, const char* name);
 
 const Hook kInstanceHooks[] = {
+    OMMX_HOOK("vkCreateDebugUtilsMessengerEXT", CreateDebugUtilsMessengerEXT),
+    OMMX_HOOK("vkDestroyDebugUtilsMessengerEXT", DestroyDebugUtilsMessengerEXT),
     OMMX_HOOK("vkGetInstanceProcAddr", GetInstanceProcAddr),
     OMMX_HOOK("vkCreateInstance", CreateInstance),
     OMMX_HOOK("vkDestroyInstance", DestroyInstance),
@@ -833,6 +820,17 @@ VKAPI_ATTR PFN_vkVoidFunction VKAPI_CALL GetInstanceProcAddr(VkInstance instance
 }  // namespace
 
 void report(const std::string& message) { std::fprintf(stderr, "%s\n", message.c_str()); }
+
+void reportFor(DeviceData& d, const std::string& message) {
+  InstanceData* inst = d.instance;
+  if (!inst || inst->messengers == 0 || !inst->SubmitDebugUtilsMessageEXT) return report(message);
+  VkDebugUtilsMessengerCallbackDataEXT data{
+      VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CALLBACK_DATA_EXT};
+  data.pMessageIdName = kLayerName;
+  data.pMessage = message.c_str();
+  inst->SubmitDebugUtilsMessageEXT(inst->instance, VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT,
+                                   VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT, &data);
+}
 
 DeviceData* deviceData(const void* dispatchable) {
   std::shared_lock lock(gMapsMutex);

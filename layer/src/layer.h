@@ -9,7 +9,10 @@
 #include <vulkan/vk_layer.h>
 #include <vulkan/vulkan.h>
 
+#include "shader_object.h"
+
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -25,6 +28,47 @@ inline constexpr const char* kLayerName = "VK_LAYER_OMMX_opacity_micromap";
 
 inline void* dispatchKey(const void* handle) { return *static_cast<void* const*>(handle); }
 
+// pNext chains.
+template <class T>
+const T* findInChain(const void* pNext, VkStructureType sType) {
+  for (auto* s = static_cast<const VkBaseInStructure*>(pNext); s; s = s->pNext)
+    if (s->sType == sType) return reinterpret_cast<const T*>(s);
+  return nullptr;
+}
+
+// Removes the first structure of `sType` from a chain the caller owns for
+// the duration of a call; restore() puts it back.
+struct ChainUnlink {
+  VkBaseOutStructure* prev = nullptr;
+  VkBaseOutStructure* removed = nullptr;
+  void** headSlot = nullptr;
+  ChainUnlink(void** head, VkStructureType sType) {
+    headSlot = head;
+    VkBaseOutStructure* p = nullptr;
+    for (auto* s = static_cast<VkBaseOutStructure*>(*head); s; p = s, s = s->pNext) {
+      if (s->sType != sType) continue;
+      removed = s;
+      prev = p;
+      if (p)
+        p->pNext = s->pNext;
+      else
+        *head = s->pNext;
+      return;
+    }
+  }
+  void restore() {
+    if (!removed) return;
+    if (prev)
+      prev->pNext = removed;
+    else
+      *headSlot = removed;
+    removed = nullptr;
+  }
+  ChainUnlink(const ChainUnlink&) = delete;
+  ChainUnlink& operator=(const ChainUnlink&) = delete;
+  ~ChainUnlink() { restore(); }
+};
+
 // Messages the layer has no Vulkan way to return (refused device creation,
 // undefined inputs it recorded around).
 void report(const std::string& message);
@@ -38,6 +82,10 @@ struct InstanceData {
   PFN_vkGetPhysicalDeviceFeatures2 GetPhysicalDeviceFeatures2 = nullptr;
   PFN_vkGetPhysicalDeviceProperties2 GetPhysicalDeviceProperties2 = nullptr;
   PFN_vkGetPhysicalDeviceMemoryProperties GetPhysicalDeviceMemoryProperties = nullptr;
+  PFN_vkCreateDebugUtilsMessengerEXT CreateDebugUtilsMessengerEXT = nullptr;
+  PFN_vkDestroyDebugUtilsMessengerEXT DestroyDebugUtilsMessengerEXT = nullptr;
+  PFN_vkSubmitDebugUtilsMessageEXT SubmitDebugUtilsMessageEXT = nullptr;
+  std::atomic<uint32_t> messengers{0};  // the application's live debug-utils messengers
 };
 
 // The device-level functions the layer calls down to.
@@ -86,13 +134,25 @@ struct InstanceData {
   X(SetDebugUtilsObjectNameEXT) \
   X(SetDebugUtilsObjectTagEXT) \
   X(SetPrivateData) \
-  X(GetPrivateData)
+  X(GetPrivateData) \
+  X(CmdCopyBuffer) \
+  X(CreateAccelerationStructureKHR) \
+  X(DestroyAccelerationStructureKHR) \
+  X(GetAccelerationStructureDeviceAddressKHR) \
+  X(GetAccelerationStructureBuildSizesKHR) \
+  X(CmdBuildAccelerationStructuresKHR) \
+  X(CmdCopyAccelerationStructureKHR) \
+  X(CmdCopyAccelerationStructureToMemoryKHR) \
+  X(CmdCopyMemoryToAccelerationStructureKHR) \
+  X(CreateGraphicsPipelines) \
+  X(CreateRayTracingPipelinesKHR)
 // clang-format on
 
 struct DeviceDispatch {
 #define OMMX_DECLARE(name) PFN_vk##name name = nullptr;
   OMMX_LAYER_DEVICE_FUNCTIONS(OMMX_DECLARE)
 #undef OMMX_DECLARE
+  PFN_CreateShadersEXT CreateShadersEXT = nullptr;  // shader_object.h
 };
 
 // A VkMicromapEXT: a range of the application's buffer holding the device
@@ -105,16 +165,23 @@ struct Micromap {
   VkDeviceAddress address = 0;
 };
 
+// A buffer of the layer's own with a device address; `mapped` when
+// host-visible.
+struct LayerBuffer {
+  VkBuffer buffer = VK_NULL_HANDLE;
+  VkDeviceMemory memory = VK_NULL_HANDLE;
+  VkDeviceSize size = 0;
+  VkDeviceAddress address = 0;
+  uint8_t* mapped = nullptr;
+};
+
 // A query pool of type MICROMAP_SERIALIZATION_SIZE / MICROMAP_COMPACTED_SIZE,
 // which the driver cannot create: 16 bytes per query {u64 value, u32
 // available, u32 0} in host-visible, coherent layer memory.
 struct QueryPool {
   VkQueryType type;
   uint32_t count = 0;
-  VkBuffer buffer = VK_NULL_HANDLE;
-  VkDeviceMemory memory = VK_NULL_HANDLE;
-  uint8_t* mapped = nullptr;
-  VkDeviceAddress address = 0;
+  LayerBuffer storage;
 };
 inline constexpr VkDeviceSize kQuerySlotBytes = 16;
 
@@ -131,6 +198,54 @@ struct CommandBufferState {
   std::vector<uint8_t> pushBytes;
 };
 
+struct DeviceData;
+
+// The registry (glsl/ommx/registry_layout.h) and its host-side allocation
+// state: free TLAS slots and the BLAS hash's occupancy (registry.cpp).
+struct Registry {
+  LayerBuffer buffer;  // host-visible, coherent
+  uint32_t slotCapacity = 0, blasCapacity = 0, maxProbe = 0, blasLive = 0;
+  std::vector<uint32_t> freeSlots;  // slot 0 is never handed out
+  uint32_t nextSlot = 1;
+  VkDeviceAddress slotAddress(uint32_t slot) const;
+  VkDeviceAddress blasEntryAddress(uint32_t entry) const;
+};
+
+// What a TLAS build leaves for lowered shaders: its slot and the buffer the
+// prep dispatch writes (driver instances, then the instance records).
+// Shared by a TLAS and its copies, whose driver instances name the same
+// slot; freed with the last of them.
+struct TlasRecords {
+  DeviceData* device = nullptr;
+  uint32_t slot = 0;
+  uint32_t capacity = 0;  // instances the buffer holds
+  LayerBuffer buffer;
+  // Buffers of earlier builds: work recorded before a rebuild may still
+  // read them, so they live as long as the TLAS.
+  std::vector<LayerBuffer> retired;
+  ~TlasRecords();
+};
+
+// What a BLAS build leaves: its geometry records and index copies. Shared
+// by a BLAS and its copies (a copy's registry entry points at the same
+// records).
+struct BlasRecords {
+  DeviceData* device = nullptr;
+  LayerBuffer buffer;
+  std::vector<LayerBuffer> retired;  // as TlasRecords::retired
+  ~BlasRecords();
+};
+
+inline constexpr uint32_t kNoEntry = UINT32_MAX;
+
+struct AccelerationStructure {
+  VkAccelerationStructureTypeKHR type = VK_ACCELERATION_STRUCTURE_TYPE_BOTTOM_LEVEL_KHR;
+  VkDeviceAddress address = 0;
+  uint32_t entry = kNoEntry;  // its registry BLAS entry (bottom-level and generic)
+  std::shared_ptr<BlasRecords> blas;
+  std::shared_ptr<TlasRecords> tlas;
+};
+
 enum class LayerPipeline {
   kBuildSizes,
   kBuildScan,
@@ -142,6 +257,8 @@ enum class LayerPipeline {
   kDeserializeBody,
   kQueryWrite,
   kQueryCopy,
+  kIndexCopy,
+  kInstancePrep,
   kCount
 };
 
@@ -165,6 +282,10 @@ struct DeviceData {
   std::unordered_map<VkCommandBuffer, CommandBufferState> commandBuffers;
   std::map<std::pair<uint64_t, uint64_t>, uint64_t> privateData;  // (slot, handle) -> value
   std::unordered_map<uint64_t, std::string> objectNames;          // layer handles only
+  std::unordered_map<VkAccelerationStructureKHR, AccelerationStructure> accelerationStructures;
+  Registry registry;
+  // Shader modules the pass could not lower: pipelines using them fail.
+  std::unordered_map<VkShaderModule, std::string> unlowerable;
 
   VkPipelineLayout pipelineLayout = VK_NULL_HANDLE;
   std::array<VkPipeline, size_t(LayerPipeline::kCount)> pipelines{};
@@ -181,11 +302,52 @@ struct DeviceData {
 
 DeviceData* deviceData(const void* dispatchable);
 
+// An error the application should see: through its debug-utils messengers
+// when it has one (as a validation error from this layer), else on stderr.
+void reportFor(DeviceData& d, const std::string& message);
+
 // The layer's device hooks by name (layer.cpp and micromaps.cpp), for
 // vkGetDeviceProcAddr on an active device.
 PFN_vkVoidFunction micromapHook(const char* name);
 
+// Hooks of acceleration_structures.cpp and shader_modules.cpp.
+PFN_vkVoidFunction accelerationStructureHook(const char* name);
+PFN_vkVoidFunction shaderModuleHook(const char* name);
+
+// memory.cpp. Buffers usable as storage, transfer destination and
+// acceleration-structure build input, at a device address.
+VkResult createLayerBuffer(DeviceData& d, VkDeviceSize size, bool hostVisible, LayerBuffer& out);
+void destroyLayerBuffer(DeviceData& d, LayerBuffer& b);
+
+// registry.cpp. Caller holds `mutex`.
+VkResult createRegistry(DeviceData& d);
+void destroyRegistry(DeviceData& d);
+// A registry BLAS entry for `address` (kNoEntry when the table is full).
+uint32_t insertBlasEntry(DeviceData& d, VkDeviceAddress address);
+void eraseBlasEntry(DeviceData& d, uint32_t entry);
+uint32_t allocateSlot(DeviceData& d);  // 0 when every slot is taken
+void freeSlot(DeviceData& d, uint32_t slot);
+
 // Command recording helpers (micromaps.cpp).
+// A full memory barrier between the layer's work and whatever comes before
+// and after it (the layer does not know how the application synchronised).
+void barrier(DeviceData& d, VkCommandBuffer cb, bool host);
+inline constexpr uint32_t kMaxGroups = 65535;  // maxComputeWorkGroupCount[0] minimum
+inline constexpr uint32_t kPushBytes = 128;    // the layer pipelines' push-constant range
+// Binds a layer pipeline and dispatches `groups` workgroups; blocks past
+// 65535 go to the second dimension and the shaders skip the excess. The
+// caller restores the application's state afterwards (restoreState).
+template <class P>
+void dispatch(DeviceData& d, VkCommandBuffer cb, LayerPipeline which, const P& push,
+              uint32_t groups) {
+  static_assert(sizeof(P) <= kPushBytes);
+  if (groups == 0) return;
+  d.vk.CmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, d.pipeline(which));
+  d.vk.CmdPushConstants(cb, d.pipelineLayout, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(P), &push);
+  const uint32_t x = groups < kMaxGroups ? groups : kMaxGroups;
+  d.vk.CmdDispatch(cb, x, (groups + x - 1) / x, 1);
+}
+uint32_t groupsFor(uint64_t items, uint32_t perGroup);
 void restoreState(DeviceData& d, VkCommandBuffer cb);  // caller holds mutex
 void destroyLayerObjects(DeviceData& d);
 

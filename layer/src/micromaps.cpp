@@ -16,6 +16,8 @@
 #include "shaders/kCloneSpv.h"
 #include "shaders/kDeserializeBodySpv.h"
 #include "shaders/kDeserializeHeaderSpv.h"
+#include "shaders/kIndexCopySpv.h"
+#include "shaders/kInstancePrepSpv.h"
 #include "shaders/kQueryCopySpv.h"
 #include "shaders/kQueryWriteSpv.h"
 #include "shaders/kSerializeSpv.h"
@@ -49,47 +51,11 @@ struct QueryCopyPush {
   uint64_t pool, dst, stride;
   uint32_t first, count, flags, pad;
 };
-constexpr uint32_t kPushBytes = 128;
 static_assert(sizeof(BuildPush) == 96 && sizeof(SerializePush) == 56 &&
               sizeof(DeserializePush) == 80 && sizeof(QueryCopyPush) == 40);
 static_assert(sizeof(DeserializePush) <= kPushBytes);
 
-constexpr uint32_t kMaxGroups = 65535;  // maxComputeWorkGroupCount[0] minimum
-
 uint64_t handleOf(const void* p) { return reinterpret_cast<uint64_t>(p); }
-
-// ----------------------------------------------------------- dispatching
-
-// The layer does not know how the application synchronised its inputs
-// against the layer's compute and transfer work, nor how it will consume
-// the outputs; a full memory barrier on each side (and between passes)
-// orders them all. HOST_READ: query results are read by vkGetQueryPoolResults.
-void barrier(DeviceData& d, VkCommandBuffer cb, bool host) {
-  VkMemoryBarrier b{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_MEMORY_WRITE_BIT,
-                    VK_ACCESS_MEMORY_READ_BIT | VK_ACCESS_MEMORY_WRITE_BIT};
-  VkPipelineStageFlags dst = VK_PIPELINE_STAGE_ALL_COMMANDS_BIT;
-  if (host) {
-    b.dstAccessMask |= VK_ACCESS_HOST_READ_BIT;
-    dst |= VK_PIPELINE_STAGE_HOST_BIT;
-  }
-  d.vk.CmdPipelineBarrier(cb, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, dst, 0, 1, &b, 0, nullptr, 0,
-                          nullptr);
-}
-
-template <class P>
-void dispatch(DeviceData& d, VkCommandBuffer cb, LayerPipeline which, const P& push,
-              uint32_t groups) {
-  if (groups == 0) return;
-  d.vk.CmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, d.pipeline(which));
-  d.vk.CmdPushConstants(cb, d.pipelineLayout, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(P), &push);
-  // Blocks past 65535 go to the second dimension; the shaders skip the excess.
-  const uint32_t x = std::min(groups, kMaxGroups);
-  d.vk.CmdDispatch(cb, x, (groups + x - 1) / x, 1);
-}
-
-uint32_t groupsFor(uint64_t items, uint32_t perGroup) {
-  return uint32_t(std::min<uint64_t>((items + perGroup - 1) / perGroup, kMaxGroups));
-}
 
 void versionWords(uint32_t out[8]) {
   uint8_t bytes[kMicromapVersionDataSize];
@@ -365,7 +331,7 @@ VKAPI_ATTR void VKAPI_CALL CmdWriteMicromapsPropertiesEXT(VkCommandBuffer cb, ui
   for (uint32_t i = 0; i < count && first + i < q->count; ++i) {
     Micromap* m = d.micromap(micromaps[i]);
     if (!m) continue;
-    QueryWritePush p{m->address, q->address + (first + i) * kQuerySlotBytes, m->size,
+    QueryWritePush p{m->address, q->storage.address + (first + i) * kQuerySlotBytes, m->size,
                      type == VK_QUERY_TYPE_MICROMAP_SERIALIZATION_SIZE_EXT ? 1u : 0u, 0};
     dispatch(d, cb, LayerPipeline::kQueryWrite, p, 1);
   }
@@ -415,50 +381,16 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateQueryPool(VkDevice device, const VkQueryPoo
   auto q = std::make_unique<QueryPool>();
   q->type = info->queryType;
   q->count = info->queryCount;
-  VkBufferCreateInfo b{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
-  b.size = std::max<VkDeviceSize>(1, info->queryCount) * kQuerySlotBytes;
-  b.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_SHADER_DEVICE_ADDRESS_BIT |
-            VK_BUFFER_USAGE_TRANSFER_DST_BIT;
-  VkResult r = d.vk.CreateBuffer(device, &b, nullptr, &q->buffer);
+  VkResult r = createLayerBuffer(d, std::max<VkDeviceSize>(1, info->queryCount) * kQuerySlotBytes,
+                                 true, q->storage);
   if (r != VK_SUCCESS) return r;
-  VkMemoryRequirements req;
-  d.vk.GetBufferMemoryRequirements(device, q->buffer, &req);
-  uint32_t type = UINT32_MAX;
-  const VkMemoryPropertyFlags want =
-      VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
-  for (uint32_t i = 0; i < d.memory.memoryTypeCount && type == UINT32_MAX; ++i)
-    if ((req.memoryTypeBits & (1u << i)) && (d.memory.memoryTypes[i].propertyFlags & want) == want)
-      type = i;
-  if (type == UINT32_MAX) {
-    d.vk.DestroyBuffer(device, q->buffer, nullptr);
-    return VK_ERROR_OUT_OF_DEVICE_MEMORY;
-  }
-  VkMemoryAllocateFlagsInfo flags{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_FLAGS_INFO, nullptr,
-                                  VK_MEMORY_ALLOCATE_DEVICE_ADDRESS_BIT, 0};
-  VkMemoryAllocateInfo a{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO, &flags, req.size, type};
-  r = d.vk.AllocateMemory(device, &a, nullptr, &q->memory);
-  if (r == VK_SUCCESS) r = d.vk.BindBufferMemory(device, q->buffer, q->memory, 0);
-  void* mapped = nullptr;
-  if (r == VK_SUCCESS) r = d.vk.MapMemory(device, q->memory, 0, VK_WHOLE_SIZE, 0, &mapped);
-  if (r != VK_SUCCESS) {
-    d.vk.DestroyBuffer(device, q->buffer, nullptr);
-    if (q->memory) d.vk.FreeMemory(device, q->memory, nullptr);
-    return r;
-  }
-  q->mapped = static_cast<uint8_t*>(mapped);
-  std::memset(q->mapped, 0, b.size);
-  VkBufferDeviceAddressInfo ai{VK_STRUCTURE_TYPE_BUFFER_DEVICE_ADDRESS_INFO, nullptr, q->buffer};
-  q->address = d.vk.GetBufferDeviceAddress(device, &ai);
   std::lock_guard lock(d.mutex);
   *out = reinterpret_cast<VkQueryPool>(q.get());
   d.queryPools[handleOf(q.get())] = std::move(q);
   return VK_SUCCESS;
 }
 
-void destroyPool(DeviceData& d, QueryPool& q) {
-  d.vk.DestroyBuffer(d.device, q.buffer, nullptr);
-  d.vk.FreeMemory(d.device, q.memory, nullptr);
-}
+void destroyPool(DeviceData& d, QueryPool& q) { destroyLayerBuffer(d, q.storage); }
 
 VKAPI_ATTR void VKAPI_CALL DestroyQueryPool(VkDevice device, VkQueryPool pool,
                                             const VkAllocationCallbacks* allocator) {
@@ -495,7 +427,7 @@ VKAPI_ATTR VkResult VKAPI_CALL GetQueryPoolResults(VkDevice device, VkQueryPool 
   const bool wait = flags & VK_QUERY_RESULT_WAIT_BIT;
   VkResult result = VK_SUCCESS;
   for (uint32_t i = 0; i < count; ++i) {
-    const volatile uint8_t* slot = q->mapped + (first + i) * kQuerySlotBytes;
+    const volatile uint8_t* slot = q->storage.mapped + (first + i) * kQuerySlotBytes;
     auto available = [&] { return *reinterpret_cast<const volatile uint32_t*>(slot + 8) != 0; };
     // A query that is never written would block forever; the spec allows
     // VK_ERROR_DEVICE_LOST after a finite time.
@@ -541,7 +473,7 @@ VKAPI_ATTR void VKAPI_CALL CmdResetQueryPool(VkCommandBuffer cb, VkQueryPool poo
   count = std::min(count, q->count - first);
   if (count == 0) return;
   barrier(d, cb, false);
-  d.vk.CmdFillBuffer(cb, q->buffer, first * kQuerySlotBytes, count * kQuerySlotBytes, 0);
+  d.vk.CmdFillBuffer(cb, q->storage.buffer, first * kQuerySlotBytes, count * kQuerySlotBytes, 0);
   barrier(d, cb, true);
 }
 
@@ -556,7 +488,7 @@ VKAPI_ATTR void VKAPI_CALL ResetQueryPool(VkDevice device, VkQueryPool pool, uin
   if (!q) return d.vk.ResetQueryPool(device, pool, first, count);
   if (first >= q->count) return;
   count = std::min(count, q->count - first);
-  std::memset(q->mapped + first * kQuerySlotBytes, 0, count * kQuerySlotBytes);
+  std::memset(q->storage.mapped + first * kQuerySlotBytes, 0, count * kQuerySlotBytes);
 }
 
 VKAPI_ATTR void VKAPI_CALL CmdCopyQueryPoolResults(VkCommandBuffer cb, VkQueryPool pool,
@@ -571,9 +503,13 @@ VKAPI_ATTR void VKAPI_CALL CmdCopyQueryPoolResults(VkCommandBuffer cb, VkQueryPo
   count = std::min(count, q->count - first);
   // TRANSFER_DST buffers get a device address at creation for this copy.
   VkBufferDeviceAddressInfo ai{VK_STRUCTURE_TYPE_BUFFER_DEVICE_ADDRESS_INFO, nullptr, dst};
-  QueryCopyPush p{
-      q->address, d.vk.GetBufferDeviceAddress(d.device, &ai) + offset, stride, first, count, flags,
-      0};
+  QueryCopyPush p{q->storage.address,
+                  d.vk.GetBufferDeviceAddress(d.device, &ai) + offset,
+                  stride,
+                  first,
+                  count,
+                  flags,
+                  0};
   barrier(d, cb, false);
   dispatch(d, cb, LayerPipeline::kQueryCopy, p, groupsFor(count, 64));
   barrier(d, cb, false);
@@ -611,6 +547,28 @@ const Hook kHooks[] = {
 };
 
 }  // namespace
+
+// ----------------------------------------------------------- dispatching
+
+// The layer does not know how the application synchronised its inputs
+// against the layer's compute and transfer work, nor how it will consume
+// the outputs; a full memory barrier on each side (and between passes)
+// orders them all. HOST_READ: query results are read by vkGetQueryPoolResults.
+void barrier(DeviceData& d, VkCommandBuffer cb, bool host) {
+  VkMemoryBarrier b{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_MEMORY_WRITE_BIT,
+                    VK_ACCESS_MEMORY_READ_BIT | VK_ACCESS_MEMORY_WRITE_BIT};
+  VkPipelineStageFlags dst = VK_PIPELINE_STAGE_ALL_COMMANDS_BIT;
+  if (host) {
+    b.dstAccessMask |= VK_ACCESS_HOST_READ_BIT;
+    dst |= VK_PIPELINE_STAGE_HOST_BIT;
+  }
+  d.vk.CmdPipelineBarrier(cb, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, dst, 0, 1, &b, 0, nullptr, 0,
+                          nullptr);
+}
+
+uint32_t groupsFor(uint64_t items, uint32_t perGroup) {
+  return uint32_t(std::min<uint64_t>((items + perGroup - 1) / perGroup, kMaxGroups));
+}
 
 PFN_vkVoidFunction micromapHook(const char* name) {
   for (const Hook& h : kHooks)
@@ -653,6 +611,8 @@ VkPipeline DeviceData::pipeline(LayerPipeline which) {
       {kDeserializeBodySpv, sizeof(kDeserializeBodySpv)},
       {kQueryWriteSpv, sizeof(kQueryWriteSpv)},
       {kQueryCopySpv, sizeof(kQueryCopySpv)},
+      {kIndexCopySpv, sizeof(kIndexCopySpv)},
+      {kInstancePrepSpv, sizeof(kInstancePrepSpv)},
   };
   static_assert(std::size(kCode) == size_t(LayerPipeline::kCount));
   VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
@@ -689,6 +649,8 @@ void destroyLayerObjects(DeviceData& d) {
   for (auto& [h, q] : d.queryPools) destroyPool(d, *q);
   d.queryPools.clear();
   d.micromaps.clear();
+  d.accelerationStructures.clear();  // their records' buffers, slots and entries
+  destroyRegistry(d);
 }
 
 }  // namespace ommx::layer

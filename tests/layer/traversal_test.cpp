@@ -1,0 +1,698 @@
+// Traversal of micromap geometry through VK_LAYER_OMMX_opacity_micromap, the
+// way the conformance tests shape it: micromaps built on the GPU with
+// vkCmdBuildMicromapsEXT, attached to BLAS geometry through
+// VkAccelerationStructureTrianglesOpacityMicromapEXT, instances carrying the
+// extension's flags, and a compute shader (never lowered by the test: the
+// layer lowers it at vkCreateShaderModule) tracing one ray per sampled
+// micro-triangle centroid. Every ray is compared with ommx core's rules, the
+// oracle; the Vulkan path uses no ommx code.
+#include <gtest/gtest.h>
+#include <vulkan/vulkan.h>
+
+#include <array>
+#include <cstring>
+#include <random>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "harness.h"
+#include "kLayerTraceRgenSpv.h"
+#include "kLayerTraceSpv.h"
+#include "kLayerTraceVertSpv.h"
+#include "ommx/core/bird_curve.h"     // oracle only
+#include "ommx/core/opacity_rules.h"  // oracle only
+
+namespace {
+using namespace ommx_layer_test;
+
+constexpr uint32_t kCustomIndexBase = 0x00ABC0;  // the application's custom indices
+
+// The instance flags of the conformance tests' instances, one instance each.
+const uint32_t kInstanceFlags[] = {
+    0,
+    VK_GEOMETRY_INSTANCE_FORCE_OPAQUE_BIT_KHR,
+    VK_GEOMETRY_INSTANCE_FORCE_NO_OPAQUE_BIT_KHR,
+    VK_GEOMETRY_INSTANCE_FORCE_OPACITY_MICROMAP_2_STATE_EXT,
+    VK_GEOMETRY_INSTANCE_DISABLE_OPACITY_MICROMAPS_EXT,
+    VK_GEOMETRY_INSTANCE_FORCE_OPACITY_MICROMAP_2_STATE_EXT |
+        VK_GEOMETRY_INSTANCE_FORCE_OPAQUE_BIT_KHR,
+    VK_GEOMETRY_INSTANCE_FORCE_OPACITY_MICROMAP_2_STATE_EXT |
+        VK_GEOMETRY_INSTANCE_FORCE_NO_OPAQUE_BIT_KHR,
+    VK_GEOMETRY_INSTANCE_DISABLE_OPACITY_MICROMAPS_EXT | VK_GEOMETRY_INSTANCE_FORCE_OPAQUE_BIT_KHR,
+    VK_GEOMETRY_INSTANCE_DISABLE_OPACITY_MICROMAPS_EXT |
+        VK_GEOMETRY_INSTANCE_FORCE_NO_OPAQUE_BIT_KHR,
+};
+constexpr uint32_t kInstances = std::size(kInstanceFlags);
+
+// Ray flags: each opacity flag alone and with ForceOpacityMicromap2State,
+// and TerminateOnFirstHit.
+constexpr uint32_t kForce2State = 0x400;
+const uint32_t kRayFlags[] = {
+    0,
+    0x1,   // Opaque
+    0x2,   // NoOpaque
+    0x40,  // CullOpaque
+    0x80,  // CullNoOpaque
+    0x4,   // TerminateOnFirstHit
+    kForce2State,
+    kForce2State | 0x2,
+    kForce2State | 0x40,
+    kForce2State | 0x80,
+};
+
+struct AccelerationStructure {
+  VkAccelerationStructureKHR handle = VK_NULL_HANDLE;
+  Buffer storage;
+  VkDeviceAddress address = 0;
+};
+
+// How the one BLAS geometry refers to its micromap.
+struct Attachment {
+  VkIndexType indexType = VK_INDEX_TYPE_UINT32;
+  uint32_t baseTriangle = 0;
+  bool nullMicromap = false;
+  std::vector<uint32_t> indices;  // per geometry triangle, raw (special or index)
+  bool geometryOpaque = false;
+};
+
+class Scene {
+ public:
+  Scene(Gpu& gpu) : gpu_(gpu) {}
+  ~Scene() {
+    for (auto& a : structures_)
+      gpu_.DestroyAccelerationStructureKHR(gpu_.device, a.handle, nullptr);
+  }
+
+  // Triangle t lies in the plane z = 0 at x in [3t, 3t + 2], y in [0, 2]
+  // of each instance (instances 3 apart in y).
+  static std::array<float, 9> triangle(uint32_t t) {
+    const float x = 3.0f * float(t);
+    return {x, 0, 0, x + 2, 0, 0, x, 2, 0};
+  }
+
+  AccelerationStructure blas(uint32_t triangles, VkMicromapEXT micromap, const Attachment& a,
+                             VkBuildAccelerationStructureFlagsKHR flags) {
+    std::vector<float> vertices;
+    for (uint32_t t = 0; t < triangles; ++t) {
+      auto v = triangle(t);
+      vertices.insert(vertices.end(), v.begin(), v.end());
+    }
+    Buffer vb = gpu_.buffer(vertices.size() * 4,
+                            VK_BUFFER_USAGE_ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_BIT_KHR);
+    std::memcpy(vb.mapped, vertices.data(), vertices.size() * 4);
+    // The micromap indices at the type's width, 8 bytes apart (a stride
+    // wider than the index).
+    const uint32_t size = a.indexType == VK_INDEX_TYPE_UINT16 ? 2 : 4;
+    const uint32_t stride = 8;
+    Buffer ib = gpu_.buffer(std::max<size_t>(a.indices.size() * stride, 8),
+                            VK_BUFFER_USAGE_MICROMAP_BUILD_INPUT_READ_ONLY_BIT_EXT);
+    for (size_t t = 0; t < a.indices.size(); ++t)
+      std::memcpy(ib.mapped + t * stride, &a.indices[t], size);
+
+    VkAccelerationStructureTrianglesOpacityMicromapEXT omm{
+        VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_TRIANGLES_OPACITY_MICROMAP_EXT};
+    omm.indexType = a.indexType;
+    omm.indexBuffer.deviceAddress = a.indexType == VK_INDEX_TYPE_NONE_KHR ? 0 : ib.address;
+    omm.indexStride = a.indexType == VK_INDEX_TYPE_NONE_KHR ? 0 : stride;
+    omm.baseTriangle = a.baseTriangle;
+    omm.micromap = a.nullMicromap ? VK_NULL_HANDLE : micromap;
+    VkAccelerationStructureGeometryKHR g{VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_KHR};
+    g.geometryType = VK_GEOMETRY_TYPE_TRIANGLES_KHR;
+    g.flags = a.geometryOpaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
+    auto& tri = g.geometry.triangles;
+    tri = {VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_TRIANGLES_DATA_KHR, &omm};
+    tri.vertexFormat = VK_FORMAT_R32G32B32_SFLOAT;
+    tri.vertexData.deviceAddress = vb.address;
+    tri.vertexStride = 12;
+    tri.maxVertex = triangles * 3 - 1;
+    tri.indexType = VK_INDEX_TYPE_NONE_KHR;
+    return build(VK_ACCELERATION_STRUCTURE_TYPE_BOTTOM_LEVEL_KHR, g, triangles, flags);
+  }
+
+  // One instance per entry of kInstanceFlags, all of `blas`.
+  AccelerationStructure tlas(const AccelerationStructure& blas, bool arrayOfPointers) {
+    std::vector<VkAccelerationStructureInstanceKHR> instances(kInstances);
+    for (uint32_t i = 0; i < kInstances; ++i) {
+      VkAccelerationStructureInstanceKHR& in = instances[i];
+      in = {};
+      in.transform.matrix[0][0] = in.transform.matrix[1][1] = in.transform.matrix[2][2] = 1;
+      in.transform.matrix[1][3] = 3.0f * float(i);
+      in.instanceCustomIndex = kCustomIndexBase + i;
+      in.mask = 0xFF;
+      in.flags = kInstanceFlags[i] | VK_GEOMETRY_INSTANCE_TRIANGLE_FACING_CULL_DISABLE_BIT_KHR;
+      in.accelerationStructureReference = blas.address;
+    }
+    Buffer ib = gpu_.buffer(instances.size() * sizeof(instances[0]) + 8 * kInstances,
+                            VK_BUFFER_USAGE_ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_BIT_KHR);
+    std::memcpy(ib.mapped, instances.data(), instances.size() * sizeof(instances[0]));
+    VkAccelerationStructureGeometryKHR g{VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_KHR};
+    g.geometryType = VK_GEOMETRY_TYPE_INSTANCES_KHR;
+    g.geometry.instances = {VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_INSTANCES_DATA_KHR};
+    g.geometry.instances.data.deviceAddress = ib.address;
+    if (arrayOfPointers) {
+      // Pointers after the instances, in reverse order of the instances'
+      // storage: the prep must follow each pointer.
+      const VkDeviceSize base = instances.size() * sizeof(instances[0]);
+      for (uint32_t i = 0; i < kInstances; ++i) {
+        const uint64_t p = ib.address + i * sizeof(instances[0]);
+        std::memcpy(ib.mapped + base + 8 * i, &p, 8);
+      }
+      g.geometry.instances.arrayOfPointers = VK_TRUE;
+      g.geometry.instances.data.deviceAddress = ib.address + base;
+    }
+    return build(VK_ACCELERATION_STRUCTURE_TYPE_TOP_LEVEL_KHR, g, kInstances, 0);
+  }
+
+  // A CLONE copy of `src` into a new acceleration structure of the same size.
+  AccelerationStructure clone(const AccelerationStructure& src,
+                              VkAccelerationStructureTypeKHR type) {
+    AccelerationStructure dst = create(type, src.storage.size);
+    VkCommandBuffer cb = gpu_.begin();
+    VkCopyAccelerationStructureInfoKHR ci{VK_STRUCTURE_TYPE_COPY_ACCELERATION_STRUCTURE_INFO_KHR};
+    ci.src = src.handle;
+    ci.dst = dst.handle;
+    ci.mode = VK_COPY_ACCELERATION_STRUCTURE_MODE_CLONE_KHR;
+    gpu_.CmdCopyAccelerationStructureKHR(cb, &ci);
+    barrier2(cb, VK_PIPELINE_STAGE_2_ACCELERATION_STRUCTURE_BUILD_BIT_KHR,
+             VK_ACCESS_2_ACCELERATION_STRUCTURE_WRITE_BIT_KHR,
+             VK_PIPELINE_STAGE_2_COMPUTE_SHADER_BIT |
+                 VK_PIPELINE_STAGE_2_ACCELERATION_STRUCTURE_BUILD_BIT_KHR,
+             VK_ACCESS_2_ACCELERATION_STRUCTURE_READ_BIT_KHR);
+    gpu_.submit(cb);
+    return dst;
+  }
+
+  void destroy(AccelerationStructure& a) {
+    for (auto it = structures_.begin(); it != structures_.end(); ++it)
+      if (it->handle == a.handle) {
+        structures_.erase(it);
+        break;
+      }
+    gpu_.DestroyAccelerationStructureKHR(gpu_.device, a.handle, nullptr);
+    a.handle = VK_NULL_HANDLE;
+  }
+
+ private:
+  AccelerationStructure create(VkAccelerationStructureTypeKHR type, VkDeviceSize size) {
+    AccelerationStructure a;
+    a.storage = gpu_.buffer(size, VK_BUFFER_USAGE_ACCELERATION_STRUCTURE_STORAGE_BIT_KHR);
+    VkAccelerationStructureCreateInfoKHR ci{
+        VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_CREATE_INFO_KHR};
+    ci.buffer = a.storage.buffer;
+    ci.size = size;
+    ci.type = type;
+    EXPECT_EQ(gpu_.CreateAccelerationStructureKHR(gpu_.device, &ci, nullptr, &a.handle),
+              VK_SUCCESS);
+    VkAccelerationStructureDeviceAddressInfoKHR ai{
+        VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_DEVICE_ADDRESS_INFO_KHR, nullptr, a.handle};
+    a.address = gpu_.GetAccelerationStructureDeviceAddressKHR(gpu_.device, &ai);
+    structures_.push_back(a);
+    return a;
+  }
+
+  AccelerationStructure build(VkAccelerationStructureTypeKHR type,
+                              const VkAccelerationStructureGeometryKHR& g, uint32_t primitives,
+                              VkBuildAccelerationStructureFlagsKHR flags) {
+    VkAccelerationStructureBuildGeometryInfoKHR bi{
+        VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_BUILD_GEOMETRY_INFO_KHR};
+    bi.type = type;
+    bi.flags = flags | VK_BUILD_ACCELERATION_STRUCTURE_PREFER_FAST_TRACE_BIT_KHR;
+    bi.mode = VK_BUILD_ACCELERATION_STRUCTURE_MODE_BUILD_KHR;
+    bi.geometryCount = 1;
+    bi.pGeometries = &g;
+    VkAccelerationStructureBuildSizesInfoKHR sizes{
+        VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_BUILD_SIZES_INFO_KHR};
+    gpu_.GetAccelerationStructureBuildSizesKHR(
+        gpu_.device, VK_ACCELERATION_STRUCTURE_BUILD_TYPE_DEVICE_KHR, &bi, &primitives, &sizes);
+    AccelerationStructure a = create(type, sizes.accelerationStructureSize);
+    Buffer scratch = gpu_.buffer(sizes.buildScratchSize + 256, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    bi.dstAccelerationStructure = a.handle;
+    bi.scratchData.deviceAddress = (scratch.address + 255) & ~VkDeviceAddress(255);
+    VkAccelerationStructureBuildRangeInfoKHR range{primitives, 0, 0, 0};
+    const VkAccelerationStructureBuildRangeInfoKHR* ranges = &range;
+    VkCommandBuffer cb = gpu_.begin();
+    gpu_.CmdBuildAccelerationStructuresKHR(cb, 1, &bi, &ranges);
+    barrier2(cb, VK_PIPELINE_STAGE_2_ACCELERATION_STRUCTURE_BUILD_BIT_KHR,
+             VK_ACCESS_2_ACCELERATION_STRUCTURE_WRITE_BIT_KHR,
+             VK_PIPELINE_STAGE_2_COMPUTE_SHADER_BIT |
+                 VK_PIPELINE_STAGE_2_ACCELERATION_STRUCTURE_BUILD_BIT_KHR,
+             VK_ACCESS_2_ACCELERATION_STRUCTURE_READ_BIT_KHR);
+    gpu_.submit(cb);
+    return a;
+  }
+
+  Gpu& gpu_;
+  std::vector<AccelerationStructure> structures_;
+};
+
+// A pipeline running tests/layer/shaders/trace.glsl in one stage: a compute
+// shader, a vertex shader drawn as points with rasterizer discard, or a
+// ray-generation shader with a ray query. One ray straight down per origin,
+// every triangle candidate confirmed.
+enum class Stage { kCompute, kVertex, kRaygen };
+
+class Tracer {
+ public:
+  struct Result {
+    uint32_t committed, candidates, customIndex, instancePrimitive;
+  };
+
+  explicit Tracer(Gpu& gpu, Stage stage = Stage::kCompute) : gpu_(gpu), stage_(stage) {
+    VkDescriptorSetLayoutBinding b[3] = {
+        {0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, 1, VK_SHADER_STAGE_ALL},
+        {1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_ALL},
+        {2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_ALL}};
+    VkDescriptorSetLayoutCreateInfo li{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
+    li.bindingCount = 3;
+    li.pBindings = b;
+    vkCreateDescriptorSetLayout(gpu.device, &li, nullptr, &setLayout_);
+    VkPushConstantRange range{VK_SHADER_STAGE_ALL, 0, 8};
+    VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
+    pli.setLayoutCount = 1;
+    pli.pSetLayouts = &setLayout_;
+    pli.pushConstantRangeCount = 1;
+    pli.pPushConstantRanges = &range;
+    vkCreatePipelineLayout(gpu.device, &pli, nullptr, &layout_);
+    VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+    if (stage == Stage::kCompute) {
+      mi.codeSize = sizeof(kLayerTraceSpv);
+      mi.pCode = kLayerTraceSpv;
+    } else if (stage == Stage::kVertex) {
+      mi.codeSize = sizeof(kLayerTraceVertSpv);
+      mi.pCode = kLayerTraceVertSpv;
+    } else {
+      mi.codeSize = sizeof(kLayerTraceRgenSpv);
+      mi.pCode = kLayerTraceRgenSpv;
+    }
+    VkShaderModule module;
+    moduleResult = vkCreateShaderModule(gpu.device, &mi, nullptr, &module);
+    VkPipelineShaderStageCreateInfo si{VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
+    si.module = module;
+    si.pName = "main";
+    if (stage == Stage::kCompute) {
+      si.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+      VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
+      ci.stage = si;
+      ci.layout = layout_;
+      pipelineResult =
+          vkCreateComputePipelines(gpu.device, VK_NULL_HANDLE, 1, &ci, nullptr, &pipeline_);
+    } else if (stage == Stage::kVertex) {
+      si.stage = VK_SHADER_STAGE_VERTEX_BIT;
+      VkPipelineRenderingCreateInfo rendering{VK_STRUCTURE_TYPE_PIPELINE_RENDERING_CREATE_INFO};
+      VkPipelineVertexInputStateCreateInfo vi{
+          VK_STRUCTURE_TYPE_PIPELINE_VERTEX_INPUT_STATE_CREATE_INFO};
+      VkPipelineInputAssemblyStateCreateInfo ia{
+          VK_STRUCTURE_TYPE_PIPELINE_INPUT_ASSEMBLY_STATE_CREATE_INFO};
+      ia.topology = VK_PRIMITIVE_TOPOLOGY_POINT_LIST;
+      VkPipelineRasterizationStateCreateInfo rs{
+          VK_STRUCTURE_TYPE_PIPELINE_RASTERIZATION_STATE_CREATE_INFO};
+      rs.rasterizerDiscardEnable = VK_TRUE;
+      rs.lineWidth = 1.0f;
+      VkGraphicsPipelineCreateInfo gi{VK_STRUCTURE_TYPE_GRAPHICS_PIPELINE_CREATE_INFO, &rendering};
+      gi.stageCount = 1;
+      gi.pStages = &si;
+      gi.pVertexInputState = &vi;
+      gi.pInputAssemblyState = &ia;
+      gi.pRasterizationState = &rs;
+      gi.layout = layout_;
+      pipelineResult =
+          vkCreateGraphicsPipelines(gpu.device, VK_NULL_HANDLE, 1, &gi, nullptr, &pipeline_);
+    } else {
+      si.stage = VK_SHADER_STAGE_RAYGEN_BIT_KHR;
+      VkRayTracingShaderGroupCreateInfoKHR group{
+          VK_STRUCTURE_TYPE_RAY_TRACING_SHADER_GROUP_CREATE_INFO_KHR};
+      group.type = VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR;
+      group.generalShader = 0;
+      group.closestHitShader = group.anyHitShader = group.intersectionShader = VK_SHADER_UNUSED_KHR;
+      VkRayTracingPipelineCreateInfoKHR ri{VK_STRUCTURE_TYPE_RAY_TRACING_PIPELINE_CREATE_INFO_KHR};
+      ri.stageCount = 1;
+      ri.pStages = &si;
+      ri.groupCount = 1;
+      ri.pGroups = &group;
+      ri.maxPipelineRayRecursionDepth = 1;
+      ri.layout = layout_;
+      pipelineResult = gpu.CreateRayTracingPipelinesKHR(gpu.device, VK_NULL_HANDLE, VK_NULL_HANDLE,
+                                                        1, &ri, nullptr, &pipeline_);
+      if (pipelineResult == VK_SUCCESS) makeShaderBindingTable();
+    }
+    vkDestroyShaderModule(gpu.device, module, nullptr);
+    VkDescriptorPoolSize sizes[2] = {{VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, 1},
+                                     {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 2}};
+    VkDescriptorPoolCreateInfo pi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
+    pi.flags = VK_DESCRIPTOR_POOL_CREATE_FREE_DESCRIPTOR_SET_BIT;
+    pi.maxSets = 1;
+    pi.poolSizeCount = 2;
+    pi.pPoolSizes = sizes;
+    vkCreateDescriptorPool(gpu.device, &pi, nullptr, &pool_);
+  }
+  ~Tracer() {
+    vkDestroyDescriptorPool(gpu_.device, pool_, nullptr);
+    if (pipeline_) vkDestroyPipeline(gpu_.device, pipeline_, nullptr);
+    vkDestroyPipelineLayout(gpu_.device, layout_, nullptr);
+    vkDestroyDescriptorSetLayout(gpu_.device, setLayout_, nullptr);
+  }
+
+  // One result per origin and ray flag value, flags outermost.
+  std::vector<Result> trace(VkAccelerationStructureKHR tlas,
+                            const std::vector<std::array<float, 4>>& origins,
+                            const std::vector<uint32_t>& rayFlags) {
+    const uint32_t n = uint32_t(origins.size());
+    Buffer in = gpu_.buffer(n * 16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    std::memcpy(in.mapped, origins.data(), n * 16);
+    Buffer out =
+        gpu_.buffer(VkDeviceSize(n) * 16 * rayFlags.size(), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    VkDescriptorSetAllocateInfo ai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
+    ai.descriptorPool = pool_;
+    ai.descriptorSetCount = 1;
+    ai.pSetLayouts = &setLayout_;
+    VkDescriptorSet set;
+    vkAllocateDescriptorSets(gpu_.device, &ai, &set);
+    VkWriteDescriptorSetAccelerationStructureKHR as{
+        VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET_ACCELERATION_STRUCTURE_KHR};
+    as.accelerationStructureCount = 1;
+    as.pAccelerationStructures = &tlas;
+    VkDescriptorBufferInfo bi[2] = {{in.buffer, 0, VK_WHOLE_SIZE}, {out.buffer, 0, VK_WHOLE_SIZE}};
+    VkWriteDescriptorSet w[3] = {};
+    for (uint32_t k = 0; k < 3; ++k) {
+      w[k] = {VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
+      w[k].dstSet = set;
+      w[k].dstBinding = k;
+      w[k].descriptorCount = 1;
+      w[k].descriptorType = k == 0 ? VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR
+                                   : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    }
+    w[0].pNext = &as;
+    w[1].pBufferInfo = &bi[0];
+    w[2].pBufferInfo = &bi[1];
+    vkUpdateDescriptorSets(gpu_.device, 3, w, 0, nullptr);
+    const VkPipelineBindPoint point = stage_ == Stage::kCompute ? VK_PIPELINE_BIND_POINT_COMPUTE
+                                      : stage_ == Stage::kVertex
+                                          ? VK_PIPELINE_BIND_POINT_GRAPHICS
+                                          : VK_PIPELINE_BIND_POINT_RAY_TRACING_KHR;
+    VkCommandBuffer cb = gpu_.begin();
+    vkCmdBindPipeline(cb, point, pipeline_);
+    vkCmdBindDescriptorSets(cb, point, layout_, 0, 1, &set, 0, nullptr);
+    for (size_t f = 0; f < rayFlags.size(); ++f) {
+      const uint32_t push[2] = {rayFlags[f], uint32_t(f * n)};
+      vkCmdPushConstants(cb, layout_, VK_SHADER_STAGE_ALL, 0, 8, push);
+      if (stage_ == Stage::kCompute) {
+        vkCmdDispatch(cb, (n + 63) / 64, 1, 1);
+      } else if (stage_ == Stage::kVertex) {
+        VkRenderingInfo ri{VK_STRUCTURE_TYPE_RENDERING_INFO};
+        ri.renderArea = {{0, 0}, {1, 1}};
+        ri.layerCount = 1;
+        vkCmdBeginRendering(cb, &ri);
+        vkCmdDraw(cb, n, 1, 0, 0);
+        vkCmdEndRendering(cb);
+      } else {
+        VkStridedDeviceAddressRegionKHR none{};
+        gpu_.CmdTraceRaysKHR(cb, &raygen_, &none, &none, &none, n, 1, 1);
+      }
+    }
+    barrier2(cb, VK_PIPELINE_STAGE_2_ALL_COMMANDS_BIT, VK_ACCESS_2_SHADER_WRITE_BIT,
+             VK_PIPELINE_STAGE_2_HOST_BIT, VK_ACCESS_2_HOST_READ_BIT);
+    gpu_.submit(cb);
+    vkFreeDescriptorSets(gpu_.device, pool_, 1, &set);
+    std::vector<Result> r(size_t(n) * rayFlags.size());
+    std::memcpy(r.data(), out.mapped, r.size() * 16);
+    return r;
+  }
+
+  VkResult moduleResult = VK_ERROR_UNKNOWN, pipelineResult = VK_ERROR_UNKNOWN;
+
+ private:
+  void makeShaderBindingTable() {
+    VkPhysicalDeviceRayTracingPipelinePropertiesKHR rt{
+        VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_RAY_TRACING_PIPELINE_PROPERTIES_KHR};
+    VkPhysicalDeviceProperties2 p2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2, &rt};
+    vkGetPhysicalDeviceProperties2(gpu_.physical, &p2);
+    const uint32_t handle = rt.shaderGroupHandleSize;
+    const VkDeviceSize align = rt.shaderGroupBaseAlignment;
+    Buffer sbt = gpu_.buffer(handle + align, VK_BUFFER_USAGE_SHADER_BINDING_TABLE_BIT_KHR);
+    const VkDeviceAddress at = (sbt.address + align - 1) & ~(align - 1);
+    std::vector<uint8_t> bytes(handle);
+    gpu_.GetRayTracingShaderGroupHandlesKHR(gpu_.device, pipeline_, 0, 1, handle, bytes.data());
+    std::memcpy(sbt.mapped + (at - sbt.address), bytes.data(), handle);
+    const VkDeviceSize stride = (handle + rt.shaderGroupHandleAlignment - 1) &
+                                ~VkDeviceSize(rt.shaderGroupHandleAlignment - 1);
+    raygen_ = {at, stride, stride};
+  }
+
+  Gpu& gpu_;
+  Stage stage_;
+  VkDescriptorSetLayout setLayout_ = VK_NULL_HANDLE;
+  VkPipelineLayout layout_ = VK_NULL_HANDLE;
+  VkPipeline pipeline_ = VK_NULL_HANDLE;
+  VkDescriptorPool pool_ = VK_NULL_HANDLE;
+  VkStridedDeviceAddressRegionKHR raygen_{};
+};
+
+// A ray per sampled micro-triangle of each triangle of each instance, and
+// what it must hit.
+struct Probe {
+  uint32_t instance, triangle, microIndex;
+  double u, v;
+};
+
+std::vector<Probe> probes(std::mt19937& rng, uint32_t triangles, uint32_t level,
+                          uint32_t perTriangle) {
+  const uint32_t micro = 1u << (2 * level);
+  std::vector<Probe> out;
+  for (uint32_t i = 0; i < kInstances; ++i)
+    for (uint32_t t = 0; t < triangles; ++t) {
+      std::set<uint32_t> picks = {0, micro - 1};
+      if (micro <= perTriangle)
+        for (uint32_t m = 0; m < micro; ++m) picks.insert(m);
+      while (picks.size() < std::min(micro, perTriangle)) picks.insert(rng() % micro);
+      for (uint32_t m : picks) {
+        const auto v = ommx::microTriangleVertices(m, level);
+        out.push_back({i, t, m, (v[0].u + v[1].u + v[2].u) / 3, (v[0].v + v[1].v + v[2].v) / 3});
+      }
+    }
+  return out;
+}
+
+std::vector<std::array<float, 4>> originsOf(const std::vector<Probe>& ps) {
+  std::vector<std::array<float, 4>> o;
+  for (const Probe& p : ps) {
+    const auto tri = Scene::triangle(p.triangle);
+    // position = v0 + u (v1 - v0) + v (v2 - v0), instance i moved 3i in y
+    const double x = tri[0] + p.u * (tri[3] - tri[0]) + p.v * (tri[6] - tri[0]);
+    const double y = tri[1] + p.u * (tri[4] - tri[1]) + p.v * (tri[7] - tri[1]) + 3.0 * p.instance;
+    o.push_back({float(x), float(y), 1.0f, 0.0f});
+  }
+  return o;
+}
+
+// What the extension says the ray through `p` does.
+ommx::CandidateOutcome expected(const Probe& p, const Attachment& a, const ommx::Micromap* m,
+                                uint32_t rayFlags) {
+  ommx::TriangleOpacity o;
+  o.geometryOpaque = a.geometryOpaque;
+  o.micromapAttached = true;
+  const uint32_t raw = a.indices[p.triangle];
+  const uint32_t indexType = a.indexType == VK_INDEX_TYPE_UINT16   ? OMMX_INDEX_TYPE_UINT16
+                             : a.indexType == VK_INDEX_TYPE_UINT32 ? OMMX_INDEX_TYPE_UINT32
+                                                                   : OMMX_INDEX_TYPE_NONE;
+  if (auto s = ommx::specialIndexState(raw, indexType))
+    o.state = *s;
+  else
+    o.state = m->state(raw + a.baseTriangle, p.microIndex);
+  return ommx::classifyTriangleCandidate(o, kInstanceFlags[p.instance], rayFlags);
+}
+
+// Compares every ray; returns the outcomes the rays were expected to have,
+// so that a case can show it was not degenerate.
+std::set<ommx::CandidateOutcome> expectRays(const std::vector<Probe>& ps,
+                                            const std::vector<Tracer::Result>& got,
+                                            const Attachment& a, const ommx::Micromap* m,
+                                            const std::string& what) {
+  const size_t n = ps.size();
+  int failures = 0;
+  std::set<ommx::CandidateOutcome> seen;
+  for (size_t f = 0; f < std::size(kRayFlags); ++f)
+    for (size_t k = 0; k < n && failures < 10; ++k) {
+      const Probe& p = ps[k];
+      const Tracer::Result& r = got[f * n + k];
+      const ommx::CandidateOutcome want = expected(p, a, m, kRayFlags[f]);
+      seen.insert(want);
+      const bool hit =
+          want == ommx::CandidateOutcome::kOpaque || want == ommx::CandidateOutcome::kNonOpaque;
+      const uint32_t candidates = want == ommx::CandidateOutcome::kNonOpaque ? 1 : 0;
+      const bool ok = r.committed == (hit ? 1u : 0u) && r.candidates == candidates &&
+                      (!hit || (r.customIndex == kCustomIndexBase + p.instance &&
+                                r.instancePrimitive == (p.instance << 16 | p.triangle)));
+      if (!ok) {
+        ++failures;
+        ADD_FAILURE() << what << ": ray flags 0x" << std::hex << kRayFlags[f]
+                      << " instance flags 0x" << kInstanceFlags[p.instance] << std::dec
+                      << " triangle " << p.triangle << " micro-triangle " << p.microIndex
+                      << ": expected " << ommx::toString(want) << ", got committed " << r.committed
+                      << " candidates " << r.candidates << " custom index 0x" << std::hex
+                      << r.customIndex << " instance/primitive 0x" << r.instancePrimitive;
+      }
+    }
+  return seen;
+}
+
+class LayerTraversal : public LayerTest {};
+
+// The conformance shape: 2- and 4-state at every level up to the maximum the
+// layer reports, index types in turn, baseTriangle, special indices mixed in,
+// every instance flag and ray flag combination.
+TEST_F(LayerTraversal, EveryLevelFormatAndFlagCombination) {
+  Tracer tracer(gpu());
+  ASSERT_EQ(tracer.moduleResult, VK_SUCCESS);
+  ASSERT_EQ(tracer.pipelineResult, VK_SUCCESS);
+  std::mt19937 rng(7);
+  const std::vector<uint32_t> rayFlags(std::begin(kRayFlags), std::end(kRayFlags));
+  for (uint32_t format : {1u, 2u})
+    for (uint32_t level = 0; level <= 12; ++level) {
+      const uint32_t triangles = level <= 8 ? 4 : 1;
+      Attachment a;
+      a.indexType = level % 3 == 0   ? VK_INDEX_TYPE_UINT32
+                    : level % 3 == 1 ? VK_INDEX_TYPE_UINT16
+                                     : VK_INDEX_TYPE_NONE_KHR;
+      a.baseTriangle = a.indexType == VK_INDEX_TYPE_NONE_KHR ? 0 : level % 2;
+      a.geometryOpaque = level % 4 == 1;
+      const uint32_t micromapTriangles = triangles + a.baseTriangle;
+      for (uint32_t t = 0; t < triangles; ++t) {
+        if (a.indexType == VK_INDEX_TYPE_NONE_KHR) {
+          a.indices.push_back(t);
+          continue;
+        }
+        // The last triangle of small levels gets a special index in turn.
+        if (triangles > 1 && t == triangles - 1) {
+          const uint32_t special = 0xFFFFFFFFu - (level % 4);
+          a.indices.push_back(a.indexType == VK_INDEX_TYPE_UINT16 ? special & 0xFFFF : special);
+        } else {
+          a.indices.push_back(triangles > 1 ? triangles - 2 - t : 0);  // reversed
+        }
+      }
+      std::vector<std::pair<uint32_t, uint32_t>> tris(micromapTriangles, {level, format});
+      Inputs in = makeInputs(rng, tris);
+      const ommx::Micromap host = hostBuild(in);
+      Gpu::Mm mm = gpuBuild(gpu(), in);
+      Scene scene(gpu());
+      AccelerationStructure blas =
+          scene.blas(triangles, mm.handle, a,
+                     VK_BUILD_ACCELERATION_STRUCTURE_ALLOW_DISABLE_OPACITY_MICROMAPS_EXT);
+      AccelerationStructure tlas = scene.tlas(blas, level % 2 == 1);
+      const std::vector<Probe> ps = probes(rng, triangles, level, 24);
+      const auto got = tracer.trace(tlas.handle, originsOf(ps), rayFlags);
+      const std::string what =
+          std::string(format == 1 ? "2-state" : "4-state") + " level " + std::to_string(level);
+      // Every outcome occurs in each case: the micromap's random states, the
+      // instance overrides and the ray flags between them reach all four.
+      EXPECT_EQ(expectRays(ps, got, a, &host, what).size(), 4u) << what;
+      if (HasFailure()) return;
+    }
+}
+
+// A null micromap with special indices only, and the micromap reached
+// through a compacted copy, a deserialized copy, a cloned BLAS and a cloned
+// TLAS whose sources are destroyed.
+TEST_F(LayerTraversal, NullMicromapAndCopiesKeepTheirAnswers) {
+  Tracer tracer(gpu());
+  ASSERT_EQ(tracer.pipelineResult, VK_SUCCESS);
+  std::mt19937 rng(11);
+  const std::vector<uint32_t> rayFlags(std::begin(kRayFlags), std::end(kRayFlags));
+  {
+    Attachment a;
+    a.nullMicromap = true;
+    a.indices = {0xFFFFFFFFu, 0xFFFFFFFEu, 0xFFFFFFFDu, 0xFFFFFFFCu};
+    Scene scene(gpu());
+    AccelerationStructure blas = scene.blas(4, VK_NULL_HANDLE, a, 0);
+    AccelerationStructure tlas = scene.tlas(blas, false);
+    const std::vector<Probe> ps = probes(rng, 4, 0, 1);
+    expectRays(ps, tracer.trace(tlas.handle, originsOf(ps), rayFlags), a, nullptr, "null micromap");
+  }
+  const uint32_t level = 4;
+  std::vector<std::pair<uint32_t, uint32_t>> tris(3, {level, 2u});
+  Inputs in = makeInputs(rng, tris);
+  const ommx::Micromap host = hostBuild(in);
+  Gpu::Mm built = gpuBuild(gpu(), in);
+  Attachment a;
+  a.indices = {2, 0, 1};
+  Scene scene(gpu());
+  AccelerationStructure blas = scene.blas(3, built.handle, a, 0);
+  AccelerationStructure tlas = scene.tlas(blas, false);
+  const std::vector<Probe> ps = probes(rng, 3, level, 32);
+  expectRays(ps, tracer.trace(tlas.handle, originsOf(ps), rayFlags), a, &host, "built");
+  // Copies whose sources are gone: the copies' records stay theirs.
+  AccelerationStructure blasCopy =
+      scene.clone(blas, VK_ACCELERATION_STRUCTURE_TYPE_BOTTOM_LEVEL_KHR);
+  AccelerationStructure tlasOfCopy = scene.tlas(blasCopy, true);
+  AccelerationStructure tlasCopy =
+      scene.clone(tlasOfCopy, VK_ACCELERATION_STRUCTURE_TYPE_TOP_LEVEL_KHR);
+  scene.destroy(tlasOfCopy);
+  scene.destroy(blas);
+  expectRays(ps, tracer.trace(tlasCopy.handle, originsOf(ps), rayFlags), a, &host,
+             "cloned BLAS under a cloned TLAS");
+}
+
+// A module the pass cannot lower never reaches the driver half-lowered:
+// the pipeline made from it fails with a Vulkan error, and the message
+// (naming the call, the stage and the refused instruction) reaches the
+// application's debug messenger.
+TEST_F(LayerTraversal, AModuleThatCannotBeLoweredFailsPipelineCreation) {
+  std::vector<uint32_t> words(kLayerTraceSpv, kLayerTraceSpv + std::size(kLayerTraceSpv));
+  // The last instruction (OpFunctionEnd) claims more words than remain.
+  words.back() = (0x40u << 16) | (words.back() & 0xFFFFu);
+  VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+  mi.codeSize = words.size() * 4;
+  mi.pCode = words.data();
+  VkShaderModule module = VK_NULL_HANDLE;
+  ASSERT_EQ(vkCreateShaderModule(gpu().device, &mi, nullptr, &module), VK_SUCCESS)
+      << "the handle exists; what fails is the pipeline";
+  VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
+  VkPipelineLayout layout;
+  vkCreatePipelineLayout(gpu().device, &pli, nullptr, &layout);
+  VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
+  ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
+  ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+  ci.stage.module = module;
+  ci.stage.pName = "main";
+  ci.layout = layout;
+  VkPipeline pipeline = reinterpret_cast<VkPipeline>(uint64_t(1));
+  EXPECT_EQ(vkCreateComputePipelines(gpu().device, VK_NULL_HANDLE, 1, &ci, nullptr, &pipeline),
+            VK_ERROR_UNKNOWN);
+  EXPECT_EQ(pipeline, VK_NULL_HANDLE);
+  vkDestroyShaderModule(gpu().device, module, nullptr);
+  vkDestroyPipelineLayout(gpu().device, layout, nullptr);
+  std::lock_guard lock(gMessagesMutex);
+  ASSERT_EQ(gMessages.size(), 1u);
+  EXPECT_NE(gMessages[0].find("vkCreateComputePipelines: pCreateInfos[0].pStages[0]: error: word"),
+            std::string::npos)
+      << gMessages[0];
+  gMessages.clear();
+}
+
+// The same rays from a vertex shader (rasterizer discard) and from a
+// ray-generation shader: every stage's ray queries see micromaps.
+TEST_F(LayerTraversal, VertexAndRayGenerationShadersSeeMicromaps) {
+  std::mt19937 rng(5);
+  const uint32_t level = 3;
+  std::vector<std::pair<uint32_t, uint32_t>> tris(2, {level, 2u});
+  Inputs in = makeInputs(rng, tris);
+  const ommx::Micromap host = hostBuild(in);
+  Gpu::Mm mm = gpuBuild(gpu(), in);
+  Attachment a;
+  a.indexType = VK_INDEX_TYPE_UINT16;
+  a.indices = {1, 0xFFFE};
+  Scene scene(gpu());
+  AccelerationStructure blas = scene.blas(2, mm.handle, a, 0);
+  AccelerationStructure tlas = scene.tlas(blas, false);
+  const std::vector<Probe> ps = probes(rng, 2, level, 64);
+  const std::vector<uint32_t> rayFlags(std::begin(kRayFlags), std::end(kRayFlags));
+  for (Stage stage : {Stage::kVertex, Stage::kRaygen}) {
+    Tracer tracer(gpu(), stage);
+    ASSERT_EQ(tracer.moduleResult, VK_SUCCESS);
+    ASSERT_EQ(tracer.pipelineResult, VK_SUCCESS);
+    expectRays(ps, tracer.trace(tlas.handle, originsOf(ps), rayFlags), a, &host,
+               stage == Stage::kVertex ? "vertex shader" : "ray-generation shader");
+  }
+}
+
+}  // namespace
