@@ -74,6 +74,10 @@ struct Attachment {
   bool nullMicromap = false;
   std::vector<uint32_t> indices;  // per geometry triangle, raw (special or index)
   bool geometryOpaque = false;
+  // Indices the index buffer holds (the rest of the triangles lie past its
+  // end: undefined by the spec, no micromap through the layer).
+  uint32_t indicesInBuffer = UINT32_MAX;
+  bool micromapStructure = true;  // false: plain geometry, no micromap structure at all
 };
 
 class Scene {
@@ -91,8 +95,11 @@ class Scene {
     return {x, 0, 0, x + 2, 0, 0, x, 2, 0};
   }
 
+  // `update`: an UPDATE build of that BLAS (built with ALLOW_UPDATE) instead
+  // of a new one.
   AccelerationStructure blas(uint32_t triangles, VkMicromapEXT micromap, const Attachment& a,
-                             VkBuildAccelerationStructureFlagsKHR flags) {
+                             VkBuildAccelerationStructureFlagsKHR flags,
+                             const AccelerationStructure* update = nullptr) {
     std::vector<float> vertices;
     for (uint32_t t = 0; t < triangles; ++t) {
       auto v = triangle(t);
@@ -105,10 +112,10 @@ class Scene {
     // wider than the index).
     const uint32_t size = a.indexType == VK_INDEX_TYPE_UINT16 ? 2 : 4;
     const uint32_t stride = 8;
-    Buffer ib = gpu_.buffer(std::max<size_t>(a.indices.size() * stride, 8),
+    const size_t stored = std::min<size_t>(a.indices.size(), a.indicesInBuffer);
+    Buffer ib = gpu_.buffer(std::max<size_t>(stored * stride, 4),
                             VK_BUFFER_USAGE_MICROMAP_BUILD_INPUT_READ_ONLY_BIT_EXT);
-    for (size_t t = 0; t < a.indices.size(); ++t)
-      std::memcpy(ib.mapped + t * stride, &a.indices[t], size);
+    for (size_t t = 0; t < stored; ++t) std::memcpy(ib.mapped + t * stride, &a.indices[t], size);
 
     VkAccelerationStructureTrianglesOpacityMicromapEXT omm{
         VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_TRIANGLES_OPACITY_MICROMAP_EXT};
@@ -121,17 +128,22 @@ class Scene {
     g.geometryType = VK_GEOMETRY_TYPE_TRIANGLES_KHR;
     g.flags = a.geometryOpaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
     auto& tri = g.geometry.triangles;
-    tri = {VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_TRIANGLES_DATA_KHR, &omm};
+    tri = {VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_TRIANGLES_DATA_KHR,
+           a.micromapStructure ? &omm : nullptr};
     tri.vertexFormat = VK_FORMAT_R32G32B32_SFLOAT;
     tri.vertexData.deviceAddress = vb.address;
     tri.vertexStride = 12;
     tri.maxVertex = triangles * 3 - 1;
     tri.indexType = VK_INDEX_TYPE_NONE_KHR;
-    return build(VK_ACCELERATION_STRUCTURE_TYPE_BOTTOM_LEVEL_KHR, g, triangles, flags);
+    return build(VK_ACCELERATION_STRUCTURE_TYPE_BOTTOM_LEVEL_KHR, g, triangles, flags, update);
   }
 
   // One instance per entry of kInstanceFlags, all of `blas`.
   AccelerationStructure tlas(const AccelerationStructure& blas, bool arrayOfPointers) {
+    return tlas(std::vector<VkDeviceAddress>(kInstances, blas.address), arrayOfPointers);
+  }
+  // Instance i of `blasOf[i]`, with kInstanceFlags[i].
+  AccelerationStructure tlas(const std::vector<VkDeviceAddress>& blasOf, bool arrayOfPointers) {
     std::vector<VkAccelerationStructureInstanceKHR> instances(kInstances);
     for (uint32_t i = 0; i < kInstances; ++i) {
       VkAccelerationStructureInstanceKHR& in = instances[i];
@@ -141,7 +153,7 @@ class Scene {
       in.instanceCustomIndex = kCustomIndexBase + i;
       in.mask = 0xFF;
       in.flags = kInstanceFlags[i] | VK_GEOMETRY_INSTANCE_TRIANGLE_FACING_CULL_DISABLE_BIT_KHR;
-      in.accelerationStructureReference = blas.address;
+      in.accelerationStructureReference = blasOf[i];
     }
     Buffer ib = gpu_.buffer(instances.size() * sizeof(instances[0]) + 8 * kInstances,
                             VK_BUFFER_USAGE_ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_BIT_KHR);
@@ -213,7 +225,8 @@ class Scene {
 
   AccelerationStructure build(VkAccelerationStructureTypeKHR type,
                               const VkAccelerationStructureGeometryKHR& g, uint32_t primitives,
-                              VkBuildAccelerationStructureFlagsKHR flags) {
+                              VkBuildAccelerationStructureFlagsKHR flags,
+                              const AccelerationStructure* update = nullptr) {
     VkAccelerationStructureBuildGeometryInfoKHR bi{
         VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_BUILD_GEOMETRY_INFO_KHR};
     bi.type = type;
@@ -225,9 +238,14 @@ class Scene {
         VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_BUILD_SIZES_INFO_KHR};
     gpu_.GetAccelerationStructureBuildSizesKHR(
         gpu_.device, VK_ACCELERATION_STRUCTURE_BUILD_TYPE_DEVICE_KHR, &bi, &primitives, &sizes);
-    AccelerationStructure a = create(type, sizes.accelerationStructureSize);
-    Buffer scratch = gpu_.buffer(sizes.buildScratchSize + 256, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    AccelerationStructure a = update ? *update : create(type, sizes.accelerationStructureSize);
+    Buffer scratch = gpu_.buffer(std::max(sizes.buildScratchSize, sizes.updateScratchSize) + 256,
+                                 VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     bi.dstAccelerationStructure = a.handle;
+    if (update) {
+      bi.mode = VK_BUILD_ACCELERATION_STRUCTURE_MODE_UPDATE_KHR;
+      bi.srcAccelerationStructure = a.handle;
+    }
     bi.scratchData.deviceAddress = (scratch.address + 255) & ~VkDeviceAddress(255);
     VkAccelerationStructureBuildRangeInfoKHR range{primitives, 0, 0, 0};
     const VkAccelerationStructureBuildRangeInfoKHR* ranges = &range;
@@ -490,7 +508,9 @@ ommx::CandidateOutcome expected(const Probe& p, const Attachment& a, const ommx:
                                 uint32_t rayFlags) {
   ommx::TriangleOpacity o;
   o.geometryOpaque = a.geometryOpaque;
-  o.micromapAttached = true;
+  o.micromapAttached = a.micromapStructure && p.triangle < a.indicesInBuffer;
+  if (!o.micromapAttached)
+    return ommx::classifyTriangleCandidate(o, kInstanceFlags[p.instance], rayFlags);
   const uint32_t raw = a.indices[p.triangle];
   const uint32_t indexType = a.indexType == VK_INDEX_TYPE_UINT16   ? OMMX_INDEX_TYPE_UINT16
                              : a.indexType == VK_INDEX_TYPE_UINT32 ? OMMX_INDEX_TYPE_UINT32
@@ -504,9 +524,15 @@ ommx::CandidateOutcome expected(const Probe& p, const Attachment& a, const ommx:
 
 // Compares every ray; returns the outcomes the rays were expected to have,
 // so that a case can show it was not degenerate.
+// What instance i's BLAS holds: its attachment and micromap.
+struct InstanceTruth {
+  const Attachment* attachment;
+  const ommx::Micromap* micromap;
+};
+
 std::set<ommx::CandidateOutcome> expectRays(const std::vector<Probe>& ps,
                                             const std::vector<Tracer::Result>& got,
-                                            const Attachment& a, const ommx::Micromap* m,
+                                            const std::vector<InstanceTruth>& truth,
                                             const std::string& what) {
   const size_t n = ps.size();
   int failures = 0;
@@ -515,7 +541,8 @@ std::set<ommx::CandidateOutcome> expectRays(const std::vector<Probe>& ps,
     for (size_t k = 0; k < n && failures < 10; ++k) {
       const Probe& p = ps[k];
       const Tracer::Result& r = got[f * n + k];
-      const ommx::CandidateOutcome want = expected(p, a, m, kRayFlags[f]);
+      const InstanceTruth& t = truth[p.instance];
+      const ommx::CandidateOutcome want = expected(p, *t.attachment, t.micromap, kRayFlags[f]);
       seen.insert(want);
       const bool hit =
           want == ommx::CandidateOutcome::kOpaque || want == ommx::CandidateOutcome::kNonOpaque;
@@ -534,6 +561,14 @@ std::set<ommx::CandidateOutcome> expectRays(const std::vector<Probe>& ps,
       }
     }
   return seen;
+}
+
+// Every instance of one BLAS.
+std::set<ommx::CandidateOutcome> expectRays(const std::vector<Probe>& ps,
+                                            const std::vector<Tracer::Result>& got,
+                                            const Attachment& a, const ommx::Micromap* m,
+                                            const std::string& what) {
+  return expectRays(ps, got, std::vector<InstanceTruth>(kInstances, {&a, m}), what);
 }
 
 class LayerTraversal : public LayerTest {};
@@ -630,6 +665,61 @@ TEST_F(LayerTraversal, NullMicromapAndCopiesKeepTheirAnswers) {
   scene.destroy(blas);
   expectRays(ps, tracer.trace(tlasCopy.handle, originsOf(ps), rayFlags), a, &host,
              "cloned BLAS under a cloned TLAS");
+}
+
+// A BLAS updated with another micromap (ALLOW_OPACITY_MICROMAP_UPDATE)
+// traverses with the new one; a TLAS mixing that BLAS with plain geometry
+// (no micromap structure: the driver's own opacity, instance flags intact)
+// and one whose index buffer ends early (the triangles past its end have no
+// micromap) gets each instance's own answer.
+TEST_F(LayerTraversal, UpdatesMixedInstancesAndShortIndexBuffers) {
+  Tracer tracer(gpu());
+  ASSERT_EQ(tracer.pipelineResult, VK_SUCCESS);
+  std::mt19937 rng(3);
+  const std::vector<uint32_t> rayFlags(std::begin(kRayFlags), std::end(kRayFlags));
+  const uint32_t level = 3;
+  std::vector<std::pair<uint32_t, uint32_t>> tris(4, {level, 2u});
+  Inputs first = makeInputs(rng, tris), second = makeInputs(rng, tris);
+  const ommx::Micromap hostFirst = hostBuild(first), hostSecond = hostBuild(second);
+  Gpu::Mm mmFirst = gpuBuild(gpu(), first), mmSecond = gpuBuild(gpu(), second);
+  Attachment a;
+  a.indices = {3, 2, 1, 0};
+  const VkBuildAccelerationStructureFlagsKHR updatable =
+      VK_BUILD_ACCELERATION_STRUCTURE_ALLOW_UPDATE_BIT_KHR |
+      VK_BUILD_ACCELERATION_STRUCTURE_ALLOW_OPACITY_MICROMAP_UPDATE_EXT |
+      VK_BUILD_ACCELERATION_STRUCTURE_ALLOW_DISABLE_OPACITY_MICROMAPS_EXT;
+  Scene scene(gpu());
+  AccelerationStructure blas = scene.blas(4, mmFirst.handle, a, updatable);
+  scene.blas(4, mmSecond.handle, a, updatable, &blas);
+
+  Attachment plain;
+  plain.micromapStructure = false;
+  plain.geometryOpaque = true;
+  plain.indices.assign(4, 0);
+  AccelerationStructure plainBlas = scene.blas(4, VK_NULL_HANDLE, plain, 0);
+  Attachment shortIndices = a;
+  shortIndices.indicesInBuffer = 2;
+  AccelerationStructure shortBlas =
+      scene.blas(4, mmFirst.handle, shortIndices,
+                 VK_BUILD_ACCELERATION_STRUCTURE_ALLOW_DISABLE_OPACITY_MICROMAPS_EXT);
+  std::vector<VkDeviceAddress> blasOf;
+  std::vector<InstanceTruth> truth;
+  for (uint32_t i = 0; i < kInstances; ++i) {
+    if (i % 3 == 0) {
+      blasOf.push_back(blas.address);
+      truth.push_back({&a, &hostSecond});
+    } else if (i % 3 == 1) {
+      blasOf.push_back(plainBlas.address);
+      truth.push_back({&plain, nullptr});
+    } else {
+      blasOf.push_back(shortBlas.address);
+      truth.push_back({&shortIndices, &hostFirst});
+    }
+  }
+  AccelerationStructure tlas = scene.tlas(blasOf, false);
+  const std::vector<Probe> ps = probes(rng, 4, level, 16);
+  const auto got = tracer.trace(tlas.handle, originsOf(ps), rayFlags);
+  EXPECT_EQ(expectRays(ps, got, truth, "mixed").size(), 4u);
 }
 
 // A module the pass cannot lower never reaches the driver half-lowered:
