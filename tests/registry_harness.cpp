@@ -47,19 +47,6 @@ struct RegistryImage {
   void address(size_t at, size_t target) { addresses.push_back({at, target}); }
 };
 
-uint32_t indexCode(uint32_t type) {
-  switch (type) {
-    case kIndexTypeUint8:
-      return OMMX_INDEX_CODE_UINT8;
-    case kIndexTypeUint16:
-      return OMMX_INDEX_CODE_UINT16;
-    case kIndexTypeUint32:
-      return OMMX_INDEX_CODE_UINT32;
-    default:
-      return OMMX_INDEX_CODE_NONE;
-  }
-}
-
 uint32_t driverCustomIndex(const RegInstance& i) {
   switch (i.slot) {
     case RegSlot::kPrepared:
@@ -181,7 +168,7 @@ RegReport runRegistryScene(vk::Context& ctx, const RegScene& scene,
     for (size_t g = 0; g < blas.geometries.size(); ++g) {
       const RegGeometry& geometry = blas.geometries[g];
       const size_t record = records + g * OMMX_REG_GEOMETRY_BYTES;
-      const uint32_t code = geometry.hasMicromap ? indexCode(geometry.indexType) : 0u;
+      const uint32_t code = geometry.hasMicromap ? indexTypeCode(geometry.indexType) : 0u;
       r.u32(record + OMMX_REG_G_FLAGS,
             (geometry.opaque ? OMMX_GEOMETRY_OPAQUE : 0u) |
                 (geometry.hasMicromap ? OMMX_GEOMETRY_HAS_MICROMAP : 0u) |

@@ -19,6 +19,7 @@
 #include <cstring>
 
 #include "layer.h"
+#include "ommx/core/micromap_state.h"
 #include "ommx/registry_layout.h"
 #include "ommx/table_layout.h"
 
@@ -52,23 +53,6 @@ bool isTopLevel(const VkAccelerationStructureBuildGeometryInfoKHR& info) {
     return false;
   const auto& g = info.pGeometries ? info.pGeometries[0] : *info.ppGeometries[0];
   return g.geometryType == VK_GEOMETRY_TYPE_INSTANCES_KHR;
-}
-
-uint32_t indexCodeOf(VkIndexType type) {
-  switch (type) {
-    case VK_INDEX_TYPE_UINT16:
-      return OMMX_INDEX_CODE_UINT16;
-    case VK_INDEX_TYPE_UINT32:
-      return OMMX_INDEX_CODE_UINT32;
-    case VK_INDEX_TYPE_UINT8_EXT:
-      return OMMX_INDEX_CODE_UINT8;
-    default:
-      return OMMX_INDEX_CODE_NONE;
-  }
-}
-
-uint32_t indexSizeOf(uint32_t code) {
-  return code == OMMX_INDEX_CODE_UINT8 ? 1 : code == OMMX_INDEX_CODE_UINT16 ? 2 : 4;
 }
 
 void updateBuffer(DeviceData& d, VkCommandBuffer cb, VkBuffer buffer, VkDeviceSize offset,
@@ -140,7 +124,7 @@ void recordBlas(DeviceData& d, VkCommandBuffer cb, AccelerationStructure* as, Dr
     // itself where the micromap does not decide.
     g.flags &= ~VK_GEOMETRY_OPAQUE_BIT_KHR;
     blasFlags |= OMMX_REG_BLAS_HAS_MICROMAPS;
-    const uint32_t code = indexCodeOf(omm->indexType);
+    const uint32_t code = indexTypeCode(omm->indexType);
     const uint32_t primitives = b.ranges[j].primitiveCount;
     const Micromap* m = omm->micromap ? d.micromap(omm->micromap) : nullptr;
     r[OMMX_REG_G_FLAGS / 4] |= OMMX_GEOMETRY_HAS_MICROMAP | (code << OMMX_GEOMETRY_INDEX_SHIFT);
@@ -153,7 +137,7 @@ void recordBlas(DeviceData& d, VkCommandBuffer cb, AccelerationStructure* as, Dr
     }
     // Indices are read only inside the application's buffer; primitives
     // past its end read as having no micromap (docs/layer.md).
-    const uint32_t size = indexSizeOf(code);
+    const uint32_t size = indexTypeSize(omm->indexType);
     const VkDeviceAddress src = omm->indexBuffer.deviceAddress;
     const VkDeviceSize avail = src ? d.availableAt(src) : 0;
     const VkDeviceSize stride = omm->indexStride;
@@ -419,12 +403,6 @@ VKAPI_ATTR void VKAPI_CALL CmdBuildAccelerationStructuresIndirectKHR(
       "recorded");
 }
 
-struct Hook {
-  const char* name;
-  PFN_vkVoidFunction fn;
-};
-#define OMMX_HOOK(name, fn) \
-  { name, reinterpret_cast<PFN_vkVoidFunction>(fn) }
 const Hook kHooks[] = {
     OMMX_HOOK("vkCreateAccelerationStructureKHR", CreateAccelerationStructureKHR),
     OMMX_HOOK("vkDestroyAccelerationStructureKHR", DestroyAccelerationStructureKHR),
@@ -452,10 +430,6 @@ BlasRecords::~BlasRecords() {
   for (LayerBuffer& b : retired) destroyLayerBuffer(*device, b);
 }
 
-PFN_vkVoidFunction accelerationStructureHook(const char* name) {
-  for (const Hook& h : kHooks)
-    if (std::strcmp(h.name, name) == 0) return h.fn;
-  return nullptr;
-}
+PFN_vkVoidFunction accelerationStructureHook(const char* name) { return findHook(kHooks, name); }
 
 }  // namespace ommx::layer

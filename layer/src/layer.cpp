@@ -705,12 +705,6 @@ VKAPI_ATTR void VKAPI_CALL GetPrivateData(VkDevice device, VkObjectType type, ui
 
 VKAPI_ATTR PFN_vkVoidFunction VKAPI_CALL GetDeviceProcAddr(VkDevice device, const char* name);
 
-struct Hook {
-  const char* name;
-  PFN_vkVoidFunction fn;
-};
-#define OMMX_HOOK(name, fn) \
-  { name, reinterpret_cast<PFN_vkVoidFunction>(fn) }
 const Hook kDeviceHooks[] = {
     OMMX_HOOK("vkGetDeviceProcAddr", GetDeviceProcAddr),
     OMMX_HOOK("vkDestroyDevice", DestroyDevice),
@@ -747,8 +741,7 @@ const Hook kDeviceHooks[] = {
 };
 
 PFN_vkVoidFunction deviceHook(const char* name) {
-  for (const Hook& h : kDeviceHooks)
-    if (std::strcmp(h.name, name) == 0) return h.fn;
+  if (PFN_vkVoidFunction f = findHook(kDeviceHooks, name)) return f;
   if (PFN_vkVoidFunction f = accelerationStructureHook(name)) return f;
   if (PFN_vkVoidFunction f = shaderModuleHook(name)) return f;
   return micromapHook(name);
@@ -804,8 +797,7 @@ const Hook kInstanceHooks[] = {
 
 VKAPI_ATTR PFN_vkVoidFunction VKAPI_CALL GetInstanceProcAddr(VkInstance instance,
                                                              const char* name) {
-  for (const Hook& h : kInstanceHooks)
-    if (std::strcmp(h.name, name) == 0) return h.fn;
+  if (PFN_vkVoidFunction f = findHook(kInstanceHooks, name)) return f;
   // The loader fills the device table's debug-utils entries (instance
   // extension commands) through vkGetInstanceProcAddr; these hooks forward
   // on devices where the layer is inactive.

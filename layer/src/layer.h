@@ -14,6 +14,7 @@
 #include <array>
 #include <atomic>
 #include <cstdint>
+#include <cstring>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -309,6 +310,20 @@ void reportFor(DeviceData& d, const std::string& message);
 // The layer's device hooks by name (layer.cpp and micromaps.cpp), for
 // vkGetDeviceProcAddr on an active device.
 PFN_vkVoidFunction micromapHook(const char* name);
+
+// A hooked entry point by name. Each file keeps its own table.
+struct Hook {
+  const char* name;
+  PFN_vkVoidFunction fn;
+};
+#define OMMX_HOOK(name, fn) \
+  { name, reinterpret_cast<PFN_vkVoidFunction>(fn) }
+template <size_t N>
+PFN_vkVoidFunction findHook(const Hook (&hooks)[N], const char* name) {
+  for (const Hook& h : hooks)
+    if (std::strcmp(h.name, name) == 0) return h.fn;
+  return nullptr;
+}
 
 // Hooks of acceleration_structures.cpp and shader_modules.cpp.
 PFN_vkVoidFunction accelerationStructureHook(const char* name);

@@ -516,12 +516,6 @@ VKAPI_ATTR void VKAPI_CALL CmdCopyQueryPoolResults(VkCommandBuffer cb, VkQueryPo
   restoreState(d, cb);
 }
 
-struct Hook {
-  const char* name;
-  PFN_vkVoidFunction fn;
-};
-#define OMMX_HOOK(name, fn) \
-  { name, reinterpret_cast<PFN_vkVoidFunction>(fn) }
 const Hook kHooks[] = {
     OMMX_HOOK("vkCreateMicromapEXT", CreateMicromapEXT),
     OMMX_HOOK("vkDestroyMicromapEXT", DestroyMicromapEXT),
@@ -570,11 +564,7 @@ uint32_t groupsFor(uint64_t items, uint32_t perGroup) {
   return uint32_t(std::min<uint64_t>((items + perGroup - 1) / perGroup, kMaxGroups));
 }
 
-PFN_vkVoidFunction micromapHook(const char* name) {
-  for (const Hook& h : kHooks)
-    if (std::strcmp(h.name, name) == 0) return h.fn;
-  return nullptr;
-}
+PFN_vkVoidFunction micromapHook(const char* name) { return findHook(kHooks, name); }
 
 Micromap* DeviceData::micromap(VkMicromapEXT handle) {
   auto it = micromaps.find(uint64_t(handle));

@@ -228,12 +228,6 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateShadersEXT(VkDevice device, uint32_t count,
   return d.vk.CreateShadersEXT(device, count, driverInfos.data(), allocator, shaders);
 }
 
-struct Hook {
-  const char* name;
-  PFN_vkVoidFunction fn;
-};
-#define OMMX_HOOK(name, fn) \
-  { name, reinterpret_cast<PFN_vkVoidFunction>(fn) }
 const Hook kHooks[] = {
     OMMX_HOOK("vkCreateShaderModule", CreateShaderModule),
     OMMX_HOOK("vkDestroyShaderModule", DestroyShaderModule),
@@ -245,10 +239,6 @@ const Hook kHooks[] = {
 
 }  // namespace
 
-PFN_vkVoidFunction shaderModuleHook(const char* name) {
-  for (const Hook& h : kHooks)
-    if (std::strcmp(h.name, name) == 0) return h.fn;
-  return nullptr;
-}
+PFN_vkVoidFunction shaderModuleHook(const char* name) { return findHook(kHooks, name); }
 
 }  // namespace ommx::layer

@@ -13,19 +13,6 @@ namespace {
 
 std::string at(uint32_t geometry) { return "geometries[" + std::to_string(geometry) + "]"; }
 
-uint32_t indexCode(uint32_t indexType) {
-  switch (indexType) {
-    case kIndexTypeUint8:
-      return OMMX_INDEX_CODE_UINT8;
-    case kIndexTypeUint16:
-      return OMMX_INDEX_CODE_UINT16;
-    case kIndexTypeUint32:
-      return OMMX_INDEX_CODE_UINT32;
-    default:
-      return OMMX_INDEX_CODE_NONE;
-  }
-}
-
 constexpr uint32_t kExtensionInstanceFlags =
     kInstanceForceOpacityMicromap2State | kInstanceDisableOpacityMicromaps;
 
@@ -274,7 +261,7 @@ Result<SceneTables> SceneTables::build(
       w[p.record + OMMX_GEOMETRY_FLAGS] = flags;
       continue;
     }
-    flags |= OMMX_GEOMETRY_HAS_MICROMAP | indexCode(g.indexType) << OMMX_GEOMETRY_INDEX_SHIFT;
+    flags |= OMMX_GEOMETRY_HAS_MICROMAP | indexTypeCode(g.indexType) << OMMX_GEOMETRY_INDEX_SHIFT;
     w[p.record + OMMX_GEOMETRY_FLAGS] = flags;
     w[p.record + OMMX_GEOMETRY_BASE_TRIANGLE] = g.baseTriangle;
     if (!g.indices.empty()) {

@@ -186,12 +186,7 @@ class Scene {
     ci.dst = dst.handle;
     ci.mode = VK_COPY_ACCELERATION_STRUCTURE_MODE_CLONE_KHR;
     gpu_.CmdCopyAccelerationStructureKHR(cb, &ci);
-    barrier2(cb, VK_PIPELINE_STAGE_2_ACCELERATION_STRUCTURE_BUILD_BIT_KHR,
-             VK_ACCESS_2_ACCELERATION_STRUCTURE_WRITE_BIT_KHR,
-             VK_PIPELINE_STAGE_2_COMPUTE_SHADER_BIT |
-                 VK_PIPELINE_STAGE_2_ACCELERATION_STRUCTURE_BUILD_BIT_KHR,
-             VK_ACCESS_2_ACCELERATION_STRUCTURE_READ_BIT_KHR);
-    gpu_.submit(cb);
+    submitBuild(cb);
     return dst;
   }
 
@@ -206,6 +201,16 @@ class Scene {
   }
 
  private:
+  // Ends `cb` with the barrier from the build to the traces and submits it.
+  void submitBuild(VkCommandBuffer cb) {
+    barrier2(cb, VK_PIPELINE_STAGE_2_ACCELERATION_STRUCTURE_BUILD_BIT_KHR,
+             VK_ACCESS_2_ACCELERATION_STRUCTURE_WRITE_BIT_KHR,
+             VK_PIPELINE_STAGE_2_COMPUTE_SHADER_BIT |
+                 VK_PIPELINE_STAGE_2_ACCELERATION_STRUCTURE_BUILD_BIT_KHR,
+             VK_ACCESS_2_ACCELERATION_STRUCTURE_READ_BIT_KHR);
+    gpu_.submit(cb);
+  }
+
   AccelerationStructure create(VkAccelerationStructureTypeKHR type, VkDeviceSize size) {
     AccelerationStructure a;
     a.storage = gpu_.buffer(size, VK_BUFFER_USAGE_ACCELERATION_STRUCTURE_STORAGE_BIT_KHR);
@@ -251,12 +256,7 @@ class Scene {
     const VkAccelerationStructureBuildRangeInfoKHR* ranges = &range;
     VkCommandBuffer cb = gpu_.begin();
     gpu_.CmdBuildAccelerationStructuresKHR(cb, 1, &bi, &ranges);
-    barrier2(cb, VK_PIPELINE_STAGE_2_ACCELERATION_STRUCTURE_BUILD_BIT_KHR,
-             VK_ACCESS_2_ACCELERATION_STRUCTURE_WRITE_BIT_KHR,
-             VK_PIPELINE_STAGE_2_COMPUTE_SHADER_BIT |
-                 VK_PIPELINE_STAGE_2_ACCELERATION_STRUCTURE_BUILD_BIT_KHR,
-             VK_ACCESS_2_ACCELERATION_STRUCTURE_READ_BIT_KHR);
-    gpu_.submit(cb);
+    submitBuild(cb);
     return a;
   }
 

@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "ommx/core/vk_khr_opacity_micromap.h"
+#include "ommx/table_layout.h"
 
 namespace ommx {
 
@@ -66,6 +67,22 @@ inline constexpr uint32_t indexTypeSize(uint32_t indexType) {
       return 4;
     default:
       return 0;
+  }
+}
+
+// The index type's code in the lookup's geometry records
+// (OMMX_GEOMETRY_INDEX_MASK of ommx/table_layout.h): NONE for NONE or an
+// invalid type.
+inline constexpr uint32_t indexTypeCode(uint32_t indexType) {
+  switch (indexType) {
+    case kIndexTypeUint8:
+      return OMMX_INDEX_CODE_UINT8;
+    case kIndexTypeUint16:
+      return OMMX_INDEX_CODE_UINT16;
+    case kIndexTypeUint32:
+      return OMMX_INDEX_CODE_UINT32;
+    default:
+      return OMMX_INDEX_CODE_NONE;
   }
 }
 
