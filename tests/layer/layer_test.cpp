@@ -178,52 +178,6 @@ TEST_F(LayerTest, CloneAndCompactCopyTheImage) {
   expectImage(compact, host);
 }
 
-struct Serialized {
-  Buffer buffer;
-  uint64_t size;
-};
-
-Serialized serialize(Gpu& gpu, const Gpu::Mm& m) {
-  VkQueryPoolCreateInfo qi{VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO};
-  qi.queryType = VK_QUERY_TYPE_MICROMAP_SERIALIZATION_SIZE_EXT;
-  qi.queryCount = 1;
-  VkQueryPool pool;
-  vkCreateQueryPool(gpu.device, &qi, nullptr, &pool);
-  VkCommandBuffer cb = gpu.begin();
-  vkCmdResetQueryPool(cb, pool, 0, 1);
-  gpu.CmdWriteMicromapsPropertiesEXT(cb, 1, &m.handle, qi.queryType, pool, 0);
-  gpu.submit(cb);
-  uint64_t size = 0;
-  vkGetQueryPoolResults(gpu.device, pool, 0, 1, 8, &size, 8,
-                        VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT);
-  vkDestroyQueryPool(gpu.device, pool, nullptr);
-  // Exactly the serialized size plus a guard: the copy must stop at the end.
-  Serialized s{gpu.buffer(size + 64, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT), size};
-  std::memset(s.buffer.mapped, 0x5A, size + 64);
-  cb = gpu.begin();
-  VkCopyMicromapToMemoryInfoEXT ci{VK_STRUCTURE_TYPE_COPY_MICROMAP_TO_MEMORY_INFO_EXT};
-  ci.src = m.handle;
-  ci.dst.deviceAddress = s.buffer.address;
-  ci.mode = VK_COPY_MICROMAP_MODE_SERIALIZE_EXT;
-  gpu.CmdCopyMicromapToMemoryEXT(cb, &ci);
-  barrier2(cb, VK_PIPELINE_STAGE_2_MICROMAP_BUILD_BIT_EXT, VK_ACCESS_2_MICROMAP_WRITE_BIT_EXT,
-           VK_PIPELINE_STAGE_2_HOST_BIT, VK_ACCESS_2_HOST_READ_BIT);
-  gpu.submit(cb);
-  return s;
-}
-
-void deserialize(Gpu& gpu, VkDeviceAddress src, const Gpu::Mm& dst) {
-  VkCommandBuffer cb = gpu.begin();
-  VkCopyMemoryToMicromapInfoEXT ci{VK_STRUCTURE_TYPE_COPY_MEMORY_TO_MICROMAP_INFO_EXT};
-  ci.src.deviceAddress = src;
-  ci.dst = dst.handle;
-  ci.mode = VK_COPY_MICROMAP_MODE_DESERIALIZE_EXT;
-  gpu.CmdCopyMemoryToMicromapEXT(cb, &ci);
-  barrier2(cb, VK_PIPELINE_STAGE_2_MICROMAP_BUILD_BIT_EXT, VK_ACCESS_2_MICROMAP_WRITE_BIT_EXT,
-           VK_PIPELINE_STAGE_2_HOST_BIT, VK_ACCESS_2_HOST_READ_BIT);
-  gpu.submit(cb);
-}
-
 TEST_F(LayerTest, SerializeDeserializeRoundTrip) {
   std::mt19937 rng(31);
   std::vector<std::pair<uint32_t, uint32_t>> tris;

@@ -655,6 +655,21 @@ TEST_F(LayerTraversal, NullMicromapAndCopiesKeepTheirAnswers) {
   AccelerationStructure tlas = scene.tlas(blas, false);
   const std::vector<Probe> ps = probes(rng, 3, level, 32);
   expectRays(ps, tracer.trace(tlas.handle, originsOf(ps), rayFlags), a, &host, "built");
+  // The micromap compacted and deserialized: BLASes on the copies answer
+  // the same.
+  const uint64_t compactedSize =
+      queryMicromap(gpu(), built, VK_QUERY_TYPE_MICROMAP_COMPACTED_SIZE_EXT);
+  Gpu::Mm compacted = gpu().micromap(compactedSize);
+  copyMicromap(gpu(), built, compacted, VK_COPY_MICROMAP_MODE_COMPACT_EXT);
+  const Serialized bytes = serialize(gpu(), built);
+  Gpu::Mm restored = gpu().micromap(built.size);
+  deserialize(gpu(), bytes.buffer.address, restored);
+  for (const Gpu::Mm* copy : {&compacted, &restored}) {
+    AccelerationStructure b = scene.blas(3, copy->handle, a, 0);
+    AccelerationStructure t = scene.tlas(b, false);
+    expectRays(ps, tracer.trace(t.handle, originsOf(ps), rayFlags), a, &host,
+               copy == &compacted ? "compacted micromap" : "deserialized micromap");
+  }
   // Copies whose sources are gone: the copies' records stay theirs.
   AccelerationStructure blasCopy =
       scene.clone(blas, VK_ACCELERATION_STRUCTURE_TYPE_BOTTOM_LEVEL_KHR);
