@@ -50,40 +50,47 @@ layout(push_constant) uniform Push {
   uint available;            // instances of an array inside the application's buffer
 } pc;
 
-uint64_t load64(uint64_t addr) { return uint64_t(loadWord(addr)) | (uint64_t(loadWord(addr + 4ul)) << 32u); }
-void store64(uint64_t addr, uint64_t v) {
-  storeWord(addr, uint(v));
-  storeWord(addr + 4ul, uint(v >> 32u));
+// Instances, instance records and registry entries are 16-aligned (the
+// spec's alignment for instance data; the layer's own layouts): moved as
+// uvec4 (field positions checked in acceleration_structures.cpp), four loads
+// an instance instead of sixteen, which is what the prep
+// costs on drivers where each device-address access is expensive.
+layout(buffer_reference, std430, buffer_reference_align = 16) buffer Quads { uvec4 q[]; };
+layout(buffer_reference, std430, buffer_reference_align = 8) buffer Pairs { uvec2 p[]; };
+
+uint64_t load64(uint64_t addr) {
+  const uvec2 v = Pairs(addr).p[0];
+  return uint64_t(v.x) | (uint64_t(v.y) << 32u);
 }
 
 // The registry entry of the BLAS at `blas`, or 0 (a BLAS the layer has no
 // entry for: created before the device's registry, or destroyed).
-uint64_t findBlasEntry(uint64_t blas) {
+uint64_t findBlasEntry(uint64_t blas, uint capacity, uint maxProbe, uint64_t entries) {
   if (blas == 0ul) return 0ul;
-  const uint capacity = loadWord(pc.registry + 4u * OMMX_REG_W_BLAS_CAPACITY);
-  const uint maxProbe = min(loadWord(pc.registry + 4u * OMMX_REG_W_MAX_PROBE), capacity);
-  const uint64_t entries = pc.registry + loadWord(pc.registry + 4u * OMMX_REG_W_BLAS_OFFSET);
   const uint lo = uint(blas), hi = uint(blas >> 32u);
   const uint start = OMMX_REG_BLAS_HASH(lo, hi) & (capacity - 1u);
   for (uint k = 0u; k < maxProbe; ++k) {
     const uint64_t entry = entries + uint64_t((start + k) & (capacity - 1u)) * OMMX_REG_BLAS_BYTES;
-    const uint64_t key = load64(entry + OMMX_REG_B_KEY);
-    if (key == blas) return entry;
-    if (key == uint64_t(OMMX_REG_KEY_EMPTY)) break;
+    const uvec2 key = Pairs(entry + OMMX_REG_B_KEY).p[0];
+    if (key == uvec2(lo, hi)) return entry;
+    if (key == uvec2(OMMX_REG_KEY_EMPTY, 0u)) break;
   }
   return 0ul;
 }
 
 void main() {
-  const uint64_t slotEntry = pc.registry + loadWord(pc.registry + 4u * OMMX_REG_W_SLOTS_OFFSET) +
-                             uint64_t(pc.slot) * OMMX_REG_SLOT_BYTES;
+  const uvec4 header0 = Quads(pc.registry).q[0];  // magic, version, slots, BLAS capacity
+  const uvec4 header1 = Quads(pc.registry).q[1];  // slots offset, BLAS offset, max probe
+  const uint capacity = header0.w;
+  const uint maxProbe = min(header1.z, capacity);
+  const uint64_t entries = pc.registry + header1.y;
   if (invocationIndex() == 0u) {
-    store64(slotEntry + OMMX_REG_S_INSTANCES, pc.records);
-    storeWord(slotEntry + OMMX_REG_S_INSTANCE_COUNT, pc.count);
+    const uint64_t slotEntry = pc.registry + header1.x + uint64_t(pc.slot) * OMMX_REG_SLOT_BYTES;
+    Quads(slotEntry).q[0] = uvec4(uint(pc.records), uint(pc.records >> 32u), pc.count, 0u);
   }
   for (uint i = invocationIndex(); i < pc.count; i += invocationCount()) {
-    const uint64_t dst = pc.driverInstances + 64ul * i;
-    const uint64_t record = pc.records + uint64_t(OMMX_REG_INSTANCE_BYTES) * i;
+    Quads dst = Quads(pc.driverInstances + 64ul * i);
+    Quads record = Quads(pc.records + uint64_t(OMMX_REG_INSTANCE_BYTES) * i);
     uint64_t at = 0ul;
     if (pc.arrayOfPointers != 0u)
       at = load64(pc.src + 8ul * i);
@@ -92,18 +99,15 @@ void main() {
     if (at == 0ul) {
       // Past the end of the application's array: an inactive instance
       // (reference 0), which no ray can hit.
-      for (uint w = 0u; w < 16u; ++w) storeWord(dst + 4u * w, 0u);
-      storeWord(record + OMMX_REG_I_CUSTOM_INDEX_FLAGS, 0u);
-      storeWord(record + OMMX_REG_I_LAYER_FLAGS, 0u);
-      store64(record + OMMX_REG_I_BLAS, 0ul);
+      for (uint w = 0u; w < 4u; ++w) dst.q[w] = uvec4(0u);
+      record.q[0] = uvec4(0u);
       continue;
     }
-    for (uint w = 0u; w < 12u; ++w) storeWord(dst + 4u * w, loadWord(at + 4u * w));
-    const uint customMask = loadWord(at + 48ul);  // instanceCustomIndex:24, mask:8
-    const uint sbtFlags = loadWord(at + 52ul);    // sbt offset:24, flags:8
-    const uint64_t blas = load64(at + 56ul);
-    const uint appFlags = sbtFlags >> 24u;
-    const uint64_t entry = findBlasEntry(blas);
+    Quads src = Quads(at);
+    const uvec4 last = src.q[3];  // customIndex:24 mask:8, sbt offset:24 flags:8, BLAS address
+    const uint appFlags = last.y >> 24u;
+    const uint64_t entry = findBlasEntry(uint64_t(last.z) | (uint64_t(last.w) << 32u), capacity,
+                                         maxProbe, entries);
     const bool micromaps =
         entry != 0ul && (loadWord(entry + OMMX_REG_B_FLAGS) & OMMX_REG_BLAS_HAS_MICROMAPS) != 0u;
     // The rules of ommx::SceneTables::driverInstances: the extension's two
@@ -111,12 +115,14 @@ void main() {
     // micro-triangles the micromap drops.
     uint driverFlags = appFlags & ~(OMMX_INSTANCE_FORCE_2_STATE | OMMX_INSTANCE_DISABLE_OPACITY_MICROMAPS);
     if (micromaps) driverFlags &= ~OMMX_INSTANCE_FORCE_OPAQUE;
-    storeWord(dst + 48ul, (customMask & 0xFF000000u) | pc.slot);
-    storeWord(dst + 52ul, (sbtFlags & 0x00FFFFFFu) | (driverFlags << 24u));
-    store64(dst + 56ul, blas);
-    storeWord(record + OMMX_REG_I_CUSTOM_INDEX_FLAGS, (customMask & 0x00FFFFFFu) | (appFlags << 24u));
-    storeWord(record + OMMX_REG_I_LAYER_FLAGS, micromaps ? OMMX_REG_INSTANCE_HAS_MICROMAPS : 0u);
-    store64(record + OMMX_REG_I_BLAS, entry);
+    dst.q[0] = src.q[0];
+    dst.q[1] = src.q[1];
+    dst.q[2] = src.q[2];
+    dst.q[3] = uvec4((last.x & 0xFF000000u) | pc.slot, (last.y & 0x00FFFFFFu) | (driverFlags << 24u),
+                     last.z, last.w);
+    record.q[0] = uvec4((last.x & 0x00FFFFFFu) | (appFlags << 24u),
+                        micromaps ? OMMX_REG_INSTANCE_HAS_MICROMAPS : 0u, uint(entry),
+                        uint(entry >> 32u));
   }
 }
 #endif

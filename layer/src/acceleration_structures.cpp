@@ -41,6 +41,13 @@ struct InstancePrepPush {
   uint32_t count, arrayOfPointers, slot, available;
 };
 static_assert(sizeof(IndexCopyPush) == 32 && sizeof(InstancePrepPush) == 48);
+// The prep shader moves the registry header, slots and instance records as
+// uvec4s: the positions it assumes.
+static_assert(OMMX_REG_W_BLAS_CAPACITY == 3 && OMMX_REG_W_SLOTS_OFFSET == 4 &&
+              OMMX_REG_W_BLAS_OFFSET == 5 && OMMX_REG_W_MAX_PROBE == 6);
+static_assert(OMMX_REG_S_INSTANCES == 0 && OMMX_REG_S_INSTANCE_COUNT == 8);
+static_assert(OMMX_REG_INSTANCE_BYTES == 16 && OMMX_REG_I_CUSTOM_INDEX_FLAGS == 0 &&
+              OMMX_REG_I_LAYER_FLAGS == 4 && OMMX_REG_I_BLAS == 8 && OMMX_REG_B_KEY == 0);
 
 AccelerationStructure* find(DeviceData& d, VkAccelerationStructureKHR handle) {
   auto it = d.accelerationStructures.find(handle);

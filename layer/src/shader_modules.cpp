@@ -33,7 +33,10 @@ Lowered lower(DeviceData& d, const uint32_t* code, size_t bytes) {
   const std::span<const uint32_t> words(code, bytes / 4);
   if (!mayNeedMicromapLowering(words)) return out;
   LoweringOptions options;
-  options.semantics = MicromapSemantics::kExt;  // the layer exposes the EXT extension
+  // EXT semantics (every ray query sees micromaps) unless the module itself
+  // declares the KHR execution mode, whose per-entry-point switch it then
+  // gets: the module says what it was written for.
+  options.semantics = MicromapSemantics::kAuto;
   options.registryAddress = d.registry.buffer.address;
   auto r = lowering().run(words, options);
   if (!r) {
