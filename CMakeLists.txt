@@ -52,8 +52,9 @@ add_subdirectory(glslc)
 add_subdirectory(runtime)
 add_subdirectory(assets)
 add_subdirectory(layer)  # VK_LAYER_OMMX_opacity_micromap
-if(OMMX_BUILD_TESTS OR OMMX_BUILD_SAMPLES OR OMMX_BUILD_TOOLS)
+if(OMMX_BUILD_TESTS OR OMMX_BUILD_SAMPLES OR OMMX_BUILD_TOOLS OR OMMX_BUILD_BENCHMARKS)
   add_subdirectory(vkutil)  # never installed: a small device/compute helper
+  add_subdirectory(rawvk)   # never installed: Vulkan alone, as a user's program has it
   add_subdirectory(trace)
 endif()
 if(OMMX_BUILD_SAMPLES)

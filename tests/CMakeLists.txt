@@ -76,7 +76,18 @@ foreach(scene IN LISTS OMMX_TEST_SCENES)
   get_filename_component(name ${scene} NAME_WE)
   add_test(NAME TraceCheck.${name} COMMAND $<TARGET_FILE:ommx-trace> ${scene} --check)
   set_tests_properties(TraceCheck.${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
+  # The same scene through VK_EXT_opacity_micromap and the layer (ommx-trace
+  # finds it in the build tree), the validation layer below it.
+  # OMMX_LAYER_EXPOSE_INCOMPLETE: until the layer emulates traversal it hides
+  # the extension; these tests are what says when it does.
+  add_test(NAME TraceCheckLayer.${name} COMMAND $<TARGET_FILE:ommx-trace> ${scene} --layer --check)
+  set_tests_properties(TraceCheckLayer.${name} PROPERTIES
+                       ENVIRONMENT "${OMMX_TEST_ENV};OMMX_LAYER_EXPOSE_INCOMPLETE=1")
 endforeach()
+add_test(NAME TraceLayer.FailsWithoutTheLayer
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layer/trace_layer_missing_test.sh
+                 $<TARGET_FILE:ommx-trace> ${CMAKE_CURRENT_SOURCE_DIR}/scenes/basic.json)
+set_tests_properties(TraceLayer.FailsWithoutTheLayer PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
 
 ommx_test(gltf_tests SOURCES gltf_test.cpp LIBS ommx_assets)
 target_include_directories(gltf_tests PRIVATE /usr/include/stb ${PROJECT_SOURCE_DIR}/assets/src)

@@ -3,13 +3,17 @@
 find_package(nlohmann_json REQUIRED)
 ommx_embed_glslc(trace_ext_h shaders/trace_ext.comp kTraceExtSpv)
 ommx_embed_glslc(trace_khr_h shaders/trace_khr.comp kTraceKhrSpv)
-add_library(ommx_trace STATIC src/device_scene.cpp src/scene_json.cpp ${trace_ext_h} ${trace_khr_h})
+add_library(ommx_trace STATIC src/device_scene.cpp src/layer_trace.cpp src/scene_json.cpp src/trace_io.cpp
+                              ${trace_ext_h} ${trace_khr_h})
 target_include_directories(ommx_trace PUBLIC include PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/shaders)
-target_link_libraries(ommx_trace PUBLIC ommx_vkutil ommx_passes PRIVATE nlohmann_json::nlohmann_json)
+# layer_trace.cpp drives the layer through rawvk (Vulkan alone), never the runtime.
+target_link_libraries(ommx_trace PUBLIC ommx_vkutil ommx_passes PRIVATE rawvk nlohmann_json::nlohmann_json)
 
 if(OMMX_BUILD_TOOLS)
   add_executable(ommx-trace tools/ommx_trace.cpp)
   target_link_libraries(ommx-trace PRIVATE ommx_trace ommx_glslc)
+  # --layer finds the layer in the build tree (bin/../layer): build it too.
+  add_dependencies(ommx-trace VkLayer_ommx_opacity_micromap)
   # The default shader's include files are embedded at build time; --shader
   # files are compiled at run time with the installed GLSL module.
   target_compile_definitions(ommx-trace PRIVATE OMMX_GLSL_DIR="${OMMX_GLSL_DIR}"

@@ -3,9 +3,8 @@
 #include <algorithm>
 #include <cstring>
 
-#include "kTraceExtSpv.h"
-#include "kTraceKhrSpv.h"
 #include "ommx/passes/lower_opacity_micromap.h"
+#include "trace_io.h"
 
 namespace ommx::vk {
 
@@ -13,17 +12,11 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
   if (Status s = validateScene(scene); !s) return s;
   DeviceScene d;
   d.emulated_.reserve(scene.blases.size());
-  std::vector<uint32_t> aabbIndex(scene.instances.size(), 0);
-  std::vector<uint32_t>
-      blasBoxIndex;  // per BLAS: offset in aabbIndex of its per-geometry box bases
-  std::vector<float> boxes;
   for (size_t b = 0; b < scene.blases.size(); ++b) {
     const SceneBlas& sb = scene.blases[b];
     std::vector<GeometryDesc> descs;
     std::vector<GeometryData> driver;
-    blasBoxIndex.push_back(uint32_t(aabbIndex.size()));
     for (const SceneGeometry& g : sb.geometries) {
-      aabbIndex.push_back(uint32_t(boxes.size() / 6));
       GeometryDesc desc;
       desc.type = g.aabbs ? GeometryDesc::Type::kAabbs : GeometryDesc::Type::kTriangles;
       desc.primitiveCount = g.primitiveCount();
@@ -51,10 +44,8 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
       GeometryData data;
       if (g.aabbs) {
         data.type = GeometryData::Type::kAabbs;
-        for (const auto& box : g.boxes) {
+        for (const auto& box : g.boxes)
           data.aabbs.aabbs.push_back({box[0], box[1], box[2], box[3], box[4], box[5]});
-          boxes.insert(boxes.end(), box.begin(), box.end());
-        }
       } else {
         for (const auto& v : g.vertices)
           data.triangles.vertices.insert(data.triangles.vertices.end(), v.begin(), v.end());
@@ -102,7 +93,6 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
     inst.accelerationStructureReference = d.blases_[si.blas].address();
     instances.push_back(inst);
     blasOf.push_back(&d.emulated_[si.blas]);
-    aabbIndex[i] = blasBoxIndex[si.blas];
   }
   auto tables = SceneTables::build(instances, blasOf);
   if (!tables) return tables.status();
@@ -113,37 +103,25 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
   if (VkResult r = d.tableBuffer_.upload(ctx.physicalDevice(), ctx.device(), d.tables_);
       r != VK_SUCCESS)
     return Status::error("TableBuffer::upload failed: " + resultName(r));
-  auto ai =
-      ctx.createBuffer(aabbIndex.data(), aabbIndex.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-  auto ab = ctx.createBuffer(boxes.data(), boxes.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  const trace_io::AabbTables aabb = trace_io::aabbTables(scene);
+  auto ai = ctx.createBuffer(aabb.index.data(), aabb.index.size() * 4,
+                             VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto ab = ctx.createBuffer(aabb.boxes.data(), aabb.boxes.size() * 4,
+                             VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   if (!ai || !ab) return Status::error("buffer allocation failed");
   d.aabbIndex_ = std::move(*ai);
   d.aabbs_ = std::move(*ab);
   return d;
 }
 
-namespace {
-struct GpuRay {
-  float originTMin[4], directionTMax[4];
-  uint32_t cullMask, flags, confirm, pad;
-};
-struct GpuCandidate {
-  uint32_t type, instance, geometry, primitive;
-  float t;
-  uint32_t pad[3];
-};
-struct GpuResult {
-  uint32_t candidateCount, type, instance, geometry, primitive;
-  float t, u, v;
-};
-}  // namespace
+using trace_io::GpuCandidate;
+using trace_io::GpuRay;
+using trace_io::GpuResult;
 
 Result<std::vector<RayTrace>> traceOnDevice(Context& ctx, const Scene& scene,
                                             std::span<const uint32_t> shader,
                                             uint32_t maxCandidates) {
-  if (shader.empty())
-    shader = scene.khr ? std::span<const uint32_t>(kTraceKhrSpv)
-                       : std::span<const uint32_t>(kTraceExtSpv);
+  if (shader.empty()) shader = trace_io::defaultShader(scene);
   LoweringOptions options;
   options.tableSet = 1;
   options.tableBinding = 0;
@@ -153,16 +131,7 @@ Result<std::vector<RayTrace>> traceOnDevice(Context& ctx, const Scene& scene,
   if (!built) return built.status();
 
   const uint32_t n = uint32_t(scene.rays.size());
-  std::vector<GpuRay> rays(n);
-  for (uint32_t i = 0; i < n; ++i) {
-    const SceneRay& r = scene.rays[i];
-    rays[i] = {{r.origin[0], r.origin[1], r.origin[2], r.tMin},
-               {r.direction[0], r.direction[1], r.direction[2], r.tMax},
-               r.cullMask,
-               r.flags,
-               r.confirm ? 1u : 0u,
-               0};
-  }
+  const std::vector<GpuRay> rays = trace_io::gpuRays(scene);
   auto rayBuf = ctx.createBuffer(rays.data(), rays.size() * sizeof(GpuRay),
                                  VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto resBuf = ctx.createBuffer(size_t(n) * sizeof(GpuResult), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
@@ -183,29 +152,14 @@ Result<std::vector<RayTrace>> traceOnDevice(Context& ctx, const Scene& scene,
   const uint32_t pc[2] = {n, maxCandidates};
   d.pushConstants.resize(8);
   std::memcpy(d.pushConstants.data(), pc, 8);
-  // Rows of at most 4096 groups: maxComputeWorkGroupCount[0] may be 65535.
-  const uint32_t groups = (n + 63) / 64;
-  d.groupCountX = std::min(groups, 4096u);
-  d.groupCountY = (groups + 4095) / 4096;
+  const trace_io::Groups groups = trace_io::groupsFor(n);
+  d.groupCountX = groups.x;
+  d.groupCountY = groups.y;
   if (n)
     if (Status s = runCompute(ctx, d); !s) return s;
 
-  std::vector<RayTrace> out(n);
-  const GpuResult* res = resBuf->as<GpuResult>();
-  const GpuCandidate* cand = candBuf->as<GpuCandidate>();
-  for (uint32_t i = 0; i < n; ++i) {
-    if (res[i].candidateCount > maxCandidates)
-      return Status::error(
-          "rays[" + std::to_string(i) + "]: " + std::to_string(res[i].candidateCount) +
-          " candidates exceed the recording limit of " + std::to_string(maxCandidates));
-    for (uint32_t c = 0; c < res[i].candidateCount; ++c) {
-      const GpuCandidate& g = cand[size_t(i) * maxCandidates + c];
-      out[i].candidates.push_back({g.type, g.instance, g.geometry, g.primitive, g.t});
-    }
-    out[i].committed = {res[i].type, res[i].instance, res[i].geometry, res[i].primitive,
-                        res[i].t,    res[i].u,        res[i].v};
-  }
-  return out;
+  return trace_io::readTraces(resBuf->as<GpuResult>(), candBuf->as<GpuCandidate>(), n,
+                              maxCandidates);
 }
 
 }  // namespace ommx::vk

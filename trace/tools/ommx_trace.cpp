@@ -8,19 +8,27 @@
 #include <iterator>
 #include <string>
 
-#include "ommx/glslc/glsl_frontend.h"
 #include "ommx/core/reference.h"
-#include "ommx/trace/scene_json.h"
+#include "ommx/glslc/glsl_frontend.h"
 #include "ommx/trace/device_scene.h"
+#include "ommx/trace/layer_trace.h"
+#include "ommx/trace/scene_json.h"
 
 namespace {
 
 const char* kUsage =
-    R"(Usage: ommx-trace SCENE.json [--shader FILE.spv|FILE.comp] [--reference] [--check] [-o OUT.json]
+    R"(Usage: ommx-trace SCENE.json [--layer] [--shader FILE.spv|FILE.comp] [--reference] [--check]
+                  [-o OUT.json]
 
 Builds the scene on lavapipe through the ommx runtime, traces every ray with a compute
 shader whose ray queries the ommx pass lowered, and writes one result per ray
 (docs/scene-format.md).
+  --layer       build and trace through VK_EXT_opacity_micromap as an application does,
+                with the layer VK_LAYER_OMMX_opacity_micromap providing it (found in the
+                build tree next to this program, or at the install location; an error,
+                never the library path, when it is not loaded or does not expose the
+                extension): vkCmdBuildMicromapsEXT, micromaps in the BLAS geometry, the
+                instance flags, and the shader given to vkCreateShaderModule unlowered
   --shader F    use F (SPIR-V, or GLSL compiled with ommx-glslc) instead of the default
                 shader; it must have the default shader's bindings (trace/shaders/trace_body.glsl)
   --reference   run the CPU reference instead of the device
@@ -47,7 +55,7 @@ bool readFile(const std::string& path, std::string& out) {
 
 int main(int argc, char** argv) {
   std::string scenePath, shaderPath, outPath;
-  bool reference = false, check = false;
+  bool reference = false, check = false, layer = false;
   ommx::SceneLimits limits;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -72,6 +80,8 @@ int main(int argc, char** argv) {
       reference = true;
     } else if (a == "--check") {
       check = true;
+    } else if (a == "--layer") {
+      layer = true;
     } else if (!a.empty() && a[0] == '-') {
       return fail("unknown or incomplete option '" + a + "' (see --help)");
     } else if (scenePath.empty()) {
@@ -81,6 +91,8 @@ int main(int argc, char** argv) {
     }
   }
   if (scenePath.empty()) return fail("no scene file (see --help)");
+  if (layer && reference && !check)
+    return fail("--layer traces on the device; --reference alone never uses it");
   std::string text;
   if (!readFile(scenePath, text)) return fail("cannot read '" + scenePath + "'");
   auto scene = ommx::parseSceneJson(text, limits);
@@ -108,6 +120,15 @@ int main(int argc, char** argv) {
   std::vector<ommx::RayTrace> results;
   if (reference && !check) {
     for (const auto& ray : scene->rays) results.push_back(ommx::traceReference(*scene, ray).trace);
+  } else if (layer) {
+    auto traced = ommx::LayerTrace::create(*scene, shader);
+    if (!traced) return fail(traced.message());
+    auto rays = (*traced)->trace();
+    if (!rays) return fail(rays.message());
+    results = std::move(*rays);
+    const auto messages = (*traced)->validationMessages();
+    for (const auto& m : messages) std::fprintf(stderr, "validation: %s\n", m.c_str());
+    if (!messages.empty()) return fail("the validation layer reported problems");
   } else {
     auto ctx = ommx::vk::Context::create();
     if (!ctx) return fail(ctx.message());

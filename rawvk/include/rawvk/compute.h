@@ -1,0 +1,53 @@
+// One compute pipeline over descriptor set 0, created from SPIR-V exactly as
+// given (with the ommx layer it is the layer that lowers the module's ray
+// queries). The times of vkCreateShaderModule and vkCreateComputePipelines
+// are kept: where the layer's lowering cost shows.
+#pragma once
+
+#include <vulkan/vulkan.h>
+
+#include <span>
+#include <utility>
+#include <vector>
+
+#include "rawvk/device.h"
+
+namespace rawvk {
+
+struct Binding {
+  uint32_t binding = 0;
+  VkDescriptorType type = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+  VkBuffer buffer = VK_NULL_HANDLE;  // storage buffers: the whole buffer
+  VkAccelerationStructureKHR accelerationStructure = VK_NULL_HANDLE;
+  VkImageView view = VK_NULL_HANDLE;  // combined image samplers
+  VkSampler sampler = VK_NULL_HANDLE;
+};
+
+class ComputeProgram {
+ public:
+  // `specialization`: (constant id, 32-bit value) pairs.
+  ComputeProgram(Device& device, std::span<const uint32_t> spirv,
+                 const std::vector<Binding>& bindings, uint32_t pushConstantBytes,
+                 const std::vector<std::pair<uint32_t, uint32_t>>& specialization = {});
+  ~ComputeProgram();
+  ComputeProgram(const ComputeProgram&) = delete;
+  ComputeProgram& operator=(const ComputeProgram&) = delete;
+
+  // Binds the pipeline and set 0, pushes `push` (pushConstantBytes), dispatches.
+  void record(VkCommandBuffer cb, const void* push, uint32_t groupsX, uint32_t groupsY = 1,
+              uint32_t groupsZ = 1);
+
+  double moduleSeconds = 0, pipelineSeconds = 0;
+
+ private:
+  void destroy();
+  Device& device_;
+  uint32_t pushBytes_ = 0;
+  VkDescriptorSetLayout setLayout_ = VK_NULL_HANDLE;
+  VkPipelineLayout layout_ = VK_NULL_HANDLE;
+  VkDescriptorPool pool_ = VK_NULL_HANDLE;
+  VkDescriptorSet set_ = VK_NULL_HANDLE;
+  VkPipeline pipeline_ = VK_NULL_HANDLE;
+};
+
+}  // namespace rawvk

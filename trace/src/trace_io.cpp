@@ -1,0 +1,70 @@
+#include "trace_io.h"
+
+#include <algorithm>
+#include <string>
+
+#include "kTraceExtSpv.h"
+#include "kTraceKhrSpv.h"
+
+namespace ommx::trace_io {
+
+std::vector<GpuRay> gpuRays(const Scene& scene) {
+  std::vector<GpuRay> rays(scene.rays.size());
+  for (size_t i = 0; i < rays.size(); ++i) {
+    const SceneRay& r = scene.rays[i];
+    rays[i] = {{r.origin[0], r.origin[1], r.origin[2], r.tMin},
+               {r.direction[0], r.direction[1], r.direction[2], r.tMax},
+               r.cullMask,
+               r.flags,
+               r.confirm ? 1u : 0u,
+               0};
+  }
+  return rays;
+}
+
+AabbTables aabbTables(const Scene& scene) {
+  AabbTables t;
+  t.index.assign(scene.instances.size(), 0);
+  std::vector<uint32_t> blasStart;  // per BLAS: where its per-geometry entries start
+  for (const SceneBlas& b : scene.blases) {
+    blasStart.push_back(uint32_t(t.index.size()));
+    for (const SceneGeometry& g : b.geometries) {
+      t.index.push_back(uint32_t(t.boxes.size() / 6));
+      if (g.aabbs)
+        for (const auto& box : g.boxes) t.boxes.insert(t.boxes.end(), box.begin(), box.end());
+    }
+  }
+  for (size_t i = 0; i < scene.instances.size(); ++i)
+    t.index[i] = blasStart[scene.instances[i].blas];
+  return t;
+}
+
+std::span<const uint32_t> defaultShader(const Scene& scene) {
+  return scene.khr ? std::span<const uint32_t>(kTraceKhrSpv)
+                   : std::span<const uint32_t>(kTraceExtSpv);
+}
+
+Groups groupsFor(uint32_t rays) {
+  const uint32_t groups = (rays + 63) / 64;
+  return {std::min(groups, 4096u), (groups + 4095) / 4096};
+}
+
+Result<std::vector<RayTrace>> readTraces(const GpuResult* res, const GpuCandidate* cand, uint32_t n,
+                                         uint32_t maxCandidates) {
+  std::vector<RayTrace> out(n);
+  for (uint32_t i = 0; i < n; ++i) {
+    if (res[i].candidateCount > maxCandidates)
+      return Status::error(
+          "rays[" + std::to_string(i) + "]: " + std::to_string(res[i].candidateCount) +
+          " candidates exceed the recording limit of " + std::to_string(maxCandidates));
+    for (uint32_t c = 0; c < res[i].candidateCount; ++c) {
+      const GpuCandidate& g = cand[size_t(i) * maxCandidates + c];
+      out[i].candidates.push_back({g.type, g.instance, g.geometry, g.primitive, g.t});
+    }
+    out[i].committed = {res[i].type, res[i].instance, res[i].geometry, res[i].primitive,
+                        res[i].t,    res[i].u,        res[i].v};
+  }
+  return out;
+}
+
+}  // namespace ommx::trace_io

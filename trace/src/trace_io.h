@@ -1,0 +1,54 @@
+// What ommx-trace's shader (trace/shaders/trace_body.glsl) reads and writes,
+// shared by the two device paths (device_scene.cpp through the library,
+// layer_trace.cpp through the layer): the std430 structures, the AABB
+// tables, and the results read back into RayTraces.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "ommx/core/scene.h"
+#include "ommx/core/status.h"
+
+namespace ommx::trace_io {
+
+struct GpuRay {
+  float originTMin[4], directionTMax[4];
+  uint32_t cullMask, flags, confirm, pad;
+};
+struct GpuCandidate {
+  uint32_t type, instance, geometry, primitive;
+  float t;
+  uint32_t pad[3];
+};
+struct GpuResult {
+  uint32_t candidateCount, type, instance, geometry, primitive;
+  float t, u, v;
+};
+
+std::vector<GpuRay> gpuRays(const Scene& scene);
+
+// The shader's boxes (binding 5, six floats each) and their index (binding
+// 4): index[instance] = where that instance's BLAS's per-geometry first-box
+// indices start in `index`.
+struct AabbTables {
+  std::vector<uint32_t> index;
+  std::vector<float> boxes;
+};
+AabbTables aabbTables(const Scene& scene);
+
+// The default shader of the scene's mode (trace_ext.comp or trace_khr.comp).
+std::span<const uint32_t> defaultShader(const Scene& scene);
+
+// Workgroups for `rays`: rows of at most 4096 groups of 64
+// (maxComputeWorkGroupCount[0] may be 65535).
+struct Groups {
+  uint32_t x, y;
+};
+Groups groupsFor(uint32_t rays);
+
+Result<std::vector<RayTrace>> readTraces(const GpuResult* results, const GpuCandidate* candidates,
+                                         uint32_t rays, uint32_t maxCandidates);
+
+}  // namespace ommx::trace_io
