@@ -25,6 +25,7 @@
 #include <string>
 #include <vector>
 
+#include "foliage_export.h"
 #include "kFoliageSpv.h"
 #include "ommx/assets/bake.h"
 #include "ommx/passes/lower_opacity_micromap.h"
@@ -50,6 +51,7 @@ struct Config {
   bool sampleTexture = false;  // the alpha test samples a texture instead of filtering a buffer
   uint32_t partitionRun = 16;  // EmulatedBlasOptions::partitionRun
   std::string out = "demo-output";
+  std::string exportPath;  // --export: the ommx mode's scene (docs/foliage-scene.md)
 };
 
 struct Params {
@@ -125,6 +127,13 @@ vk::GeometryData quad(std::array<float, 3> a, std::array<float, 3> b, std::array
   return g;
 }
 
+// The backdrop: a floor and a far wall, one opaque geometry each.
+std::array<vk::GeometryData, 2> environment(const Config& c) {
+  const float far = 2.0f + c.layers * 1.1f + 1.5f;
+  return {quad({-30, 0, -5}, {30, 0, -5}, {-30, 0, far}, {30, 0, far}),
+          quad({-30, 0, far}, {30, 0, far}, {-30, 12, far}, {30, 12, far})};
+}
+
 // One way of rendering: its driver acceleration structures and tables.
 struct Mode {
   const char* name;
@@ -173,9 +182,7 @@ Status buildMode(vk::Context& ctx, Mode& mode, CardKind kind, const Cards& cards
   auto blas = vk::buildBottomLevel(ctx, geometry);
   if (!blas) return blas.status();
   mode.cardsBlas = std::move(*blas);
-  const float far = 2.0f + c.layers * 1.1f + 1.5f;
-  vk::GeometryData env[2] = {quad({-30, 0, -5}, {30, 0, -5}, {-30, 0, far}, {30, 0, far}),
-                             quad({-30, 0, far}, {30, 0, far}, {-30, 12, far}, {30, 12, far})};
+  const std::array<vk::GeometryData, 2> env = environment(c);
   auto envBlas = vk::buildBottomLevel(ctx, env);
   if (!envBlas) return envBlas.status();
   mode.environmentBlas = std::move(*envBlas);
@@ -429,6 +436,20 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
     }
     std::printf("micromap: %s\n", bake->stats.summary().c_str());
   }
+  if (write && !c.exportPath.empty()) {
+    FoliageExport e;
+    e.width = c.width;
+    e.height = c.height;
+    e.params = std::span(reinterpret_cast<const uint8_t*>(&r.params), sizeof r.params);
+    e.alphaSize = c.alphaSize;
+    e.alpha = leaf.alpha;
+    e.cardPositions = cards.positions;
+    e.cardUvs = cards.uvs;
+    for (const vk::GeometryData& g : environment(c)) e.environment.push_back(g.triangles.vertices);
+    e.bake = &*bake;
+    if (Status s = writeFoliageScene(c.exportPath, e); !s) return s;
+    std::printf("scene: %s\n", c.exportPath.c_str());
+  }
   for (const auto& msg : ctx.validationMessages())
     std::fprintf(stderr, "validation: %s\n", msg.c_str());
   if (!ctx.validationMessages().empty())
@@ -510,6 +531,8 @@ int main(int argc, char** argv) {
       c.repetitions = int(integer(1, 10000));
     else if (a == "--out")
       c.out = next();
+    else if (a == "--export")
+      c.exportPath = next();
     else if (a == "--partition")
       c.partition = true;
     else if (a == "--partition-run")
@@ -522,12 +545,16 @@ int main(int argc, char** argv) {
       std::puts(
           "Usage: ommx-demo [--width N] [--height N] [--layers N] [--level N] [--repetitions N] "
           "[--out DIR] [--grid N] [--partition [--partition-run N]] [--alpha-texture] "
-          "[--benchmark]");
+          "[--benchmark] [--export FILE]\n"
+          "  --export FILE  write the ommx mode's scene and baked micromap for programs using "
+          "VK_EXT_opacity_micromap alone (docs/foliage-scene.md, samples/foliage_ext)");
       return 0;
     } else {
       return fail("unknown option '" + a + "' (see --help)");
     }
   }
+  if (!c.exportPath.empty() && (c.benchmark || c.sampleTexture))
+    return fail("--export writes the default frame; it excludes --benchmark and --alpha-texture");
   auto ctx = vk::Context::create();
   if (!ctx) return fail(ctx.message());
   std::printf("device: %s (%s)\n", (*ctx)->deviceName().c_str(), (*ctx)->driverInfo().c_str());

@@ -89,6 +89,16 @@ add_test(NAME TraceLayer.FailsWithoutTheLayer
                  $<TARGET_FILE:ommx-trace> ${CMAKE_CURRENT_SOURCE_DIR}/scenes/basic.json)
 set_tests_properties(TraceLayer.FailsWithoutTheLayer PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
 
+# The user's program (samples/foliage_ext) against ommx-demo's ommx mode.
+if(OMMX_BUILD_SAMPLES)
+  add_test(NAME Sample.FoliageExtMatchesDemo
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layer/foliage_sample_test.sh
+                   $<TARGET_FILE:ommx-demo> $<TARGET_FILE:foliage-ext>
+                   ${PROJECT_BINARY_DIR}/foliage-sample-test)
+  set_tests_properties(Sample.FoliageExtMatchesDemo PROPERTIES
+                       ENVIRONMENT "${OMMX_TEST_ENV};OMMX_LAYER_EXPOSE_INCOMPLETE=1" TIMEOUT 300)
+endif()
+
 ommx_test(gltf_tests SOURCES gltf_test.cpp LIBS ommx_assets)
 target_include_directories(gltf_tests PRIVATE /usr/include/stb ${PROJECT_SOURCE_DIR}/assets/src)
 target_link_libraries(gltf_tests PRIVATE nlohmann_json::nlohmann_json stb)
