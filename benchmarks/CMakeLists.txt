@@ -9,3 +9,20 @@ target_include_directories(ommx_bench_inputs PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(ommx_bench_inputs PUBLIC ommx_assets)
 add_executable(ommx-bench-bake bake_benchmark.cpp)
 target_link_libraries(ommx-bench-bake PRIVATE ommx_bench_inputs)
+
+# The layer against the library API and the driver (docs in the source). It
+# needs the layer's traversal; until then it says which parts it could not run.
+ommx_embed_glslc(bench_trace_ext_h ${PROJECT_SOURCE_DIR}/trace/shaders/trace_ext.comp kBenchTraceExtSpv
+                 ${PROJECT_SOURCE_DIR}/trace/shaders/trace_body.glsl)
+ommx_embed_shader(bench_foliage_h ${PROJECT_SOURCE_DIR}/samples/shaders/foliage.comp kBenchFoliageSpv)
+ommx_embed_shader(bench_foliage_o_h ${PROJECT_SOURCE_DIR}/samples/shaders/foliage.comp
+                  kBenchFoliageOptimizedSpv OPTIMIZE -O)
+add_executable(ommx-bench-layer layer_benchmark.cpp layer_frame_scene.cpp library_frame.cpp
+                                ${bench_trace_ext_h} ${bench_foliage_h} ${bench_foliage_o_h})
+target_include_directories(ommx-bench-layer PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/shaders)
+target_link_libraries(ommx-bench-layer PRIVATE ommx_trace ommx_runtime ommx_passes rawvk)
+add_dependencies(ommx-bench-layer VkLayer_ommx_opacity_micromap)
+# `cmake --build build --target bench-layer` runs it on lavapipe.
+add_custom_target(bench-layer
+  COMMAND ${CMAKE_COMMAND} -E env VK_DRIVER_FILES=${OMMX_LAVAPIPE_ICD} $<TARGET_FILE:ommx-bench-layer>
+  DEPENDS ommx-bench-layer USES_TERMINAL)

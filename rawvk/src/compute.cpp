@@ -48,6 +48,9 @@ ComputeProgram::ComputeProgram(Device& device, std::span<const uint32_t> spirv,
   std::deque<VkWriteDescriptorSetAccelerationStructureKHR> asInfos;
   std::vector<VkWriteDescriptorSet> writes;
   for (const Binding& b : bindings) {
+    // A binding without a resource is left unwritten: the program can be
+    // created (to time pipeline creation) but not dispatched.
+    if (!b.buffer && !b.accelerationStructure && !b.view) continue;
     VkWriteDescriptorSet w{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
     w.dstSet = set_;
     w.dstBinding = b.binding;
@@ -67,7 +70,8 @@ ComputeProgram::ComputeProgram(Device& device, std::span<const uint32_t> spirv,
     }
     writes.push_back(w);
   }
-  vkUpdateDescriptorSets(dev, uint32_t(writes.size()), writes.data(), 0, nullptr);
+  if (!writes.empty())
+    vkUpdateDescriptorSets(dev, uint32_t(writes.size()), writes.data(), 0, nullptr);
 
   auto t0 = std::chrono::steady_clock::now();
   VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};

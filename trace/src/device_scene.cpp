@@ -4,7 +4,7 @@
 #include <cstring>
 
 #include "ommx/passes/lower_opacity_micromap.h"
-#include "trace_io.h"
+#include "ommx/trace/trace_io.h"
 
 namespace ommx::vk {
 

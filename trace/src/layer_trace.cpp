@@ -3,10 +3,10 @@
 #include <chrono>
 #include <cstring>
 
+#include "ommx/trace/trace_io.h"
 #include "rawvk/acceleration.h"
 #include "rawvk/compute.h"
 #include "rawvk/device.h"
-#include "trace_io.h"
 
 namespace ommx {
 namespace {

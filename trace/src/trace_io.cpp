@@ -1,4 +1,4 @@
-#include "trace_io.h"
+#include "ommx/trace/trace_io.h"
 
 #include <algorithm>
 #include <string>

@@ -1,7 +1,8 @@
 // What ommx-trace's shader (trace/shaders/trace_body.glsl) reads and writes,
-// shared by the two device paths (device_scene.cpp through the library,
-// layer_trace.cpp through the layer): the std430 structures, the AABB
-// tables, and the results read back into RayTraces.
+// shared by the device paths (device_scene.cpp through the library,
+// layer_trace.cpp through the layer, and the layer benchmark's baseline):
+// the std430 structures, the AABB tables, and the results read back into
+// RayTraces.
 #pragma once
 
 #include <cstdint>
