@@ -97,6 +97,11 @@ if(OMMX_BUILD_SAMPLES)
                    ${PROJECT_BINARY_DIR}/foliage-sample-test)
   set_tests_properties(Sample.FoliageExtMatchesDemo PROPERTIES
                        ENVIRONMENT "${OMMX_TEST_ENV};OMMX_LAYER_EXPOSE_INCOMPLETE=1" TIMEOUT 300)
+  add_test(NAME Sample.FoliageSceneFileErrors
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layer/foliage_scene_file_test.sh
+                   $<TARGET_FILE:ommx-demo> $<TARGET_FILE:foliage-ext>
+                   ${PROJECT_BINARY_DIR}/foliage-scene-file-test)
+  set_tests_properties(Sample.FoliageSceneFileErrors PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
 endif()
 
 ommx_test(gltf_tests SOURCES gltf_test.cpp LIBS ommx_assets)

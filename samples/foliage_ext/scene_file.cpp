@@ -12,11 +12,14 @@ struct Reader {
   std::string path;
   std::vector<uint8_t> bytes;
   size_t at = 0;
+  size_t start = 0;  // where the field being read (or just read) begins
 
   [[noreturn]] void fail(const std::string& field, const std::string& what) const {
-    throw std::runtime_error(path + ": " + field + " (byte " + std::to_string(at) + "): " + what);
+    throw std::runtime_error(path + ": " + field + " (byte " + std::to_string(start) +
+                             "): " + what);
   }
   void raw(void* out, uint64_t n, const std::string& field) {
+    start = at;
     if (n > bytes.size() - at)
       fail(field, "needs " + std::to_string(n) + " bytes, " + std::to_string(bytes.size() - at) +
                       " remain");
@@ -30,6 +33,7 @@ struct Reader {
   }
   template <class T>
   std::vector<T> array(uint64_t count, const std::string& field) {
+    start = at;
     if (count * sizeof(T) > bytes.size() - at)
       fail(field, std::to_string(count) + " elements need " + std::to_string(count * sizeof(T)) +
                       " bytes, " + std::to_string(bytes.size() - at) + " remain");
@@ -88,6 +92,7 @@ Scene readScene(const std::string& path) {
                                    " bytes, one index per card "
                                    "triangle needs " +
                                    std::to_string(want));
+  r.start = r.at;
   if (r.at != r.bytes.size())
     r.fail("end", std::to_string(r.bytes.size() - r.at) + " bytes after the last field");
   return s;
