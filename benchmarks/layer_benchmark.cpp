@@ -141,16 +141,16 @@ bool pipelines(rawvk::Device& plain, rawvk::Device& layered, int reps) {
                             {"foliage.comp", kBenchFoliageSpv, foliage, 96},
                             {"foliage.comp -O", kBenchFoliageOptimizedSpv, foliage, 96}};
   std::printf(
-      "\n2. pipeline creation, ms (medians of %d): the driver compiling the module the "
-      "library lowered, vs the layer given the module as compiled\n",
+      "\n2. pipeline creation, ms (medians of %d): the layer's lowering (the pass in layer mode, "
+      "in-process) and the driver's compile of its output (no layer), vs the whole "
+      "vkCreateShaderModule + vkCreateComputePipelines through the layer\n",
       reps);
-  std::printf("%-17s %9s %14s %14s %14s %12s %12s\n", "module", "pass", "driver module",
-              "driver pipe", "layer module", "layer pipe", "layer/driver");
+  std::printf("%-17s %12s %14s %14s %16s %14s\n", "module", "lowering", "driver compile",
+              "through layer", "lowering/compile", "layer/driver");
   for (const Module& m : modules) {
     LoweringOptions lo;
-    lo.tableSet = 0;
-    lo.tableBinding = bench::kTableBinding;
-    std::vector<double> pass, dm, dp, lm, lp;
+    lo.registryAddress = 0x10000;  // any 8-aligned address: the module is compiled, not run
+    std::vector<double> pass, driver, layer;
     std::vector<uint32_t> lowered;
     for (int r = 0; r < reps; ++r) {
       pass.push_back(seconds([&] {
@@ -158,23 +158,21 @@ bool pipelines(rawvk::Device& plain, rawvk::Device& layered, int reps) {
         if (!l) throw std::runtime_error(std::string(m.name) + ": " + l.message());
         lowered = l->spirv;
       }));
-      std::vector<rawvk::Binding> withTable = m.bindings;
-      withTable.push_back({bench::kTableBinding, kBuf});
-      {
-        rawvk::ComputeProgram p(plain, lowered, withTable, m.push);
-        dm.push_back(p.moduleSeconds), dp.push_back(p.pipelineSeconds);
-      }
-      rawvk::ComputeProgram p(layered, m.spirv, m.bindings, m.push);
-      lm.push_back(p.moduleSeconds), lp.push_back(p.pipelineSeconds);
+      auto create = [&](rawvk::Device& device, std::span<const uint32_t> spirv, const char* how) {
+        try {
+          rawvk::ComputeProgram p(device, spirv, m.bindings, m.push);
+          return p.moduleSeconds + p.pipelineSeconds;
+        } catch (const std::exception& e) {
+          throw std::runtime_error(std::string(m.name) + ", " + how + ": " + e.what());
+        }
+      };
+      driver.push_back(create(plain, lowered, "the driver given the layer-mode lowering"));
+      layer.push_back(create(layered, m.spirv, "through the layer"));
     }
-    const double driver = median(dm) + median(dp), layer = median(lm) + median(lp);
-    std::printf("%-17s %9.2f %14.2f %14.2f %14.2f %12.2f %11.2fx\n", m.name, 1e3 * median(pass),
-                1e3 * median(dm), 1e3 * median(dp), 1e3 * median(lm), 1e3 * median(lp),
-                layer / driver);
+    std::printf("%-17s %12.2f %14.2f %14.2f %15.2fx %13.2fx\n", m.name, 1e3 * median(pass),
+                1e3 * median(driver), 1e3 * median(layer), median(pass) / median(driver),
+                median(layer) / median(driver));
   }
-  std::printf(
-      "(pass: ommx's lowering in-process, for scale; layer/driver: the layer's module + "
-      "pipeline time over the driver's for the library-lowered module)\n");
   return true;
 }
 

@@ -170,6 +170,11 @@ void Device::createDevice(const DeviceOptions& options) {
   VkPhysicalDeviceVulkan12Features f12{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES, &f13};
   f12.bufferDeviceAddress = VK_TRUE;
   VkPhysicalDeviceFeatures2 f2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2, &f12};
+  // Modules that address buffers through 64-bit device addresses (ommx's
+  // layer-mode output, compiled by the layer benchmark on a plain device).
+  VkPhysicalDeviceFeatures supported;
+  vkGetPhysicalDeviceFeatures(physical, &supported);
+  f2.features.shaderInt64 = supported.shaderInt64;
   std::vector<const char*> extensions = {VK_KHR_ACCELERATION_STRUCTURE_EXTENSION_NAME,
                                          VK_KHR_RAY_QUERY_EXTENSION_NAME,
                                          VK_KHR_DEFERRED_HOST_OPERATIONS_EXTENSION_NAME};
