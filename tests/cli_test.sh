@@ -43,6 +43,17 @@ grep -q "rays\[0\].origin\[2\]: invalid JSON at line 1, column .*number overflow
 [ "$(wc -l < "$tmp/err")" -eq 1 ] || { echo "FAIL: overflow error is not one line"; failures=$((failures + 1)); }
 check "ommx-trace refuses a negative --max-tests" 1 "$bin/ommx-trace" "$tmp/overflow.json" --max-tests -5
 grep -q "^ommx-trace: --max-tests: '-5'" "$tmp/err" || { echo "FAIL: --max-tests text"; cat "$tmp/err"; failures=$((failures + 1)); }
+check "ommx-trace refuses --layer with --reference alone" 1 "$bin/ommx-trace" "$tmp/overflow.json" --layer --reference
+grep -q "^ommx-trace: --layer traces on the device" "$tmp/err" || { echo "FAIL: --layer --reference text"; cat "$tmp/err"; failures=$((failures + 1)); }
+check "ommx-demo refuses --export with --benchmark" 1 "$bin/ommx-demo" --benchmark --export "$tmp/x.scene"
+grep -q "^ommx-demo: --export writes the default frame" "$tmp/err" || { echo "FAIL: --export text"; cat "$tmp/err"; failures=$((failures + 1)); }
+check "foliage-ext --help" 0 "$bin/foliage-ext" --help
+check "foliage-ext refuses an unknown option" 1 "$bin/foliage-ext" --frobnicate
+grep -q "^foliage-ext: unknown or incomplete option '--frobnicate'" "$tmp/err" || { echo "FAIL: foliage-ext option text"; cat "$tmp/err"; failures=$((failures + 1)); }
+check "foliage-ext refuses a missing scene file" 1 "$bin/foliage-ext" "$tmp/none.scene"
+grep -q "^foliage-ext: cannot read '$tmp/none.scene'" "$tmp/err" || { echo "FAIL: foliage-ext missing file text"; cat "$tmp/err"; failures=$((failures + 1)); }
+check "ommx-bench-layer refuses --repetitions 0" 1 "$bin/ommx-bench-layer" --repetitions 0
+grep -q "^ommx-bench-layer: --repetitions: '0' is not in 1..1000" "$tmp/err" || { echo "FAIL: bench option text"; cat "$tmp/err"; failures=$((failures + 1)); }
 for opt in "--width -5" "--height 0" "--level 13" "--layers 2.5" "--repetitions x" "--grid 1e999" "--partition-run -1"; do
   check "ommx-demo refuses $opt" 1 "$bin/ommx-demo" $opt
   grep -q "^ommx-demo: ${opt%% *}: '${opt#* }' is not an integer in" "$tmp/err" || { echo "FAIL: ommx-demo $opt text"; cat "$tmp/err"; failures=$((failures + 1)); }
