@@ -10,8 +10,7 @@ target_link_libraries(ommx_bench_inputs PUBLIC ommx_assets)
 add_executable(ommx-bench-bake bake_benchmark.cpp)
 target_link_libraries(ommx-bench-bake PRIVATE ommx_bench_inputs)
 
-# The layer against the library API and the driver (docs in the source). It
-# needs the layer's traversal; until then it says which parts it could not run.
+# The layer against the library API and the driver (docs in the source).
 ommx_embed_glslc(bench_trace_ext_h ${PROJECT_SOURCE_DIR}/trace/shaders/trace_ext.comp kBenchTraceExtSpv
                  ${PROJECT_SOURCE_DIR}/trace/shaders/trace_body.glsl)
 ommx_embed_shader(bench_foliage_h ${PROJECT_SOURCE_DIR}/samples/shaders/foliage.comp kBenchFoliageSpv)

@@ -42,9 +42,8 @@ namespace {
 const char* kUsage = R"(Usage: ommx-bench-layer [--quick] [--repetitions N]
 
 Measures the ommx layer against the library API and the driver on lavapipe (see the top of
-benchmarks/layer_benchmark.cpp). Needs the layer's traversal: until it lands the layer hides
-VK_EXT_opacity_micromap unless OMMX_LAYER_EXPOSE_INCOMPLETE=1, and parts 1 and 2 report why
-they could not run. Exit status 1 when a part could not run or the two paths' answers differ.
+benchmarks/layer_benchmark.cpp). A part that cannot run says why. Exit status 1 when a part
+could not run or the two paths' answers differ.
   --quick          a small frame and few instance counts (a check that the harness runs)
   --repetitions N  timed repetitions of each measurement (default 7; --quick 2)
 )";

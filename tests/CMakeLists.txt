@@ -81,11 +81,9 @@ foreach(scene IN LISTS OMMX_TEST_SCENES)
   set_tests_properties(TraceCheck.${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
   # The same scene through VK_EXT_opacity_micromap and the layer (ommx-trace
   # finds it in the build tree), the validation layer below it.
-  # OMMX_LAYER_EXPOSE_INCOMPLETE: until the layer emulates traversal it hides
-  # the extension; these tests are what says when it does.
   add_test(NAME TraceCheckLayer.${name} COMMAND $<TARGET_FILE:ommx-trace> ${scene} --layer --check)
   set_tests_properties(TraceCheckLayer.${name} PROPERTIES
-                       ENVIRONMENT "${OMMX_TEST_ENV};OMMX_LAYER_EXPOSE_INCOMPLETE=1")
+                       ENVIRONMENT "${OMMX_TEST_ENV}")
 endforeach()
 add_test(NAME TraceLayer.FailsWithoutTheLayer
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layer/trace_layer_missing_test.sh
@@ -99,7 +97,7 @@ if(OMMX_BUILD_SAMPLES)
                    $<TARGET_FILE:ommx-demo> $<TARGET_FILE:foliage-ext>
                    ${PROJECT_BINARY_DIR}/foliage-sample-test)
   set_tests_properties(Sample.FoliageExtMatchesDemo PROPERTIES
-                       ENVIRONMENT "${OMMX_TEST_ENV};OMMX_LAYER_EXPOSE_INCOMPLETE=1" TIMEOUT 300)
+                       ENVIRONMENT "${OMMX_TEST_ENV}" TIMEOUT 300)
   add_test(NAME Sample.FoliageSceneFileErrors
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layer/foliage_scene_file_test.sh
                    $<TARGET_FILE:ommx-demo> $<TARGET_FILE:foliage-ext>

@@ -138,9 +138,8 @@ void Device::pickPhysicalDevice(const DeviceOptions& options) {
     throw Error(std::string(kOmmxLayerName) + " is loaded (manifest in " +
                 (layerDir.empty() ? "a folder the loader searched" : layerDir) + ") but " +
                 deviceName +
-                " does not offer VK_EXT_opacity_micromap through it (until the layer emulates "
-                "traversal of micromap geometry it offers the extension only with "
-                "OMMX_LAYER_EXPOSE_INCOMPLETE=1)");
+                " does not offer VK_EXT_opacity_micromap through it (the layer offers it on "
+                "devices that have VK_KHR_acceleration_structure)");
   vkGetPhysicalDeviceMemoryProperties(physical, &memory_);
   asProperties.pNext = options.ommxLayer ? &micromapProperties : nullptr;
   VkPhysicalDeviceProperties2 p2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2, &asProperties};
