@@ -231,15 +231,17 @@ bool tlasBuilds(rawvk::Device& plain, rawvk::Device& layered, const std::vector<
   const VkDeviceAddress plainBlas = plainBuilder.blasAddress(cardBlas(plain, plainBuilder, false));
   const VkDeviceAddress layerBlas = layerBuilder.blasAddress(cardBlas(layered, layerBuilder, true));
   std::printf("\n3. TLAS build (submission until idle), ms (medians of %d)\n", reps);
-  std::printf("%10s %12s %12s %12s %14s %16s\n", "instances", "driver", "layer", "layer/driver",
-              "layer extra", "extra/instance");
+  std::printf("%10s %12s %12s %12s %14s %16s %18s\n", "instances", "driver", "layer",
+              "layer/driver", "layer extra", "extra/instance", "record drv/layer");
   for (uint32_t n : counts) {
     rawvk::TopLevel a(plain, instances(n, plainBlas, false));
     rawvk::TopLevel b(layered, instances(n, layerBlas, true));
     std::vector<double> d, l, ratio;
-    auto build = [](rawvk::Device& dev, rawvk::TopLevel& t) {
+    std::vector<double> recordDriver, recordLayer;
+    auto build = [&](rawvk::Device& dev, rawvk::TopLevel& t) {
       VkCommandBuffer cb = dev.begin();
-      t.record(cb);
+      // Recording is host work of the layer (its part of the build command).
+      (&dev == &plain ? recordDriver : recordLayer).push_back(seconds([&] { t.record(cb); }));
       return seconds([&] { dev.submitAndWait(cb); });
     };
     build(plain, a), build(layered, b);  // first builds: allocations, pipelines
@@ -255,8 +257,9 @@ bool tlasBuilds(rawvk::Device& plain, rawvk::Device& layered, const std::vector<
       d.push_back(x), l.push_back(y), ratio.push_back(y / x);
     }
     const double extra = median(l) - median(d);
-    std::printf("%10u %12.3f %12.3f %11.2fx %14.3f %13.3f us\n", n, 1e3 * median(d),
-                1e3 * median(l), median(ratio), 1e3 * extra, 1e6 * extra / n);
+    std::printf("%10u %12.3f %12.3f %11.2fx %14.3f %13.3f us %8.3f/%.3f ms\n", n, 1e3 * median(d),
+                1e3 * median(l), median(ratio), 1e3 * extra, 1e6 * extra / n,
+                1e3 * median(recordDriver), 1e3 * median(recordLayer));
   }
   return true;
 }
