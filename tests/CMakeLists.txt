@@ -73,6 +73,20 @@ target_compile_definitions(gpu_scene_tests PRIVATE OMMX_TEST_SCENE_DIR="${CMAKE_
 
 ommx_test(scene_json_tests SOURCES scene_json_test.cpp LIBS ommx_trace)
 
+# ommx-trace's default EXT shader after spirv-opt -O, as a file for --shader.
+set(trace_ext_o_spv ${CMAKE_CURRENT_BINARY_DIR}/shaders/trace_ext_optimized.spv)
+add_custom_command(
+  OUTPUT ${trace_ext_o_spv}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_CURRENT_BINARY_DIR}/shaders
+  COMMAND $<TARGET_FILE:ommx-glslc> -I${OMMX_GLSL_DIR} -o ${trace_ext_o_spv}.unoptimized
+          ${PROJECT_SOURCE_DIR}/trace/shaders/trace_ext.comp
+  COMMAND ${SPIRV_OPT} -O ${trace_ext_o_spv}.unoptimized -o ${trace_ext_o_spv}
+  DEPENDS ${PROJECT_SOURCE_DIR}/trace/shaders/trace_ext.comp
+          ${PROJECT_SOURCE_DIR}/trace/shaders/trace_body.glsl ommx-glslc
+  COMMENT "ommx-glslc + spirv-opt -O trace_ext.comp -> trace_ext_optimized.spv"
+  VERBATIM)
+add_custom_target(trace_ext_optimized_spv ALL DEPENDS ${trace_ext_o_spv})
+
 # ommx-trace --check on every scene in tests/scenes: device and reference agree.
 file(GLOB OMMX_TEST_SCENES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/scenes/*.json)
 foreach(scene IN LISTS OMMX_TEST_SCENES)
@@ -82,8 +96,19 @@ foreach(scene IN LISTS OMMX_TEST_SCENES)
   # The same scene through VK_EXT_opacity_micromap and the layer (ommx-trace
   # finds it in the build tree), the validation layer below it.
   add_test(NAME TraceCheckLayer.${name} COMMAND $<TARGET_FILE:ommx-trace> ${scene} --layer --check)
-  set_tests_properties(TraceCheckLayer.${name} PROPERTIES
-                       ENVIRONMENT "${OMMX_TEST_ENV}")
+  set_tests_properties(TraceCheckLayer.${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
+  # EXT scenes again with the shapes applications ship, which the layer must
+  # lower as they come: proceed used as a value, and spirv-opt -O output.
+  file(READ ${scene} scene_text)
+  if(NOT scene_text MATCHES "\"mode\"[ ]*:[ ]*\"khr\"")
+    add_test(NAME TraceCheckLayer.${name}.ProceedAsValue
+             COMMAND $<TARGET_FILE:ommx-trace> ${scene} --layer --check
+                     --shader ${CMAKE_CURRENT_SOURCE_DIR}/shaders/trace_proceed_as_value.comp)
+    add_test(NAME TraceCheckLayer.${name}.OptimizedModule
+             COMMAND $<TARGET_FILE:ommx-trace> ${scene} --layer --check --shader ${trace_ext_o_spv})
+    set_tests_properties(TraceCheckLayer.${name}.ProceedAsValue TraceCheckLayer.${name}.OptimizedModule
+                         PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
+  endif()
 endforeach()
 add_test(NAME TraceLayer.FailsWithoutTheLayer
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layer/trace_layer_missing_test.sh
