@@ -68,7 +68,7 @@ endforeach()
 
 ommx_embed_glslc(trace_value_h shaders/trace_proceed_as_value.comp kTraceProceedAsValueSpv
                  ${PROJECT_SOURCE_DIR}/trace/shaders/trace_body.glsl)
-ommx_test(gpu_scene_tests SOURCES gpu_scene_test.cpp ${trace_value_h} LIBS ommx_trace)
+ommx_test(gpu_scene_tests SOURCES gpu_scene_test.cpp random_scene.cpp ${trace_value_h} LIBS ommx_trace)
 target_compile_definitions(gpu_scene_tests PRIVATE OMMX_TEST_SCENE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenes")
 
 ommx_test(scene_json_tests SOURCES scene_json_test.cpp LIBS ommx_trace)
@@ -110,6 +110,9 @@ foreach(scene IN LISTS OMMX_TEST_SCENES)
                          PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
   endif()
 endforeach()
+# The same random scenes through the layer (found in the build tree).
+ommx_test(layer_scene_tests SOURCES layer/layer_scene_test.cpp random_scene.cpp LIBS ommx_trace)
+add_dependencies(layer_scene_tests VkLayer_ommx_opacity_micromap)
 add_test(NAME TraceLayer.FailsWithoutTheLayer
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layer/trace_layer_missing_test.sh
                  $<TARGET_FILE:ommx-trace> ${CMAKE_CURRENT_SOURCE_DIR}/scenes/basic.json)
