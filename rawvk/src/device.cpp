@@ -1,5 +1,6 @@
 #include "rawvk/device.h"
 
+#include <cstdlib>
 #include <cstring>
 
 #include "rawvk/layer_path.h"
@@ -61,8 +62,17 @@ Device::Device(const DeviceOptions& options) {
 void Device::createInstance(const DeviceOptions& options) {
   std::vector<const char*> layers, extensions;
   if (options.ommxLayer) {
+    // Folders the user named come first: the loader takes the first manifest
+    // of a name, so say them when they may be the ones that answered.
+    for (const char* var : {"VK_LAYER_PATH", "VK_ADD_LAYER_PATH"})
+      if (const char* v = std::getenv(var); v && *v)
+        layerSource += std::string(layerSource.empty() ? "" : ", ") + var + "=" + v;
     layerDir = findOmmxLayerDir();
-    if (!layerDir.empty()) addLayerPath(layerDir);
+    if (!layerDir.empty()) {
+      layerSource += (layerSource.empty() ? "" : ", then ") + layerDir;
+      addLayerPath(layerDir);
+    }
+    if (layerSource.empty()) layerSource = "the loader's own folders";
     if (!hasLayer(kOmmxLayerName))
       throw Error(std::string(kOmmxLayerName) + " is not available to the Vulkan loader: no " +
                   kOmmxLayerManifest + " in " + joined(ommxLayerSearchPath()) +

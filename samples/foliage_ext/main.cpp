@@ -86,7 +86,7 @@ std::vector<uint32_t> render(const foliage::Scene& s, bool force2State, bool val
   options.validation = validation;
   rawvk::Device device(options);
   std::printf("device: %s, %s from %s\n", device.deviceName.c_str(), rawvk::kOmmxLayerName,
-              device.layerDir.empty() ? "the loader's search path" : device.layerDir.c_str());
+              device.layerSource.c_str());
 
   rawvk::SceneBuilder builder(device);
   builder.addMicromap({s.usage, s.triangles, s.data});

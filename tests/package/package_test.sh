@@ -24,6 +24,13 @@ case "$mode" in
     library=$(sed -nE 's/.*"library_path" *: *"([^"]+)".*/\1/p' "$manifest")
     (cd "$(dirname "$manifest")" && [ -f "$library" ]) ||
       { echo "package_test: the manifest's library_path '$library' does not resolve"; exit 1; }
+    # The installed ommx-trace --layer finds the installed layer by itself.
+    scene="$here/../scenes/basic.json"
+    out=$(VK_DRIVER_FILES=${VK_DRIVER_FILES:-/usr/share/vulkan/icd.d/lvp_icd.json} \
+          "$work/prefix/bin/ommx-trace" "$scene" --layer --check 2>&1) ||
+      { echo "package_test: the installed ommx-trace --layer failed: $out"; exit 1; }
+    [[ "$out" == *"from $work/prefix/share/vulkan/explicit_layer.d)"* ]] ||
+      { echo "package_test: the installed ommx-trace did not use the installed layer: $out"; exit 1; }
     # Test-only code stays out of the package.
     if find "$work/prefix" -path '*vkutil*' -o -path '*trace/*.h' | grep -q .; then
       echo "package_test: test-only headers were installed"; exit 1

@@ -203,6 +203,6 @@ double LayerTrace::pipelineSeconds() const { return impl_->program->pipelineSeco
 std::vector<std::string> LayerTrace::validationMessages() const {
   return impl_->device->messages();
 }
-std::string LayerTrace::layerDir() const { return impl_->device->layerDir; }
+std::string LayerTrace::layerSource() const { return impl_->device->layerSource; }
 
 }  // namespace ommx

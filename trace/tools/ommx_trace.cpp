@@ -118,6 +118,7 @@ int main(int argc, char** argv) {
   }
 
   std::vector<ommx::RayTrace> results;
+  std::string through;  // --check's summary names the layer it used
   if (reference && !check) {
     for (const auto& ray : scene->rays) results.push_back(ommx::traceReference(*scene, ray).trace);
   } else if (layer) {
@@ -126,6 +127,7 @@ int main(int argc, char** argv) {
     auto rays = (*traced)->trace();
     if (!rays) return fail(rays.message());
     results = std::move(*rays);
+    through = " (through VK_LAYER_OMMX_opacity_micromap from " + (*traced)->layerSource() + ")";
     const auto messages = (*traced)->validationMessages();
     for (const auto& m : messages) std::fprintf(stderr, "validation: %s\n", m.c_str());
     if (!messages.empty()) return fail("the validation layer reported problems");
@@ -156,7 +158,7 @@ int main(int argc, char** argv) {
     if (problem.empty()) continue;
     if (++disagreements <= 20) std::fprintf(stderr, "%s", problem.c_str());
   }
-  std::printf("%s: %zu rays, %zu agree with the reference, %zu disagree\n", scenePath.c_str(),
-              results.size(), results.size() - disagreements, disagreements);
+  std::printf("%s: %zu rays, %zu agree with the reference, %zu disagree%s\n", scenePath.c_str(),
+              results.size(), results.size() - disagreements, disagreements, through.c_str());
   return disagreements ? 1 : 0;
 }

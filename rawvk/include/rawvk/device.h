@@ -66,6 +66,9 @@ class Device {
   VkCommandPool pool = VK_NULL_HANDLE;
   std::string deviceName;
   std::string layerDir;  // where the ommx layer's manifest was found ("" without it)
+  // Where the loader looked for the layer, first match wins: the user's
+  // VK_LAYER_PATH / VK_ADD_LAYER_PATH folders, then layerDir, then its own.
+  std::string layerSource;
   bool validation = false;
   VkPhysicalDeviceAccelerationStructurePropertiesKHR asProperties{
       VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_ACCELERATION_STRUCTURE_PROPERTIES_KHR};

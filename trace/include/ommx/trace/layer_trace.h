@@ -53,7 +53,7 @@ class LayerTrace {
   double moduleSeconds() const;
   double pipelineSeconds() const;
   std::vector<std::string> validationMessages() const;
-  std::string layerDir() const;  // where the manifest was found
+  std::string layerSource() const;  // where the loader looked for it (rawvk::Device::layerSource)
 
  private:
   struct Impl;
