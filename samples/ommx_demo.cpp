@@ -30,10 +30,10 @@
 #include "ommx/assets/bake.h"
 #include "ommx/passes/lower_opacity_micromap.h"
 #include "ommx/runtime/scene_tables.h"
+#include "ommx/runtime/table_buffer.h"
 #include "ommx/vkutil/acceleration_structure.h"
 #include "ommx/vkutil/compute.h"
 #include "ommx/vkutil/sampled_image.h"
-#include "ommx/runtime/table_buffer.h"
 
 using namespace ommx;
 
