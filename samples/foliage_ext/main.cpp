@@ -142,6 +142,15 @@ std::vector<uint32_t> render(const foliage::Scene& s, bool force2State, bool val
   const auto messages = device.messages();
   for (const auto& m : messages) std::fprintf(stderr, "validation: %s\n", m.c_str());
   if (!messages.empty()) throw rawvk::Error("the validation layer reported problems");
+  // The shader counts, per pixel, the candidates its loop saw and its rays:
+  // with micromaps applied only unknown micro-triangles reach the alpha test.
+  uint64_t candidates = 0, rays = 0;
+  for (uint32_t i = 0; i < pixels; ++i) {
+    candidates += stats->as<uint32_t>()[4 * i];
+    rays += stats->as<uint32_t>()[4 * i + 2];
+  }
+  std::printf("%llu rays, %.2f candidates per ray reached the shader's alpha test\n",
+              (unsigned long long)rays, rays ? double(candidates) / double(rays) : 0.0);
   return std::vector<uint32_t>(image->as<uint32_t>(), image->as<uint32_t>() + pixels);
 }
 
