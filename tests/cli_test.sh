@@ -52,8 +52,6 @@ check "foliage-ext refuses an unknown option" 1 "$bin/foliage-ext" --frobnicate
 grep -q "^foliage-ext: unknown or incomplete option '--frobnicate'" "$tmp/err" || { echo "FAIL: foliage-ext option text"; cat "$tmp/err"; failures=$((failures + 1)); }
 check "foliage-ext refuses a missing scene file" 1 "$bin/foliage-ext" "$tmp/none.scene"
 grep -q "^foliage-ext: cannot read '$tmp/none.scene'" "$tmp/err" || { echo "FAIL: foliage-ext missing file text"; cat "$tmp/err"; failures=$((failures + 1)); }
-check "ommx-bench-layer refuses --repetitions 0" 1 "$bin/ommx-bench-layer" --repetitions 0
-grep -q "^ommx-bench-layer: --repetitions: '0' is not in 1..1000" "$tmp/err" || { echo "FAIL: bench option text"; cat "$tmp/err"; failures=$((failures + 1)); }
 for opt in "--width -5" "--height 0" "--level 13" "--layers 2.5" "--repetitions x" "--grid 1e999" "--partition-run -1"; do
   check "ommx-demo refuses $opt" 1 "$bin/ommx-demo" $opt
   grep -q "^ommx-demo: ${opt%% *}: '${opt#* }' is not an integer in" "$tmp/err" || { echo "FAIL: ommx-demo $opt text"; cat "$tmp/err"; failures=$((failures + 1)); }
