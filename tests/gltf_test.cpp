@@ -6,6 +6,7 @@
 #include "tinygltf_includes.h"
 
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -22,6 +23,15 @@ using namespace ommx;
 namespace fs = std::filesystem;
 
 namespace {
+
+// A folder of this test's own: ctest runs the cases of one binary as
+// separate processes at once, so a shared name would let two of them
+// rewrite each other's files.
+fs::path scratchDir(const std::string& name) {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  return fs::temp_directory_path() /
+         (name + "_" + (info ? std::string(info->name()) : "") + "_" + std::to_string(getpid()));
+}
 
 // A 10x10-quad grid with a disc-shaped alpha texture and alphaMode MASK.
 fs::path writeAsset(const fs::path& dir) {
@@ -105,7 +115,7 @@ void expectSameMicromaps(const GltfMicromaps& a, const BakeResult& bake) {
 }  // namespace
 
 TEST(Gltf, BakeWriteReadRoundTrip) {
-  const fs::path dir = fs::temp_directory_path() / "ommx_gltf_roundtrip";
+  const fs::path dir = scratchDir("ommx_gltf_roundtrip");
   const fs::path asset = writeAsset(dir);
   auto model = loadGltf(asset.string());
   ASSERT_TRUE(model.ok()) << model.message();
@@ -180,7 +190,7 @@ TEST(Gltf, BakeWriteReadRoundTrip) {
 }
 
 TEST(Gltf, MalformedExtensionsNameThePath) {
-  const fs::path dir = fs::temp_directory_path() / "ommx_gltf_malformed";
+  const fs::path dir = scratchDir("ommx_gltf_malformed");
   auto model = loadGltf(writeAsset(dir).string());
   ASSERT_TRUE(model.ok());
   std::vector<float> uvs(242, 0.5f);
@@ -295,7 +305,7 @@ std::vector<uint8_t> readBytes(const fs::path& p) {
 class GltfMalformed : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / "ommx_gltf_malformed_files";
+    dir_ = scratchDir("ommx_gltf_malformed_files");
     doc_ = readJson(writeAsset(dir_));
   }
   // Loading (and, when loading succeeds, reading the bake input) fails with
