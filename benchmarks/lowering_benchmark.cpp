@@ -68,10 +68,13 @@ const std::vector<uint32_t>& module() {
   return words;
 }
 
+// layer:1 lowers in layer mode (the registry backend), as the ommx layer
+// does at vkCreateShaderModule.
 void BM_OmmxLowering(benchmark::State& state) {
   const ommx::MicromapLowering lowering;
   ommx::LoweringOptions options;
   options.validate = state.range(0) != 0;
+  if (state.range(1) != 0) options.registryAddress = 0x7f0000010000ull;
   for (auto _ : state) {
     auto r = lowering.run(module(), options);
     if (!r) state.SkipWithError(r.message().c_str());
@@ -80,9 +83,8 @@ void BM_OmmxLowering(benchmark::State& state) {
   state.counters["instructions"] = double(instructionCount(module()));
 }
 BENCHMARK(BM_OmmxLowering)
-    ->Arg(0)
-    ->Arg(1)
-    ->ArgName("validate")
+    ->ArgsProduct({{0, 1}, {0, 1}})
+    ->ArgNames({"validate", "layer"})
     ->Unit(benchmark::kMillisecond)
     ->MinTime(2.0);
 
@@ -131,7 +133,7 @@ int main(int argc, char** argv) {
     return 0.0;
   };
   for (const char* v : {"validate:0", "validate:1"}) {
-    const double ommx = timeOf(std::string("BM_OmmxLowering/") + v);
+    const double ommx = timeOf(std::string("BM_OmmxLowering/") + v + "/layer:0");
     const double opt = timeOf(std::string("BM_SpirvOptO/") + v);
     if (ommx > 0 && opt > 0)
       std::printf("ommx lowering / spirv-opt -O (%s): %.3fx\n", v, ommx / opt);

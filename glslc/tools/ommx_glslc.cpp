@@ -29,8 +29,8 @@ Options:
   -D<name>[=<value>]     Define a macro.
   --target-env <env>     vulkan1.2 (default) or vulkan1.3.
   --lower                Also run the ommx lowering pass (as ommx-opt) on the result;
-                         then --mode, --ommx-set, --ommx-binding, --skip-validation and
-                         --print-stats apply as in ommx-opt.
+                         then --mode, --ommx-set, --ommx-binding, --registry-address,
+                         --skip-validation and --print-stats apply as in ommx-opt.
   --help, --version
 )";
 
