@@ -3,6 +3,7 @@
 // the oracle of the lookup before the layer builds registries itself. Every
 // ray's outcome and custom index must be what the C++ rules say of the
 // records, and what docs/lowering.md says where the records are undefined.
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -11,6 +12,7 @@
 #include "gpu_fixture.h"
 #include "kOmmShapeOptimizedSpv.h"
 #include "kOmmShapeSizeOptimizedSpv.h"
+#include "kOmmShapeSpv.h"
 #include "kOmmShapeStructuredOptimizedSpv.h"
 #include "kRegistryShapeOptimizedSpv.h"
 #include "omm_harness.h"
@@ -324,4 +326,60 @@ TEST_F(GpuLayerMode, OptimizedModulesKeepTheFastFormAndConform) {
     EXPECT_EQ(stats.fusedProceedSites, 1u) << "the nested fallback was used";
     expectConforms(r);
   }
+}
+
+// What reaching the records through device addresses costs: the same
+// targets (every instance flag combination over opaque and non-opaque
+// geometry, 2- and 4-state micromaps at level 5) traced by omm_shape.comp
+// lowered in table mode and in layer mode. Both must conform; the fastest of
+// three dispatches of each is printed.
+TEST_F(GpuLayerMode, CostAgainstTableMode) {
+  std::mt19937 rng(75);
+  const Micromap m4 = randomMicromap(rng, 5, kFormat4State, 1);
+  const Micromap m2 = randomMicromap(rng, 5, kFormat2State, 1);
+  const auto points = microTriangleCentroids(5);
+  std::vector<OmmTarget> targets;
+  RegScene scene;
+  for (const Micromap* m : {&m4, &m2})
+    for (bool opaque : {false, true}) {
+      RegGeometry g;
+      g.opaque = opaque;
+      g.hasMicromap = true;
+      g.micromap = m;
+      scene.blases.push_back({{g}});
+      for (uint32_t k = 0; k < 16; ++k) {
+        OmmTarget t;
+        t.geometry.primitiveCount = 1;
+        t.geometry.flags = opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
+        TrianglesOpacityMicromap b;
+        b.micromap = m;
+        t.geometry.opacityMicromap = b;
+        t.instanceFlags = instanceFlagCombination(k);
+        t.buildFlags = kBuildAllowDisableOpacityMicromaps;
+        t.points = points;
+        targets.push_back(std::move(t));
+        scene.instances.push_back(
+            {uint32_t(scene.blases.size() - 1), instanceFlagCombination(k), k, RegSlot::kPrepared});
+        for (auto p : points)
+          scene.points.push_back({uint32_t(scene.instances.size() - 1), 0, 0, p[0], p[1]});
+      }
+    }
+  LoweringOptions tableOptions;
+  tableOptions.tableSet = 1;
+  tableOptions.tableBinding = 0;
+  auto tableShader = lowerOpacityMicromaps(kOmmShapeSpv, tableOptions);
+  ASSERT_TRUE(tableShader.ok()) << tableShader.message();
+  OmmRun run;
+  run.rayFlags = allRayFlagCombinations();
+  run.timedDispatches = 3;
+  OmmReport table = runOmmShape(ctx(), tableShader->spirv, targets, run);
+  ASSERT_TRUE(table.error.empty()) << table.error;
+  EXPECT_EQ(table.mismatches, 0u);
+  RegReport layer = runRegistryScene(ctx(), scene, run.rayFlags, layerLowering(kOmmShapeSpv), 1,
+                                     true, run.timedDispatches);
+  expectConforms(layer);
+  ASSERT_EQ(layer.rays, table.rays);
+  std::printf("%llu rays: table mode %.1f ms, layer mode %.1f ms (layer/table %.2fx)\n",
+              static_cast<unsigned long long>(layer.rays), table.dispatchMs, layer.dispatchMs,
+              layer.dispatchMs / table.dispatchMs);
 }

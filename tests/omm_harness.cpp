@@ -7,6 +7,7 @@
 #include "ommx/core/bird_curve.h"
 #include "ommx/core/opacity_rules.h"
 #include "ommx/vkutil/acceleration_structure.h"
+#include "timed_dispatch.h"
 
 using namespace ommx;
 
@@ -127,7 +128,8 @@ OmmReport runOmmShape(vk::Context& ctx, std::span<const uint32_t> lowered,
   const uint32_t groups = (count + 63) / 64;
   d.groupCountX = std::min(groups, 4096u);
   d.groupCountY = (groups + 4095) / 4096;
-  if (Status s = vk::runCompute(ctx, d); !s) return fail(s.message());
+  if (Status s = timedDispatch(ctx, d, run.timedDispatches, &report.dispatchMs); !s)
+    return fail(s.message());
 
   const uint32_t* got = resultBuf->as<uint32_t>();
   if (raw) {

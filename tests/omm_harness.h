@@ -25,6 +25,7 @@ struct OmmRun {
   std::vector<uint32_t> rayFlags;  // every point of every target is traced with each
   bool micromapsEnabled = true;    // what the shader's semantics say (KHR mode false: off)
   std::vector<ommx::vk::SpecializationValue> specialization;
+  uint32_t timedDispatches = 0;  // > 0: OmmReport::dispatchMs is the fastest of so many
 };
 
 struct OmmReport {
@@ -33,6 +34,7 @@ struct OmmReport {
   uint64_t perOutcome[3] = {0, 0, 0};  // expected 0/1/2 counts: the cases really vary
   std::vector<std::string> firstMismatches;
   std::string error;  // set when the run itself failed
+  double dispatchMs = 0;
 };
 
 // The centroids of every micro-triangle at `level` (or `limit` of them,

@@ -11,6 +11,7 @@
 #include "ommx/table_layout.h"
 #include "ommx/vkutil/acceleration_structure.h"
 #include "ommx/vkutil/compute.h"
+#include "timed_dispatch.h"
 
 using namespace ommx;
 
@@ -126,7 +127,7 @@ uint32_t resultOf(CandidateOutcome o) {
 RegReport runRegistryScene(vk::Context& ctx, const RegScene& scene,
                            const std::vector<uint32_t>& rayFlags,
                            const std::function<std::vector<uint32_t>(uint64_t)>& lowerFor,
-                           uint32_t wordsPerRay, bool micromapsEnabled) {
+                           uint32_t wordsPerRay, bool micromapsEnabled, uint32_t timedDispatches) {
   RegReport report;
   auto fail = [&](const std::string& e) {
     report.error = e;
@@ -313,7 +314,8 @@ RegReport runRegistryScene(vk::Context& ctx, const RegScene& scene,
   const uint32_t groups = (count + 63) / 64;
   d.groupCountX = std::min(groups, 4096u);
   d.groupCountY = (groups + 4095) / 4096;
-  if (Status s = vk::runCompute(ctx, d); !s) return fail(s.message());
+  if (Status s = timedDispatch(ctx, d, timedDispatches, &report.dispatchMs); !s)
+    return fail(s.message());
 
   const uint32_t* got = resultBuf->as<uint32_t>();
   for (size_t i = 0; i < rays.size(); ++i) {

@@ -78,6 +78,7 @@ struct RegReport {
   uint64_t appCustomIndices = 0;       // rays whose expected custom index came from a record
   std::vector<std::string> firstMismatches;
   std::string error;
+  double dispatchMs = 0;  // with timedDispatches > 0: the fastest dispatch
 };
 
 // Every point of every instance traced with each of `rayFlags` through
@@ -88,4 +89,5 @@ struct RegReport {
 RegReport runRegistryScene(ommx::vk::Context& ctx, const RegScene& scene,
                            const std::vector<uint32_t>& rayFlags,
                            const std::function<std::vector<uint32_t>(uint64_t)>& lowerFor,
-                           uint32_t wordsPerRay = 2, bool micromapsEnabled = true);
+                           uint32_t wordsPerRay = 2, bool micromapsEnabled = true,
+                           uint32_t timedDispatches = 0);
