@@ -216,8 +216,8 @@ TEST_F(GpuLayerMode, CorruptRegistryDataComesOutAsDocumented) {
   g.indexType = kIndexTypeUint32;
   g.indices = {100};  // index past the micromap's triangles
   blases.push_back(withGeometry(g));
-  g.indices = {5};
-  g.baseTriangle = 0xFFFFFFFEu;  // index + baseTriangle wraps
+  g.indices = {3};
+  g.baseTriangle = 0xFFFFFFFEu;  // index + baseTriangle wraps to triangle 1, which exists
   blases.push_back(withGeometry(g));
   g = good;
   g.indexType = kIndexTypeUint16;

@@ -40,11 +40,15 @@
 layout(constant_id = OMMX_REGISTRY_ADDRESS_LO_SPEC_ID) const uint ommxRegistryAddressLo = 0u;
 layout(constant_id = OMMX_REGISTRY_ADDRESS_HI_SPEC_ID) const uint ommxRegistryAddressHi = 0u;
 
-// Every read is one 32-bit word at a computed address (records are 4-aligned,
-// images 256-aligned): an index into a runtime array would be a signed
-// 32-bit offset.
+// Every read is at a computed address: an index into a runtime array would be
+// a signed 32-bit offset. Records are read four words at a time where their
+// layout allows (8-aligned, 16 bytes inside the record): on SIMD drivers one
+// wide load costs about what a narrow one does.
 layout(buffer_reference, std430, buffer_reference_align = 4) readonly buffer OmmxRegWord {
   uint value;
+};
+layout(buffer_reference, std430, buffer_reference_align = 8) readonly buffer OmmxRegWords4 {
+  uvec4 value;
 };
 
 // base + index * stride + offset, carried into the high word.
@@ -61,9 +65,9 @@ uint ommxRegLoad(uvec2 address, uint offset) {
   return OmmxRegWord(ommxRegAddress(address, 0u, 0u, offset)).value;
 }
 
-// The 64-bit field (an address) at byte `offset` from `address`.
-uvec2 ommxRegLoadAddress(uvec2 address, uint offset) {
-  return uvec2(ommxRegLoad(address, offset), ommxRegLoad(address, offset + 4u));
+// The four words at byte `offset` (8-aligned) from `address`.
+uvec4 ommxRegLoad4(uvec2 address, uint offset) {
+  return OmmxRegWords4(ommxRegAddress(address, 0u, 0u, offset)).value;
 }
 
 bool ommxRegIsNull(uvec2 address) { return address.x == 0u && address.y == 0u; }
@@ -75,50 +79,62 @@ uvec2 ommxRegistryAddress() {
   return address;
 }
 
-// The instance record of a candidate, or false for an instance the layer
-// did not prepare: slot 0, a slot past the registry's capacity, an empty
-// slot or an instance id past the slot's count.
-bool ommxRegInstanceRecord(uint driverCustomIndex, uint instanceId, out uvec2 record) {
-  record = uvec2(0u);
+// Fields of a record read as four words at once (ommxRegLoad4 at `base`):
+// the word at byte `offset` of the record, and the 64-bit address there.
+#define OMMX_REG_FIELD(words, base, offset) (words)[((offset) - (base)) / 4u]
+#define OMMX_REG_ADDRESS_FIELD(words, base, offset) \
+  uvec2(OMMX_REG_FIELD(words, base, offset), OMMX_REG_FIELD(words, base, (offset) + 4u))
+
+// The instance record of a candidate (its 16 bytes), or false for an
+// instance the layer did not prepare: slot 0, a slot past the registry's
+// capacity, an empty slot or an instance id past the slot's count.
+bool ommxRegInstanceRecord(uint driverCustomIndex, uint instanceId, out uvec4 record) {
+  record = uvec4(0u);
   uvec2 registry = ommxRegistryAddress();
   if (ommxRegIsNull(registry) || driverCustomIndex == 0u) return false;
-  if (driverCustomIndex >= ommxRegLoad(registry, OMMX_REG_W_SLOT_CAPACITY * 4u)) return false;
-  uvec2 slot = ommxRegAddress(registry, driverCustomIndex, OMMX_REG_SLOT_BYTES,
-                              ommxRegLoad(registry, OMMX_REG_W_SLOTS_OFFSET * 4u));
-  uvec2 instances = ommxRegLoadAddress(slot, OMMX_REG_S_INSTANCES);
-  if (ommxRegIsNull(instances) || instanceId >= ommxRegLoad(slot, OMMX_REG_S_INSTANCE_COUNT))
+  uvec4 header = ommxRegLoad4(registry, 0u), header1 = ommxRegLoad4(registry, 16u);
+  if (driverCustomIndex >= OMMX_REG_FIELD(header, 0u, OMMX_REG_W_SLOT_CAPACITY * 4u)) return false;
+  uvec4 slot = ommxRegLoad4(
+      ommxRegAddress(registry, driverCustomIndex, OMMX_REG_SLOT_BYTES,
+                     OMMX_REG_FIELD(header1, 16u, OMMX_REG_W_SLOTS_OFFSET * 4u)),
+      0u);
+  uvec2 instances = OMMX_REG_ADDRESS_FIELD(slot, 0u, OMMX_REG_S_INSTANCES);
+  if (ommxRegIsNull(instances) || instanceId >= OMMX_REG_FIELD(slot, 0u, OMMX_REG_S_INSTANCE_COUNT))
     return false;
-  record = ommxRegAddress(instances, instanceId, OMMX_REG_INSTANCE_BYTES, 0u);
+  record = ommxRegLoad4(ommxRegAddress(instances, instanceId, OMMX_REG_INSTANCE_BYTES, 0u), 0u);
   return true;
 }
 
-// The micromap state at `bary` of `primitive` of the geometry record at
-// `geometry` (flags word `flags`, which has OMMX_GEOMETRY_HAS_MICROMAP):
-// false when nothing valid is attached to that triangle, which then takes
-// the geometry's own opacity.
-bool ommxRegMicromapState(uvec2 geometry, uint flags, uint primitive, vec2 bary, out uint state) {
+// The micromap state at `bary` of `primitive` of the geometry record whose
+// words are `g0` (bytes 0..15) and `g1` (16..31), which has
+// OMMX_GEOMETRY_HAS_MICROMAP: false when nothing valid is attached to that
+// triangle, which then takes the geometry's own opacity.
+bool ommxRegMicromapState(uvec4 g0, uvec4 g1, uint primitive, vec2 bary, out uint state) {
   state = OMMX_STATE_TRANSPARENT;
-  if (primitive >= ommxRegLoad(geometry, OMMX_REG_G_PRIMITIVE_COUNT)) return false;
+  if (primitive >= OMMX_REG_FIELD(g0, 0u, OMMX_REG_G_PRIMITIVE_COUNT)) return false;
+  uint flags = OMMX_REG_FIELD(g0, 0u, OMMX_REG_G_FLAGS);
   uint code = (flags & OMMX_GEOMETRY_INDEX_MASK) >> OMMX_GEOMETRY_INDEX_SHIFT;
   uint raw = primitive;
   if (code != OMMX_INDEX_CODE_NONE) {
-    uvec2 indices = ommxRegLoadAddress(geometry, OMMX_REG_G_INDICES);
+    uvec2 indices = OMMX_REG_ADDRESS_FIELD(g1, 16u, OMMX_REG_G_INDICES);
     if (ommxRegIsNull(indices)) return false;
     raw = ommxRegLoad(ommxRegAddress(indices, primitive, 4u, 0u), 0u);
     // Special indices need no micromap (it may be null).
     if (ommxSpecialIndexState(raw, ommxIndexTypeOfCode(code), state)) return true;
   }
-  uvec2 image = ommxRegLoadAddress(geometry, OMMX_REG_G_MICROMAP);
+  uvec2 image = OMMX_REG_ADDRESS_FIELD(g1, 16u, OMMX_REG_G_MICROMAP);
   if (ommxRegIsNull(image)) return false;
   uint carry;
-  uint triangle = uaddCarry(raw, ommxRegLoad(geometry, OMMX_REG_G_BASE_TRIANGLE), carry);
+  uint triangle = uaddCarry(raw, OMMX_REG_FIELD(g0, 0u, OMMX_REG_G_BASE_TRIANGLE), carry);
   if (carry != 0u) return false;
-  if (ommxRegLoad(image, OMMX_MM_W_MAGIC * 4u) != OMMX_MM_MAGIC ||
-      (ommxRegLoad(image, OMMX_MM_W_FLAGS * 4u) & OMMX_MM_FLAG_INVALID) != 0u ||
-      triangle >= ommxRegLoad(image, OMMX_MM_W_TRIANGLE_COUNT * 4u))
+  // Header words 0..11 (OMMX_MM_HEADER_BYTES), read as three.
+  uvec4 h0 = ommxRegLoad4(image, 0u), h1 = ommxRegLoad4(image, 16u), h2 = ommxRegLoad4(image, 32u);
+  if (OMMX_REG_FIELD(h0, 0u, OMMX_MM_W_MAGIC * 4u) != OMMX_MM_MAGIC ||
+      (OMMX_REG_FIELD(h0, 0u, OMMX_MM_W_FLAGS * 4u) & OMMX_MM_FLAG_INVALID) != 0u ||
+      triangle >= OMMX_REG_FIELD(h0, 0u, OMMX_MM_W_TRIANGLE_COUNT * 4u))
     return false;
   uvec2 triangleRecord = ommxRegAddress(image, triangle, OMMX_MM_RECORD_BYTES,
-                                        ommxRegLoad(image, OMMX_MM_W_RECORDS_OFFSET * 4u));
+                                        OMMX_REG_FIELD(h1, 16u, OMMX_MM_W_RECORDS_OFFSET * 4u));
   uint dataOffset = ommxRegLoad(triangleRecord, OMMX_MM_R_DATA_OFFSET * 4u);
   uint levelFormat = ommxRegLoad(triangleRecord, OMMX_MM_R_LEVEL_FORMAT * 4u);
   uint level = levelFormat & 0xFFFFu;
@@ -132,7 +148,7 @@ bool ommxRegMicromapState(uvec2 geometry, uint flags, uint primitive, vec2 bary,
                       bitInWord);
   // The image's invariant keeps the states inside it; a corrupt record must
   // not make the read leave it either.
-  if (wordIndex >= ommxRegLoad(image, OMMX_MM_W_IMAGE_SIZE * 4u) / 4u) return false;
+  if (wordIndex >= OMMX_REG_FIELD(h2, 32u, OMMX_MM_W_IMAGE_SIZE * 4u) / 4u) return false;
   state = ommxStateFromWord(ommxRegLoad(ommxRegAddress(image, wordIndex, 4u, 0u), 0u), bitInWord,
                             format);
   return true;
@@ -148,23 +164,27 @@ bool ommxCandidateSource(uint driverCustomIndex, uint instanceId, uint geometryI
   micromapAttached = false;
   state = OMMX_STATE_TRANSPARENT;
   geometryOpaque = false;
-  uvec2 record;
+  uvec4 record;
   if (!ommxRegInstanceRecord(driverCustomIndex, instanceId, record)) return false;
   // Without micromap geometry the driver saw the application's instance and
   // geometry flags (less 0x10/0x20, which then mean nothing).
-  if ((ommxRegLoad(record, OMMX_REG_I_LAYER_FLAGS) & OMMX_REG_INSTANCE_HAS_MICROMAPS) == 0u)
+  if ((OMMX_REG_FIELD(record, 0u, OMMX_REG_I_LAYER_FLAGS) & OMMX_REG_INSTANCE_HAS_MICROMAPS) == 0u)
     return false;
-  uvec2 blas = ommxRegLoadAddress(record, OMMX_REG_I_BLAS);
+  uvec2 blas = OMMX_REG_ADDRESS_FIELD(record, 0u, OMMX_REG_I_BLAS);
   if (ommxRegIsNull(blas)) return false;
-  uvec2 geometries = ommxRegLoadAddress(blas, OMMX_REG_B_GEOMETRIES);
-  if (ommxRegIsNull(geometries) || geometryIndex >= ommxRegLoad(blas, OMMX_REG_B_GEOMETRY_COUNT))
+  // BLAS entry bytes 8..23: geometries (u64), geometry count, flags.
+  uvec4 entry = ommxRegLoad4(blas, OMMX_REG_B_GEOMETRIES);
+  uvec2 geometries = OMMX_REG_ADDRESS_FIELD(entry, OMMX_REG_B_GEOMETRIES, OMMX_REG_B_GEOMETRIES);
+  if (ommxRegIsNull(geometries) ||
+      geometryIndex >= OMMX_REG_FIELD(entry, OMMX_REG_B_GEOMETRIES, OMMX_REG_B_GEOMETRY_COUNT))
     return false;
-  instanceFlags = ommxRegLoad(record, OMMX_REG_I_CUSTOM_INDEX_FLAGS) >> 24u;
+  instanceFlags = OMMX_REG_FIELD(record, 0u, OMMX_REG_I_CUSTOM_INDEX_FLAGS) >> 24u;
   uvec2 geometry = ommxRegAddress(geometries, geometryIndex, OMMX_REG_GEOMETRY_BYTES, 0u);
-  uint flags = ommxRegLoad(geometry, OMMX_REG_G_FLAGS);
+  uvec4 g0 = ommxRegLoad4(geometry, 0u);
+  uint flags = OMMX_REG_FIELD(g0, 0u, OMMX_REG_G_FLAGS);
   geometryOpaque = (flags & OMMX_GEOMETRY_OPAQUE) != 0u;
   if (triangle && micromapsEnabled && (flags & OMMX_GEOMETRY_HAS_MICROMAP) != 0u)
-    micromapAttached = ommxRegMicromapState(geometry, flags, primitive, bary, state);
+    micromapAttached = ommxRegMicromapState(g0, ommxRegLoad4(geometry, 16u), primitive, bary, state);
   return true;
 }
 
@@ -172,9 +192,9 @@ bool ommxCandidateSource(uint driverCustomIndex, uint instanceId, uint geometryI
 // instance record keeps the application's. An instance the layer did not
 // prepare keeps the driver's value.
 uint ommxAppCustomIndexOf(uint driverCustomIndex, uint instanceId) {
-  uvec2 record;
+  uvec4 record;
   if (!ommxRegInstanceRecord(driverCustomIndex, instanceId, record)) return driverCustomIndex;
-  return ommxRegLoad(record, OMMX_REG_I_CUSTOM_INDEX_FLAGS) & 0xFFFFFFu;
+  return OMMX_REG_FIELD(record, 0u, OMMX_REG_I_CUSTOM_INDEX_FLAGS) & 0xFFFFFFu;
 }
 
 // The layer hands the driver the application's geometries unchanged.
