@@ -31,13 +31,6 @@ grep -q "^error: word 0: bad magic number" "$tmp/err" || { echo "FAIL: bad magic
 [ ! -e "$tmp/y.spv" ] || { echo "FAIL: output written on error"; failures=$((failures + 1)); }
 check "ommx-opt refuses a binding collision" 1 "$bin/ommx-opt" "$tmp/khr.spv" -o "$tmp/z.spv" --ommx-set 0 --ommx-binding 1
 grep -q "already used" "$tmp/err" || { echo "FAIL: collision text"; failures=$((failures + 1)); }
-check "ommx-opt lowers in layer mode" 0 "$bin/ommx-opt" "$tmp/khr.spv" -o "$tmp/layer.spv" --registry-address=0x7f0000001000 --print-stats
-grep -q "layer mode" "$tmp/err" || { echo "FAIL: --print-stats did not report layer mode"; failures=$((failures + 1)); }
-spirv-val --target-env vulkan1.2 "$tmp/layer.spv" || { echo "FAIL: spirv-val rejects the layer-mode output"; failures=$((failures + 1)); }
-check "ommx-opt refuses a registry address that is not a number" 1 "$bin/ommx-opt" "$tmp/khr.spv" -o "$tmp/w.spv" --registry-address 12ab
-grep -q "^error: --registry-address: expected an integer" "$tmp/err" || { echo "FAIL: registry address text"; cat "$tmp/err"; failures=$((failures + 1)); }
-check "ommx-opt refuses a misaligned registry address" 1 "$bin/ommx-opt" "$tmp/khr.spv" -o "$tmp/w.spv" --registry-address 0x1004
-grep -q "not 8-byte aligned" "$tmp/err" || { echo "FAIL: alignment text"; cat "$tmp/err"; failures=$((failures + 1)); }
 check "ommx-trace --help" 0 "$bin/ommx-trace" --help
 check "ommx-bake --help" 0 "$bin/ommx-bake" --help
 echo '{"blases": [{"geometries": [{"type": "triangles", "vertices": [[0,0,0],[1,0,0]]}]}], "instances": [], "rays": []}' > "$tmp/bad.json"
@@ -58,5 +51,13 @@ for opt in "--level 3.5" "--threads -5" "--format 3" "--max-memory -1" "--texels
   check "ommx-bake refuses $opt" 1 "$bin/ommx-bake" in.gltf -o "$tmp/o.gltf" $opt
   grep -q "^ommx-bake: ${opt%% *}: " "$tmp/err" || { echo "FAIL: ommx-bake $opt text"; cat "$tmp/err"; failures=$((failures + 1)); }
 done
+# Layer mode (docs/lowering.md): the registry address instead of a table buffer.
+check "ommx-opt lowers in layer mode" 0 "$bin/ommx-opt" "$tmp/khr.spv" -o "$tmp/layer.spv" --registry-address=0x7f0000001000 --print-stats
+grep -q "layer mode" "$tmp/err" || { echo "FAIL: --print-stats did not report layer mode"; failures=$((failures + 1)); }
+spirv-val --target-env vulkan1.2 "$tmp/layer.spv" || { echo "FAIL: spirv-val rejects the layer-mode output"; failures=$((failures + 1)); }
+check "ommx-opt refuses a registry address that is not a number" 1 "$bin/ommx-opt" "$tmp/khr.spv" -o "$tmp/w.spv" --registry-address 12ab
+grep -q "^error: --registry-address: expected an integer" "$tmp/err" || { echo "FAIL: registry address text"; cat "$tmp/err"; failures=$((failures + 1)); }
+check "ommx-opt refuses a misaligned registry address" 1 "$bin/ommx-opt" "$tmp/khr.spv" -o "$tmp/w.spv" --registry-address 0x1004
+grep -q "not 8-byte aligned" "$tmp/err" || { echo "FAIL: alignment text"; cat "$tmp/err"; failures=$((failures + 1)); }
 echo "cli: $failures failures"
 [ "$failures" -eq 0 ]
