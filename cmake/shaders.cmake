@@ -2,15 +2,19 @@
 # work from a parent project (add_subdirectory) too.
 set(OMMX_CMAKE_DIR ${CMAKE_CURRENT_LIST_DIR})
 
-# ommx_embed_shader(<out-var> <source> <symbol> [DEFINES ...] [OPTIMIZE <spirv-opt flag>])
+# ommx_embed_shader(<out-var> <source> <symbol> [DEFINES ...] [OPTIMIZE <spirv-opt flag>]
+#                   [TARGET_ENV <env>...])
 # Compiles GLSL to SPIR-V at build time with glslangValidator and writes a C
 # header declaring `const uint32_t <symbol>[]`. <out-var> receives the
 # header's path; add it to a target's sources. OPTIMIZE (-O, -Os) runs
 # spirv-opt over the module first, for the shapes applications ship.
+# TARGET_ENV (default vulkan1.2) is passed as glslang's --target-env, each
+# value once: "vulkan1.1 spirv1.4" gives the SPIR-V 1.4 modules of Vulkan 1.1
+# applications.
 file(GLOB OMMX_GLSL_MODULES CONFIGURE_DEPENDS ${OMMX_GLSL_DIR}/ommx/*.glsl ${OMMX_GLSL_DIR}/ommx/*.h)
 
 function(ommx_embed_shader out_var source symbol)
-  cmake_parse_arguments(ARG "" "OPTIMIZE" "DEFINES" ${ARGN})
+  cmake_parse_arguments(ARG "" "OPTIMIZE" "DEFINES;TARGET_ENV" ${ARGN})
   get_filename_component(abs ${source} ABSOLUTE)
   set(dir ${CMAKE_CURRENT_BINARY_DIR}/shaders)
   set(header ${dir}/${symbol}.h)
@@ -22,10 +26,17 @@ function(ommx_embed_shader out_var source symbol)
   foreach(d IN LISTS ARG_DEFINES)
     list(APPEND defines -D${d})
   endforeach()
+  if(NOT ARG_TARGET_ENV)
+    set(ARG_TARGET_ENV vulkan1.2)
+  endif()
+  set(envs)
+  foreach(e IN LISTS ARG_TARGET_ENV)
+    list(APPEND envs --target-env ${e})
+  endforeach()
   # glslangValidator prints the file name on success; keep the log only on
   # failure. (No ';' in the script: it would split the CMake list.)
   set(compile sh -c "\"$0\" \"$@\" > \"${header}.log\" 2>&1 || (cat \"${header}.log\" && false)"
-      ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 -I${OMMX_GLSL_DIR} ${defines})
+      ${GLSLANG_VALIDATOR} -V ${envs} -I${OMMX_GLSL_DIR} ${defines})
   if(ARG_OPTIMIZE)
     set(steps
       COMMAND ${compile} -o ${dir}/${symbol}.unoptimized.spv ${abs}

@@ -37,14 +37,21 @@ ommx_embed_shader(omm_shape_o_h shaders/omm_shape.comp kOmmShapeOptimizedSpv OPT
 ommx_embed_shader(omm_shape_os_h shaders/omm_shape.comp kOmmShapeSizeOptimizedSpv OPTIMIZE -Os)
 ommx_embed_shader(omm_shape_structured_o_h shaders/omm_shape_structured.comp kOmmShapeStructuredOptimizedSpv
                   OPTIMIZE -O)
-# Layer mode's shape (custom index read back), as applications ship it.
+# Layer mode's shape (custom index read back), as applications ship it:
+# optimized, and as SPIR-V 1.4 (Vulkan 1.1 with VK_KHR_spirv_1_4) and 1.0,
+# where device addresses need SPV_KHR_physical_storage_buffer.
 ommx_embed_shader(registry_shape_o_h shaders/registry_shape.comp kRegistryShapeOptimizedSpv OPTIMIZE -O)
+ommx_embed_shader(registry_shape_14_h shaders/registry_shape.comp kRegistryShapeSpirv14Spv
+                  TARGET_ENV vulkan1.1 spirv1.4)
+ommx_embed_shader(registry_shape_10_h shaders/registry_shape.comp kRegistryShapeSpirv10Spv
+                  TARGET_ENV vulkan1.0)
 ommx_test(gpu_tests
   SOURCES gpu_glsl_equivalence_test.cpp gpu_ray_query_test.cpp gpu_lowering_test.cpp omm_harness.cpp
           gpu_layer_mode_test.cpp registry_harness.cpp
           ${glsl_equivalence_h} ${ray_query_smoke_h} ${omm_shape_h} ${omm_shape_structured_h}
           ${omm_shape_c1_h} ${omm_shape_c2_h} ${hand_lookup_h} ${omm_shape_fs_h} ${omm_shape_hc_h}
           ${omm_shape_o_h} ${omm_shape_os_h} ${omm_shape_structured_o_h} ${registry_shape_o_h}
+          ${registry_shape_14_h} ${registry_shape_10_h}
   LIBS ommx_vkutil ommx_passes ommx_glslc)
 target_compile_definitions(gpu_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                              OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")

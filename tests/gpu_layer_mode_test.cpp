@@ -15,6 +15,8 @@
 #include "kOmmShapeSpv.h"
 #include "kOmmShapeStructuredOptimizedSpv.h"
 #include "kRegistryShapeOptimizedSpv.h"
+#include "kRegistryShapeSpirv10Spv.h"
+#include "kRegistryShapeSpirv14Spv.h"
 #include "omm_harness.h"
 #include "ommx/glslc/glsl_frontend.h"
 #include "ommx/micromap_layout.h"
@@ -382,4 +384,47 @@ TEST_F(GpuLayerMode, CostAgainstTableMode) {
   std::printf("%llu rays: table mode %.1f ms, layer mode %.1f ms (layer/table %.2fx)\n",
               static_cast<unsigned long long>(layer.rays), table.dispatchMs, layer.dispatchMs,
               layer.dispatchMs / table.dispatchMs);
+}
+
+// Modules older than SPIR-V 1.5 (Vulkan 1.1 applications with
+// VK_KHR_spirv_1_4 ship 1.4), where device addresses are an extension: the
+// lowering declares SPV_KHR_physical_storage_buffer, the output validates in
+// both envs and traces as the 1.5 module does.
+TEST_F(GpuLayerMode, SpirvBefore1_5GetsTheExtensionAndConforms) {
+  std::mt19937 rng(76);
+  const Micromap m = randomMicromap(rng, 3, kFormat4State, 2);
+  RegScene scene;
+  RegGeometry g;
+  g.hasMicromap = true;
+  g.indexType = kIndexTypeUint8;
+  g.indices = {1, 0xFE, 0};
+  g.primitiveCount = 3;
+  g.micromap = &m;
+  scene.blases.push_back({{g}});
+  for (uint32_t k = 0; k < 16; ++k) {
+    scene.instances.push_back({0, instanceFlagCombination(k), 40 + k, RegSlot::kPrepared});
+    addPoints(scene, k, 3, 16);
+  }
+  const std::span<const uint32_t> modules[] = {kRegistryShapeSpirv14Spv, kRegistryShapeSpirv10Spv};
+  for (std::span<const uint32_t> module : modules) {
+    SCOPED_TRACE(module[1] == 0x00010400u ? "SPIR-V 1.4" : "SPIR-V 1.0");
+    ASSERT_LT(module[1], 0x00010500u);
+    for (TargetEnv env : {TargetEnv::kVulkan1_2, TargetEnv::kVulkan1_3}) {
+      LoweringOptions o;
+      o.registryAddress = 0x100000;
+      o.targetEnv = env;
+      auto r = lowerOpacityMicromaps(module, o);  // validates
+      ASSERT_TRUE(r.ok()) << r.message();
+      const auto& w = r->spirv;
+      bool extension = false;
+      for (size_t at = 5; at < w.size(); at += w[at] >> 16)
+        if ((w[at] & 0xFFFF) == 10 /*OpExtension*/ &&
+            std::string(reinterpret_cast<const char*>(&w[at + 1])) ==
+                "SPV_KHR_physical_storage_buffer")
+          extension = true;
+      EXPECT_TRUE(extension);
+      EXPECT_EQ(w[1], module[1]) << "the SPIR-V version changed";
+    }
+    expectConforms(runRegistryScene(ctx(), scene, allRayFlagCombinations(), layerLowering(module)));
+  }
 }
