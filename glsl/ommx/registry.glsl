@@ -42,8 +42,9 @@ layout(constant_id = OMMX_REGISTRY_ADDRESS_HI_SPEC_ID) const uint ommxRegistryAd
 
 // Every read is at a computed address: an index into a runtime array would be
 // a signed 32-bit offset. Records are read four words at a time where their
-// layout allows (8-aligned, 16 bytes inside the record): on SIMD drivers one
-// wide load costs about what a narrow one does.
+// layout allows (8-aligned, 16 bytes inside the record): half the loads of
+// the chain, which on lavapipe took the layer/table time ratio from 1.17x to
+// 1.12x (docs/lowering.md, "Measured").
 layout(buffer_reference, std430, buffer_reference_align = 4) readonly buffer OmmxRegWord {
   uint value;
 };
