@@ -3,6 +3,7 @@
 // the oracle of the lookup before the layer builds registries itself. Every
 // ray's outcome and custom index must be what the C++ rules say of the
 // records, and what docs/lowering.md says where the records are undefined.
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -11,8 +12,11 @@
 #include "gpu_fixture.h"
 #include "kOmmShapeOptimizedSpv.h"
 #include "kOmmShapeSizeOptimizedSpv.h"
+#include "kOmmShapeSpv.h"
 #include "kOmmShapeStructuredOptimizedSpv.h"
 #include "kRegistryShapeOptimizedSpv.h"
+#include "kRegistryShapeSpirv10Spv.h"
+#include "kRegistryShapeSpirv14Spv.h"
 #include "omm_harness.h"
 #include "ommx/glslc/glsl_frontend.h"
 #include "ommx/micromap_layout.h"
@@ -214,8 +218,8 @@ TEST_F(GpuLayerMode, CorruptRegistryDataComesOutAsDocumented) {
   g.indexType = kIndexTypeUint32;
   g.indices = {100};  // index past the micromap's triangles
   blases.push_back(withGeometry(g));
-  g.indices = {5};
-  g.baseTriangle = 0xFFFFFFFEu;  // index + baseTriangle wraps
+  g.indices = {3};
+  g.baseTriangle = 0xFFFFFFFEu;  // index + baseTriangle wraps to triangle 1, which exists
   blases.push_back(withGeometry(g));
   g = good;
   g.indexType = kIndexTypeUint16;
@@ -323,5 +327,104 @@ TEST_F(GpuLayerMode, OptimizedModulesKeepTheFastFormAndConform) {
                                    layerLowering(module.spirv, &stats), module.wordsPerRay);
     EXPECT_EQ(stats.fusedProceedSites, 1u) << "the nested fallback was used";
     expectConforms(r);
+  }
+}
+
+// What reaching the records through device addresses costs: the same
+// targets (every instance flag combination over opaque and non-opaque
+// geometry, 2- and 4-state micromaps at level 5) traced by omm_shape.comp
+// lowered in table mode and in layer mode. Both must conform; the fastest of
+// three dispatches of each is printed.
+TEST_F(GpuLayerMode, CostAgainstTableMode) {
+  std::mt19937 rng(75);
+  const Micromap m4 = randomMicromap(rng, 5, kFormat4State, 1);
+  const Micromap m2 = randomMicromap(rng, 5, kFormat2State, 1);
+  const auto points = microTriangleCentroids(5);
+  std::vector<OmmTarget> targets;
+  RegScene scene;
+  for (const Micromap* m : {&m4, &m2})
+    for (bool opaque : {false, true}) {
+      RegGeometry g;
+      g.opaque = opaque;
+      g.hasMicromap = true;
+      g.micromap = m;
+      scene.blases.push_back({{g}});
+      for (uint32_t k = 0; k < 16; ++k) {
+        OmmTarget t;
+        t.geometry.primitiveCount = 1;
+        t.geometry.flags = opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
+        TrianglesOpacityMicromap b;
+        b.micromap = m;
+        t.geometry.opacityMicromap = b;
+        t.instanceFlags = instanceFlagCombination(k);
+        t.buildFlags = kBuildAllowDisableOpacityMicromaps;
+        t.points = points;
+        targets.push_back(std::move(t));
+        scene.instances.push_back(
+            {uint32_t(scene.blases.size() - 1), instanceFlagCombination(k), k, RegSlot::kPrepared});
+        for (auto p : points)
+          scene.points.push_back({uint32_t(scene.instances.size() - 1), 0, 0, p[0], p[1]});
+      }
+    }
+  LoweringOptions tableOptions;
+  tableOptions.tableSet = 1;
+  tableOptions.tableBinding = 0;
+  auto tableShader = lowerOpacityMicromaps(kOmmShapeSpv, tableOptions);
+  ASSERT_TRUE(tableShader.ok()) << tableShader.message();
+  OmmRun run;
+  run.rayFlags = allRayFlagCombinations();
+  run.timedDispatches = 3;
+  OmmReport table = runOmmShape(ctx(), tableShader->spirv, targets, run);
+  ASSERT_TRUE(table.error.empty()) << table.error;
+  EXPECT_EQ(table.mismatches, 0u);
+  RegReport layer = runRegistryScene(ctx(), scene, run.rayFlags, layerLowering(kOmmShapeSpv), 1,
+                                     true, run.timedDispatches);
+  expectConforms(layer);
+  ASSERT_EQ(layer.rays, table.rays);
+  std::printf("%llu rays: table mode %.1f ms, layer mode %.1f ms (layer/table %.2fx)\n",
+              static_cast<unsigned long long>(layer.rays), table.dispatchMs, layer.dispatchMs,
+              layer.dispatchMs / table.dispatchMs);
+}
+
+// Modules older than SPIR-V 1.5 (Vulkan 1.1 applications with
+// VK_KHR_spirv_1_4 ship 1.4), where device addresses are an extension: the
+// lowering declares SPV_KHR_physical_storage_buffer, the output validates in
+// both envs and traces as the 1.5 module does.
+TEST_F(GpuLayerMode, SpirvBefore1_5GetsTheExtensionAndConforms) {
+  std::mt19937 rng(76);
+  const Micromap m = randomMicromap(rng, 3, kFormat4State, 2);
+  RegScene scene;
+  RegGeometry g;
+  g.hasMicromap = true;
+  g.indexType = kIndexTypeUint8;
+  g.indices = {1, 0xFE, 0};
+  g.primitiveCount = 3;
+  g.micromap = &m;
+  scene.blases.push_back({{g}});
+  for (uint32_t k = 0; k < 16; ++k) {
+    scene.instances.push_back({0, instanceFlagCombination(k), 40 + k, RegSlot::kPrepared});
+    addPoints(scene, k, 3, 16);
+  }
+  const std::span<const uint32_t> modules[] = {kRegistryShapeSpirv14Spv, kRegistryShapeSpirv10Spv};
+  for (std::span<const uint32_t> module : modules) {
+    SCOPED_TRACE(module[1] == 0x00010400u ? "SPIR-V 1.4" : "SPIR-V 1.0");
+    ASSERT_LT(module[1], 0x00010500u);
+    for (TargetEnv env : {TargetEnv::kVulkan1_2, TargetEnv::kVulkan1_3}) {
+      LoweringOptions o;
+      o.registryAddress = 0x100000;
+      o.targetEnv = env;
+      auto r = lowerOpacityMicromaps(module, o);  // validates
+      ASSERT_TRUE(r.ok()) << r.message();
+      const auto& w = r->spirv;
+      bool extension = false;
+      for (size_t at = 5; at < w.size(); at += w[at] >> 16)
+        if ((w[at] & 0xFFFF) == 10 /*OpExtension*/ &&
+            std::string(reinterpret_cast<const char*>(&w[at + 1])) ==
+                "SPV_KHR_physical_storage_buffer")
+          extension = true;
+      EXPECT_TRUE(extension);
+      EXPECT_EQ(w[1], module[1]) << "the SPIR-V version changed";
+    }
+    expectConforms(runRegistryScene(ctx(), scene, allRayFlagCombinations(), layerLowering(module)));
   }
 }
