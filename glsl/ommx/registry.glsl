@@ -51,6 +51,9 @@ layout(buffer_reference, std430, buffer_reference_align = 4) readonly buffer Omm
 layout(buffer_reference, std430, buffer_reference_align = 8) readonly buffer OmmxRegWords4 {
   uvec4 value;
 };
+layout(buffer_reference, std430, buffer_reference_align = 4) readonly buffer OmmxRegWords2 {
+  uvec2 value;
+};
 
 // base + index * stride + offset, carried into the high word.
 uvec2 ommxRegAddress(uvec2 base, uint index, uint stride, uint offset) {
@@ -64,6 +67,11 @@ uvec2 ommxRegAddress(uvec2 base, uint index, uint stride, uint offset) {
 // The word at byte `offset` from `address`.
 uint ommxRegLoad(uvec2 address, uint offset) {
   return OmmxRegWord(ommxRegAddress(address, 0u, 0u, offset)).value;
+}
+
+// The two words at byte `offset` (4-aligned) from `address`.
+uvec2 ommxRegLoad2(uvec2 address, uint offset) {
+  return OmmxRegWords2(ommxRegAddress(address, 0u, 0u, offset)).value;
 }
 
 // The four words at byte `offset` (8-aligned) from `address`.
@@ -106,11 +114,34 @@ bool ommxRegInstanceRecord(uint driverCustomIndex, uint instanceId, out uvec4 re
   return true;
 }
 
+// What a triangle lookup needs of a micromap's device image header (words
+// 0..11, OMMX_MM_HEADER_BYTES, read as three): its triangle count and the
+// offset of its triangle records, or false when the image is null, not one
+// the layer wrote, or marked invalid (nothing is then attached).
+bool ommxRegImageHeader(uvec2 image, out uint triangleCount, out uint recordsOffset,
+                        out uint imageWords) {
+  triangleCount = 0u;
+  recordsOffset = 0u;
+  imageWords = 0u;
+  if (ommxRegIsNull(image)) return false;
+  uvec4 h0 = ommxRegLoad4(image, 0u), h1 = ommxRegLoad4(image, 16u), h2 = ommxRegLoad4(image, 32u);
+  if (OMMX_REG_FIELD(h0, 0u, OMMX_MM_W_MAGIC * 4u) != OMMX_MM_MAGIC ||
+      (OMMX_REG_FIELD(h0, 0u, OMMX_MM_W_FLAGS * 4u) & OMMX_MM_FLAG_INVALID) != 0u)
+    return false;
+  triangleCount = OMMX_REG_FIELD(h0, 0u, OMMX_MM_W_TRIANGLE_COUNT * 4u);
+  recordsOffset = OMMX_REG_FIELD(h1, 16u, OMMX_MM_W_RECORDS_OFFSET * 4u);
+  imageWords = OMMX_REG_FIELD(h2, 32u, OMMX_MM_W_IMAGE_SIZE * 4u) / 4u;
+  return true;
+}
+
 // The micromap state at `bary` of `primitive` of the geometry record whose
 // words are `g0` (bytes 0..15) and `g1` (16..31), which has
-// OMMX_GEOMETRY_HAS_MICROMAP: false when nothing valid is attached to that
+// OMMX_GEOMETRY_HAS_MICROMAP, and whose image header ommxRegImageHeader read
+// (`imageOk` what it returned): false when nothing valid is attached to that
 // triangle, which then takes the geometry's own opacity.
-bool ommxRegMicromapState(uvec4 g0, uvec4 g1, uint primitive, vec2 bary, out uint state) {
+bool ommxRegMicromapState(uvec4 g0, uvec4 g1, bool imageOk, uint triangleCount,
+                          uint recordsOffset, uint imageWords, uint primitive, vec2 bary,
+                          out uint state) {
   state = OMMX_STATE_TRANSPARENT;
   if (primitive >= OMMX_REG_FIELD(g0, 0u, OMMX_REG_G_PRIMITIVE_COUNT)) return false;
   uint flags = OMMX_REG_FIELD(g0, 0u, OMMX_REG_G_FLAGS);
@@ -123,21 +154,15 @@ bool ommxRegMicromapState(uvec4 g0, uvec4 g1, uint primitive, vec2 bary, out uin
     // Special indices need no micromap (it may be null).
     if (ommxSpecialIndexState(raw, ommxIndexTypeOfCode(code), state)) return true;
   }
-  uvec2 image = OMMX_REG_ADDRESS_FIELD(g1, 16u, OMMX_REG_G_MICROMAP);
-  if (ommxRegIsNull(image)) return false;
   uint carry;
   uint triangle = uaddCarry(raw, OMMX_REG_FIELD(g0, 0u, OMMX_REG_G_BASE_TRIANGLE), carry);
-  if (carry != 0u) return false;
-  // Header words 0..11 (OMMX_MM_HEADER_BYTES), read as three.
-  uvec4 h0 = ommxRegLoad4(image, 0u), h1 = ommxRegLoad4(image, 16u), h2 = ommxRegLoad4(image, 32u);
-  if (OMMX_REG_FIELD(h0, 0u, OMMX_MM_W_MAGIC * 4u) != OMMX_MM_MAGIC ||
-      (OMMX_REG_FIELD(h0, 0u, OMMX_MM_W_FLAGS * 4u) & OMMX_MM_FLAG_INVALID) != 0u ||
-      triangle >= OMMX_REG_FIELD(h0, 0u, OMMX_MM_W_TRIANGLE_COUNT * 4u))
-    return false;
-  uvec2 triangleRecord = ommxRegAddress(image, triangle, OMMX_MM_RECORD_BYTES,
-                                        OMMX_REG_FIELD(h1, 16u, OMMX_MM_W_RECORDS_OFFSET * 4u));
-  uint dataOffset = ommxRegLoad(triangleRecord, OMMX_MM_R_DATA_OFFSET * 4u);
-  uint levelFormat = ommxRegLoad(triangleRecord, OMMX_MM_R_LEVEL_FORMAT * 4u);
+  if (!imageOk || carry != 0u || triangle >= triangleCount) return false;
+  uvec2 image = OMMX_REG_ADDRESS_FIELD(g1, 16u, OMMX_REG_G_MICROMAP);
+  // The triangle record (data offset, level | format << 16) in one load.
+  uvec2 record =
+      ommxRegLoad2(ommxRegAddress(image, triangle, OMMX_MM_RECORD_BYTES, recordsOffset), 0u);
+  uint dataOffset = record[OMMX_MM_R_DATA_OFFSET];
+  uint levelFormat = record[OMMX_MM_R_LEVEL_FORMAT];
   uint level = levelFormat & 0xFFFFu;
   uint format = levelFormat >> 16u;
   // NONE (an undefined build input) or anything the layer would not write.
@@ -149,10 +174,91 @@ bool ommxRegMicromapState(uvec4 g0, uvec4 g1, uint primitive, vec2 bary, out uin
                       bitInWord);
   // The image's invariant keeps the states inside it; a corrupt record must
   // not make the read leave it either.
-  if (wordIndex >= OMMX_REG_FIELD(h2, 32u, OMMX_MM_W_IMAGE_SIZE * 4u) / 4u) return false;
+  if (wordIndex >= imageWords) return false;
   state = ommxStateFromWord(ommxRegLoad(ommxRegAddress(image, wordIndex, 4u, 0u), 0u), bitInWord,
                             format);
   return true;
+}
+
+// ---- Per-invocation caches --------------------------------------------------
+// The candidates of one ray (and the next rays of the invocation) mostly hit
+// the instance and geometry the previous one did. Each device-address load
+// is expensive on lavapipe, and the chain to a geometry record is six of
+// them plus three for the image header, so the records are read once a
+// change of instance or geometry and kept in Private variables. The registry
+// changes only between commands (the TLAS prep and the BLAS builds write it
+// on the GPU timeline), never during the dispatch reading it.
+//
+// Zero means "nothing cached": a shader including this file runs the
+// initializers, and the pass gives the variables it imports null
+// initializers (the library's main(), where glslang puts them, is not
+// imported). A key of zero has
+// driver custom index (slot) 0, which finds no records: the zero values
+// are that lookup's answer.
+uint ommxRegCachedSlot = 0u, ommxRegCachedInstanceId = 0u;
+uint ommxRegCachedFound = 0u;  // 1 when ommxRegInstanceRecord found the record
+uvec4 ommxRegCachedRecord = uvec4(0u);
+
+bool ommxRegInstanceRecordCached(uint driverCustomIndex, uint instanceId, out uvec4 record) {
+  if (driverCustomIndex != ommxRegCachedSlot || instanceId != ommxRegCachedInstanceId) {
+    ommxRegCachedSlot = driverCustomIndex;
+    ommxRegCachedInstanceId = instanceId;
+    uvec4 found;
+    ommxRegCachedFound = ommxRegInstanceRecord(driverCustomIndex, instanceId, found) ? 1u : 0u;
+    ommxRegCachedRecord = found;
+  }
+  record = ommxRegCachedRecord;
+  return ommxRegCachedFound != 0u;
+}
+
+// Keyed by slot, instance id and geometry index; zero as above.
+uint ommxRegCachedGeometrySlot = 0u, ommxRegCachedGeometryInstance = 0u,
+     ommxRegCachedGeometryIndex = 0u;
+uint ommxRegCachedGeometryFound = 0u;  // 1 when the candidate has a geometry record
+uint ommxRegCachedInstanceFlags = 0u;
+uvec4 ommxRegCachedG0 = uvec4(0u), ommxRegCachedG1 = uvec4(0u);
+uint ommxRegCachedImageOk = 0u, ommxRegCachedTriangleCount = 0u, ommxRegCachedRecordsOffset = 0u,
+     ommxRegCachedImageWords = 0u;
+
+// Fills the geometry cache for a candidate; found stays 0 (nothing cached
+// but the key) when the driver's view of its opacity is exact.
+void ommxRegLoadGeometry(uint driverCustomIndex, uint instanceId, uint geometryIndex) {
+  ommxRegCachedGeometrySlot = driverCustomIndex;
+  ommxRegCachedGeometryInstance = instanceId;
+  ommxRegCachedGeometryIndex = geometryIndex;
+  ommxRegCachedGeometryFound = 0u;
+  uvec4 record;
+  if (!ommxRegInstanceRecordCached(driverCustomIndex, instanceId, record)) return;
+  // Without micromap geometry the driver saw the application's instance and
+  // geometry flags (less 0x10/0x20, which then mean nothing).
+  if ((OMMX_REG_FIELD(record, 0u, OMMX_REG_I_LAYER_FLAGS) & OMMX_REG_INSTANCE_HAS_MICROMAPS) == 0u)
+    return;
+  uvec2 blas = OMMX_REG_ADDRESS_FIELD(record, 0u, OMMX_REG_I_BLAS);
+  if (ommxRegIsNull(blas)) return;
+  // BLAS entry bytes 8..23: geometries (u64), geometry count, flags.
+  uvec4 entry = ommxRegLoad4(blas, OMMX_REG_B_GEOMETRIES);
+  uvec2 geometries = OMMX_REG_ADDRESS_FIELD(entry, OMMX_REG_B_GEOMETRIES, OMMX_REG_B_GEOMETRIES);
+  if (ommxRegIsNull(geometries) ||
+      geometryIndex >= OMMX_REG_FIELD(entry, OMMX_REG_B_GEOMETRIES, OMMX_REG_B_GEOMETRY_COUNT))
+    return;
+  ommxRegCachedGeometryFound = 1u;
+  ommxRegCachedInstanceFlags = OMMX_REG_FIELD(record, 0u, OMMX_REG_I_CUSTOM_INDEX_FLAGS) >> 24u;
+  uvec2 geometry = ommxRegAddress(geometries, geometryIndex, OMMX_REG_GEOMETRY_BYTES, 0u);
+  uvec4 g0 = ommxRegLoad4(geometry, 0u);
+  ommxRegCachedG0 = g0;
+  ommxRegCachedImageOk = 0u;
+  if ((OMMX_REG_FIELD(g0, 0u, OMMX_REG_G_FLAGS) & OMMX_GEOMETRY_HAS_MICROMAP) == 0u) return;
+  uvec4 g1 = ommxRegLoad4(geometry, 16u);
+  ommxRegCachedG1 = g1;
+  uint triangleCount, recordsOffset, imageWords;
+  ommxRegCachedImageOk =
+      ommxRegImageHeader(OMMX_REG_ADDRESS_FIELD(g1, 16u, OMMX_REG_G_MICROMAP), triangleCount,
+                         recordsOffset, imageWords)
+          ? 1u
+          : 0u;
+  ommxRegCachedTriangleCount = triangleCount;
+  ommxRegCachedRecordsOffset = recordsOffset;
+  ommxRegCachedImageWords = imageWords;
 }
 
 // ---- The backend contract of ommx/candidate.glsl ----------------------------
@@ -165,27 +271,18 @@ bool ommxCandidateSource(uint driverCustomIndex, uint instanceId, uint geometryI
   micromapAttached = false;
   state = OMMX_STATE_TRANSPARENT;
   geometryOpaque = false;
-  uvec4 record;
-  if (!ommxRegInstanceRecord(driverCustomIndex, instanceId, record)) return false;
-  // Without micromap geometry the driver saw the application's instance and
-  // geometry flags (less 0x10/0x20, which then mean nothing).
-  if ((OMMX_REG_FIELD(record, 0u, OMMX_REG_I_LAYER_FLAGS) & OMMX_REG_INSTANCE_HAS_MICROMAPS) == 0u)
-    return false;
-  uvec2 blas = OMMX_REG_ADDRESS_FIELD(record, 0u, OMMX_REG_I_BLAS);
-  if (ommxRegIsNull(blas)) return false;
-  // BLAS entry bytes 8..23: geometries (u64), geometry count, flags.
-  uvec4 entry = ommxRegLoad4(blas, OMMX_REG_B_GEOMETRIES);
-  uvec2 geometries = OMMX_REG_ADDRESS_FIELD(entry, OMMX_REG_B_GEOMETRIES, OMMX_REG_B_GEOMETRIES);
-  if (ommxRegIsNull(geometries) ||
-      geometryIndex >= OMMX_REG_FIELD(entry, OMMX_REG_B_GEOMETRIES, OMMX_REG_B_GEOMETRY_COUNT))
-    return false;
-  instanceFlags = OMMX_REG_FIELD(record, 0u, OMMX_REG_I_CUSTOM_INDEX_FLAGS) >> 24u;
-  uvec2 geometry = ommxRegAddress(geometries, geometryIndex, OMMX_REG_GEOMETRY_BYTES, 0u);
-  uvec4 g0 = ommxRegLoad4(geometry, 0u);
+  if (driverCustomIndex != ommxRegCachedGeometrySlot ||
+      instanceId != ommxRegCachedGeometryInstance || geometryIndex != ommxRegCachedGeometryIndex)
+    ommxRegLoadGeometry(driverCustomIndex, instanceId, geometryIndex);
+  if (ommxRegCachedGeometryFound == 0u) return false;
+  instanceFlags = ommxRegCachedInstanceFlags;
+  uvec4 g0 = ommxRegCachedG0;
   uint flags = OMMX_REG_FIELD(g0, 0u, OMMX_REG_G_FLAGS);
   geometryOpaque = (flags & OMMX_GEOMETRY_OPAQUE) != 0u;
   if (triangle && micromapsEnabled && (flags & OMMX_GEOMETRY_HAS_MICROMAP) != 0u)
-    micromapAttached = ommxRegMicromapState(g0, ommxRegLoad4(geometry, 16u), primitive, bary, state);
+    micromapAttached = ommxRegMicromapState(
+        g0, ommxRegCachedG1, ommxRegCachedImageOk != 0u, ommxRegCachedTriangleCount,
+        ommxRegCachedRecordsOffset, ommxRegCachedImageWords, primitive, bary, state);
   return true;
 }
 
@@ -194,7 +291,7 @@ bool ommxCandidateSource(uint driverCustomIndex, uint instanceId, uint geometryI
 // prepare keeps the driver's value.
 uint ommxAppCustomIndexOf(uint driverCustomIndex, uint instanceId) {
   uvec4 record;
-  if (!ommxRegInstanceRecord(driverCustomIndex, instanceId, record)) return driverCustomIndex;
+  if (!ommxRegInstanceRecordCached(driverCustomIndex, instanceId, record)) return driverCustomIndex;
   return OMMX_REG_FIELD(record, 0u, OMMX_REG_I_CUSTOM_INDEX_FLAGS) & 0xFFFFFFu;
 }
 

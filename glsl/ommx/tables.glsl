@@ -107,6 +107,46 @@ bool ommxDriverReturnsAll(bool micromapsEnabled) {
 
 // ---- The backend contract of ommx/candidate.glsl ----------------------------
 
+// The records of the last candidate's instance and geometry, per invocation:
+// the candidates of one ray (and the next rays of the invocation) mostly hit
+// the instance and geometry the previous one did, so the dependent reads of
+// the header's instance count, the instance record and the geometry record
+// are made once a change of instance or geometry instead of once a
+// candidate. The table buffer is read-only to every shader, so what was read
+// stays true for the whole dispatch.
+//
+// Zero means "nothing cached" (the key is the instance id + 1, the record
+// offset + 1): a shader including this file runs the initializers, and the
+// pass gives the variables it imports null initializers (the library's
+// main(), where glslang puts them, is not imported). The zero state is also what looking up
+// instance ~0u (key 0 after the wrap) gives, past every table's instances:
+// unknown, no record.
+uint ommxCachedInstanceKey = 0u, ommxCachedGeometryIndex = 0u;
+uint ommxCachedInstanceFlags = 0u;  // 0 for an instance the tables do not know
+uint ommxCachedGeometryKey = 0u;    // the geometry record's word offset + 1, or 0
+// Its words (valid when ommxCachedGeometryKey != 0): flags, index data,
+// baseTriangle, micromap records, primitive count.
+uint ommxCachedGeometryFlags = 0u, ommxCachedIndexData = 0u, ommxCachedBaseTriangle = 0u,
+     ommxCachedMicromap = 0u, ommxCachedPrimitiveCount = 0u;
+
+void ommxLoadCandidateRecords(uint instanceId, uint geometryIndex) {
+  if (instanceId + 1u == ommxCachedInstanceKey && geometryIndex == ommxCachedGeometryIndex) return;
+  ommxCachedInstanceKey = instanceId + 1u;
+  ommxCachedGeometryIndex = geometryIndex;
+  uint instanceCount = ommxWords[OMMX_HEADER_INSTANCE_COUNT];
+  ommxCachedInstanceFlags = ommxInstanceFlagsWord(instanceId, instanceCount);
+  // An instance the tables do not know has no record to look in, even when
+  // the driver returns every candidate.
+  uint geometry = instanceId < instanceCount ? ommxGeometryRecord(instanceId, geometryIndex) : ~0u;
+  ommxCachedGeometryKey = geometry + 1u;
+  if (geometry == ~0u) return;
+  ommxCachedGeometryFlags = ommxWords[geometry + OMMX_GEOMETRY_FLAGS];
+  ommxCachedIndexData = ommxWords[geometry + OMMX_GEOMETRY_INDEX_DATA];
+  ommxCachedBaseTriangle = ommxWords[geometry + OMMX_GEOMETRY_BASE_TRIANGLE];
+  ommxCachedMicromap = ommxWords[geometry + OMMX_GEOMETRY_MICROMAP];
+  ommxCachedPrimitiveCount = ommxWords[geometry + OMMX_GEOMETRY_PRIMITIVE_COUNT];
+}
+
 bool ommxCandidateSource(uint driverCustomIndex, uint instanceId, uint geometryIndex,
                          uint primitive, vec2 bary, bool triangle, bool micromapsEnabled,
                          out uint instanceFlags, out bool micromapAttached, out uint state,
@@ -114,20 +154,24 @@ bool ommxCandidateSource(uint driverCustomIndex, uint instanceId, uint geometryI
   micromapAttached = false;
   state = OMMX_STATE_TRANSPARENT;
   geometryOpaque = false;
-  uint instanceCount = ommxWords[OMMX_HEADER_INSTANCE_COUNT];
-  instanceFlags = ommxInstanceFlagsWord(instanceId, instanceCount);
-  uint geometry = ~0u;
-  // An instance the tables do not know has no record to look in, even when
-  // the driver returns every candidate.
-  if (instanceId < instanceCount && ((instanceFlags & OMMX_INSTANCE_NEEDS_LOOKUP) != 0u ||
-                                     ommxDriverReturnsAll(micromapsEnabled)))
-    geometry = ommxGeometryRecord(instanceId, geometryIndex);
-  if (geometry == ~0u) return false;
-  uint geometryFlags = ommxWords[geometry + OMMX_GEOMETRY_FLAGS];
-  geometryOpaque = (geometryFlags & OMMX_GEOMETRY_OPAQUE) != 0u;
-  primitive = ommxAppPrimitive(geometry, geometryFlags, primitive);
-  if (triangle && micromapsEnabled)
-    ommxTriangleOpacity(geometry, primitive, bary, micromapAttached, state, geometryOpaque);
+  ommxLoadCandidateRecords(instanceId, geometryIndex);
+  instanceFlags = ommxCachedInstanceFlags;
+  uint geometry = ommxCachedGeometryKey - 1u;
+  if (ommxCachedGeometryKey == 0u || ((instanceFlags & OMMX_INSTANCE_NEEDS_LOOKUP) == 0u &&
+                          !ommxDriverReturnsAll(micromapsEnabled)))
+    return false;
+  uint flags = ommxCachedGeometryFlags;
+  geometryOpaque = (flags & OMMX_GEOMETRY_OPAQUE) != 0u;
+  primitive = ommxAppPrimitive(geometry, flags, primitive);
+  // ommxTriangleOpacity on the cached words.
+  if (triangle && micromapsEnabled && (flags & OMMX_GEOMETRY_HAS_MICROMAP) != 0u &&
+      primitive < ommxCachedPrimitiveCount) {
+    micromapAttached = true;
+    uint code = (flags & OMMX_GEOMETRY_INDEX_MASK) >> OMMX_GEOMETRY_INDEX_SHIFT;
+    uint raw = ommxReadMicromapIndex(ommxCachedIndexData, code, primitive);
+    if (!ommxSpecialIndexState(raw, ommxIndexTypeOfCode(code), state))
+      state = ommxMicromapStateAt(ommxCachedMicromap, raw + ommxCachedBaseTriangle, bary);
+  }
   return true;
 }
 

@@ -32,6 +32,12 @@ uint32_t LibraryLinker::findFunction(const std::string& name) const {
   return 0;
 }
 
+std::vector<uint32_t> LibraryLinker::importedVariables() const {
+  std::vector<uint32_t> ids;
+  for (const auto& [libraryId, id] : variables_) ids.push_back(id);
+  return ids;
+}
+
 uint32_t LibraryLinker::importedVariable(uint32_t libraryId) const {
   auto it = variables_.find(libraryId);
   return it == variables_.end() ? 0 : it->second;
@@ -77,8 +83,30 @@ uint32_t LibraryLinker::importGlobal(const Instruction& inst, IdMap& ids) {
   }
   if (inst.opcode() == SpvOpVariable) {
     if (auto it = variables_.find(libId); it != variables_.end()) return it->second;
-    const uint32_t id = target_.addUnique(remap(inst, ids, false));
+    Instruction copy = remap(inst, ids, false);
+    // The library's Private variables are the helpers' per-invocation
+    // caches, written to be empty when zero. glslang initializes globals in
+    // main(), which is not imported, and a Private variable without an
+    // initializer is undefined: each gets a null initializer instead.
+    if (inst.words[3] == SpvStorageClassPrivate && inst.words.size() == 4) {
+      const uint32_t pointee = map(globals_.at(inst.words[1])->words[3], ids);
+      const uint32_t null =
+          target_.findOrAdd(InstructionBuilder(SpvOpConstantNull).type(pointee).result(0).build());
+      copy.idOperands.push_back(uint16_t(copy.words.size()));
+      copy.words.push_back(null);
+      copy.setWordCount();
+    }
+    const uint32_t id = target_.addUnique(std::move(copy));
     variables_[libId] = id;
+    // From SPIR-V 1.4 an entry point lists every global it uses; listing a
+    // cache here keeps every pass that imports the helpers (ray queries, ray
+    // tracing stages) valid without knowing the library's variables.
+    if (inst.words[3] == SpvStorageClassPrivate && target_.module().version >= 0x00010400u)
+      for (Instruction& ep : target_.module().entryPoints) {
+        ep.idOperands.push_back(uint16_t(ep.words.size()));
+        ep.words.push_back(id);
+        ep.setWordCount();
+      }
     copyDecorations(libId, id, ids);
     return id;
   }

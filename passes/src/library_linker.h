@@ -46,6 +46,10 @@ class LibraryLinker {
 
   // The target id of an imported library global variable (0 if not imported).
   uint32_t importedVariable(uint32_t libraryId) const;
+  // Every library variable imported so far (the table buffer, the helpers'
+  // per-invocation caches), in the target's ids: the entry points must list
+  // them from SPIR-V 1.4 on.
+  std::vector<uint32_t> importedVariables() const;
 
  private:
   using IdMap = std::map<uint32_t, uint32_t>;

@@ -482,10 +482,13 @@ class Pass {
       }
     }
     if (Status s = spirv::importRequirements(m_, library_.module); !s) return s;
+    if (!layerMode_) {
+      driverRayFlags_ = linker.importFunction(library_.driverRayFlags, {});
+      tableVariable_ = linker.importedVariable(library_.tableVariable);
+    }
+    // The table buffer and the helpers' per-invocation caches (Private).
+    for (uint32_t v : linker.importedVariables()) newGlobals_.push_back(v);
     if (layerMode_) return {};
-    driverRayFlags_ = linker.importFunction(library_.driverRayFlags, {});
-    tableVariable_ = linker.importedVariable(library_.tableVariable);
-    newGlobals_.push_back(tableVariable_);
     for (Instruction& a : m_.annotations)
       if (a.opcode() == SpvOpDecorate && a.words[1] == tableVariable_) {
         if (a.words[2] == SpvDecorationDescriptorSet) a.words[3] = stats_.tableSet;
