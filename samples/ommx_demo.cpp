@@ -20,6 +20,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <random>
 #include <string>
@@ -49,6 +50,10 @@ struct Config {
   uint32_t grid = 1;           // each card an grid x grid mesh of quads (a tessellated leaf)
   bool partition = false;      // EmulatedBlasOptions::partitionOpaqueTriangles for the ommx mode
   bool sampleTexture = false;  // the alpha test samples a texture instead of filtering a buffer
+  // Time frames by the process's CPU time (lavapipe's worker threads run in
+  // the process) instead of wall time: on a shared machine other processes
+  // stretch wall time but not the CPU time the frame's shading takes.
+  bool cpuTime = false;
   uint32_t partitionRun = 16;  // EmulatedBlasOptions::partitionRun
   std::string out = "demo-output";
   std::string exportPath;  // --export: the ommx mode's scene (docs/foliage-scene.md)
@@ -212,6 +217,13 @@ Status buildMode(vk::Context& ctx, Mode& mode, CardKind kind, const Cards& cards
   return {};
 }
 
+// CPU time of the whole process, every thread.
+double processCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
+
 struct Renderer {
   vk::Context& ctx;
   // The shader as compiled (what an application without micromaps runs: the
@@ -222,6 +234,7 @@ struct Renderer {
   bool sampleTexture = false;
   Params params{};
   uint32_t pixels;
+  bool cpuTime = false;  // Config::cpuTime
 
   vk::ComputeDispatch dispatchFor(const Mode& m, uint32_t extraFlags) {
     vk::ComputeDispatch d;
@@ -248,9 +261,11 @@ struct Renderer {
     vk::ComputeDispatch d = dispatchFor(m, extraFlags);
     if (!useLowered) d.bindings.pop_back();  // the plain shader has no table buffer
     const auto t0 = std::chrono::steady_clock::now();
+    const double cpu0 = processCpuSeconds();
     if (Status s = (useLowered ? lowered : plain).dispatch(d); !s) return s;
     const double seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        cpuTime ? processCpuSeconds() - cpu0
+                : std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (keep) {
       m.pixels.assign(image.as<uint32_t>(), image.as<uint32_t>() + pixels);
       m.rays = m.candidates = m.fetches = 0;
@@ -276,6 +291,7 @@ struct RowResult {
   // back), steadier than ratios of medians on a shared machine.
   double alphaOverOmmx, ommxOverOpaque, alphaOverOpaque;
   int repetitions;
+  bool cpuTime;
   double candidatesPerRayAlpha, candidatesPerRayOmmx, fetchesPerRayAlpha, fetchesPerRayOmmx;
   bool identical;
   uint64_t ommxDiff;  // pixels where ommx and alpha test differ
@@ -347,6 +363,7 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   const float up[3] = {f[1] * right[2] - f[2] * right[1], f[2] * right[0] - f[0] * right[2],
                        f[0] * right[1] - f[1] * right[0]};
   const float light[3] = {0.35f, 0.85f, -0.4f};
+  r.cpuTime = c.cpuTime;
   r.params = {{eye[0], eye[1], eye[2], 0},
               {f[0], f[1], f[2], std::tan(0.5f * 1.05f)},
               {right[0], right[1], right[2], 0},
@@ -404,6 +421,7 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   out.ommxOverOpaque = median(oOverF);
   out.alphaOverOpaque = median(aOverF);
   out.repetitions = c.repetitions;
+  out.cpuTime = c.cpuTime;
   out.rays = modes[0].rays;
   out.candidatesPerRayAlpha = double(modes[0].candidates) / double(modes[0].rays);
   out.candidatesPerRayOmmx = double(modes[1].candidates) / double(modes[1].rays);
@@ -474,8 +492,8 @@ void printTable(const Config& c, const RowResult& r) {
               mrays / (r.msOpaque / 1e3), r.alphaOverOpaque, 1.0, "-", "-");
   std::printf(
       "(speed/alpha: rays/s over shader alpha testing; time/opaque: frame time over the opaque "
-      "floor; medians of the ratios within each of %d repetitions)\n",
-      r.repetitions);
+      "floor; medians of the ratios within each of %d repetitions%s)\n",
+      r.repetitions, r.cpuTime ? "; times are the process's CPU time, every thread" : "");
   if (r.identical)
     std::printf("images: alpha test and ommx IDENTICAL;");
   else
@@ -539,13 +557,17 @@ int main(int argc, char** argv) {
       c.partitionRun = integer(1, 1u << 20);
     else if (a == "--alpha-texture")
       c.sampleTexture = true;
+    else if (a == "--cpu-time")
+      c.cpuTime = true;
     else if (a == "--grid")
       c.grid = integer(1, 32);
     else if (a == "--help" || a == "-h") {
       std::puts(
           "Usage: ommx-demo [--width N] [--height N] [--layers N] [--level N] [--repetitions N] "
           "[--out DIR] [--grid N] [--partition [--partition-run N]] [--alpha-texture] "
-          "[--benchmark] [--export FILE]\n"
+          "[--benchmark] [--cpu-time] [--export FILE]\n"
+          "  --cpu-time     time frames by the process's CPU time (every thread) instead of "
+          "wall time: steadier on a shared machine\n"
           "  --export FILE  write the ommx mode's scene and baked micromap for programs using "
           "VK_EXT_opacity_micromap alone (docs/foliage-scene.md, samples/foliage_ext)");
       return 0;
@@ -586,6 +608,7 @@ int main(int argc, char** argv) {
     }
   std::printf(
       "(ommx/alpha: speed-up of ommx over shader alpha testing; ommx/opq: ommx time over the "
-      "opaque floor)\n");
+      "opaque floor%s)\n",
+      c.cpuTime ? "; times are the process's CPU time, every thread" : "");
   return allIdentical ? 0 : 1;
 }
