@@ -251,7 +251,15 @@ Result<SceneTables> SceneTables::build(
   uint32_t geometryCount = 0;
   std::vector<std::pair<uint32_t, const DriverGeometry*>> partitions;
   for (const EmulatedBlas* blas : blases) {
-    if (!blas || blasRecords.count(blas) || (!blas->hasMicromaps() && !opaqueByMicromap)) continue;
+    // AABB geometry gets records too: an intersection shader has no other way
+    // to learn an AABB's opacity, which CullOpaque/CullNoOpaque (the latter
+    // hidden from the driver) depend on (docs/ray-tracing.md). Its instances
+    // still read only their flags word in ray queries (no NEEDS_LOOKUP).
+    if (!blas) continue;
+    bool aabbs = false;
+    for (const EmulatedBlas::Geometry& g : blas->geometries())
+      aabbs |= g.type == GeometryDesc::Type::kAabbs;
+    if (blasRecords.count(blas) || (!blas->hasMicromaps() && !opaqueByMicromap && !aabbs)) continue;
     blasRecords[blas] = uint32_t(w.size());
     for (const DriverGeometry& d : blas->driverGeometries()) {
       const uint32_t record = uint32_t(w.size());
