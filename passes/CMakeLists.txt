@@ -3,6 +3,9 @@ find_package(SPIRV-Tools REQUIRED)
 
 # The GLSL helpers the pass links into shaders, compiled once at build time.
 ommx_embed_shader(lowering_library_h library/lowering_library.comp kOmmxLoweringLibrary)
+# The ray-tracing lowering's helpers and the any-hit shader it supplies.
+ommx_embed_shader(ray_tracing_library_h library/ray_tracing_library.comp kOmmxRayTracingLibrary)
+ommx_embed_shader(supplied_any_hit_h library/supplied_any_hit.rahit kOmmxSuppliedAnyHit)
 
 add_library(ommx_passes STATIC
   src/control_flow.cpp
@@ -10,7 +13,9 @@ add_library(ommx_passes STATIC
   src/module_builder.cpp
   src/library_linker.cpp
   src/lower_opacity_micromap.cpp
-  ${lowering_library_h})
+  src/ray_tracing_stage.cpp
+  src/ray_tracing_pipeline.cpp
+  ${lowering_library_h} ${ray_tracing_library_h} ${supplied_any_hit_h})
 add_library(ommx::passes ALIAS ommx_passes)
 target_include_directories(ommx_passes
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>

@@ -141,13 +141,13 @@ void main() {
   }
 }
 
-TEST(Lowering, RefusesAnyHitShaders) {
+TEST(Lowering, SendsAnyHitShadersToTheRayTracingLowering) {
   const auto input = compileFile("stages/anyhit.rahit");
   auto r = lower(input);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.message().find("error: word "), std::string::npos) << r.message();
   EXPECT_NE(r.message().find("OpEntryPoint"), std::string::npos) << r.message();
-  EXPECT_NE(r.message().find("any-hit shaders are out of scope"), std::string::npos) << r.message();
+  EXPECT_NE(r.message().find("needs the ray-tracing lowering"), std::string::npos) << r.message();
 }
 
 TEST(Lowering, RefusesTraceRayWithForce2State) {

@@ -114,18 +114,19 @@ class Pass {
  private:
   // ---- 1. Scope --------------------------------------------------------
   Status checkScope() {
+    if (options_.rayTracingStage) return {};
     for (const Instruction& ep : m_.entryPoints)
       if (ep.words[1] == SpvExecutionModelAnyHitKHR)
         return refuse(ep,
-                      "any-hit shaders are out of scope: ommx emulates micromaps for ray "
-                      "queries, not for ray tracing pipelines");
+                      "an any-hit shader needs the ray-tracing lowering "
+                      "(ommx::RayTracingLowering, ommx-opt --ray-tracing)");
     for (const Instruction& inst : m_.functions)
       if (inst.opcode() == SpvOpTraceRayKHR) {
         const Instruction* flags = builder_.global(inst.words[2]);
         if (flags && flags->opcode() == SpvOpConstant && (flags->words[3] & OMMX_RAY_FORCE_2_STATE))
           return refuse(inst,
-                        "OpTraceRayKHR with ForceOpacityMicromap2State (0x400) is out of "
-                        "scope: ommx emulates micromaps for ray queries only");
+                        "OpTraceRayKHR with ForceOpacityMicromap2State (0x400) needs the "
+                        "ray-tracing lowering (ommx::RayTracingLowering, ommx-opt --ray-tracing)");
       }
     return {};
   }

@@ -11,6 +11,7 @@
 
 #include "lowering_cli.h"
 #include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_tracing.h"
 
 namespace {
 
@@ -30,6 +31,15 @@ Options:
   --target-env <env>         vulkan1.2 (default) or vulkan1.3: validation rules.
   --skip-validation          Do not run spirv-val on the output.
   --print-stats              Print what was rewritten to stderr.
+
+Ray-tracing stages (ray generation, any-hit, closest-hit, miss, intersection,
+callable) are lowered for ray tracing pipelines (docs/ray-tracing.md), each on
+its own. Every stage of a pipeline must bind the table at the same set, so
+they need an explicit --ommx-set.
+  --no-pipeline-micromaps    The pipeline is created without
+                             VK_PIPELINE_CREATE_RAY_TRACING_OPACITY_MICROMAP_BIT_EXT.
+  --supplied-any-hit         Write (no input) the any-hit shader to give triangle hit
+                             groups that have none.
   --help                     Print this help.
   --version                  Print the version.
 Options taking a value accept '--opt value' and '--opt=value'.
@@ -64,12 +74,42 @@ bool readInput(const std::string& path, std::vector<uint32_t>& words, std::strin
   return true;
 }
 
+// Whether the module has an entry point of a ray-tracing stage.
+bool isRayTracingStage(const std::vector<uint32_t>& words) {
+  for (size_t at = 5; at < words.size();) {
+    const uint32_t count = words[at] >> 16, op = words[at] & 0xFFFFu;
+    if (count == 0 || at + count > words.size()) return false;  // the pass reports it
+    if (op == 15 /* OpEntryPoint */ && count > 1 && words[at + 1] >= 5313 && words[at + 1] <= 5318)
+      return true;
+    at += count;
+  }
+  return false;
+}
+
+bool writeOutput(const std::string& output, const std::vector<uint32_t>& out, std::string& error) {
+  if (output == "-") {
+    std::fwrite(out.data(), 4, out.size(), stdout);
+    if (std::fflush(stdout) == 0) return true;
+    error = "cannot write to stdout";
+    return false;
+  }
+  std::ofstream file(output, std::ios::binary);
+  if (!file) {
+    error = "cannot open output file '" + output + "'";
+    return false;
+  }
+  file.write(reinterpret_cast<const char*>(out.data()), std::streamsize(out.size() * 4));
+  if (file.good()) return true;
+  error = "cannot write output file '" + output + "'";
+  return false;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   ommx::LoweringOptions options;
   std::string input, output;
-  bool printStats = false;
+  bool printStats = false, pipelineMicromaps = true, suppliedAnyHit = false;
   std::string error;
   ommx::cli::ArgumentWalker args(argc, argv);
   while (args.next()) {
@@ -81,6 +121,10 @@ int main(int argc, char** argv) {
     } else if (arg == "--version") {
       std::printf("ommx-opt %s (SPIR-V lowering of VK_KHR/EXT_opacity_micromap)\n", OMMX_VERSION);
       return 0;
+    } else if (arg == "--no-pipeline-micromaps") {
+      pipelineMicromaps = false;
+    } else if (arg == "--supplied-any-hit") {
+      suppliedAnyHit = true;
     } else if (arg == "-o") {
       if (!takeValue(output)) return fail("-o needs a file name");
     } else if (auto r = ommx::cli::parseLoweringOption(arg, takeValue, options, printStats, error);
@@ -94,22 +138,44 @@ int main(int argc, char** argv) {
       return fail("more than one input file ('" + input + "' and '" + arg + "')");
     }
   }
-  if (input.empty()) return fail("no input file (see --help)");
   if (output.empty()) return fail("no output file: use -o <file> or -o -");
+  if (input.empty() && !suppliedAnyHit) return fail("no input file (see --help)");
 
+  ommx::RayTracingStageOptions rt;
+  rt.tableSet = options.tableSet;
+  rt.tableBinding = options.tableBinding;
+  rt.micromapsEnabled = pipelineMicromaps;
+  rt.rayQuerySemantics = options.semantics;
+  rt.targetEnv = options.targetEnv;
+  rt.validate = options.validate;
   std::vector<uint32_t> words;
-  if (!readInput(input, words, error)) return fail(error);
+  if (suppliedAnyHit) {
+    if (!input.empty()) return fail("--supplied-any-hit takes no input file");
+  } else if (!readInput(input, words, error)) {
+    return fail(error);
+  }
+  if (suppliedAnyHit || isRayTracingStage(words)) {
+    if (!options.tableSet)
+      return fail(
+          "a ray-tracing stage needs --ommx-set: every stage of the pipeline must bind the table "
+          "at the same set, which one stage cannot choose alone (ommx::RayTracingLowering::"
+          "lowerPipeline chooses it for the whole pipeline)");
+    ommx::RayTracingLowering lowering;
+    auto result = suppliedAnyHit ? lowering.suppliedAnyHit(rt) : lowering.lowerStage(words, rt);
+    if (!result) return fail(result.message());
+    if (printStats) {
+      const auto& s = result->stats;
+      std::fprintf(stderr,
+                   "ommx-opt: ray tracing: %u traceRayEXT, %u IncomingRayFlags reads, %u any-hit "
+                   "and %u intersection prologues; table %s set %u binding %u\n",
+                   s.traceRaySites, s.incomingFlagReads, s.anyHitPrologues, s.intersectionPrologues,
+                   s.tableBound ? "at" : "unused,", s.tableSet, s.tableBinding);
+      if (s.rayQueries.tableBound) ommx::cli::printLoweringStats("ommx-opt", s.rayQueries);
+    }
+    return writeOutput(output, result->spirv, error) ? 0 : fail(error);
+  }
   auto result = ommx::lowerOpacityMicromaps(words, options);
   if (!result) return fail(result.message());
-
   if (printStats) ommx::cli::printLoweringStats("ommx-opt", result->stats);
-  const auto& out = result->spirv;
-  if (output == "-") {
-    std::fwrite(out.data(), 4, out.size(), stdout);
-    return std::fflush(stdout) == 0 ? 0 : fail("cannot write to stdout");
-  }
-  std::ofstream file(output, std::ios::binary);
-  if (!file) return fail("cannot open output file '" + output + "'");
-  file.write(reinterpret_cast<const char*>(out.data()), std::streamsize(out.size() * 4));
-  return file.good() ? 0 : fail("cannot write output file '" + output + "'");
+  return writeOutput(output, result->spirv, error) ? 0 : fail(error);
 }

@@ -39,6 +39,10 @@ struct LoweringOptions {
   TargetEnv targetEnv = TargetEnv::kVulkan1_2;
   // Run spirv-val on the output; a failure is an error.
   bool validate = true;
+  // Set by RayTracingLowering (ommx/passes/lower_ray_tracing.h), which lowers
+  // any-hit shaders and OpTraceRayKHR itself after this pass: they are then
+  // left alone instead of refused.
+  bool rayTracingStage = false;
 };
 
 struct LoweringStats {

@@ -1,0 +1,136 @@
+// Lowering ray tracing pipelines (traceRayEXT, any-hit, intersection,
+// closest-hit and miss shaders) for micromaps emulated from the ommx table
+// buffer. docs/ray-tracing.md describes each step.
+//
+//   RayTracingLowering rt;                       // parses its helpers once
+//   auto stage = rt.lowerStage(spirv, options);  // one stage, as ommx-opt does
+//   auto pipeline = rt.lowerPipeline(input);     // what vkCreateRayTracingPipelinesKHR gets
+//
+// Thread-safe: a RayTracingLowering holds only immutable state.
+#pragma once
+
+#include <vulkan/vulkan.h>
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "ommx/core/status.h"
+#include "ommx/passes/lower_opacity_micromap.h"
+
+namespace ommx {
+
+// VK_PIPELINE_CREATE_RAY_TRACING_OPACITY_MICROMAP_BIT_EXT, in VkPipelineCreateFlags
+// and VkPipelineCreateFlags2 alike (headers without the extension lack it).
+inline constexpr uint64_t kPipelineCreateRayTracingOpacityMicromap = 0x01000000ull;
+// VK_PIPELINE_CREATE_RAY_TRACING_ALLOW_MOTION_BIT_NV: motion blur is refused.
+inline constexpr uint64_t kPipelineCreateRayTracingAllowMotion = 0x00100000ull;
+
+struct RayTracingStageOptions {
+  // Where the table buffer is bound; every stage of a pipeline must agree, so
+  // lowerPipeline chooses one for all. Defaults as for ray queries.
+  std::optional<uint32_t> tableSet;
+  std::optional<uint32_t> tableBinding;
+  // Whether the pipeline opted in to micromaps
+  // (VK_PIPELINE_CREATE_RAY_TRACING_OPACITY_MICROMAP_BIT_EXT). Without it
+  // micromap geometry is classified by its geometry opacity flag.
+  bool micromapsEnabled = true;
+  // Semantics of ray queries inside the stage (they are lowered too).
+  MicromapSemantics rayQuerySemantics = MicromapSemantics::kAuto;
+  TargetEnv targetEnv = TargetEnv::kVulkan1_2;
+  bool validate = true;
+};
+
+struct RayTracingStageStats {
+  uint32_t traceRaySites = 0;          // OpTraceRayKHR whose flags now carry the emulated bits
+  uint32_t incomingFlagReads = 0;      // loads of IncomingRayFlagsKHR decoded
+  uint32_t anyHitPrologues = 0;        // any-hit entry points given the classification prologue
+  uint32_t intersectionPrologues = 0;  // intersection entry points given the culling prologue
+  uint32_t tableSet = 0, tableBinding = 0;
+  bool tableBound = false;   // false when no prologue needed the table
+  LoweringStats rayQueries;  // the ray queries of the stage, if any
+};
+
+struct RayTracingStageResult {
+  std::vector<uint32_t> spirv;
+  RayTracingStageStats stats;
+};
+
+// One stage of what the application passes to vkCreateRayTracingPipelinesKHR.
+struct RayTracingStageInput {
+  VkShaderStageFlagBits stage = VK_SHADER_STAGE_RAYGEN_BIT_KHR;
+  std::span<const uint32_t> spirv;
+};
+
+struct RayTracingPipelineInput {
+  // VkRayTracingPipelineCreateInfoKHR::flags, or VkPipelineCreateFlags2.
+  uint64_t flags = 0;
+  std::vector<RayTracingStageInput> stages;
+  std::vector<VkRayTracingShaderGroupCreateInfoKHR> groups;
+  // Pipeline libraries linked in (VkPipelineLibraryCreateInfoKHR), each the
+  // result of lowerPipeline for that library: their table binding and
+  // micromap opt-in must match this pipeline's.
+  struct Library {
+    uint32_t tableSet = 0, tableBinding = 0;
+    bool micromapsEnabled = true;
+  };
+  std::vector<Library> libraries;
+  // Where the table buffer goes; default: one past the highest descriptor set
+  // any stage uses (or the libraries' binding), binding 0.
+  std::optional<uint32_t> tableSet;
+  std::optional<uint32_t> tableBinding;
+  TargetEnv targetEnv = TargetEnv::kVulkan1_2;
+  bool validate = true;
+};
+
+struct RayTracingPipelineOutput {
+  // The flags to create the driver's pipeline with (no micromap bit).
+  uint64_t flags = 0;
+  // The stages in the application's order (so group indices stay valid),
+  // then the any-hit shaders ommx supplies; `stage` of each is its kind.
+  struct Stage {
+    VkShaderStageFlagBits stage = VK_SHADER_STAGE_RAYGEN_BIT_KHR;
+    std::vector<uint32_t> spirv;
+    bool supplied = false;  // an any-hit ommx added ("main")
+  };
+  std::vector<Stage> stages;
+  // The groups in the application's order: same count and order, so group
+  // handles and the SBT layout are unchanged; a triangle hit group without an
+  // any-hit shader names a supplied one.
+  std::vector<VkRayTracingShaderGroupCreateInfoKHR> groups;
+  bool micromapsEnabled = true;
+  uint32_t tableSet = 0, tableBinding = 0;
+  uint32_t suppliedAnyHits = 0;
+};
+
+class RayTracingLowering {
+ public:
+  RayTracingLowering();
+  ~RayTracingLowering();
+  RayTracingLowering(const RayTracingLowering&) = delete;
+  RayTracingLowering& operator=(const RayTracingLowering&) = delete;
+
+  // Lowers every ray-tracing entry point of a module on its own. Errors name
+  // the refused instruction ("error: word <offset> (Op<name> %<id>): ...").
+  Result<RayTracingStageResult> lowerStage(std::span<const uint32_t> spirv,
+                                           const RayTracingStageOptions& options = {}) const;
+
+  // The any-hit shader supplied to triangle hit groups without one, lowered
+  // with `options` (its table binding must be the pipeline's).
+  Result<RayTracingStageResult> suppliedAnyHit(const RayTracingStageOptions& options) const;
+
+  // A whole pipeline (or pipeline library): every stage lowered with one table
+  // binding, any-hit shaders supplied, the micromap flag taken out.
+  Result<RayTracingPipelineOutput> lowerPipeline(const RayTracingPipelineInput& input) const;
+
+  struct Library;  // the parsed helper module; defined by the implementation
+
+ private:
+  std::unique_ptr<const Library> library_;
+  MicromapLowering rayQueries_;
+};
+
+}  // namespace ommx

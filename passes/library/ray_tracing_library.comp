@@ -1,0 +1,16 @@
+#version 460
+// The ray-tracing lowering's library: glsl/ommx/ray_tracing.glsl compiled once
+// at build time. main() only keeps the exported helpers alive; the pass copies
+// ommxAnyHitOutcome and ommxIntersectionOutcome (with what they use) into the
+// any-hit and intersection shaders it lowers.
+#extension GL_GOOGLE_include_directive : require
+#include "ommx/ray_tracing.glsl"
+
+layout(local_size_x = 1) in;
+layout(set = 0, binding = 2, std430) buffer OmmxLibrarySink { uint ommxLibrarySink[]; };
+
+void main() {
+  uint v = ommxLibrarySink[0];
+  ommxLibrarySink[1] = ommxAnyHitOutcome(v, v + 1u, v + 2u, vec2(0.25), v + 3u, v + 4u, v != 5u);
+  ommxLibrarySink[2] = ommxIntersectionOutcome(v, v + 1u, v + 2u);
+}

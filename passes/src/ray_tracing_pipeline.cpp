@@ -1,0 +1,183 @@
+// Lowering a whole ray tracing pipeline (or pipeline library): what
+// vkCreateRayTracingPipelinesKHR gets instead of the application's create
+// info. In order (docs/ray-tracing.md, "Pipelines"):
+//
+//   1. refuse motion blur; take the micromap bit out of the flags (the
+//      driver does not know it) and remember it: it says whether micromaps
+//      apply to the pipeline's traversals;
+//   2. one table binding for every stage: explicit, else the libraries', else
+//      one past the highest descriptor set any stage uses;
+//   3. lower each stage on its own (ray_tracing_stage.cpp);
+//   4. give every triangle hit group without an any-hit shader the supplied
+//      one, appended after the application's stages so that every index the
+//      groups hold stays valid; group count and order (so handles and the SBT
+//      layout) are unchanged.
+#include <spirv/unified1/spirv.h>
+
+#include <algorithm>
+#include <map>
+
+#include "ommx/passes/lower_ray_tracing.h"
+#include "spirv_module.h"
+
+namespace ommx {
+
+namespace {
+
+const char* stageName(VkShaderStageFlagBits stage) {
+  switch (stage) {
+    case VK_SHADER_STAGE_RAYGEN_BIT_KHR:
+      return "ray generation";
+    case VK_SHADER_STAGE_ANY_HIT_BIT_KHR:
+      return "any-hit";
+    case VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR:
+      return "closest-hit";
+    case VK_SHADER_STAGE_MISS_BIT_KHR:
+      return "miss";
+    case VK_SHADER_STAGE_INTERSECTION_BIT_KHR:
+      return "intersection";
+    case VK_SHADER_STAGE_CALLABLE_BIT_KHR:
+      return "callable";
+    default:
+      return nullptr;
+  }
+}
+
+std::string at(size_t stage, VkShaderStageFlagBits kind) {
+  const char* name = stageName(kind);
+  return "stages[" + std::to_string(stage) + "] (" + (name ? name : "?") + ")";
+}
+
+// One past the highest descriptor set the module decorates, 0 if none.
+Result<uint32_t> nextFreeSet(std::span<const uint32_t> spirv) {
+  Result<spirv::Module> m = spirv::parseModule(spirv);
+  if (!m) return m.status();
+  uint32_t next = 0;
+  for (const spirv::Instruction& a : m->annotations)
+    if (a.opcode() == SpvOpDecorate && a.words[2] == SpvDecorationDescriptorSet)
+      next = std::max(next, a.words[3] + 1);
+  return next;
+}
+
+}  // namespace
+
+Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
+    const RayTracingPipelineInput& input) const {
+  // 1. Flags.
+  if (input.flags & kPipelineCreateRayTracingAllowMotion)
+    return Status::error(
+        "error: pipeline flags: VK_PIPELINE_CREATE_RAY_TRACING_ALLOW_MOTION_BIT_NV is not "
+        "supported: ommx cannot emulate micromaps for motion instances");
+  RayTracingPipelineOutput out;
+  out.micromapsEnabled = (input.flags & kPipelineCreateRayTracingOpacityMicromap) != 0;
+  out.flags = input.flags & ~kPipelineCreateRayTracingOpacityMicromap;
+
+  // 2. Table binding.
+  for (size_t i = 0; i < input.libraries.size(); ++i) {
+    const auto& l = input.libraries[i];
+    const auto& first = input.libraries[0];
+    if (l.micromapsEnabled != out.micromapsEnabled)
+      return Status::error("error: pLibraries[" + std::to_string(i) + "] was " +
+                           (l.micromapsEnabled ? "" : "not ") +
+                           "created with VK_PIPELINE_CREATE_RAY_TRACING_OPACITY_MICROMAP_BIT_EXT "
+                           "but the pipeline linking it was " +
+                           (out.micromapsEnabled ? "" : "not"));
+    if (l.tableSet != first.tableSet || l.tableBinding != first.tableBinding)
+      return Status::error("error: pLibraries[" + std::to_string(i) +
+                           "] binds the ommx table at set " + std::to_string(l.tableSet) +
+                           " binding " + std::to_string(l.tableBinding) +
+                           ", pLibraries[0] at set " + std::to_string(first.tableSet) +
+                           " binding " + std::to_string(first.tableBinding));
+  }
+  if (input.tableSet) {
+    out.tableSet = *input.tableSet;
+  } else if (!input.libraries.empty()) {
+    out.tableSet = input.libraries[0].tableSet;
+  } else {
+    for (size_t i = 0; i < input.stages.size(); ++i) {
+      auto next = nextFreeSet(input.stages[i].spirv);
+      if (!next) return Status::error(at(i, input.stages[i].stage) + ": " + next.message());
+      out.tableSet = std::max(out.tableSet, *next);
+    }
+  }
+  out.tableBinding =
+      input.tableBinding.value_or(input.libraries.empty() ? 0u : input.libraries[0].tableBinding);
+  for (const auto& l : input.libraries)
+    if (l.tableSet != out.tableSet || l.tableBinding != out.tableBinding)
+      return Status::error(
+          "error: the libraries bind the ommx table at set " + std::to_string(l.tableSet) +
+          " binding " + std::to_string(l.tableBinding) + ", this pipeline at set " +
+          std::to_string(out.tableSet) + " binding " + std::to_string(out.tableBinding));
+
+  RayTracingStageOptions options;
+  options.tableSet = out.tableSet;
+  options.tableBinding = out.tableBinding;
+  options.micromapsEnabled = out.micromapsEnabled;
+  options.targetEnv = input.targetEnv;
+  options.validate = input.validate;
+
+  // 3. Stages.
+  for (size_t i = 0; i < input.stages.size(); ++i) {
+    const RayTracingStageInput& s = input.stages[i];
+    if (!stageName(s.stage))
+      return Status::error("error: " + at(i, s.stage) + ": VkShaderStageFlagBits 0x" +
+                           std::to_string(uint32_t(s.stage)) + " is not a ray-tracing stage");
+    auto lowered = lowerStage(s.spirv, options);
+    if (!lowered) return Status::error(at(i, s.stage) + ": " + lowered.message());
+    out.stages.push_back({s.stage, std::move(lowered->spirv), false});
+  }
+
+  // 4. Groups.
+  const uint32_t stageCount = uint32_t(input.stages.size());
+  auto check = [&](size_t g, const char* field, uint32_t index,
+                   std::initializer_list<VkShaderStageFlagBits> kinds) -> Status {
+    if (index == VK_SHADER_UNUSED_KHR) return {};
+    if (index >= stageCount)
+      return Status::error("error: groups[" + std::to_string(g) + "]." + field + " = " +
+                           std::to_string(index) + " but there are " + std::to_string(stageCount) +
+                           " stages");
+    for (VkShaderStageFlagBits k : kinds)
+      if (input.stages[index].stage == k) return {};
+    return Status::error("error: groups[" + std::to_string(g) + "]." + field + " names " +
+                         at(index, input.stages[index].stage) + ", a stage of the wrong kind");
+  };
+  uint32_t supplied = VK_SHADER_UNUSED_KHR;
+  const bool trianglesSkipped =
+      (input.flags & VK_PIPELINE_CREATE_RAY_TRACING_SKIP_TRIANGLES_BIT_KHR) != 0;
+  for (size_t g = 0; g < input.groups.size(); ++g) {
+    VkRayTracingShaderGroupCreateInfoKHR group = input.groups[g];
+    group.pNext = nullptr;
+    Status s;
+    if (group.type == VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR) {
+      s = check(g, "generalShader", group.generalShader,
+                {VK_SHADER_STAGE_RAYGEN_BIT_KHR, VK_SHADER_STAGE_MISS_BIT_KHR,
+                 VK_SHADER_STAGE_CALLABLE_BIT_KHR});
+    } else {
+      s = check(g, "closestHitShader", group.closestHitShader,
+                {VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR});
+      if (s) s = check(g, "anyHitShader", group.anyHitShader, {VK_SHADER_STAGE_ANY_HIT_BIT_KHR});
+      if (s && group.type == VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR)
+        s = check(g, "intersectionShader", group.intersectionShader,
+                  {VK_SHADER_STAGE_INTERSECTION_BIT_KHR});
+    }
+    if (!s) return s;
+    // Natively a triangle group without any-hit accepts what reaches it; here
+    // the driver hands it candidates micromaps drop or the stripped ray flags
+    // cull, so it gets the any-hit that does exactly that and nothing else.
+    if (group.type == VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR &&
+        group.anyHitShader == VK_SHADER_UNUSED_KHR && !trianglesSkipped) {
+      if (supplied == VK_SHADER_UNUSED_KHR) {
+        auto anyHit = suppliedAnyHit(options);
+        if (!anyHit) return Status::error("the supplied any-hit shader: " + anyHit.message());
+        supplied = uint32_t(out.stages.size());
+        out.stages.push_back({VK_SHADER_STAGE_ANY_HIT_BIT_KHR, std::move(anyHit->spirv), true});
+        ++out.suppliedAnyHits;
+      }
+      group.anyHitShader = supplied;
+    }
+    out.groups.push_back(group);
+  }
+  return out;
+}
+
+}  // namespace ommx

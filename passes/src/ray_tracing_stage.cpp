@@ -1,0 +1,599 @@
+// Lowering one ray-tracing stage. It reads top-down as the transformation
+// (docs/ray-tracing.md):
+//
+//   1. the module's ray queries go through the ray-query pass first (which
+//      also removes the extension's declarations); then
+//   2. refuse what cannot be lowered (NV ray tracing, motion blur);
+//   3. OpTraceRayKHR: the driver gets the flags without Opaque, CullNoOpaque
+//      and 0x400, which ride in carrier bits instead (ommx/ray_flags_carrier.h);
+//   4. every load of IncomingRayFlagsKHR takes the carrier bits back out, so
+//      the application reads the flags it traced with;
+//   5. any-hit entry points start with a prologue that classifies the
+//      candidate (ommxAnyHitOutcome): ignored and culled ones call
+//      OpIgnoreIntersectionKHR, opaque ones return (accepted, the
+//      application's any-hit does not run), non-opaque ones run the body;
+//   6. intersection entry points start with a prologue that returns without
+//      reporting when the AABB is culled (ommxIntersectionOutcome);
+//   7. list the new globals in the entry points' interfaces and validate.
+#include <spirv/unified1/spirv.h>
+#include <spirv-tools/libspirv.hpp>
+
+#include <map>
+#include <set>
+
+#include "kOmmxRayTracingLibrary.h"
+#include "kOmmxSuppliedAnyHit.h"
+#include "library_linker.h"
+#include "module_builder.h"
+#include "ommx/constants.h"
+#include "ommx/passes/lower_ray_tracing.h"
+#include "ommx/ray_flags_carrier.h"
+#include "ommx/table_layout.h"
+#include "spirv_module.h"
+
+namespace ommx {
+
+using spirv::describe;
+using spirv::Instruction;
+using spirv::InstructionBuilder;
+using spirv::Module;
+using spirv::ModuleBuilder;
+
+struct RayTracingLowering::Library {
+  Module module;
+  uint32_t anyHitOutcome = 0;        // ommxAnyHitOutcome(7 values)
+  uint32_t intersectionOutcome = 0;  // ommxIntersectionOutcome(3 values)
+  uint32_t tableVariable = 0;
+};
+
+namespace {
+
+using InstIt = std::list<Instruction>::iterator;
+
+constexpr uint32_t kVersion1_3 = 0x00010300u;
+constexpr uint32_t kVersion1_4 = 0x00010400u;
+
+Status refuse(const Instruction& inst, const std::string& what) {
+  return Status::error("error: " + describe(inst) + ": " + what);
+}
+
+bool isRayTracingModel(uint32_t model) {
+  return model >= SpvExecutionModelRayGenerationKHR && model <= SpvExecutionModelCallableKHR;
+}
+
+class StagePass {
+ public:
+  StagePass(Module& module, const RayTracingLowering::Library& library,
+            const RayTracingStageOptions& options)
+      : m_(module), builder_(module), library_(library), options_(options) {}
+
+  Result<RayTracingStageStats> run() {
+    if (Status s = checkScope(); !s) return s;
+    index();
+    rewriteTraceRays();
+    if (Status s = rewriteIncomingFlagReads(); !s) return s;
+    if (needsTable()) {
+      if (Status s = chooseTableBinding(); !s) return s;
+      importHelpers();
+      for (const Instruction& ep : m_.entryPoints) {
+        if (ep.words[1] == SpvExecutionModelAnyHitKHR)
+          if (Status s = addAnyHitPrologue(ep.words[2]); !s) return s;
+        if (ep.words[1] == SpvExecutionModelIntersectionKHR) addIntersectionPrologue(ep.words[2]);
+      }
+    }
+    listInterfaceVariables();
+    return stats_;
+  }
+
+ private:
+  // ---- 2. Scope ------------------------------------------------------------
+  Status checkScope() {
+    bool rayTracing = false;
+    for (const Instruction& ep : m_.entryPoints) rayTracing |= isRayTracingModel(ep.words[1]);
+    if (!rayTracing && !m_.entryPoints.empty())
+      return refuse(m_.entryPoints.front(),
+                    "not a ray-tracing stage (lower other stages with the ray-query lowering)");
+    for (const Instruction& c : m_.capabilities) {
+      if (c.words[1] == SpvCapabilityRayTracingMotionBlurNV)
+        return refuse(c,
+                      "ray-tracing motion blur (SPV_NV_ray_tracing_motion_blur) is not "
+                      "supported: ommx cannot emulate micromaps for motion instances");
+      if (c.words[1] == SpvCapabilityRayTracingNV)
+        return refuse(c, "SPV_NV_ray_tracing is not supported; use SPV_KHR_ray_tracing");
+    }
+    for (const Instruction& inst : m_.functions) {
+      const uint32_t op = inst.opcode();
+      if (op == SpvOpTraceRayMotionNV || op == SpvOpTraceNV)
+        return refuse(inst, "only OpTraceRayKHR is supported");
+      if (op >= SpvOpHitObjectRecordHitMotionNV && op <= SpvOpHitObjectIsHitNV)
+        return refuse(inst,
+                      "shader invocation reorder (hit objects) is not supported: their "
+                      "traversal would bypass the micromap classification");
+    }
+    return {};
+  }
+
+  // ---- Indexing ------------------------------------------------------------
+  void index() {
+    for (const Instruction& a : m_.annotations)
+      if (a.opcode() == SpvOpDecorate && a.words[2] == SpvDecorationBuiltIn)
+        builtinOf_[a.words[1]] = a.words[3];
+    for (const Instruction& inst : m_.globals)
+      if (inst.typeIndex) typeOf_[inst.resultId()] = inst.typeId();
+    for (const Instruction& inst : m_.functions)
+      if (inst.typeIndex) typeOf_[inst.resultId()] = inst.typeId();
+    for (const Instruction& ep : m_.entryPoints) models_.insert(ep.words[1]);
+  }
+
+  bool needsTable() const {
+    return models_.count(SpvExecutionModelAnyHitKHR) ||
+           models_.count(SpvExecutionModelIntersectionKHR);
+  }
+
+  // ---- 3. OpTraceRayKHR ------------------------------------------------------
+  // (flags & ~EMULATED) | (flags & EMULATED) << SHIFT: traversal sees no
+  // emulated flag, the stages it runs can read them back.
+  static uint32_t carry(uint32_t flags) {
+    return (flags & ~OMMX_RAY_FLAGS_EMULATED) |
+           ((flags & OMMX_RAY_FLAGS_EMULATED) << OMMX_RAY_CARRIER_SHIFT);
+  }
+
+  void rewriteTraceRays() {
+    for (InstIt it = m_.functions.begin(); it != m_.functions.end(); ++it) {
+      if (it->opcode() != SpvOpTraceRayKHR) continue;
+      const uint32_t flags = it->words[2];
+      const Instruction* constant = builder_.global(flags);
+      if (constant && constant->opcode() == SpvOpConstant) {
+        it->words[2] = builder_.constantUint(carry(constant->words[3]));
+      } else {
+        const uint32_t t = builder_.typeUint();
+        const uint32_t f = asUint(it, flags);
+        const uint32_t kept = bitOp(it, SpvOpBitwiseAnd, t, f, ~OMMX_RAY_FLAGS_EMULATED);
+        const uint32_t emulated = bitOp(it, SpvOpBitwiseAnd, t, f, OMMX_RAY_FLAGS_EMULATED);
+        const uint32_t moved =
+            bitOp(it, SpvOpShiftLeftLogical, t, emulated, OMMX_RAY_CARRIER_SHIFT);
+        it->words[2] = op2(it, SpvOpBitwiseOr, t, kept, moved);
+      }
+      ++stats_.traceRaySites;
+    }
+  }
+
+  // ---- 4. IncomingRayFlagsKHR -------------------------------------------------
+  Status rewriteIncomingFlagReads() {
+    std::set<uint32_t> variables;
+    for (const auto& [id, builtin] : builtinOf_)
+      if (builtin == SpvBuiltInIncomingRayFlagsKHR) variables.insert(id);
+    if (variables.empty()) return {};
+    for (InstIt it = m_.functions.begin(); it != m_.functions.end(); ++it) {
+      const Instruction& inst = *it;
+      for (uint16_t i : inst.idOperands) {
+        if (!variables.count(inst.words[i])) continue;
+        if (inst.opcode() != SpvOpLoad)
+          return refuse(inst, "IncomingRayFlagsKHR may only be loaded (ommx rewrites each load)");
+      }
+      if (inst.opcode() != SpvOpLoad || !variables.count(inst.words[3])) continue;
+      // %r = OpLoad %t %v   ->   %raw = OpLoad %t %v
+      //                          %r = (raw & ~CARRIER) | (raw & CARRIER) >> SHIFT
+      const uint32_t type = inst.typeId(), result = inst.resultId();
+      const uint32_t raw = m_.takeId();
+      it->words[2] = raw;
+      InstIt next = std::next(it);
+      const uint32_t kept = bitOp(next, SpvOpBitwiseAnd, type, raw, ~OMMX_RAY_CARRIER_MASK);
+      const uint32_t carried = bitOp(next, SpvOpBitwiseAnd, type, raw, OMMX_RAY_CARRIER_MASK);
+      const uint32_t back =
+          bitOp(next, SpvOpShiftRightLogical, type, carried, OMMX_RAY_CARRIER_SHIFT);
+      m_.functions.insert(
+          next,
+          InstructionBuilder(SpvOpBitwiseOr).type(type).result(result).id(kept).id(back).build());
+      ++stats_.incomingFlagReads;
+      it = std::prev(next);
+    }
+    return {};
+  }
+
+  // ---- Table binding and helpers ----------------------------------------------
+  Status chooseTableBinding() {
+    std::map<uint32_t, std::pair<uint32_t, uint32_t>> setBinding;  // variable -> (set, binding)
+    for (const Instruction& a : m_.annotations) {
+      if (a.opcode() != SpvOpDecorate) continue;
+      if (a.words[2] == SpvDecorationDescriptorSet) setBinding[a.words[1]].first = a.words[3];
+      if (a.words[2] == SpvDecorationBinding) setBinding[a.words[1]].second = a.words[3];
+    }
+    uint32_t nextSet = 0;
+    for (const auto& [var, sb] : setBinding) nextSet = std::max(nextSet, sb.first + 1);
+    // The ray-query pass may have bound its own copy of the table already:
+    // that one is the same buffer, not a collision.
+    const std::set<uint32_t> tables = tableVariables();
+    if (!options_.tableSet)
+      for (uint32_t t : tables)
+        if (setBinding.count(t)) nextSet = setBinding[t].first;
+    stats_.tableSet = options_.tableSet.value_or(nextSet);
+    stats_.tableBinding = options_.tableBinding.value_or(OMMX_DEFAULT_BINDING);
+    for (const auto& [var, sb] : setBinding)
+      if (!tables.count(var) && sb.first == stats_.tableSet && sb.second == stats_.tableBinding) {
+        const Instruction* v = builder_.global(var);
+        return Status::error("error: " + (v ? describe(*v) : "%" + std::to_string(var)) +
+                             ": descriptor set " + std::to_string(sb.first) + " binding " +
+                             std::to_string(sb.second) +
+                             " is already used by the module; choose another with --ommx-set / "
+                             "--ommx-binding");
+      }
+    stats_.tableBound = true;
+    return {};
+  }
+
+  // Variables of the OmmxTables block type (named so by glsl/ommx/tables.glsl).
+  std::set<uint32_t> tableVariables() const {
+    std::set<uint32_t> blocks, out;
+    for (const Instruction& d : m_.debug)
+      if (d.opcode() == SpvOpName && d.literalString(2) == "OmmxTables") blocks.insert(d.words[1]);
+    for (const Instruction& g : m_.globals)
+      if (g.opcode() == SpvOpVariable) {
+        const Instruction* p = builder_.global(g.typeId());
+        if (p && p->opcode() == SpvOpTypePointer && blocks.count(p->words[3]))
+          out.insert(g.resultId());
+      }
+    return out;
+  }
+
+  void importHelpers() {
+    spirv::LibraryLinker linker(builder_, library_.module);
+    const auto ids =
+        linker.importFunctions({library_.anyHitOutcome, library_.intersectionOutcome}, {});
+    anyHitOutcome_ = ids[0];
+    intersectionOutcome_ = ids[1];
+    const uint32_t table = linker.importedVariable(library_.tableVariable);
+    newGlobals_.push_back(table);
+    for (Instruction& a : m_.annotations)
+      if (a.opcode() == SpvOpDecorate && a.words[1] == table) {
+        if (a.words[2] == SpvDecorationDescriptorSet) a.words[3] = stats_.tableSet;
+        if (a.words[2] == SpvDecorationBinding) a.words[3] = stats_.tableBinding;
+      }
+    if (m_.version < kVersion1_3) requireExtension("SPV_KHR_storage_buffer_storage_class");
+    // The helpers' parameters: glslang passes each by pointer to a Function
+    // variable of its type.
+    for (uint32_t fn : ids) {
+      std::vector<uint32_t>& params = parameterTypes_[fn];
+      bool in = false;
+      for (const Instruction& inst : m_.functions) {
+        if (inst.opcode() == SpvOpFunction) in = inst.resultId() == fn;
+        if (in && inst.opcode() == SpvOpFunctionParameter) params.push_back(inst.typeId());
+      }
+    }
+  }
+
+  void requireExtension(const std::string& name) {
+    for (const Instruction& e : m_.extensions)
+      if (e.literalString(1) == name) return;
+    m_.extensions.push_back(InstructionBuilder(SpvOpExtension).string(name).build());
+  }
+
+  // ---- 5. Any-hit prologue ------------------------------------------------------
+  //
+  //   %entry: (the function's variables, moved here)
+  //           %o = ommxAnyHitOutcome(instance, geometry, primitive, bary, hitKind,
+  //                                  incoming, enabled)
+  //           OpSelectionMerge %body None
+  //           OpSwitch %o %body IGNORED %drop CULLED %drop OPAQUE %accept
+  //   %drop:  OpIgnoreIntersectionKHR
+  //   %accept: OpReturn                ; accepted without the application's code
+  //   %body:  the application's any-hit
+  Status addAnyHitPrologue(uint32_t function) {
+    const uint32_t bary = hitAttributeBarycentrics();
+    if (!bary) return hitAttributeError_;
+    Prologue p = beginPrologue(function);
+    const uint32_t u = builder_.typeUint();
+    std::vector<uint32_t> args = {loadBuiltin(p, SpvBuiltInInstanceId, u),
+                                  loadBuiltin(p, SpvBuiltInRayGeometryIndexKHR, u),
+                                  loadBuiltin(p, SpvBuiltInPrimitiveId, u),
+                                  loadHitAttribute(p, bary),
+                                  loadBuiltin(p, SpvBuiltInHitKindKHR, u),
+                                  loadBuiltin(p, SpvBuiltInIncomingRayFlagsKHR, u),
+                                  builder_.constantBool(options_.micromapsEnabled)};
+    const uint32_t outcome = call(p, anyHitOutcome_, args);
+    const uint32_t drop = m_.takeId(), accept = m_.takeId();
+    emit(p,
+         InstructionBuilder(SpvOpSelectionMerge).id(p.body).literal(SpvSelectionControlMaskNone));
+    emit(p, InstructionBuilder(SpvOpSwitch)
+                .id(outcome)
+                .id(p.body)
+                .literal(OMMX_OUTCOME_IGNORED)
+                .id(drop)
+                .literal(OMMX_OUTCOME_CULLED)
+                .id(drop)
+                .literal(OMMX_OUTCOME_OPAQUE)
+                .id(accept));
+    emit(p, InstructionBuilder(SpvOpLabel).result(drop));
+    emit(p, InstructionBuilder(SpvOpIgnoreIntersectionKHR));
+    emit(p, InstructionBuilder(SpvOpLabel).result(accept));
+    emit(p, InstructionBuilder(SpvOpReturn));
+    ++stats_.anyHitPrologues;
+    return {};
+  }
+
+  // ---- 6. Intersection prologue ---------------------------------------------------
+  //
+  //   %entry: %o = ommxIntersectionOutcome(instance, geometry, incoming)
+  //           OpSelectionMerge %body None
+  //           OpBranchConditional (%o == CULLED) %culled %body
+  //   %culled: OpReturn                ; natively the shader would not run
+  void addIntersectionPrologue(uint32_t function) {
+    Prologue p = beginPrologue(function);
+    const uint32_t u = builder_.typeUint();
+    std::vector<uint32_t> args = {loadBuiltin(p, SpvBuiltInInstanceId, u),
+                                  loadBuiltin(p, SpvBuiltInRayGeometryIndexKHR, u),
+                                  loadBuiltin(p, SpvBuiltInIncomingRayFlagsKHR, u)};
+    const uint32_t outcome = call(p, intersectionOutcome_, args);
+    const uint32_t culled = m_.takeId(), isCulled = m_.takeId();
+    emit(p, InstructionBuilder(SpvOpIEqual)
+                .type(builder_.typeBool())
+                .result(isCulled)
+                .id(outcome)
+                .id(builder_.constantUint(OMMX_OUTCOME_CULLED)));
+    emit(p,
+         InstructionBuilder(SpvOpSelectionMerge).id(p.body).literal(SpvSelectionControlMaskNone));
+    emit(p, InstructionBuilder(SpvOpBranchConditional).id(isCulled).id(culled).id(p.body));
+    emit(p, InstructionBuilder(SpvOpLabel).result(culled));
+    emit(p, InstructionBuilder(SpvOpReturn));
+    ++stats_.intersectionPrologues;
+  }
+
+  // A new entry block placed before the function's first block, which becomes
+  // the prologue's merge block (it had no predecessors, so no OpPhi).
+  struct Prologue {
+    InstIt at;     // insertion point: the old first block's OpLabel
+    InstIt entry;  // the new entry block's OpLabel; Function variables go after it
+    uint32_t body = 0;
+  };
+
+  Prologue beginPrologue(uint32_t function) {
+    InstIt fn = m_.functions.begin();
+    while (!(fn->opcode() == SpvOpFunction && fn->resultId() == function)) ++fn;
+    InstIt label = fn;
+    while (label->opcode() != SpvOpLabel) ++label;
+    Prologue p;
+    p.body = label->resultId();
+    p.at = label;
+    const InstIt entry =
+        m_.functions.insert(label, InstructionBuilder(SpvOpLabel).result(m_.takeId()).build());
+    // OpVariable must open the entry block: move the function's there.
+    InstIt it = std::next(label);
+    while (it != m_.functions.end() && (it->opcode() == SpvOpVariable ||
+                                        it->opcode() == SpvOpLine || it->opcode() == SpvOpNoLine)) {
+      InstIt next = std::next(it);
+      m_.functions.splice(label, m_.functions, it);
+      it = next;
+    }
+    p.entry = entry;
+    return p;
+  }
+
+  void emit(Prologue& p, InstructionBuilder b) { m_.functions.insert(p.at, b.build()); }
+
+  // The uint value of a builtin input, declaring the variable if the module
+  // has none.
+  uint32_t loadBuiltin(Prologue& p, uint32_t builtin, uint32_t uintType) {
+    uint32_t var = 0;
+    for (const auto& [id, b] : builtinOf_)
+      if (b == builtin && builder_.global(id) && builder_.global(id)->opcode() == SpvOpVariable)
+        var = id;
+    uint32_t type = uintType;
+    if (var) {
+      type = builder_.global(builder_.global(var)->typeId())->words[3];
+    } else {
+      var = builder_.addUnique(InstructionBuilder(SpvOpVariable)
+                                   .type(builder_.typePointer(SpvStorageClassInput, uintType))
+                                   .result(0)
+                                   .literal(SpvStorageClassInput)
+                                   .build());
+      m_.annotations.push_back(InstructionBuilder(SpvOpDecorate)
+                                   .id(var)
+                                   .literal(SpvDecorationBuiltIn)
+                                   .literal(builtin)
+                                   .build());
+      builtinOf_[var] = builtin;
+      typeOf_[var] = builder_.typePointer(SpvStorageClassInput, uintType);
+      newGlobals_.push_back(var);
+      newInputs_.push_back(var);
+    }
+    const uint32_t loaded = m_.takeId();
+    emit(p, InstructionBuilder(SpvOpLoad).type(type).result(loaded).id(var));
+    if (type == uintType) return loaded;
+    const uint32_t cast = m_.takeId();
+    emit(p, InstructionBuilder(SpvOpBitcast).type(uintType).result(cast).id(loaded));
+    return cast;
+  }
+
+  // The module's hit attribute variable if it is a vec2 (the triangle
+  // barycentrics), or a new one; 0 with hitAttributeError_ set otherwise.
+  uint32_t hitAttributeBarycentrics() {
+    if (hitAttribute_) return hitAttribute_;
+    const uint32_t f =
+        builder_.findOrAdd(InstructionBuilder(SpvOpTypeFloat).result(0).literal(32).build());
+    vec2_ =
+        builder_.findOrAdd(InstructionBuilder(SpvOpTypeVector).result(0).id(f).literal(2).build());
+    for (const Instruction& g : m_.globals)
+      if (g.opcode() == SpvOpVariable && g.words[3] == SpvStorageClassHitAttributeKHR) {
+        const Instruction* ptr = builder_.global(g.typeId());
+        if (ptr->words[3] != vec2_) {
+          hitAttributeError_ = refuse(
+              g,
+              "the any-hit shader's hit attribute is not a vec2: ommx reads the triangle "
+              "barycentrics from it (a struct of attributes for AABBs is not supported yet)");
+          return 0;
+        }
+        return hitAttribute_ = g.resultId();
+      }
+    const uint32_t ptr = builder_.typePointer(SpvStorageClassHitAttributeKHR, vec2_);
+    hitAttribute_ = builder_.addUnique(InstructionBuilder(SpvOpVariable)
+                                           .type(ptr)
+                                           .result(0)
+                                           .literal(SpvStorageClassHitAttributeKHR)
+                                           .build());
+    newGlobals_.push_back(hitAttribute_);
+    return hitAttribute_;
+  }
+
+  uint32_t loadHitAttribute(Prologue& p, uint32_t var) {
+    const uint32_t loaded = m_.takeId();
+    emit(p, InstructionBuilder(SpvOpLoad).type(vec2_).result(loaded).id(var));
+    return loaded;
+  }
+
+  // A call of an imported helper with value arguments staged in Function
+  // variables, as glslang's calling convention wants.
+  uint32_t call(Prologue& p, uint32_t helper, const std::vector<uint32_t>& args) {
+    const std::vector<uint32_t>& params = parameterTypes_.at(helper);
+    InstructionBuilder c(SpvOpFunctionCall);
+    const uint32_t result = m_.takeId();
+    c.type(builder_.typeUint()).result(result).id(helper);
+    for (size_t i = 0; i < args.size(); ++i) {
+      const uint32_t var = m_.takeId();
+      m_.functions.insert(std::next(p.entry), InstructionBuilder(SpvOpVariable)
+                                                  .type(params[i])
+                                                  .result(var)
+                                                  .literal(SpvStorageClassFunction)
+                                                  .build());
+      emit(p, InstructionBuilder(SpvOpStore).id(var).id(args[i]));
+      c.id(var);
+    }
+    emit(p, std::move(c));
+    return result;
+  }
+
+  // ---- Small instruction helpers -----------------------------------------------
+  uint32_t asUint(InstIt before, uint32_t value) {
+    const uint32_t u = builder_.typeUint();
+    if (typeOf_[value] == u) return value;
+    const uint32_t id = m_.takeId();
+    m_.functions.insert(before,
+                        InstructionBuilder(SpvOpBitcast).type(u).result(id).id(value).build());
+    return id;
+  }
+
+  uint32_t bitOp(InstIt before, uint32_t op, uint32_t type, uint32_t a, uint32_t literal) {
+    return op2(before, op, type, a, builder_.constantUint(literal));
+  }
+
+  uint32_t op2(InstIt before, uint32_t op, uint32_t type, uint32_t a, uint32_t b) {
+    const uint32_t id = m_.takeId();
+    m_.functions.insert(before, InstructionBuilder(op).type(type).result(id).id(a).id(b).build());
+    typeOf_[id] = type;
+    return id;
+  }
+
+  // ---- 7. Interfaces -------------------------------------------------------------
+  void listInterfaceVariables() {
+    // From SPIR-V 1.4 an entry point lists every global it uses; before, only
+    // its Input and Output variables.
+    const std::vector<uint32_t>& add = m_.version >= kVersion1_4 ? newGlobals_ : newInputs_;
+    for (Instruction& ep : m_.entryPoints) {
+      std::set<uint32_t> listed;
+      const uint32_t nameEnd = 3 + uint32_t(ep.literalString(3).size() / 4 + 1);
+      for (size_t i = nameEnd; i < ep.words.size(); ++i) listed.insert(ep.words[i]);
+      for (uint32_t g : add) {
+        if (listed.count(g)) continue;
+        ep.idOperands.push_back(uint16_t(ep.words.size()));
+        ep.words.push_back(g);
+      }
+      ep.setWordCount();
+    }
+  }
+
+  Module& m_;
+  ModuleBuilder builder_;
+  const RayTracingLowering::Library& library_;
+  const RayTracingStageOptions& options_;
+  RayTracingStageStats stats_;
+  std::set<uint32_t> models_;
+  std::map<uint32_t, uint32_t> builtinOf_;  // variable -> BuiltIn
+  std::map<uint32_t, uint32_t> typeOf_;
+  std::map<uint32_t, std::vector<uint32_t>> parameterTypes_;
+  uint32_t anyHitOutcome_ = 0, intersectionOutcome_ = 0;
+  uint32_t hitAttribute_ = 0, vec2_ = 0;
+  Status hitAttributeError_;
+  std::vector<uint32_t> newGlobals_, newInputs_;
+};
+
+spv_target_env toSpvEnv(TargetEnv env) {
+  return env == TargetEnv::kVulkan1_3 ? SPV_ENV_VULKAN_1_3 : SPV_ENV_VULKAN_1_2;
+}
+
+Status validate(const std::vector<uint32_t>& spirv, TargetEnv env) {
+  spvtools::SpirvTools tools(toSpvEnv(env));
+  std::string messages;
+  tools.SetMessageConsumer(
+      [&](spv_message_level_t, const char*, const spv_position_t& pos, const char* message) {
+        messages += "\n  word " + std::to_string(pos.index) + ": " + message;
+      });
+  if (tools.Validate(spirv)) return {};
+  return Status::error("error: the lowered ray-tracing stage does not validate for " +
+                       std::string(env == TargetEnv::kVulkan1_3 ? "vulkan1.3" : "vulkan1.2") + ":" +
+                       messages);
+}
+
+}  // namespace
+
+RayTracingLowering::RayTracingLowering() {
+  auto lib = std::make_unique<Library>();
+  auto parsed = spirv::parseModule(kOmmxRayTracingLibrary);
+  // The library is built with the project; failing to parse it is a build defect.
+  if (!parsed) std::abort();
+  lib->module = std::move(*parsed);
+  spirv::ModuleBuilder b(lib->module);
+  spirv::LibraryLinker index(b, lib->module);
+  lib->anyHitOutcome = index.findFunction("ommxAnyHitOutcome");
+  lib->intersectionOutcome = index.findFunction("ommxIntersectionOutcome");
+  uint32_t blockType = 0;
+  for (const Instruction& inst : lib->module.debug)
+    if (inst.opcode() == SpvOpName && inst.literalString(2) == "OmmxTables")
+      blockType = inst.words[1];
+  for (const Instruction& inst : lib->module.globals)
+    if (inst.opcode() == SpvOpVariable) {
+      const Instruction* t = b.global(inst.typeId());
+      if (t && t->words[3] == blockType) lib->tableVariable = inst.resultId();
+    }
+  if (!lib->anyHitOutcome || !lib->intersectionOutcome || !lib->tableVariable) std::abort();
+  library_ = std::move(lib);
+}
+
+RayTracingLowering::~RayTracingLowering() = default;
+
+Result<RayTracingStageResult> RayTracingLowering::lowerStage(
+    std::span<const uint32_t> spirv, const RayTracingStageOptions& options) const {
+  // 1. Ray queries (and the extension's declarations) first.
+  LoweringOptions rq;
+  rq.semantics = options.rayQuerySemantics;
+  rq.tableSet = options.tableSet;
+  rq.tableBinding = options.tableBinding;
+  rq.targetEnv = options.targetEnv;
+  rq.validate = false;
+  rq.rayTracingStage = true;
+  auto queries = rayQueries_.run(spirv, rq);
+  if (!queries) return queries.status();
+
+  Result<Module> module = spirv::parseModule(queries->spirv);
+  if (!module) return module.status();
+  StagePass pass(*module, *library_, options);
+  Result<RayTracingStageStats> stats = pass.run();
+  if (!stats) return stats.status();
+  RayTracingStageResult out;
+  out.spirv = module->serialize();
+  out.stats = *stats;
+  out.stats.rayQueries = queries->stats;
+  if (queries->stats.tableBound && !out.stats.tableBound) {
+    out.stats.tableBound = true;
+    out.stats.tableSet = queries->stats.tableSet;
+    out.stats.tableBinding = queries->stats.tableBinding;
+  }
+  if (options.validate)
+    if (Status s = validate(out.spirv, options.targetEnv); !s) return s;
+  return out;
+}
+
+Result<RayTracingStageResult> RayTracingLowering::suppliedAnyHit(
+    const RayTracingStageOptions& options) const {
+  return lowerStage(kOmmxSuppliedAnyHit, options);
+}
+
+}  // namespace ommx
