@@ -46,6 +46,21 @@ ommx_test(gpu_tests
 target_compile_definitions(gpu_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                              OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
 
+# Ray tracing pipelines (docs/ray-tracing.md): the pipeline case shape.
+set(OMMX_RT_SHADERS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/rt)
+ommx_embed_shader(omm_pipeline_rgen_h ${OMMX_RT_SHADERS}/omm_pipeline.rgen kOmmPipelineRaygenSpv)
+ommx_embed_shader(omm_pipeline_c1_h ${OMMX_RT_SHADERS}/omm_pipeline.rgen kOmmPipelineConstOpaque2StateSpv
+  DEFINES "OMM_FLAGS=(gl_RayFlagsOpaqueEXT|gl_RayFlagsForceOpacityMicromap2StateEXT)")
+ommx_embed_shader(omm_pipeline_rmiss_h ${OMMX_RT_SHADERS}/omm_pipeline.rmiss kOmmPipelineMissSpv)
+ommx_embed_shader(omm_pipeline_rchit_h ${OMMX_RT_SHADERS}/omm_pipeline.rchit kOmmPipelineClosestHitSpv)
+ommx_embed_shader(omm_pipeline_rahit_h ${OMMX_RT_SHADERS}/omm_pipeline.rahit kOmmPipelineAnyHitSpv)
+ommx_embed_shader(omm_pipeline_rint_h ${OMMX_RT_SHADERS}/omm_pipeline.rint kOmmPipelineIntersectionSpv)
+ommx_test(gpu_pipeline_tests
+  SOURCES gpu_pipeline_test.cpp omm_pipeline_harness.cpp omm_harness.cpp ${omm_pipeline_rgen_h}
+          ${omm_pipeline_c1_h} ${omm_pipeline_rmiss_h} ${omm_pipeline_rchit_h} ${omm_pipeline_rahit_h}
+          ${omm_pipeline_rint_h}
+  LIBS ommx_vkutil ommx_passes)
+
 ommx_test(lowering_tests SOURCES lowering_test.cpp LIBS ommx_glslc)
 target_compile_definitions(lowering_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                                   OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")

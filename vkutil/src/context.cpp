@@ -211,6 +211,29 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
 
   VkPhysicalDeviceRayQueryFeaturesKHR rq{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_RAY_QUERY_FEATURES_KHR};
   rq.rayQuery = VK_TRUE;
+  // Ray tracing pipelines where the device has them (lavapipe from Mesa 25):
+  // the pipeline tests need them, nothing else does.
+  std::vector<const char*> deviceExtensions(std::begin(kDeviceExtensions),
+                                            std::end(kDeviceExtensions));
+  VkPhysicalDeviceRayTracingPipelineFeaturesKHR rtp{
+      VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_RAY_TRACING_PIPELINE_FEATURES_KHR};
+  if (hasDeviceExtension(ctx->physicalDevice_, VK_KHR_RAY_TRACING_PIPELINE_EXTENSION_NAME)) {
+    VkPhysicalDeviceFeatures2 f2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2, &rtp};
+    vkGetPhysicalDeviceFeatures2(ctx->physicalDevice_, &f2);
+    if (rtp.rayTracingPipeline) {
+      deviceExtensions.push_back(VK_KHR_RAY_TRACING_PIPELINE_EXTENSION_NAME);
+      rtp = {VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_RAY_TRACING_PIPELINE_FEATURES_KHR};
+      rtp.rayTracingPipeline = VK_TRUE;
+      rq.pNext = &rtp;
+      ctx->rayTracingPipeline_ = true;
+      VkPhysicalDeviceRayTracingPipelinePropertiesKHR rtProps{
+          VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_RAY_TRACING_PIPELINE_PROPERTIES_KHR};
+      VkPhysicalDeviceProperties2 p2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2, &rtProps};
+      vkGetPhysicalDeviceProperties2(ctx->physicalDevice_, &p2);
+      ctx->rayTracingProperties_ = rtProps;
+      ctx->rayTracingProperties_.pNext = nullptr;
+    }
+  }
   VkPhysicalDeviceAccelerationStructureFeaturesKHR as{
       VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_ACCELERATION_STRUCTURE_FEATURES_KHR, &rq};
   as.accelerationStructure = VK_TRUE;
@@ -226,8 +249,8 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
   VkDeviceCreateInfo dci{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO, &v12};
   dci.queueCreateInfoCount = 1;
   dci.pQueueCreateInfos = &qci;
-  dci.enabledExtensionCount = uint32_t(std::size(kDeviceExtensions));
-  dci.ppEnabledExtensionNames = kDeviceExtensions;
+  dci.enabledExtensionCount = uint32_t(deviceExtensions.size());
+  dci.ppEnabledExtensionNames = deviceExtensions.data();
   if (VkResult r = vkCreateDevice(ctx->physicalDevice_, &dci, nullptr, &ctx->device_);
       r != VK_SUCCESS)
     return vkError("vkCreateDevice", r);
@@ -247,6 +270,12 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
   OMMX_LOAD(vkGetAccelerationStructureBuildSizesKHR);
   OMMX_LOAD(vkCmdBuildAccelerationStructuresKHR);
   OMMX_LOAD(vkGetAccelerationStructureDeviceAddressKHR);
+  if (ctx->rayTracingPipeline_) {
+    OMMX_LOAD(vkCreateRayTracingPipelinesKHR);
+    OMMX_LOAD(vkGetRayTracingShaderGroupHandlesKHR);
+    OMMX_LOAD(vkGetRayTracingShaderGroupStackSizeKHR);
+    OMMX_LOAD(vkCmdTraceRaysKHR);
+  }
 #undef OMMX_LOAD
   return ctx;
 }

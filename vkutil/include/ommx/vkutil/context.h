@@ -94,7 +94,17 @@ class Context {
   PFN_vkGetAccelerationStructureDeviceAddressKHR vkGetAccelerationStructureDeviceAddressKHR =
       nullptr;
 
+  PFN_vkCreateRayTracingPipelinesKHR vkCreateRayTracingPipelinesKHR = nullptr;
+  PFN_vkGetRayTracingShaderGroupHandlesKHR vkGetRayTracingShaderGroupHandlesKHR = nullptr;
+  PFN_vkGetRayTracingShaderGroupStackSizeKHR vkGetRayTracingShaderGroupStackSizeKHR = nullptr;
+  PFN_vkCmdTraceRaysKHR vkCmdTraceRaysKHR = nullptr;
+
   uint32_t scratchAlignment() const { return scratchAlignment_; }
+  // Whether VK_KHR_ray_tracing_pipeline is enabled (when the device has it).
+  bool hasRayTracingPipeline() const { return rayTracingPipeline_; }
+  const VkPhysicalDeviceRayTracingPipelinePropertiesKHR& rayTracingProperties() const {
+    return rayTracingProperties_;
+  }
 
  private:
   Context() = default;
@@ -113,6 +123,8 @@ class Context {
   std::string driverInfo_;
   bool validation_ = false;
   uint32_t scratchAlignment_ = 256;
+  bool rayTracingPipeline_ = false;
+  VkPhysicalDeviceRayTracingPipelinePropertiesKHR rayTracingProperties_{};
   VkPhysicalDeviceMemoryProperties memoryProperties_{};
   std::shared_ptr<std::atomic<uint32_t>> allocations_ =
       std::make_shared<std::atomic<uint32_t>>(0);  // live buffer allocations

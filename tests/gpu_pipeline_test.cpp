@@ -1,0 +1,289 @@
+// Ray tracing pipelines under emulated micromaps, end to end on lavapipe: the
+// application's stages go through RayTracingLowering::lowerPipeline, the
+// scene through EmulatedBlas/SceneTables, and every ray's record (which
+// stages ran, with which flags, attributes and indices) must be what the C++
+// rules say a native implementation does.
+#include <cstring>
+#include <random>
+
+#include "gpu_fixture.h"
+#include "kOmmPipelineConstOpaque2StateSpv.h"
+#include "omm_pipeline_harness.h"
+#include "ommx/core/micromap.h"
+#include "ommx/core/opacity_rules.h"
+
+using namespace ommx;
+
+namespace {
+
+Micromap randomMicromap(std::mt19937& rng, uint32_t level, uint32_t format, uint32_t count = 1) {
+  const uint64_t bytes = triangleDataSize(level, format);
+  std::vector<uint8_t> data(bytes * count);
+  for (auto& b : data) b = uint8_t(rng());
+  std::vector<MicromapTriangleKHR> tris;
+  for (uint32_t i = 0; i < count; ++i)
+    tris.push_back({uint32_t(i * bytes), uint16_t(level), uint16_t(format)});
+  const MicromapUsageKHR usage{count, level, format};
+  auto m = Micromap::build({std::span(&usage, 1), tris.data(), 8, data});
+  EXPECT_TRUE(m.ok()) << m.message();
+  return std::move(*m);
+}
+
+// Every legal combination of the opacity ray flags with 0x400,
+// TerminateOnFirstHit and SkipClosestHitShader.
+std::vector<uint32_t> allRayFlagCombinations() {
+  std::vector<uint32_t> out;
+  for (uint32_t opacity : {0u, 0x1u, 0x2u, 0x40u, 0x80u})
+    for (uint32_t force2 : {0u, 0x400u})
+      for (uint32_t extra : {0u, 0x4u, 0x8u}) out.push_back(opacity | force2 | extra);
+  return out;
+}
+
+uint32_t instanceFlagsOf(uint32_t combination) {
+  return ((combination & 1) ? uint32_t(kInstanceForceOpaque) : 0u) |
+         ((combination & 2) ? uint32_t(kInstanceForceNoOpaque) : 0u) |
+         ((combination & 4) ? uint32_t(kInstanceForceOpacityMicromap2State) : 0u) |
+         ((combination & 8) ? uint32_t(kInstanceDisableOpacityMicromaps) : 0u);
+}
+
+// Every instance flag combination, opaque and non-opaque geometry, each micromap.
+std::vector<OmmTarget> flagMatrixTargets(const std::vector<Micromap>& micromaps,
+                                         uint32_t pointLimit) {
+  std::vector<OmmTarget> targets;
+  for (const Micromap& m : micromaps)
+    for (uint32_t inst = 0; inst < 16; ++inst)
+      for (bool opaque : {false, true}) {
+        OmmTarget t;
+        t.geometry.primitiveCount = 1;
+        t.geometry.flags = opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
+        TrianglesOpacityMicromap b;
+        b.micromap = &m;
+        t.geometry.opacityMicromap = b;
+        t.instanceFlags = instanceFlagsOf(inst);
+        t.buildFlags = kBuildAllowDisableOpacityMicromaps;
+        t.points = microTriangleCentroids(m.triangles()[0].subdivisionLevel, pointLimit);
+        targets.push_back(std::move(t));
+      }
+  return targets;
+}
+
+// AABBs and plain triangles (no micromap), opaque or not, under every
+// combination of the instance opacity overrides.
+std::vector<OmmTarget> plainTargets() {
+  std::vector<OmmTarget> targets;
+  for (bool aabb : {false, true})
+    for (bool opaque : {false, true})
+      for (uint32_t inst : {0u, uint32_t(kInstanceForceOpaque), uint32_t(kInstanceForceNoOpaque)}) {
+        OmmTarget t;
+        t.geometry.type = aabb ? GeometryDesc::Type::kAabbs : GeometryDesc::Type::kTriangles;
+        t.geometry.primitiveCount = 1;
+        t.geometry.flags = opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
+        t.instanceFlags = inst;
+        t.points = microTriangleCentroids(2);
+        targets.push_back(std::move(t));
+      }
+  return targets;
+}
+
+}  // namespace
+
+class GpuPipeline : public GpuTest {
+ protected:
+  void SetUp() override {
+    GpuTest::SetUp();
+    if (HasFatalFailure()) return;
+    ASSERT_TRUE(ctx().hasRayTracingPipeline())
+        << "lavapipe has no VK_KHR_ray_tracing_pipeline (Mesa >= 25 from bookworm-backports)";
+  }
+
+  void expectAllMatch(const OmmPipelineReport& r, bool expectIgnored = true) {
+    ASSERT_TRUE(r.error.empty()) << r.error;
+    for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
+    EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
+    // The cases are not degenerate: the outcomes occur.
+    if (expectIgnored) {
+      EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kIgnored)], 0u);
+    }
+    EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kCulled)], 0u);
+    EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kOpaque)], 0u);
+    EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kNonOpaque)], 0u);
+  }
+
+  RayTracingLowering lowering_;
+};
+
+// The conformance shape: the application's any-hit records that it ran and
+// never confirms (ignoreIntersectionEXT), so 0 ignored/culled, "any-hit ran"
+// non-opaque, closest-hit opaque.
+TEST_F(GpuPipeline, EveryFlagCombinationAtLevels0To8) {
+  std::mt19937 rng(41);
+  std::vector<Micromap> micromaps;
+  for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)})
+    for (uint32_t level = 0; level <= 8; ++level)
+      micromaps.push_back(randomMicromap(rng, level, format));
+  OmmPipelineRun run;
+  run.rayFlags = allRayFlagCombinations();
+  const auto r = runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 8), run);
+  expectAllMatch(r);
+  EXPECT_EQ(r.suppliedAnyHits, 0u);
+  EXPECT_GT(r.anyHitCalls, 0u);
+}
+
+// An any-hit that accepts, and one that terminates: the committed hit reaches
+// closest-hit; opaque micro-triangles still never run it.
+TEST_F(GpuPipeline, AnyHitAcceptsOrTerminates) {
+  std::mt19937 rng(42);
+  std::vector<Micromap> micromaps;
+  for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)})
+    micromaps.push_back(randomMicromap(rng, 3, format));
+  for (uint32_t policy : {0u, 2u}) {
+    OmmPipelineRun run;
+    run.rayFlags = allRayFlagCombinations();
+    run.anyHitPolicy = policy;
+    SCOPED_TRACE(policy == 0 ? "accept" : "terminateRayEXT");
+    expectAllMatch(runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 16), run));
+  }
+}
+
+// Hit groups without an any-hit shader get the supplied one: opaque-by-micromap
+// and unknown candidates are committed, transparent ones ignored, culling obeys
+// the flags the driver never saw.
+TEST_F(GpuPipeline, HitGroupsWithoutAnyHit) {
+  std::mt19937 rng(43);
+  std::vector<Micromap> micromaps;
+  for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)})
+    for (uint32_t level : {0u, 2u, 5u}) micromaps.push_back(randomMicromap(rng, level, format));
+  auto targets = flagMatrixTargets(micromaps, 16);
+  for (auto& t : plainTargets()) targets.push_back(std::move(t));
+  OmmPipelineRun run;
+  run.rayFlags = allRayFlagCombinations();
+  run.applicationAnyHit = false;
+  const auto r = runOmmPipeline(ctx(), lowering_, targets, run);
+  expectAllMatch(r);
+  EXPECT_EQ(r.suppliedAnyHits, 1u);
+  EXPECT_EQ(r.anyHitCalls, 0u);
+}
+
+// AABBs with an intersection shader mixed with micromap triangles in one
+// TLAS: the intersection shader runs unless CullOpaque/CullNoOpaque drop the
+// box after the instance and ray overrides; any-hit only for non-opaque boxes.
+TEST_F(GpuPipeline, AabbsWithIntersectionShaderMixedIn) {
+  std::mt19937 rng(44);
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 2, kFormat4State)};
+  auto targets = flagMatrixTargets(micromaps, 16);
+  for (auto& t : plainTargets()) targets.push_back(std::move(t));
+  for (bool appAnyHit : {true, false}) {
+    OmmPipelineRun run;
+    run.rayFlags = allRayFlagCombinations();
+    run.applicationAnyHit = appAnyHit;
+    SCOPED_TRACE(appAnyHit ? "application any-hit" : "supplied any-hit");
+    const auto r = runOmmPipeline(ctx(), lowering_, targets, run);
+    expectAllMatch(r);
+    EXPECT_GT(r.intersectionCalls, 0u);
+  }
+}
+
+TEST_F(GpuPipeline, SpecialIndicesNullMicromapAndIndexTypes) {
+  std::mt19937 rng(45);
+  const Micromap m = randomMicromap(rng, 3, kFormat4State, 3);
+  struct IndexCase {
+    uint32_t type, raw;
+    bool nullMicromap;
+    uint32_t base;
+  };
+  std::vector<IndexCase> cases;
+  for (uint32_t type : {uint32_t(kIndexTypeUint16), uint32_t(kIndexTypeUint32)}) {
+    const uint32_t all = type == kIndexTypeUint16 ? 0xFFFFu : 0xFFFFFFFFu;
+    for (uint32_t s = 0; s < 4; ++s) {
+      cases.push_back({type, all - s, false, 0});
+      cases.push_back({type, all - s, true, 0});
+    }
+    cases.push_back({type, 1, false, 1});
+  }
+  std::vector<std::vector<uint8_t>> indexData(cases.size());
+  std::vector<OmmTarget> targets;
+  for (size_t c = 0; c < cases.size(); ++c)
+    for (uint32_t inst : {0u, uint32_t(kInstanceForceOpacityMicromap2State),
+                          uint32_t(kInstanceForceOpaque), uint32_t(kInstanceForceNoOpaque)}) {
+      indexData[c].resize(8);
+      std::memcpy(indexData[c].data(), &cases[c].raw, 4);
+      OmmTarget t;
+      t.geometry.primitiveCount = 1;
+      TrianglesOpacityMicromap b;
+      b.indexType = MicromapIndexType(cases[c].type);
+      b.indexData = indexData[c].data();
+      b.indexStride = indexTypeSize(cases[c].type);
+      b.baseTriangle = cases[c].base;
+      b.micromap = cases[c].nullMicromap ? nullptr : &m;
+      t.geometry.opacityMicromap = b;
+      t.instanceFlags = inst;
+      t.points = microTriangleCentroids(3);
+      targets.push_back(std::move(t));
+    }
+  for (bool appAnyHit : {true, false}) {
+    OmmPipelineRun run;
+    run.rayFlags = allRayFlagCombinations();
+    run.applicationAnyHit = appAnyHit;
+    SCOPED_TRACE(appAnyHit ? "application any-hit" : "supplied any-hit");
+    expectAllMatch(runOmmPipeline(ctx(), lowering_, targets, run));
+  }
+}
+
+// Levels 9..12: 32768 micro-triangle centroids spread over each index range
+// (every one at level 9 is 4^9 = 262144, too many rays for CI).
+TEST_F(GpuPipeline, HighLevels) {
+  std::mt19937 rng(46);
+  for (uint32_t level = 9; level <= 12; ++level) {
+    std::vector<Micromap> micromaps;
+    for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)})
+      micromaps.push_back(randomMicromap(rng, level, format));
+    std::vector<OmmTarget> targets;
+    for (const Micromap& m : micromaps)
+      for (uint32_t inst : {0u, uint32_t(kInstanceForceOpacityMicromap2State)}) {
+        OmmTarget t;
+        t.geometry.primitiveCount = 1;
+        t.geometry.opacityMicromap = TrianglesOpacityMicromap{kIndexTypeNone, nullptr, 0, 0, &m};
+        t.instanceFlags = inst;
+        t.points = microTriangleCentroids(level, 1u << 15);
+        targets.push_back(std::move(t));
+      }
+    OmmPipelineRun run;
+    run.rayFlags = {0u, 0x400u};
+    SCOPED_TRACE("level " + std::to_string(level));
+    const auto r = runOmmPipeline(ctx(), lowering_, targets, run);
+    ASSERT_TRUE(r.error.empty()) << r.error;
+    for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
+    EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
+    EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kNonOpaque)], 0u);
+    EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kOpaque)], 0u);
+  }
+}
+
+// glslang folds traceRayEXT(..., gl_RayFlagsOpaqueEXT |
+// gl_RayFlagsForceOpacityMicromap2StateEXT, ...) into a constant.
+TEST_F(GpuPipeline, ConstantFlagsWithForce2State) {
+  std::mt19937 rng(47);
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State),
+                                     randomMicromap(rng, 3, kFormat2State)};
+  OmmPipelineRun run;
+  run.rayFlags = {0x401u};
+  run.raygen = kOmmPipelineConstOpaque2StateSpv;
+  const auto r = runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 16), run);
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
+  EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
+  EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kIgnored)], 0u);
+  EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kOpaque)], 0u);
+}
+
+// A pipeline created without the micromap flag: micromap geometry falls back to
+// its geometry opacity, as for a ray query whose OpacityMicromapIdKHR is false.
+TEST_F(GpuPipeline, PipelineWithoutTheMicromapFlag) {
+  std::mt19937 rng(48);
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State)};
+  OmmPipelineRun run;
+  run.rayFlags = allRayFlagCombinations();
+  run.micromapsEnabled = false;
+  expectAllMatch(runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 16), run),
+                 /*expectIgnored=*/false);
+}

@@ -1,0 +1,238 @@
+#include "omm_pipeline_harness.h"
+
+#include <cmath>
+#include <cstring>
+#include <sstream>
+
+#include "kOmmPipelineAnyHitSpv.h"
+#include "kOmmPipelineClosestHitSpv.h"
+#include "kOmmPipelineIntersectionSpv.h"
+#include "kOmmPipelineMissSpv.h"
+#include "kOmmPipelineRaygenSpv.h"
+#include "ommx/core/opacity_rules.h"
+#include "ommx/vkutil/acceleration_structure.h"
+#include "ommx/vkutil/ray_tracing.h"
+
+using namespace ommx;
+
+namespace {
+
+constexpr uint32_t kWords = 12;  // OMM_RECORD_WORDS
+constexpr uint32_t kSentinel = 0xEEEEEEEEu;
+
+struct Ray {
+  float u, v, z;
+  uint32_t flags;
+};
+
+CandidateOutcome expectedOutcome(const OmmTarget& t, std::array<float, 2> p, uint32_t rayFlags,
+                                 bool enabled) {
+  const bool opaque = t.geometry.flags & VK_GEOMETRY_OPAQUE_BIT_KHR;
+  if (t.geometry.type == GeometryDesc::Type::kAabbs)
+    return classifyAabbCandidate(opaque, t.instanceFlags, rayFlags);
+  TriangleOpacity op;
+  op.geometryOpaque = opaque;
+  if (t.geometry.opacityMicromap && enabled) {
+    const TrianglesOpacityMicromap& b = *t.geometry.opacityMicromap;
+    const uint32_t raw = readMicromapIndex(b.indexData, b.indexStride, b.indexType, 0);
+    op.micromapAttached = true;
+    if (auto s = specialIndexState(raw, b.indexType))
+      op.state = *s;
+    else
+      op.state = b.micromap->stateAt(raw + b.baseTriangle, p[0], p[1]);
+  }
+  return classifyTriangleCandidate(op, t.instanceFlags, rayFlags);
+}
+
+}  // namespace
+
+OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& lowering,
+                                 const std::vector<OmmTarget>& targets, const OmmPipelineRun& run) {
+  OmmPipelineReport report;
+  auto fail = [&](const std::string& e) {
+    report.error = e;
+    return report;
+  };
+
+  // The application's pipeline: raygen, miss, closest-hit, any-hit, intersection;
+  // groups raygen | miss | triangles | procedural.
+  RayTracingPipelineInput in;
+  in.flags = run.micromapsEnabled ? kPipelineCreateRayTracingOpacityMicromap : 0;
+  in.stages = {{VK_SHADER_STAGE_RAYGEN_BIT_KHR,
+                run.raygen.empty() ? std::span<const uint32_t>(kOmmPipelineRaygenSpv) : run.raygen},
+               {VK_SHADER_STAGE_MISS_BIT_KHR, kOmmPipelineMissSpv},
+               {VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR, kOmmPipelineClosestHitSpv},
+               {VK_SHADER_STAGE_ANY_HIT_BIT_KHR, kOmmPipelineAnyHitSpv},
+               {VK_SHADER_STAGE_INTERSECTION_BIT_KHR, kOmmPipelineIntersectionSpv}};
+  const uint32_t anyHit = run.applicationAnyHit ? 3u : VK_SHADER_UNUSED_KHR;
+  auto group = [](VkRayTracingShaderGroupTypeKHR type, uint32_t general, uint32_t closest,
+                  uint32_t any, uint32_t isec) {
+    VkRayTracingShaderGroupCreateInfoKHR g{
+        VK_STRUCTURE_TYPE_RAY_TRACING_SHADER_GROUP_CREATE_INFO_KHR};
+    g.type = type;
+    g.generalShader = general;
+    g.closestHitShader = closest;
+    g.anyHitShader = any;
+    g.intersectionShader = isec;
+    return g;
+  };
+  const uint32_t u = VK_SHADER_UNUSED_KHR;
+  in.groups = {group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, u, u, u),
+               group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, u, u, u),
+               group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, u, 2, anyHit, u),
+               group(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, u, 2, anyHit, 4)};
+  auto lowered = lowering.lowerPipeline(in);
+  if (!lowered) return fail("lowerPipeline: " + lowered.message());
+  if (lowered->tableSet != 1 || lowered->tableBinding != 0)
+    return fail("the table should default to set 1 binding 0, got set " +
+                std::to_string(lowered->tableSet));
+  if (lowered->groups.size() != in.groups.size()) return fail("the group count changed");
+  report.suppliedAnyHits = lowered->suppliedAnyHits;
+
+  vk::RayTracingPipelineDesc desc;
+  for (const auto& s : lowered->stages) desc.stages.push_back({s.stage, s.spirv});
+  desc.groups = lowered->groups;
+  desc.raygenGroup = 0;
+  desc.missGroups = {1};
+  desc.hitGroups = {2, 3};
+  desc.bindings = {{0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR},
+                   {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER},
+                   {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER},
+                   {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER}};
+  desc.pushConstantSize = 8;
+  desc.flags = VkPipelineCreateFlags(lowered->flags);
+  auto pipeline = vk::RayTracingPipeline::create(ctx, desc);
+  if (!pipeline) return fail(pipeline.message());
+
+  // One BLAS and one instance per target, instance k lifted to z = 4k.
+  std::vector<EmulatedBlas> blases;
+  blases.reserve(targets.size());
+  std::vector<vk::AccelerationStructure> driverBlases;
+  std::vector<VkAccelerationStructureInstanceKHR> instances;
+  for (size_t k = 0; k < targets.size(); ++k) {
+    const OmmTarget& t = targets[k];
+    auto blas = EmulatedBlas::create(std::span(&t.geometry, 1), t.buildFlags);
+    if (!blas) return fail("target " + std::to_string(k) + ": " + blas.message());
+    blases.push_back(std::move(*blas));
+    vk::GeometryData g;
+    const bool aabb = t.geometry.type == GeometryDesc::Type::kAabbs;
+    if (aabb) {
+      g.type = vk::GeometryData::Type::kAabbs;
+      g.aabbs.aabbs = {{0, 0, -0.1f, 1, 1, 0.1f}};
+      g.aabbs.flags = blases.back().driverGeometryFlags(0);
+    } else {
+      g.triangles.vertices = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+      g.triangles.flags = blases.back().driverGeometryFlags(0);
+    }
+    auto built = vk::buildBottomLevel(ctx, std::span(&g, 1));
+    if (!built) return fail(built.message());
+    VkAccelerationStructureInstanceKHR inst{};
+    inst.transform = vk::identityTransform();
+    inst.transform.matrix[2][3] = 4.0f * float(k);
+    inst.instanceCustomIndex = uint32_t(100 + k) & 0xFFFFFFu;
+    inst.mask = 0xFF;
+    inst.instanceShaderBindingTableRecordOffset = aabb ? 1 : 0;
+    inst.flags = t.instanceFlags;
+    inst.accelerationStructureReference = built->address();
+    instances.push_back(inst);
+    driverBlases.push_back(std::move(*built));
+  }
+  std::vector<const EmulatedBlas*> blasOf;
+  for (const auto& b : blases) blasOf.push_back(&b);
+  auto tables = SceneTables::build(instances, blasOf);
+  if (!tables) return fail(tables.message());
+  auto tlas = vk::buildTopLevel(ctx, tables->driverInstances());
+  if (!tlas) return fail(tlas.message());
+
+  struct Expect {
+    size_t target;
+    std::array<float, 2> point;
+    uint32_t flags;
+    CandidateOutcome outcome;
+  };
+  std::vector<Ray> rays;
+  std::vector<Expect> expected;
+  for (size_t k = 0; k < targets.size(); ++k)
+    for (const auto& p : targets[k].points)
+      for (uint32_t flags : run.rayFlags) {
+        rays.push_back({p[0], p[1], 4.0f * float(k) + 1.0f, flags});
+        expected.push_back(
+            {k, p, flags, expectedOutcome(targets[k], p, flags, run.micromapsEnabled)});
+      }
+  report.rays = rays.size();
+  auto rayBuf =
+      ctx.createBuffer(rays.data(), rays.size() * sizeof(Ray), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto recordBuf = ctx.createBuffer(rays.size() * kWords * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  auto tableBuf = ctx.createBuffer(tables->words().data(), tables->sizeBytes(),
+                                   VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+  if (!rayBuf || !recordBuf || !tableBuf) return fail("buffer allocation failed");
+  uint32_t* rec = recordBuf->as<uint32_t>();
+  for (size_t i = 0; i < rays.size(); ++i) {
+    uint32_t* r = rec + i * kWords;
+    std::fill(r, r + kWords, kSentinel);
+    r[1] = r[4] = 0;  // counters
+  }
+
+  const std::vector<vk::DescriptorBinding> bindings = {
+      {0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, tlas->handle()},
+      {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, rayBuf->handle()},
+      {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, recordBuf->handle()},
+      {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, tableBuf->handle()}};
+  const uint32_t push[2] = {uint32_t(rays.size()), run.anyHitPolicy};
+  if (Status s =
+          pipeline->trace(bindings, std::span(reinterpret_cast<const uint8_t*>(push), sizeof(push)),
+                          uint32_t(rays.size()));
+      !s)
+    return fail(s.message());
+
+  for (size_t i = 0; i < rays.size(); ++i) {
+    const Expect& e = expected[i];
+    const OmmTarget& t = targets[e.target];
+    const uint32_t* r = rec + i * kWords;
+    const bool aabb = t.geometry.type == GeometryDesc::Type::kAabbs;
+    const CandidateOutcome o = e.outcome;
+    ++report.perOutcome[uint32_t(o)];
+    report.anyHitCalls += r[1];
+    report.intersectionCalls += r[4];
+    const uint32_t wantIsec = aabb && o != CandidateOutcome::kCulled ? 1 : 0;
+    const uint32_t wantAnyHit = run.applicationAnyHit && o == CandidateOutcome::kNonOpaque ? 1 : 0;
+    const bool committed =
+        o == CandidateOutcome::kOpaque ||
+        (o == CandidateOutcome::kNonOpaque && !(wantAnyHit && run.anyHitPolicy == 1));
+    const bool skipClosest = e.flags & OMMX_RAY_SKIP_CLOSEST_HIT_SHADER;
+    const uint32_t wantOutcome = committed ? (skipClosest ? kSentinel : 2u) : 0u;
+    std::ostringstream why;
+    if (r[0] != wantOutcome) why << " outcome 0x" << std::hex << r[0] << " want 0x" << wantOutcome;
+    if (r[1] != wantAnyHit) why << " any-hit ran " << r[1] << "x want " << wantAnyHit;
+    if (r[4] != wantIsec) why << " intersection ran " << r[4] << "x want " << wantIsec;
+    if (wantAnyHit && r[2] != e.flags) why << std::hex << " any-hit saw flags 0x" << r[2];
+    if (wantIsec && r[5] != e.flags) why << std::hex << " intersection saw flags 0x" << r[5];
+    if (wantOutcome != kSentinel && r[3] != e.flags)
+      why << std::hex << " closest-hit/miss saw flags 0x" << r[3];
+    const uint32_t wantPayload = wantOutcome == kSentinel ? 7u : wantOutcome;
+    if (r[11] != wantPayload) why << std::dec << " payload " << r[11] << " want " << wantPayload;
+    if (wantOutcome == 2u) {
+      float a[2];
+      std::memcpy(a, r + 8, 8);
+      const float wantA[2] = {aabb ? 0.25f : e.point[0], aabb ? 0.5f : e.point[1]};
+      if (r[6] != (uint32_t(100 + e.target) | uint32_t(e.target) << 16))
+        why << std::hex << " custom index | instance 0x" << r[6];
+      if (r[7] != 0) why << std::hex << " primitive | geometry 0x" << r[7];
+      if (std::fabs(a[0] - wantA[0]) > 1e-4f || std::fabs(a[1] - wantA[1]) > 1e-4f)
+        why << " attributes (" << a[0] << ", " << a[1] << ")";
+      if (aabb ? r[10] != 3u : (r[10] != 0xFEu && r[10] != 0xFFu))
+        why << std::hex << " hit kind 0x" << r[10];
+    }
+    if (why.str().empty()) continue;
+    ++report.mismatches;
+    if (report.firstMismatches.size() < 10) {
+      std::ostringstream s;
+      s << "target " << e.target << (aabb ? " (AABB" : " (triangle") << ", instance flags 0x"
+        << std::hex << t.instanceFlags << ", geometry flags 0x" << t.geometry.flags << ") point ("
+        << e.point[0] << ", " << e.point[1] << ") ray flags 0x" << e.flags << ", expected "
+        << toString(o) << ":" << why.str();
+      report.firstMismatches.push_back(s.str());
+    }
+  }
+  return report;
+}

@@ -1,0 +1,211 @@
+#include "ommx/vkutil/ray_tracing.h"
+
+#include <cstring>
+#include <map>
+
+namespace ommx::vk {
+
+struct RayTracingPipeline::Objects {
+  Context* context = nullptr;
+  VkDevice device = VK_NULL_HANDLE;
+  std::vector<VkShaderModule> modules;
+  std::vector<VkDescriptorSetLayout> setLayouts;
+  VkPipelineLayout layout = VK_NULL_HANDLE;
+  VkPipeline pipeline = VK_NULL_HANDLE;
+  std::map<VkDescriptorType, uint32_t> typeCounts;
+  uint32_t pushConstantSize = 0;
+  Buffer sbt;
+  VkStridedDeviceAddressRegionKHR raygen{}, miss{}, hit{}, callable{};
+  ~Objects() {
+    if (pipeline) vkDestroyPipeline(device, pipeline, nullptr);
+    if (layout) vkDestroyPipelineLayout(device, layout, nullptr);
+    for (auto l : setLayouts) vkDestroyDescriptorSetLayout(device, l, nullptr);
+    for (auto m : modules) vkDestroyShaderModule(device, m, nullptr);
+  }
+};
+
+RayTracingPipeline::RayTracingPipeline() = default;
+RayTracingPipeline::RayTracingPipeline(RayTracingPipeline&&) noexcept = default;
+RayTracingPipeline& RayTracingPipeline::operator=(RayTracingPipeline&&) noexcept = default;
+RayTracingPipeline::~RayTracingPipeline() = default;
+
+namespace {
+constexpr VkShaderStageFlags kAllRayTracingStages =
+    VK_SHADER_STAGE_RAYGEN_BIT_KHR | VK_SHADER_STAGE_ANY_HIT_BIT_KHR |
+    VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR | VK_SHADER_STAGE_MISS_BIT_KHR |
+    VK_SHADER_STAGE_INTERSECTION_BIT_KHR | VK_SHADER_STAGE_CALLABLE_BIT_KHR;
+
+VkDeviceSize alignUp(VkDeviceSize v, VkDeviceSize a) { return (v + a - 1) / a * a; }
+}  // namespace
+
+Result<RayTracingPipeline> RayTracingPipeline::create(Context& ctx,
+                                                      const RayTracingPipelineDesc& d) {
+  if (!ctx.hasRayTracingPipeline())
+    return Status::error(
+        "the device has no VK_KHR_ray_tracing_pipeline (lavapipe has it from Mesa 25)");
+  RayTracingPipeline p;
+  p.o_ = std::make_unique<Objects>();
+  Objects& o = *p.o_;
+  o.context = &ctx;
+  o.device = ctx.device();
+  VkDevice dev = o.device;
+
+  std::vector<VkPipelineShaderStageCreateInfo> stages;
+  for (const RayTracingStage& s : d.stages) {
+    VkShaderModuleCreateInfo smci{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+    smci.codeSize = s.spirv.size_bytes();
+    smci.pCode = s.spirv.data();
+    VkShaderModule m;
+    if (VkResult r = vkCreateShaderModule(dev, &smci, nullptr, &m); r != VK_SUCCESS)
+      return vkError("vkCreateShaderModule", r);
+    o.modules.push_back(m);
+    VkPipelineShaderStageCreateInfo st{VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
+    st.stage = s.stage;
+    st.module = m;
+    st.pName = "main";
+    stages.push_back(st);
+  }
+
+  std::map<uint32_t, std::vector<VkDescriptorSetLayoutBinding>> sets;
+  uint32_t setCount = 0;
+  for (const DescriptorBinding& b : d.bindings) {
+    sets[b.set].push_back({b.binding, b.type, 1, kAllRayTracingStages, nullptr});
+    setCount = std::max(setCount, b.set + 1);
+    ++o.typeCounts[b.type];
+  }
+  for (uint32_t s = 0; s < setCount; ++s) {
+    VkDescriptorSetLayoutCreateInfo lci{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
+    lci.bindingCount = uint32_t(sets[s].size());
+    lci.pBindings = sets[s].data();
+    VkDescriptorSetLayout l;
+    if (VkResult r = vkCreateDescriptorSetLayout(dev, &lci, nullptr, &l); r != VK_SUCCESS)
+      return vkError("vkCreateDescriptorSetLayout", r);
+    o.setLayouts.push_back(l);
+  }
+  o.pushConstantSize = d.pushConstantSize;
+  VkPushConstantRange pcr{kAllRayTracingStages, 0, o.pushConstantSize};
+  VkPipelineLayoutCreateInfo plci{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
+  plci.setLayoutCount = uint32_t(o.setLayouts.size());
+  plci.pSetLayouts = o.setLayouts.data();
+  plci.pushConstantRangeCount = o.pushConstantSize ? 1 : 0;
+  plci.pPushConstantRanges = &pcr;
+  if (VkResult r = vkCreatePipelineLayout(dev, &plci, nullptr, &o.layout); r != VK_SUCCESS)
+    return vkError("vkCreatePipelineLayout", r);
+
+  VkRayTracingPipelineCreateInfoKHR ci{VK_STRUCTURE_TYPE_RAY_TRACING_PIPELINE_CREATE_INFO_KHR};
+  ci.flags = d.flags;
+  ci.stageCount = uint32_t(stages.size());
+  ci.pStages = stages.data();
+  ci.groupCount = uint32_t(d.groups.size());
+  ci.pGroups = d.groups.data();
+  ci.maxPipelineRayRecursionDepth = d.maxRecursionDepth;
+  ci.layout = o.layout;
+  if (VkResult r = ctx.vkCreateRayTracingPipelinesKHR(dev, VK_NULL_HANDLE, VK_NULL_HANDLE, 1, &ci,
+                                                      nullptr, &o.pipeline);
+      r != VK_SUCCESS)
+    return vkError("vkCreateRayTracingPipelinesKHR", r);
+
+  // The shader binding table: raygen | miss... | hit..., each region aligned.
+  const auto& props = ctx.rayTracingProperties();
+  const uint32_t handleSize = props.shaderGroupHandleSize;
+  std::vector<uint8_t> handles(size_t(handleSize) * d.groups.size());
+  if (VkResult r = ctx.vkGetRayTracingShaderGroupHandlesKHR(
+          dev, o.pipeline, 0, uint32_t(d.groups.size()), handles.size(), handles.data());
+      r != VK_SUCCESS)
+    return vkError("vkGetRayTracingShaderGroupHandlesKHR", r);
+  const VkDeviceSize stride = alignUp(handleSize, props.shaderGroupHandleAlignment);
+  const VkDeviceSize base = props.shaderGroupBaseAlignment;
+  const VkDeviceSize missOffset = alignUp(stride, base);
+  const VkDeviceSize hitOffset = alignUp(missOffset + stride * d.missGroups.size(), base);
+  const VkDeviceSize total = hitOffset + stride * std::max<size_t>(d.hitGroups.size(), 1);
+  auto sbt = ctx.createBuffer(total + base, VK_BUFFER_USAGE_SHADER_BINDING_TABLE_BIT_KHR);
+  if (!sbt) return sbt.status();
+  o.sbt = std::move(*sbt);
+  const VkDeviceAddress start = alignUp(o.sbt.address(), base);
+  uint8_t* bytes = o.sbt.as<uint8_t>() + (start - o.sbt.address());
+  auto put = [&](VkDeviceSize at, uint32_t group) {
+    std::memcpy(bytes + at, handles.data() + size_t(group) * handleSize, handleSize);
+  };
+  put(0, d.raygenGroup);
+  for (size_t i = 0; i < d.missGroups.size(); ++i) put(missOffset + i * stride, d.missGroups[i]);
+  for (size_t i = 0; i < d.hitGroups.size(); ++i) put(hitOffset + i * stride, d.hitGroups[i]);
+  o.raygen = {start, stride, stride};
+  o.miss = {start + missOffset, stride, stride * d.missGroups.size()};
+  o.hit = {start + hitOffset, stride, stride * d.hitGroups.size()};
+  return p;
+}
+
+VkDeviceSize RayTracingPipeline::groupStackSize(uint32_t group,
+                                                VkShaderGroupShaderKHR shader) const {
+  return o_->context->vkGetRayTracingShaderGroupStackSizeKHR(o_->device, o_->pipeline, group,
+                                                             shader);
+}
+
+Status RayTracingPipeline::trace(std::span<const DescriptorBinding> bindings,
+                                 std::span<const uint8_t> pushConstants, uint32_t width,
+                                 uint32_t height) {
+  Objects& o = *o_;
+  VkDevice dev = o.device;
+  const uint32_t setCount = uint32_t(o.setLayouts.size());
+  VkDescriptorPool pool = VK_NULL_HANDLE;
+  std::vector<VkDescriptorSet> descriptorSets(setCount);
+  if (setCount) {
+    std::vector<VkDescriptorPoolSize> sizes;
+    for (auto [t, n] : o.typeCounts) sizes.push_back({t, n});
+    VkDescriptorPoolCreateInfo dpci{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
+    dpci.maxSets = setCount;
+    dpci.poolSizeCount = uint32_t(sizes.size());
+    dpci.pPoolSizes = sizes.data();
+    if (VkResult r = vkCreateDescriptorPool(dev, &dpci, nullptr, &pool); r != VK_SUCCESS)
+      return vkError("vkCreateDescriptorPool", r);
+    VkDescriptorSetAllocateInfo dsai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
+    dsai.descriptorPool = pool;
+    dsai.descriptorSetCount = setCount;
+    dsai.pSetLayouts = o.setLayouts.data();
+    if (VkResult r = vkAllocateDescriptorSets(dev, &dsai, descriptorSets.data()); r != VK_SUCCESS) {
+      vkDestroyDescriptorPool(dev, pool, nullptr);
+      return vkError("vkAllocateDescriptorSets", r);
+    }
+    std::vector<VkDescriptorBufferInfo> bufferInfos(bindings.size());
+    std::vector<VkWriteDescriptorSetAccelerationStructureKHR> asInfos(bindings.size());
+    std::vector<VkWriteDescriptorSet> writes;
+    for (size_t i = 0; i < bindings.size(); ++i) {
+      const DescriptorBinding& b = bindings[i];
+      VkWriteDescriptorSet w{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
+      w.dstSet = descriptorSets[b.set];
+      w.dstBinding = b.binding;
+      w.descriptorCount = 1;
+      w.descriptorType = b.type;
+      if (b.type == VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR) {
+        asInfos[i].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET_ACCELERATION_STRUCTURE_KHR;
+        asInfos[i].accelerationStructureCount = 1;
+        asInfos[i].pAccelerationStructures = &b.accelerationStructure;
+        w.pNext = &asInfos[i];
+      } else {
+        bufferInfos[i] = {b.buffer, 0, VK_WHOLE_SIZE};
+        w.pBufferInfo = &bufferInfos[i];
+      }
+      writes.push_back(w);
+    }
+    vkUpdateDescriptorSets(dev, uint32_t(writes.size()), writes.data(), 0, nullptr);
+  }
+  Status s = o.context->submitAndWait([&](VkCommandBuffer cmd) {
+    vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_RAY_TRACING_KHR, o.pipeline);
+    if (setCount)
+      vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_RAY_TRACING_KHR, o.layout, 0, setCount,
+                              descriptorSets.data(), 0, nullptr);
+    if (!pushConstants.empty())
+      vkCmdPushConstants(cmd, o.layout, kAllRayTracingStages, 0, uint32_t(pushConstants.size()),
+                         pushConstants.data());
+    o.context->vkCmdTraceRaysKHR(cmd, &o.raygen, &o.miss, &o.hit, &o.callable, width, height, 1);
+    VkMemoryBarrier mb{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
+    mb.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT;
+    mb.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
+    vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_RAY_TRACING_SHADER_BIT_KHR,
+                         VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &mb, 0, nullptr, 0, nullptr);
+  });
+  if (pool) vkDestroyDescriptorPool(dev, pool, nullptr);
+  return s;
+}
+
+}  // namespace ommx::vk
