@@ -31,6 +31,15 @@ grep -q "^error: word 0: bad magic number" "$tmp/err" || { echo "FAIL: bad magic
 [ ! -e "$tmp/y.spv" ] || { echo "FAIL: output written on error"; failures=$((failures + 1)); }
 check "ommx-opt refuses a binding collision" 1 "$bin/ommx-opt" "$tmp/khr.spv" -o "$tmp/z.spv" --ommx-set 0 --ommx-binding 1
 grep -q "already used" "$tmp/err" || { echo "FAIL: collision text"; failures=$((failures + 1)); }
+# Ray-tracing stages (docs/ray-tracing.md): lowered on their own, with the set given.
+check "ommx-glslc compiles an any-hit shader" 0 "$bin/ommx-glslc" -o "$tmp/ahit.spv" "$shaders/rt/omm_pipeline.rahit"
+check "ommx-opt wants --ommx-set for a ray-tracing stage" 1 "$bin/ommx-opt" "$tmp/ahit.spv" -o "$tmp/ahit.low.spv"
+grep -q "needs --ommx-set" "$tmp/err" || { echo "FAIL: set text"; cat "$tmp/err"; failures=$((failures + 1)); }
+check "ommx-opt lowers the any-hit shader" 0 "$bin/ommx-opt" "$tmp/ahit.spv" -o "$tmp/ahit.low.spv" --ommx-set 1 --print-stats
+grep -q "1 any-hit and 0 intersection prologues" "$tmp/err" || { echo "FAIL: any-hit stats"; cat "$tmp/err"; failures=$((failures + 1)); }
+spirv-val --target-env vulkan1.2 "$tmp/ahit.low.spv" || { echo "FAIL: spirv-val rejects the any-hit"; failures=$((failures + 1)); }
+check "ommx-opt writes the supplied any-hit" 0 "$bin/ommx-opt" --supplied-any-hit --ommx-set 2 -o "$tmp/supplied.spv"
+spirv-val --target-env vulkan1.2 "$tmp/supplied.spv" || { echo "FAIL: spirv-val rejects the supplied any-hit"; failures=$((failures + 1)); }
 check "ommx-trace --help" 0 "$bin/ommx-trace" --help
 check "ommx-bake --help" 0 "$bin/ommx-bake" --help
 echo '{"blases": [{"geometries": [{"type": "triangles", "vertices": [[0,0,0],[1,0,0]]}]}], "instances": [], "rays": []}' > "$tmp/bad.json"

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_tracing.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   static const ommx::MicromapLowering lowering;
@@ -16,5 +17,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   options.validate = (size % 2) == 0;
   auto result = lowering.run(words, options);
   if (!result.ok() && result.message().rfind("error: ", 0) != 0) __builtin_trap();
+  // The ray-tracing lowering takes the same bytes as one stage.
+  static const ommx::RayTracingLowering rayTracing;
+  ommx::RayTracingStageOptions rt;
+  rt.tableSet = 1;
+  rt.validate = options.validate;
+  auto stage = rayTracing.lowerStage(words, rt);
+  if (!stage.ok() && stage.message().rfind("error: ", 0) != 0) __builtin_trap();
   return 0;
 }

@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <map>
+#include <set>
 
 #include "ommx/passes/lower_ray_tracing.h"
 #include "spirv_module.h"
@@ -48,15 +49,42 @@ std::string at(size_t stage, VkShaderStageFlagBits kind) {
   return "stages[" + std::to_string(stage) + "] (" + (name ? name : "?") + ")";
 }
 
-// One past the highest descriptor set the module decorates, 0 if none.
-Result<uint32_t> nextFreeSet(std::span<const uint32_t> spirv) {
+struct Bindings {
+  uint32_t nextFreeSet = 0;  // one past the highest descriptor set, 0 if none
+  std::map<std::pair<uint32_t, uint32_t>, std::string> used;  // (set, binding) -> variable
+};
+
+// The descriptors a module declares, but for an ommx table of its own
+// (glsl/ommx/tables.glsl included by hand), which is the same buffer.
+Result<Bindings> bindingsOf(std::span<const uint32_t> spirv) {
   Result<spirv::Module> m = spirv::parseModule(spirv);
   if (!m) return m.status();
-  uint32_t next = 0;
-  for (const spirv::Instruction& a : m->annotations)
-    if (a.opcode() == SpvOpDecorate && a.words[2] == SpvDecorationDescriptorSet)
-      next = std::max(next, a.words[3] + 1);
-  return next;
+  std::map<uint32_t, std::pair<uint32_t, uint32_t>> of;
+  for (const spirv::Instruction& a : m->annotations) {
+    if (a.opcode() != SpvOpDecorate) continue;
+    if (a.words[2] == SpvDecorationDescriptorSet) of[a.words[1]].first = a.words[3];
+    if (a.words[2] == SpvDecorationBinding) of[a.words[1]].second = a.words[3];
+  }
+  std::set<uint32_t> tableBlocks, tableVariables;
+  for (const spirv::Instruction& d : m->debug)
+    if (d.opcode() == SpvOpName && d.literalString(2) == "OmmxTables")
+      tableBlocks.insert(d.words[1]);
+  std::map<uint32_t, uint32_t> pointee;
+  for (const spirv::Instruction& g : m->globals)
+    if (g.opcode() == SpvOpTypePointer) pointee[g.resultId()] = g.words[3];
+  std::map<uint32_t, const spirv::Instruction*> variables;
+  for (const spirv::Instruction& g : m->globals)
+    if (g.opcode() == SpvOpVariable) {
+      variables[g.resultId()] = &g;
+      if (tableBlocks.count(pointee[g.typeId()])) tableVariables.insert(g.resultId());
+    }
+  Bindings b;
+  for (const auto& [var, sb] : of) {
+    if (!variables.count(var)) continue;
+    b.nextFreeSet = std::max(b.nextFreeSet, sb.first + 1);
+    if (!tableVariables.count(var)) b.used[sb] = spirv::describe(*variables[var]);
+  }
+  return b;
 }
 
 }  // namespace
@@ -95,9 +123,9 @@ Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
     out.tableSet = input.libraries[0].tableSet;
   } else {
     for (size_t i = 0; i < input.stages.size(); ++i) {
-      auto next = nextFreeSet(input.stages[i].spirv);
-      if (!next) return Status::error(at(i, input.stages[i].stage) + ": " + next.message());
-      out.tableSet = std::max(out.tableSet, *next);
+      auto b = bindingsOf(input.stages[i].spirv);
+      if (!b) return Status::error(at(i, input.stages[i].stage) + ": " + b.message());
+      out.tableSet = std::max(out.tableSet, b->nextFreeSet);
     }
   }
   out.tableBinding =
@@ -108,6 +136,18 @@ Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
           "error: the libraries bind the ommx table at set " + std::to_string(l.tableSet) +
           " binding " + std::to_string(l.tableBinding) + ", this pipeline at set " +
           std::to_string(out.tableSet) + " binding " + std::to_string(out.tableBinding));
+
+  // The table's descriptor is in the pipeline layout for every stage, so no
+  // stage may use it, whether or not that stage reads the table.
+  for (size_t i = 0; i < input.stages.size(); ++i) {
+    auto b = bindingsOf(input.stages[i].spirv);
+    if (!b) return Status::error(at(i, input.stages[i].stage) + ": " + b.message());
+    if (auto u = b->used.find({out.tableSet, out.tableBinding}); u != b->used.end())
+      return Status::error(at(i, input.stages[i].stage) + ": error: " + u->second +
+                           ": descriptor set " + std::to_string(out.tableSet) + " binding " +
+                           std::to_string(out.tableBinding) +
+                           " is already used by the stage; choose another for the ommx table");
+  }
 
   RayTracingStageOptions options;
   options.tableSet = out.tableSet;

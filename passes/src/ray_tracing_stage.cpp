@@ -76,9 +76,10 @@ class StagePass {
       if (Status s = chooseTableBinding(); !s) return s;
       importHelpers();
       for (const Instruction& ep : m_.entryPoints) {
-        if (ep.words[1] == SpvExecutionModelAnyHitKHR)
-          if (Status s = addAnyHitPrologue(ep.words[2]); !s) return s;
-        if (ep.words[1] == SpvExecutionModelIntersectionKHR) addIntersectionPrologue(ep.words[2]);
+        Status s;
+        if (ep.words[1] == SpvExecutionModelAnyHitKHR) s = addAnyHitPrologue(ep);
+        if (ep.words[1] == SpvExecutionModelIntersectionKHR) s = addIntersectionPrologue(ep);
+        if (!s) return s;
       }
     }
     listInterfaceVariables();
@@ -242,8 +243,8 @@ class StagePass {
         linker.importFunctions({library_.anyHitOutcome, library_.intersectionOutcome}, {});
     anyHitOutcome_ = ids[0];
     intersectionOutcome_ = ids[1];
-    const uint32_t table = linker.importedVariable(library_.tableVariable);
-    newGlobals_.push_back(table);
+    table_ = linker.importedVariable(library_.tableVariable);
+    const uint32_t table = table_;
     for (Instruction& a : m_.annotations)
       if (a.opcode() == SpvOpDecorate && a.words[1] == table) {
         if (a.words[2] == SpvDecorationDescriptorSet) a.words[3] = stats_.tableSet;
@@ -278,10 +279,15 @@ class StagePass {
   //   %drop:  OpIgnoreIntersectionKHR
   //   %accept: OpReturn                ; accepted without the application's code
   //   %body:  the application's any-hit
-  Status addAnyHitPrologue(uint32_t function) {
+  Status addAnyHitPrologue(const Instruction& ep) {
+    const InstIt label = firstLabel(ep.words[2]);
+    if (label == m_.functions.end()) return refuse(ep, "the entry point names no function body");
     const uint32_t bary = hitAttributeBarycentrics();
     if (!bary) return hitAttributeError_;
-    Prologue p = beginPrologue(function);
+    Prologue p = beginPrologue(label);
+    p.interface = &interfaceOf_[ep.words[2]];
+    p.interface->push_back(table_);
+    p.interface->push_back(bary);
     const uint32_t u = builder_.typeUint();
     std::vector<uint32_t> args = {loadBuiltin(p, SpvBuiltInInstanceId, u),
                                   loadBuiltin(p, SpvBuiltInRayGeometryIndexKHR, u),
@@ -317,8 +323,12 @@ class StagePass {
   //           OpSelectionMerge %body None
   //           OpBranchConditional (%o == CULLED) %culled %body
   //   %culled: OpReturn                ; natively the shader would not run
-  void addIntersectionPrologue(uint32_t function) {
-    Prologue p = beginPrologue(function);
+  Status addIntersectionPrologue(const Instruction& ep) {
+    const InstIt label = firstLabel(ep.words[2]);
+    if (label == m_.functions.end()) return refuse(ep, "the entry point names no function body");
+    Prologue p = beginPrologue(label);
+    p.interface = &interfaceOf_[ep.words[2]];
+    p.interface->push_back(table_);
     const uint32_t u = builder_.typeUint();
     std::vector<uint32_t> args = {loadBuiltin(p, SpvBuiltInInstanceId, u),
                                   loadBuiltin(p, SpvBuiltInRayGeometryIndexKHR, u),
@@ -336,6 +346,7 @@ class StagePass {
     emit(p, InstructionBuilder(SpvOpLabel).result(culled));
     emit(p, InstructionBuilder(SpvOpReturn));
     ++stats_.intersectionPrologues;
+    return {};
   }
 
   // A new entry block placed before the function's first block, which becomes
@@ -344,13 +355,24 @@ class StagePass {
     InstIt at;     // insertion point: the old first block's OpLabel
     InstIt entry;  // the new entry block's OpLabel; Function variables go after it
     uint32_t body = 0;
+    std::vector<uint32_t>* interface = nullptr;  // globals the entry point must list
   };
 
-  Prologue beginPrologue(uint32_t function) {
-    InstIt fn = m_.functions.begin();
-    while (!(fn->opcode() == SpvOpFunction && fn->resultId() == function)) ++fn;
-    InstIt label = fn;
-    while (label->opcode() != SpvOpLabel) ++label;
+  // The function's first OpLabel, or end() when the entry point names no
+  // function with a body (a malformed module; the pass must not walk off).
+  InstIt firstLabel(uint32_t function) {
+    InstIt it = m_.functions.begin();
+    while (it != m_.functions.end() &&
+           !(it->opcode() == SpvOpFunction && it->resultId() == function))
+      ++it;
+    while (it != m_.functions.end() && it->opcode() != SpvOpLabel) {
+      if (it->opcode() == SpvOpFunctionEnd) return m_.functions.end();
+      ++it;
+    }
+    return it;
+  }
+
+  Prologue beginPrologue(InstIt label) {
     Prologue p;
     p.body = label->resultId();
     p.at = label;
@@ -378,8 +400,9 @@ class StagePass {
       if (b == builtin && builder_.global(id) && builder_.global(id)->opcode() == SpvOpVariable)
         var = id;
     uint32_t type = uintType;
-    if (var) {
-      type = builder_.global(builder_.global(var)->typeId())->words[3];
+    const Instruction* ptr = var ? builder_.global(builder_.global(var)->typeId()) : nullptr;
+    if (ptr && ptr->opcode() == SpvOpTypePointer) {
+      type = ptr->words[3];
     } else {
       var = builder_.addUnique(InstructionBuilder(SpvOpVariable)
                                    .type(builder_.typePointer(SpvStorageClassInput, uintType))
@@ -393,9 +416,10 @@ class StagePass {
                                    .build());
       builtinOf_[var] = builtin;
       typeOf_[var] = builder_.typePointer(SpvStorageClassInput, uintType);
-      newGlobals_.push_back(var);
-      newInputs_.push_back(var);
     }
+    // Listed by this entry point only: a builtin of one stage in another
+    // stage's interface would be invalid.
+    p.interface->push_back(var);
     const uint32_t loaded = m_.takeId();
     emit(p, InstructionBuilder(SpvOpLoad).type(type).result(loaded).id(var));
     if (type == uintType) return loaded;
@@ -415,7 +439,7 @@ class StagePass {
     for (const Instruction& g : m_.globals)
       if (g.opcode() == SpvOpVariable && g.words[3] == SpvStorageClassHitAttributeKHR) {
         const Instruction* ptr = builder_.global(g.typeId());
-        if (ptr->words[3] != vec2_) {
+        if (!ptr || ptr->opcode() != SpvOpTypePointer || ptr->words[3] != vec2_) {
           hitAttributeError_ = refuse(
               g,
               "the any-hit shader's hit attribute is not a vec2: ommx reads the triangle "
@@ -430,7 +454,6 @@ class StagePass {
                                            .result(0)
                                            .literal(SpvStorageClassHitAttributeKHR)
                                            .build());
-    newGlobals_.push_back(hitAttribute_);
     return hitAttribute_;
   }
 
@@ -486,13 +509,17 @@ class StagePass {
   void listInterfaceVariables() {
     // From SPIR-V 1.4 an entry point lists every global it uses; before, only
     // its Input and Output variables.
-    const std::vector<uint32_t>& add = m_.version >= kVersion1_4 ? newGlobals_ : newInputs_;
     for (Instruction& ep : m_.entryPoints) {
+      auto adds = interfaceOf_.find(ep.words[2]);
+      if (adds == interfaceOf_.end()) continue;
       std::set<uint32_t> listed;
       const uint32_t nameEnd = 3 + uint32_t(ep.literalString(3).size() / 4 + 1);
       for (size_t i = nameEnd; i < ep.words.size(); ++i) listed.insert(ep.words[i]);
-      for (uint32_t g : add) {
-        if (listed.count(g)) continue;
+      for (uint32_t g : adds->second) {
+        const Instruction* v = builder_.global(g);
+        const bool io = v && v->words[3] == SpvStorageClassInput;
+        if (listed.count(g) || (m_.version < kVersion1_4 && !io)) continue;
+        listed.insert(g);
         ep.idOperands.push_back(uint16_t(ep.words.size()));
         ep.words.push_back(g);
       }
@@ -512,7 +539,8 @@ class StagePass {
   uint32_t anyHitOutcome_ = 0, intersectionOutcome_ = 0;
   uint32_t hitAttribute_ = 0, vec2_ = 0;
   Status hitAttributeError_;
-  std::vector<uint32_t> newGlobals_, newInputs_;
+  uint32_t table_ = 0;
+  std::map<uint32_t, std::vector<uint32_t>> interfaceOf_;  // entry function -> globals to list
 };
 
 spv_target_env toSpvEnv(TargetEnv env) {

@@ -1,0 +1,295 @@
+// The ray-tracing lowering on the CPU: what each stage gets, what the pipeline
+// entry point changes and keeps, and the refusals (docs/ray-tracing.md).
+#include <gtest/gtest.h>
+
+#include <spirv/unified1/spirv.h>
+
+#include <fstream>
+#include <iterator>
+
+#include "ommx/constants.h"
+#include "ommx/glslc/glsl_frontend.h"
+#include "ommx/passes/lower_ray_tracing.h"
+
+using namespace ommx;
+
+namespace {
+
+std::vector<uint32_t> compile(const std::string& source, const std::string& stage,
+                              const std::string& fileName = "") {
+  GlslCompileOptions o;
+  o.fileName = fileName.empty() ? "inline." + stage : fileName;
+  o.stage = stage;
+  o.includeDirs = {OMMX_GLSL_DIR, std::string(OMMX_TEST_SHADER_DIR) + "/rt"};
+  auto r = compileGlsl(source, o);
+  EXPECT_TRUE(r.ok()) << r.message();
+  return r.ok() ? r->spirv : std::vector<uint32_t>{};
+}
+
+std::vector<uint32_t> compileFile(const std::string& relative) {
+  const std::string path = std::string(OMMX_TEST_SHADER_DIR) + "/" + relative;
+  std::ifstream in(path);
+  EXPECT_TRUE(in.good()) << path;
+  const std::string source((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return compile(source, relative.substr(relative.rfind('.') + 1), path);
+}
+
+RayTracingStageOptions atSet1() {
+  RayTracingStageOptions o;
+  o.tableSet = 1;
+  o.tableBinding = 0;
+  return o;
+}
+
+// The value of every OpConstant the module defines, by result id.
+std::map<uint32_t, uint32_t> constants(const std::vector<uint32_t>& w) {
+  std::map<uint32_t, uint32_t> out;
+  for (size_t at = 5; at < w.size(); at += w[at] >> 16)
+    if ((w[at] & 0xFFFF) == SpvOpConstant && (w[at] >> 16) == 4) out[w[at + 2]] = w[at + 3];
+  return out;
+}
+
+// The flags operands of every OpTraceRayKHR.
+std::vector<uint32_t> traceFlagOperands(const std::vector<uint32_t>& w) {
+  std::vector<uint32_t> out;
+  for (size_t at = 5; at < w.size(); at += w[at] >> 16)
+    if ((w[at] & 0xFFFF) == SpvOpTraceRayKHR) out.push_back(w[at + 2]);
+  return out;
+}
+
+const RayTracingLowering& lowering() {
+  static RayTracingLowering l;
+  return l;
+}
+
+}  // namespace
+
+TEST(RayTracingLowering, EachStageGetsItsRewrite) {
+  struct Case {
+    const char* file;
+    uint32_t trace, incoming, anyHit, intersection;
+    bool table;
+  } cases[] = {{"rt/omm_pipeline.rgen", 1, 0, 0, 0, false},
+               {"rt/omm_pipeline.rmiss", 0, 1, 0, 0, false},
+               {"rt/omm_pipeline.rchit", 0, 1, 0, 0, false},
+               {"rt/omm_pipeline.rahit", 0, 1, 1, 0, true},
+               {"rt/omm_pipeline.rint", 0, 1, 0, 1, true}};
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.file);
+    auto r = lowering().lowerStage(compileFile(c.file), atSet1());  // validates
+    ASSERT_TRUE(r.ok()) << r.message();
+    EXPECT_EQ(r->stats.traceRaySites, c.trace);
+    EXPECT_EQ(r->stats.incomingFlagReads, c.incoming);
+    EXPECT_EQ(r->stats.anyHitPrologues, c.anyHit);
+    EXPECT_EQ(r->stats.intersectionPrologues, c.intersection);
+    EXPECT_EQ(r->stats.tableBound, c.table);
+    if (c.table) {
+      EXPECT_EQ(r->stats.tableSet, 1u);
+    }
+  }
+}
+
+// A constant 0x400 never reaches the driver: it rides in the carrier bit.
+TEST(RayTracingLowering, ConstantForce2StateIsCarriedNotTraced) {
+  auto r = lowering().lowerStage(compileFile("stages/trace_2state.rgen"), atSet1());
+  ASSERT_TRUE(r.ok()) << r.message();
+  const auto flags = traceFlagOperands(r->spirv);
+  ASSERT_EQ(flags.size(), 1u);
+  const auto values = constants(r->spirv);
+  ASSERT_TRUE(values.count(flags[0])) << "the folded flags should stay a constant";
+  EXPECT_EQ(values.at(flags[0]) & OMMX_RAY_FLAGS_EMULATED, 0u);
+  EXPECT_EQ(values.at(flags[0]), uint32_t(OMMX_RAY_FORCE_2_STATE) << 16);
+  // And the extension's declarations are gone.
+  for (size_t at = 5; at < r->spirv.size(); at += r->spirv[at] >> 16)
+    if ((r->spirv[at] & 0xFFFF) == SpvOpCapability) {
+      EXPECT_NE(r->spirv[at + 1], uint32_t(OMMX_SPV_CAPABILITY_RAY_TRACING_OPACITY_MICROMAP));
+    }
+}
+
+TEST(RayTracingLowering, AnyHitWithoutHitAttributeGetsOne) {
+  auto r = lowering().lowerStage(compile(R"(#version 460
+#extension GL_EXT_ray_tracing : require
+layout(location = 0) rayPayloadInEXT uint payload;
+void main() { payload = 1u; })",
+                                         "rahit"),
+                                 atSet1());
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_EQ(r->stats.anyHitPrologues, 1u);
+}
+
+TEST(RayTracingLowering, RefusesWhatItCannotLower) {
+  auto structAttribute = lowering().lowerStage(compile(R"(#version 460
+#extension GL_EXT_ray_tracing : require
+struct Sphere { vec3 normal; float t; };
+hitAttributeEXT Sphere hit;
+void main() { if (hit.t > 1.0) ignoreIntersectionEXT; })",
+                                                       "rahit"),
+                                               atSet1());
+  ASSERT_FALSE(structAttribute.ok());
+  EXPECT_NE(structAttribute.message().find("OpVariable"), std::string::npos)
+      << structAttribute.message();
+  EXPECT_NE(structAttribute.message().find("hit attribute is not a vec2"), std::string::npos)
+      << structAttribute.message();
+
+  auto nv = lowering().lowerStage(compile(R"(#version 460
+#extension GL_NV_ray_tracing : require
+layout(set = 0, binding = 0) uniform accelerationStructureNV scene;
+layout(location = 0) rayPayloadNV uint payload;
+void main() { traceNV(scene, 0u, 0xFFu, 0u, 0u, 0u, vec3(0), 0.0, vec3(0, 0, 1), 1.0, 0); })",
+                                          "rgen"),
+                                  atSet1());
+  ASSERT_FALSE(nv.ok());
+  EXPECT_NE(nv.message().find("SPV_NV_ray_tracing"), std::string::npos) << nv.message();
+
+  auto compute = lowering().lowerStage(compileFile("omm_shape.comp"), atSet1());
+  ASSERT_FALSE(compute.ok());
+  EXPECT_NE(compute.message().find("not a ray-tracing stage"), std::string::npos)
+      << compute.message();
+}
+
+namespace {
+
+VkRayTracingShaderGroupCreateInfoKHR group(VkRayTracingShaderGroupTypeKHR type, uint32_t general,
+                                           uint32_t closest, uint32_t any, uint32_t isec) {
+  VkRayTracingShaderGroupCreateInfoKHR g{
+      VK_STRUCTURE_TYPE_RAY_TRACING_SHADER_GROUP_CREATE_INFO_KHR};
+  g.type = type;
+  g.generalShader = general;
+  g.closestHitShader = closest;
+  g.anyHitShader = any;
+  g.intersectionShader = isec;
+  return g;
+}
+constexpr uint32_t kUnused = VK_SHADER_UNUSED_KHR;
+
+struct Spirv {
+  std::vector<uint32_t> rgen = compileFile("rt/omm_pipeline.rgen");
+  std::vector<uint32_t> rmiss = compileFile("rt/omm_pipeline.rmiss");
+  std::vector<uint32_t> rchit = compileFile("rt/omm_pipeline.rchit");
+  std::vector<uint32_t> rahit = compileFile("rt/omm_pipeline.rahit");
+  std::vector<uint32_t> rint = compileFile("rt/omm_pipeline.rint");
+  // A miss shader using descriptor set 2.
+  std::vector<uint32_t> rmissSet2 = compile(R"(#version 460
+#extension GL_EXT_ray_tracing : require
+layout(set = 2, binding = 0, std430) buffer Out { uint v[]; };
+layout(location = 0) rayPayloadInEXT uint payload;
+void main() { v[0] = gl_IncomingRayFlagsEXT; })",
+                                            "rmiss");
+};
+
+const Spirv& spirv() {
+  static Spirv s;
+  return s;
+}
+
+RayTracingPipelineInput pipeline() {
+  RayTracingPipelineInput in;
+  in.flags = kPipelineCreateRayTracingOpacityMicromap | VK_PIPELINE_CREATE_LIBRARY_BIT_KHR;
+  in.stages = {{VK_SHADER_STAGE_RAYGEN_BIT_KHR, spirv().rgen},
+               {VK_SHADER_STAGE_MISS_BIT_KHR, spirv().rmiss},
+               {VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR, spirv().rchit},
+               {VK_SHADER_STAGE_ANY_HIT_BIT_KHR, spirv().rahit},
+               {VK_SHADER_STAGE_INTERSECTION_BIT_KHR, spirv().rint}};
+  in.groups = {
+      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, kUnused, kUnused, kUnused),
+      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, kUnused, kUnused, kUnused),
+      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, kUnused, 2, 3, kUnused),
+      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, kUnused, 2, kUnused, kUnused),
+      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, kUnused, kUnused, kUnused,
+            kUnused),
+      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, kUnused, 2, kUnused, 4)};
+  return in;
+}
+
+}  // namespace
+
+TEST(RayTracingLowering, PipelineKeepsGroupsAndSuppliesAnyHit) {
+  RayTracingPipelineInput in = pipeline();
+  auto out = lowering().lowerPipeline(in);
+  ASSERT_TRUE(out.ok()) << out.message();
+  EXPECT_EQ(out->flags, uint64_t(VK_PIPELINE_CREATE_LIBRARY_BIT_KHR));  // micromap bit out
+  EXPECT_TRUE(out->micromapsEnabled);
+  EXPECT_EQ(out->tableSet, 1u);  // the stages use set 0
+  EXPECT_EQ(out->tableBinding, 0u);
+  // One supplied any-hit, after the application's five stages, named by both
+  // triangle groups that had none; nothing else changes.
+  ASSERT_EQ(out->stages.size(), 6u);
+  EXPECT_EQ(out->suppliedAnyHits, 1u);
+  EXPECT_TRUE(out->stages[5].supplied);
+  EXPECT_EQ(out->stages[5].stage, VK_SHADER_STAGE_ANY_HIT_BIT_KHR);
+  for (size_t i = 0; i < 5; ++i) EXPECT_EQ(out->stages[i].stage, in.stages[i].stage);
+  ASSERT_EQ(out->groups.size(), in.groups.size());
+  for (size_t g = 0; g < in.groups.size(); ++g) {
+    EXPECT_EQ(out->groups[g].type, in.groups[g].type);
+    EXPECT_EQ(out->groups[g].generalShader, in.groups[g].generalShader);
+    EXPECT_EQ(out->groups[g].closestHitShader, in.groups[g].closestHitShader);
+    EXPECT_EQ(out->groups[g].intersectionShader, in.groups[g].intersectionShader);
+  }
+  EXPECT_EQ(out->groups[2].anyHitShader, 3u);
+  EXPECT_EQ(out->groups[3].anyHitShader, 5u);
+  EXPECT_EQ(out->groups[4].anyHitShader, 5u);
+  EXPECT_EQ(out->groups[5].anyHitShader, kUnused);  // procedural: the intersection prologue culls
+
+  // Without the micromap flag, and skipping triangles: nothing supplied.
+  in.flags = VK_PIPELINE_CREATE_RAY_TRACING_SKIP_TRIANGLES_BIT_KHR;
+  auto skip = lowering().lowerPipeline(in);
+  ASSERT_TRUE(skip.ok()) << skip.message();
+  EXPECT_FALSE(skip->micromapsEnabled);
+  EXPECT_EQ(skip->suppliedAnyHits, 0u);
+  EXPECT_EQ(skip->stages.size(), 5u);
+}
+
+TEST(RayTracingLowering, PipelineTableBinding) {
+  RayTracingPipelineInput in = pipeline();
+  in.stages[1].spirv = spirv().rmissSet2;
+  auto out = lowering().lowerPipeline(in);
+  ASSERT_TRUE(out.ok()) << out.message();
+  EXPECT_EQ(out->tableSet, 3u);  // one past the highest set of any stage
+
+  in.libraries = {{5, 2, true}, {5, 2, true}};
+  auto linked = lowering().lowerPipeline(in);
+  ASSERT_TRUE(linked.ok()) << linked.message();
+  EXPECT_EQ(linked->tableSet, 5u);
+  EXPECT_EQ(linked->tableBinding, 2u);
+
+  in.libraries[1].tableSet = 6;
+  auto mismatch = lowering().lowerPipeline(in);
+  ASSERT_FALSE(mismatch.ok());
+  EXPECT_NE(mismatch.message().find("pLibraries[1]"), std::string::npos) << mismatch.message();
+
+  in.libraries = {{5, 2, false}};
+  auto flag = lowering().lowerPipeline(in);
+  ASSERT_FALSE(flag.ok());
+  EXPECT_NE(flag.message().find("OPACITY_MICROMAP"), std::string::npos) << flag.message();
+
+  // An explicit binding the stages already use.
+  in.libraries.clear();
+  in.tableSet = 2;
+  in.tableBinding = 0;
+  auto clash = lowering().lowerPipeline(in);
+  ASSERT_FALSE(clash.ok());
+  EXPECT_NE(clash.message().find("stages[1] (miss)"), std::string::npos) << clash.message();
+}
+
+TEST(RayTracingLowering, PipelineRefusals) {
+  RayTracingPipelineInput in = pipeline();
+  in.flags |= kPipelineCreateRayTracingAllowMotion;
+  auto motion = lowering().lowerPipeline(in);
+  ASSERT_FALSE(motion.ok());
+  EXPECT_NE(motion.message().find("ALLOW_MOTION"), std::string::npos) << motion.message();
+
+  in = pipeline();
+  in.groups[2].anyHitShader = 9;
+  auto range = lowering().lowerPipeline(in);
+  ASSERT_FALSE(range.ok());
+  EXPECT_NE(range.message().find("groups[2].anyHitShader = 9"), std::string::npos)
+      << range.message();
+
+  in = pipeline();
+  in.groups[3].closestHitShader = 1;  // the miss shader
+  auto kind = lowering().lowerPipeline(in);
+  ASSERT_FALSE(kind.ok());
+  EXPECT_NE(kind.message().find("groups[3].closestHitShader names stages[1] (miss)"),
+            std::string::npos)
+      << kind.message();
+}
