@@ -11,6 +11,7 @@ layout(set = 0, binding = 2, std430) buffer OmmxLibrarySink { uint ommxLibrarySi
 
 void main() {
   uint v = ommxLibrarySink[0];
-  ommxLibrarySink[1] = ommxAnyHitOutcome(v, v + 1u, v + 2u, vec2(0.25), v + 3u, v + 4u, v != 5u);
-  ommxLibrarySink[2] = ommxIntersectionOutcome(v, v + 1u, v + 2u);
+  ommxLibrarySink[1] =
+      ommxAnyHitOutcome(v, v + 1u, v + 2u, v + 3u, vec2(0.25), v + 4u, v + 5u, v != 6u);
+  ommxLibrarySink[2] = ommxIntersectionOutcome(v, v + 1u, v + 2u, v + 3u);
 }

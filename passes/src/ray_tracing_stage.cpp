@@ -41,8 +41,8 @@ using spirv::ModuleBuilder;
 
 struct RayTracingLowering::Library {
   Module module;
-  uint32_t anyHitOutcome = 0;        // ommxAnyHitOutcome(7 values)
-  uint32_t intersectionOutcome = 0;  // ommxIntersectionOutcome(3 values)
+  uint32_t anyHitOutcome = 0;        // ommxAnyHitOutcome(8 values)
+  uint32_t intersectionOutcome = 0;  // ommxIntersectionOutcome(4 values)
   uint32_t tableVariable = 0;
 };
 
@@ -272,7 +272,7 @@ class StagePass {
   // ---- 5. Any-hit prologue ------------------------------------------------------
   //
   //   %entry: (the function's variables, moved here)
-  //           %o = ommxAnyHitOutcome(instance, geometry, primitive, bary, hitKind,
+  //           %o = ommxAnyHitOutcome(customIndex, instance, geometry, primitive, bary, hitKind,
   //                                  incoming, enabled)
   //           OpSelectionMerge %body None
   //           OpSwitch %o %body IGNORED %drop CULLED %drop OPAQUE %accept
@@ -289,7 +289,8 @@ class StagePass {
     p.interface->push_back(table_);
     p.interface->push_back(bary);
     const uint32_t u = builder_.typeUint();
-    std::vector<uint32_t> args = {loadBuiltin(p, SpvBuiltInInstanceId, u),
+    std::vector<uint32_t> args = {loadBuiltin(p, SpvBuiltInInstanceCustomIndexKHR, u),
+                                  loadBuiltin(p, SpvBuiltInInstanceId, u),
                                   loadBuiltin(p, SpvBuiltInRayGeometryIndexKHR, u),
                                   loadBuiltin(p, SpvBuiltInPrimitiveId, u),
                                   loadHitAttribute(p, bary),
@@ -319,7 +320,7 @@ class StagePass {
 
   // ---- 6. Intersection prologue ---------------------------------------------------
   //
-  //   %entry: %o = ommxIntersectionOutcome(instance, geometry, incoming)
+  //   %entry: %o = ommxIntersectionOutcome(customIndex, instance, geometry, incoming)
   //           OpSelectionMerge %body None
   //           OpBranchConditional (%o == CULLED) %culled %body
   //   %culled: OpReturn                ; natively the shader would not run
@@ -330,7 +331,8 @@ class StagePass {
     p.interface = &interfaceOf_[ep.words[2]];
     p.interface->push_back(table_);
     const uint32_t u = builder_.typeUint();
-    std::vector<uint32_t> args = {loadBuiltin(p, SpvBuiltInInstanceId, u),
+    std::vector<uint32_t> args = {loadBuiltin(p, SpvBuiltInInstanceCustomIndexKHR, u),
+                                  loadBuiltin(p, SpvBuiltInInstanceId, u),
                                   loadBuiltin(p, SpvBuiltInRayGeometryIndexKHR, u),
                                   loadBuiltin(p, SpvBuiltInIncomingRayFlagsKHR, u)};
     const uint32_t outcome = call(p, intersectionOutcome_, args);
