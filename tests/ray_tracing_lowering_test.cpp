@@ -67,13 +67,14 @@ const RayTracingLowering& lowering() {
 TEST(RayTracingLowering, EachStageGetsItsRewrite) {
   struct Case {
     const char* file;
-    uint32_t trace, incoming, anyHit, intersection;
+    uint32_t trace, incoming, anyHit, intersection, hitIndices;
     bool table;
-  } cases[] = {{"rt/omm_pipeline.rgen", 1, 0, 0, 0, false},
-               {"rt/omm_pipeline.rmiss", 0, 1, 0, 0, false},
-               {"rt/omm_pipeline.rchit", 0, 1, 0, 0, false},
-               {"rt/omm_pipeline.rahit", 0, 1, 1, 0, true},
-               {"rt/omm_pipeline.rint", 0, 1, 0, 1, true}};
+  } cases[] = {{"rt/omm_pipeline.rgen", 1, 0, 0, 0, 0, false},
+               {"rt/omm_pipeline.rmiss", 0, 1, 0, 0, 0, false},
+               // gl_PrimitiveID and gl_GeometryIndexEXT: the application's values
+               {"rt/omm_pipeline.rchit", 0, 1, 0, 0, 2, true},
+               {"rt/omm_pipeline.rahit", 0, 1, 1, 0, 0, true},
+               {"rt/omm_pipeline.rint", 0, 1, 0, 1, 0, true}};
   for (const Case& c : cases) {
     SCOPED_TRACE(c.file);
     auto r = lowering().lowerStage(compileFile(c.file), atSet1());  // validates
@@ -82,6 +83,7 @@ TEST(RayTracingLowering, EachStageGetsItsRewrite) {
     EXPECT_EQ(r->stats.incomingFlagReads, c.incoming);
     EXPECT_EQ(r->stats.anyHitPrologues, c.anyHit);
     EXPECT_EQ(r->stats.intersectionPrologues, c.intersection);
+    EXPECT_EQ(r->stats.hitIndexReads, c.hitIndices);
     EXPECT_EQ(r->stats.tableBound, c.table);
     if (c.table) {
       EXPECT_EQ(r->stats.tableSet, 1u);

@@ -2,7 +2,9 @@
 // The ray-tracing lowering's library: glsl/ommx/ray_tracing.glsl compiled once
 // at build time. main() only keeps the exported helpers alive; the pass copies
 // ommxAnyHitOutcome and ommxIntersectionOutcome (with what they use) into the
-// any-hit and intersection shaders it lowers.
+// any-hit and intersection shaders it lowers, and ommxAppGeometryIndex /
+// ommxAppPrimitiveIndex into hit stages that read gl_GeometryIndexEXT or
+// gl_PrimitiveID (partitioned geometry).
 #extension GL_GOOGLE_include_directive : require
 #include "ommx/ray_tracing.glsl"
 
@@ -14,4 +16,5 @@ void main() {
   ommxLibrarySink[1] =
       ommxAnyHitOutcome(v, v + 1u, v + 2u, v + 3u, vec2(0.25), v + 4u, v + 5u, v != 6u);
   ommxLibrarySink[2] = ommxIntersectionOutcome(v, v + 1u, v + 2u, v + 3u);
+  ommxLibrarySink[3] = uint(ommxAppGeometryIndex(v, int(v)) + ommxAppPrimitiveIndex(v, int(v), 1));
 }

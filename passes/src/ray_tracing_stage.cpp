@@ -14,6 +14,9 @@
 //      application's any-hit does not run), non-opaque ones run the body;
 //   6. intersection entry points start with a prologue that returns without
 //      reporting when the AABB is culled (ommxIntersectionOutcome);
+//   6a. hit stages' reads of gl_GeometryIndexEXT and gl_PrimitiveID return
+//      the application's values where the runtime partitioned geometry
+//      (ommxAppGeometryIndex / ommxAppPrimitiveIndex), as for ray queries;
 //   7. list the new globals in the entry points' interfaces and validate.
 #include <spirv/unified1/spirv.h>
 #include <spirv-tools/libspirv.hpp>
@@ -43,6 +46,9 @@ struct RayTracingLowering::Library {
   Module module;
   uint32_t anyHitOutcome = 0;        // ommxAnyHitOutcome(8 values)
   uint32_t intersectionOutcome = 0;  // ommxIntersectionOutcome(4 values)
+  uint32_t appGeometryIndex = 0;     // ommxAppGeometryIndex(uint instance, int geometry)
+  uint32_t appPrimitiveIndex =
+      0;  // ommxAppPrimitiveIndex(uint instance, int geometry, int primitive)
   uint32_t tableVariable = 0;
 };
 
@@ -75,6 +81,7 @@ class StagePass {
     if (needsTable()) {
       if (Status s = chooseTableBinding(); !s) return s;
       importHelpers();
+      if (Status s = remapHitIndices(); !s) return s;
       for (const Instruction& ep : m_.entryPoints) {
         Status s;
         if (ep.words[1] == SpvExecutionModelAnyHitKHR) s = addAnyHitPrologue(ep);
@@ -128,7 +135,21 @@ class StagePass {
 
   bool needsTable() const {
     return models_.count(SpvExecutionModelAnyHitKHR) ||
-           models_.count(SpvExecutionModelIntersectionKHR);
+           models_.count(SpvExecutionModelIntersectionKHR) || !hitIndexVariables().empty();
+  }
+
+  // Variables of BuiltIn RayGeometryIndexKHR / PrimitiveId in a module with a
+  // hit stage (the only stages that have them).
+  std::map<uint32_t, uint32_t> hitIndexVariables() const {
+    std::map<uint32_t, uint32_t> out;
+    const bool hitStage = models_.count(SpvExecutionModelAnyHitKHR) ||
+                          models_.count(SpvExecutionModelClosestHitKHR) ||
+                          models_.count(SpvExecutionModelIntersectionKHR);
+    if (!hitStage) return out;
+    for (const auto& [id, builtin] : builtinOf_)
+      if (builtin == SpvBuiltInRayGeometryIndexKHR || builtin == SpvBuiltInPrimitiveId)
+        out[id] = builtin;
+    return out;
   }
 
   // ---- 3. OpTraceRayKHR ------------------------------------------------------
@@ -239,10 +260,13 @@ class StagePass {
 
   void importHelpers() {
     spirv::LibraryLinker linker(builder_, library_.module);
-    const auto ids =
-        linker.importFunctions({library_.anyHitOutcome, library_.intersectionOutcome}, {});
+    const auto ids = linker.importFunctions({library_.anyHitOutcome, library_.intersectionOutcome,
+                                             library_.appGeometryIndex, library_.appPrimitiveIndex},
+                                            {});
     anyHitOutcome_ = ids[0];
     intersectionOutcome_ = ids[1];
+    appGeometryIndex_ = ids[2];
+    appPrimitiveIndex_ = ids[3];
     table_ = linker.importedVariable(library_.tableVariable);
     const uint32_t table = table_;
     for (Instruction& a : m_.annotations)
@@ -267,6 +291,130 @@ class StagePass {
     for (const Instruction& e : m_.extensions)
       if (e.literalString(1) == name) return;
     m_.extensions.push_back(InstructionBuilder(SpvOpExtension).string(name).build());
+  }
+
+  // ---- 6a. The application's geometry and primitive indices ------------------
+  //
+  //   %r = OpLoad %int %gl_PrimitiveID  ->  %p = OpLoad %int %gl_PrimitiveID
+  //                                         %r = ommxAppPrimitiveIndex(gl_InstanceID,
+  //                                                                    gl_GeometryIndexEXT, %p)
+  //
+  // (likewise ommxAppGeometryIndex). Costs the instance record's flags word
+  // where nothing is partitioned. Runs before the prologues, whose own reads
+  // must stay the driver's.
+  Status remapHitIndices() {
+    const std::map<uint32_t, uint32_t> variables = hitIndexVariables();
+    if (variables.empty()) return {};
+    const uint32_t u = builder_.typeUint();
+    const uint32_t i32 = builder_.findOrAdd(
+        InstructionBuilder(SpvOpTypeInt).result(0).literal(32).literal(1).build());
+    InstIt entryLabel = m_.functions.end();
+    for (InstIt it = m_.functions.begin(); it != m_.functions.end(); ++it) {
+      if (it->opcode() == SpvOpFunction) entryLabel = m_.functions.end();
+      if (it->opcode() == SpvOpLabel && entryLabel == m_.functions.end()) entryLabel = it;
+      if (it->opcode() != SpvOpLoad || !variables.count(it->words[3])) continue;
+      if (entryLabel == m_.functions.end()) return refuse(*it, "a load outside a function body");
+      const uint32_t builtin = variables.at(it->words[3]);
+      const uint32_t type = it->typeId(), result = it->resultId();
+      const uint32_t raw = m_.takeId();
+      it->words[2] = raw;
+      const InstIt next = std::next(it);
+      Site site{next, entryLabel};
+      std::vector<uint32_t> args = {loadInput(site, SpvBuiltInInstanceId, u)};
+      const uint32_t geometry = builtin == SpvBuiltInPrimitiveId
+                                    ? loadInput(site, SpvBuiltInRayGeometryIndexKHR, i32)
+                                    : convert(site, raw, type, i32);
+      args.push_back(geometry);
+      if (builtin == SpvBuiltInPrimitiveId) args.push_back(convert(site, raw, type, i32));
+      const uint32_t helper =
+          builtin == SpvBuiltInPrimitiveId ? appPrimitiveIndex_ : appGeometryIndex_;
+      const uint32_t value = callAt(site, helper, i32, args);
+      if (type == i32) {
+        m_.functions.insert(
+            next, InstructionBuilder(SpvOpCopyObject).type(type).result(result).id(value).build());
+      } else {
+        m_.functions.insert(
+            next, InstructionBuilder(SpvOpBitcast).type(type).result(result).id(value).build());
+      }
+      it = std::prev(next);
+      ++stats_.hitIndexReads;
+    }
+    return {};
+  }
+
+  // Where code goes before `at`, in the function whose first block is `entry`.
+  struct Site {
+    InstIt at;
+    InstIt entry;
+  };
+
+  uint32_t convert(Site& s, uint32_t value, uint32_t from, uint32_t to) {
+    if (from == to) return value;
+    const uint32_t id = m_.takeId();
+    m_.functions.insert(s.at,
+                        InstructionBuilder(SpvOpBitcast).type(to).result(id).id(value).build());
+    return id;
+  }
+
+  // A builtin's value as `type` at an arbitrary site; declares the variable
+  // (listed by every hit entry point) if the module has none.
+  uint32_t loadInput(Site& s, uint32_t builtin, uint32_t type) {
+    uint32_t var = builtinVariable(builtin, type);
+    const Instruction* ptr = builder_.global(builder_.global(var)->typeId());
+    const uint32_t loaded = m_.takeId();
+    m_.functions.insert(
+        s.at, InstructionBuilder(SpvOpLoad).type(ptr->words[3]).result(loaded).id(var).build());
+    for (const Instruction& ep : m_.entryPoints)
+      if (ep.words[1] == SpvExecutionModelAnyHitKHR ||
+          ep.words[1] == SpvExecutionModelClosestHitKHR ||
+          ep.words[1] == SpvExecutionModelIntersectionKHR) {
+        interfaceOf_[ep.words[2]].push_back(var);
+        interfaceOf_[ep.words[2]].push_back(table_);
+      }
+    return convert(s, loaded, ptr->words[3], type);
+  }
+
+  uint32_t callAt(Site& s, uint32_t helper, uint32_t resultType,
+                  const std::vector<uint32_t>& args) {
+    const std::vector<uint32_t>& params = parameterTypes_.at(helper);
+    InstructionBuilder c(SpvOpFunctionCall);
+    const uint32_t result = m_.takeId();
+    c.type(resultType).result(result).id(helper);
+    for (size_t i = 0; i < args.size(); ++i) {
+      const uint32_t var = m_.takeId();
+      m_.functions.insert(std::next(s.entry), InstructionBuilder(SpvOpVariable)
+                                                  .type(params[i])
+                                                  .result(var)
+                                                  .literal(SpvStorageClassFunction)
+                                                  .build());
+      m_.functions.insert(s.at, InstructionBuilder(SpvOpStore).id(var).id(args[i]).build());
+      c.id(var);
+    }
+    m_.functions.insert(s.at, c.build());
+    return result;
+  }
+
+  // The module's variable of `builtin`, or a new Input variable of `type`.
+  uint32_t builtinVariable(uint32_t builtin, uint32_t type) {
+    for (const auto& [id, b] : builtinOf_) {
+      const Instruction* v = b == builtin ? builder_.global(id) : nullptr;
+      const Instruction* ptr =
+          v && v->opcode() == SpvOpVariable ? builder_.global(v->typeId()) : nullptr;
+      if (ptr && ptr->opcode() == SpvOpTypePointer) return id;
+    }
+    const uint32_t var =
+        builder_.addUnique(InstructionBuilder(SpvOpVariable)
+                               .type(builder_.typePointer(SpvStorageClassInput, type))
+                               .result(0)
+                               .literal(SpvStorageClassInput)
+                               .build());
+    m_.annotations.push_back(InstructionBuilder(SpvOpDecorate)
+                                 .id(var)
+                                 .literal(SpvDecorationBuiltIn)
+                                 .literal(builtin)
+                                 .build());
+    builtinOf_[var] = builtin;
+    return var;
   }
 
   // ---- 5. Any-hit prologue ------------------------------------------------------
@@ -397,28 +545,8 @@ class StagePass {
   // The uint value of a builtin input, declaring the variable if the module
   // has none.
   uint32_t loadBuiltin(Prologue& p, uint32_t builtin, uint32_t uintType) {
-    uint32_t var = 0;
-    for (const auto& [id, b] : builtinOf_)
-      if (b == builtin && builder_.global(id) && builder_.global(id)->opcode() == SpvOpVariable)
-        var = id;
-    uint32_t type = uintType;
-    const Instruction* ptr = var ? builder_.global(builder_.global(var)->typeId()) : nullptr;
-    if (ptr && ptr->opcode() == SpvOpTypePointer) {
-      type = ptr->words[3];
-    } else {
-      var = builder_.addUnique(InstructionBuilder(SpvOpVariable)
-                                   .type(builder_.typePointer(SpvStorageClassInput, uintType))
-                                   .result(0)
-                                   .literal(SpvStorageClassInput)
-                                   .build());
-      m_.annotations.push_back(InstructionBuilder(SpvOpDecorate)
-                                   .id(var)
-                                   .literal(SpvDecorationBuiltIn)
-                                   .literal(builtin)
-                                   .build());
-      builtinOf_[var] = builtin;
-      typeOf_[var] = builder_.typePointer(SpvStorageClassInput, uintType);
-    }
+    const uint32_t var = builtinVariable(builtin, uintType);
+    const uint32_t type = builder_.global(builder_.global(var)->typeId())->words[3];
     // Listed by this entry point only: a builtin of one stage in another
     // stage's interface would be invalid.
     p.interface->push_back(var);
@@ -539,6 +667,7 @@ class StagePass {
   std::map<uint32_t, uint32_t> typeOf_;
   std::map<uint32_t, std::vector<uint32_t>> parameterTypes_;
   uint32_t anyHitOutcome_ = 0, intersectionOutcome_ = 0;
+  uint32_t appGeometryIndex_ = 0, appPrimitiveIndex_ = 0;
   uint32_t hitAttribute_ = 0, vec2_ = 0;
   Status hitAttributeError_;
   uint32_t table_ = 0;
@@ -574,6 +703,8 @@ RayTracingLowering::RayTracingLowering() {
   spirv::LibraryLinker index(b, lib->module);
   lib->anyHitOutcome = index.findFunction("ommxAnyHitOutcome");
   lib->intersectionOutcome = index.findFunction("ommxIntersectionOutcome");
+  lib->appGeometryIndex = index.findFunction("ommxAppGeometryIndex");
+  lib->appPrimitiveIndex = index.findFunction("ommxAppPrimitiveIndex");
   uint32_t blockType = 0;
   for (const Instruction& inst : lib->module.debug)
     if (inst.opcode() == SpvOpName && inst.literalString(2) == "OmmxTables")
@@ -583,7 +714,9 @@ RayTracingLowering::RayTracingLowering() {
       const Instruction* t = b.global(inst.typeId());
       if (t && t->words[3] == blockType) lib->tableVariable = inst.resultId();
     }
-  if (!lib->anyHitOutcome || !lib->intersectionOutcome || !lib->tableVariable) std::abort();
+  if (!lib->anyHitOutcome || !lib->intersectionOutcome || !lib->appGeometryIndex ||
+      !lib->appPrimitiveIndex || !lib->tableVariable)
+    std::abort();
   library_ = std::move(lib);
 }
 

@@ -49,6 +49,7 @@ struct RayTracingStageStats {
   uint32_t incomingFlagReads = 0;      // loads of IncomingRayFlagsKHR decoded
   uint32_t anyHitPrologues = 0;        // any-hit entry points given the classification prologue
   uint32_t intersectionPrologues = 0;  // intersection entry points given the culling prologue
+  uint32_t hitIndexReads = 0;  // gl_GeometryIndexEXT / gl_PrimitiveID reads given the app's values
   uint32_t tableSet = 0, tableBinding = 0;
   bool tableBound = false;   // false when no prologue needed the table
   LoweringStats rayQueries;  // the ray queries of the stage, if any
