@@ -15,7 +15,7 @@ function(ommx_embed_shader out_var source symbol)
   set(dir ${CMAKE_CURRENT_BINARY_DIR}/shaders)
   set(header ${dir}/${symbol}.h)
   file(GLOB local_includes CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*.glsl
-       ${CMAKE_CURRENT_SOURCE_DIR}/shaders/rt/*.glsl)
+       ${CMAKE_CURRENT_SOURCE_DIR}/shaders/*/*.glsl)
   set(defines)
   foreach(d IN LISTS ARG_DEFINES)
     list(APPEND defines -D${d})

@@ -94,6 +94,9 @@ foreach(scene IN LISTS OMMX_TEST_SCENES)
   get_filename_component(name ${scene} NAME_WE)
   add_test(NAME TraceCheck.${name} COMMAND $<TARGET_FILE:ommx-trace> ${scene} --check)
   set_tests_properties(TraceCheck.${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
+  # The same scene through a lowered ray tracing pipeline (docs/ray-tracing.md).
+  add_test(NAME TracePipelineCheck.${name} COMMAND $<TARGET_FILE:ommx-trace> ${scene} --pipeline --check)
+  set_tests_properties(TracePipelineCheck.${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
 endforeach()
 
 ommx_test(gltf_tests SOURCES gltf_test.cpp LIBS ommx_assets)

@@ -3,7 +3,16 @@
 find_package(nlohmann_json REQUIRED)
 ommx_embed_glslc(trace_ext_h shaders/trace_ext.comp kTraceExtSpv)
 ommx_embed_glslc(trace_khr_h shaders/trace_khr.comp kTraceKhrSpv)
-add_library(ommx_trace STATIC src/device_scene.cpp src/scene_json.cpp ${trace_ext_h} ${trace_khr_h})
+# --pipeline: the same rays through a ray tracing pipeline (docs/ray-tracing.md).
+set(trace_pipeline_headers)
+foreach(stage IN ITEMS "rgen;Raygen" "rmiss;Miss" "rchit;ClosestHit" "rahit;AnyHit" "rint;Intersection")
+  list(GET stage 0 ext)
+  list(GET stage 1 name)
+  ommx_embed_shader(header shaders/pipeline/trace.${ext} kTracePipeline${name}Spv)
+  list(APPEND trace_pipeline_headers ${header})
+endforeach()
+add_library(ommx_trace STATIC src/device_scene.cpp src/pipeline_trace.cpp src/scene_json.cpp
+                              ${trace_ext_h} ${trace_khr_h} ${trace_pipeline_headers})
 target_include_directories(ommx_trace PUBLIC include PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/shaders)
 target_link_libraries(ommx_trace PUBLIC ommx_vkutil ommx_passes PRIVATE nlohmann_json::nlohmann_json)
 

@@ -16,8 +16,20 @@
 // The flags the application traced with, from what IncomingRayFlagsKHR
 // returns in a lowered pipeline.
 uint ommxAppRayFlags(uint incoming) {
-  return (incoming & ~OMMX_RAY_CARRIER_MASK) |
+  return (incoming & ~OMMX_RAY_CARRIER_MASK) ^
          ((incoming & OMMX_RAY_CARRIER_MASK) >> OMMX_RAY_CARRIER_SHIFT);
+}
+
+// What a lowered OpTraceRayKHR hands the driver in a pipeline without
+// micromaps (with them the pass folds or inlines the carrier alone): where
+// driver geometry is opaque only by its micromap, NoOpaque, marked as not
+// the application's, so the any-hit prologue sees every candidate.
+uint ommxTraceRayFlags(uint flags, bool micromapsEnabled) {
+  uint carried = (flags & ~OMMX_RAY_FLAGS_EMULATED) |
+                 ((flags & OMMX_RAY_FLAGS_EMULATED) << OMMX_RAY_CARRIER_SHIFT);
+  if (ommxDriverReturnsAll(micromapsEnabled) && (flags & OMMX_RAY_NO_OPAQUE) == 0u)
+    carried |= OMMX_RAY_NO_OPAQUE | OMMX_RAY_CARRIER_ADDED_NO_OPAQUE;
+  return carried;
 }
 
 // The any-hit prologue's decision for the current candidate. `hitKind` is

@@ -4,7 +4,8 @@
 // ommxAnyHitOutcome and ommxIntersectionOutcome (with what they use) into the
 // any-hit and intersection shaders it lowers, and ommxAppGeometryIndex /
 // ommxAppPrimitiveIndex into hit stages that read gl_GeometryIndexEXT or
-// gl_PrimitiveID (partitioned geometry).
+// gl_PrimitiveID (partitioned geometry), and ommxTraceRayFlags into traces
+// of pipelines without micromaps.
 #extension GL_GOOGLE_include_directive : require
 #include "ommx/ray_tracing.glsl"
 
@@ -17,4 +18,5 @@ void main() {
       ommxAnyHitOutcome(v, v + 1u, v + 2u, v + 3u, vec2(0.25), v + 4u, v + 5u, v != 6u);
   ommxLibrarySink[2] = ommxIntersectionOutcome(v, v + 1u, v + 2u, v + 3u);
   ommxLibrarySink[3] = uint(ommxAppGeometryIndex(v, int(v)) + ommxAppPrimitiveIndex(v, int(v), 1));
+  ommxLibrarySink[4] = ommxTraceRayFlags(v, v != 7u);
 }

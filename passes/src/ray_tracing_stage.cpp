@@ -47,8 +47,9 @@ struct RayTracingLowering::Library {
   uint32_t anyHitOutcome = 0;        // ommxAnyHitOutcome(8 values)
   uint32_t intersectionOutcome = 0;  // ommxIntersectionOutcome(4 values)
   uint32_t appGeometryIndex = 0;     // ommxAppGeometryIndex(uint instance, int geometry)
-  uint32_t appPrimitiveIndex =
-      0;  // ommxAppPrimitiveIndex(uint instance, int geometry, int primitive)
+  // ommxAppPrimitiveIndex(uint instance, int geometry, int primitive)
+  uint32_t appPrimitiveIndex = 0;
+  uint32_t traceRayFlags = 0;  // ommxTraceRayFlags(uint flags, bool micromapsEnabled)
   uint32_t tableVariable = 0;
 };
 
@@ -76,11 +77,14 @@ class StagePass {
   Result<RayTracingStageStats> run() {
     if (Status s = checkScope(); !s) return s;
     index();
-    rewriteTraceRays();
-    if (Status s = rewriteIncomingFlagReads(); !s) return s;
-    if (needsTable()) {
+    const bool table = needsTable();
+    if (table) {
       if (Status s = chooseTableBinding(); !s) return s;
       importHelpers();
+    }
+    if (Status s = rewriteTraceRays(); !s) return s;
+    if (Status s = rewriteIncomingFlagReads(); !s) return s;
+    if (table) {
       if (Status s = remapHitIndices(); !s) return s;
       for (const Instruction& ep : m_.entryPoints) {
         Status s;
@@ -134,7 +138,9 @@ class StagePass {
   }
 
   bool needsTable() const {
-    return models_.count(SpvExecutionModelAnyHitKHR) ||
+    bool traces = false;
+    for (const Instruction& inst : m_.functions) traces |= inst.opcode() == SpvOpTraceRayKHR;
+    return models_.count(SpvExecutionModelAnyHitKHR) || (traces && !options_.micromapsEnabled) ||
            models_.count(SpvExecutionModelIntersectionKHR) || !hitIndexVariables().empty();
   }
 
@@ -160,12 +166,22 @@ class StagePass {
            ((flags & OMMX_RAY_FLAGS_EMULATED) << OMMX_RAY_CARRIER_SHIFT);
   }
 
-  void rewriteTraceRays() {
+  Status rewriteTraceRays() {
+    InstIt entryLabel = m_.functions.end();
     for (InstIt it = m_.functions.begin(); it != m_.functions.end(); ++it) {
+      if (it->opcode() == SpvOpFunction) entryLabel = m_.functions.end();
+      if (it->opcode() == SpvOpLabel && entryLabel == m_.functions.end()) entryLabel = it;
       if (it->opcode() != SpvOpTraceRayKHR) continue;
       const uint32_t flags = it->words[2];
       const Instruction* constant = builder_.global(flags);
-      if (constant && constant->opcode() == SpvOpConstant) {
+      if (!options_.micromapsEnabled) {
+        // The tables decide whether the driver must return every candidate.
+        if (entryLabel == m_.functions.end()) return refuse(*it, "outside a function body");
+        Site site{it, entryLabel};
+        it->words[2] = callAt(site, traceRayFlags_, builder_.typeUint(),
+                              {asUint(it, flags), builder_.constantBool(false)});
+        for (const Instruction& ep : m_.entryPoints) interfaceOf_[ep.words[2]].push_back(table_);
+      } else if (constant && constant->opcode() == SpvOpConstant) {
         it->words[2] = builder_.constantUint(carry(constant->words[3]));
       } else {
         const uint32_t t = builder_.typeUint();
@@ -178,6 +194,7 @@ class StagePass {
       }
       ++stats_.traceRaySites;
     }
+    return {};
   }
 
   // ---- 4. IncomingRayFlagsKHR -------------------------------------------------
@@ -195,7 +212,9 @@ class StagePass {
       }
       if (inst.opcode() != SpvOpLoad || !variables.count(inst.words[3])) continue;
       // %r = OpLoad %t %v   ->   %raw = OpLoad %t %v
-      //                          %r = (raw & ~CARRIER) | (raw & CARRIER) >> SHIFT
+      //                          %r = (raw & ~CARRIER) ^ (raw & CARRIER) >> SHIFT
+      // (XOR: a carried bit sets its flag, the ADDED_NO_OPAQUE mark clears the
+      // NoOpaque ommx added)
       const uint32_t type = inst.typeId(), result = inst.resultId();
       const uint32_t raw = m_.takeId();
       it->words[2] = raw;
@@ -206,7 +225,7 @@ class StagePass {
           bitOp(next, SpvOpShiftRightLogical, type, carried, OMMX_RAY_CARRIER_SHIFT);
       m_.functions.insert(
           next,
-          InstructionBuilder(SpvOpBitwiseOr).type(type).result(result).id(kept).id(back).build());
+          InstructionBuilder(SpvOpBitwiseXor).type(type).result(result).id(kept).id(back).build());
       ++stats_.incomingFlagReads;
       it = std::prev(next);
     }
@@ -260,13 +279,15 @@ class StagePass {
 
   void importHelpers() {
     spirv::LibraryLinker linker(builder_, library_.module);
-    const auto ids = linker.importFunctions({library_.anyHitOutcome, library_.intersectionOutcome,
-                                             library_.appGeometryIndex, library_.appPrimitiveIndex},
-                                            {});
+    const auto ids = linker.importFunctions(
+        {library_.anyHitOutcome, library_.intersectionOutcome, library_.appGeometryIndex,
+         library_.appPrimitiveIndex, library_.traceRayFlags},
+        {});
     anyHitOutcome_ = ids[0];
     intersectionOutcome_ = ids[1];
     appGeometryIndex_ = ids[2];
     appPrimitiveIndex_ = ids[3];
+    traceRayFlags_ = ids[4];
     table_ = linker.importedVariable(library_.tableVariable);
     const uint32_t table = table_;
     for (Instruction& a : m_.annotations)
@@ -667,7 +688,7 @@ class StagePass {
   std::map<uint32_t, uint32_t> typeOf_;
   std::map<uint32_t, std::vector<uint32_t>> parameterTypes_;
   uint32_t anyHitOutcome_ = 0, intersectionOutcome_ = 0;
-  uint32_t appGeometryIndex_ = 0, appPrimitiveIndex_ = 0;
+  uint32_t appGeometryIndex_ = 0, appPrimitiveIndex_ = 0, traceRayFlags_ = 0;
   uint32_t hitAttribute_ = 0, vec2_ = 0;
   Status hitAttributeError_;
   uint32_t table_ = 0;
@@ -705,6 +726,7 @@ RayTracingLowering::RayTracingLowering() {
   lib->intersectionOutcome = index.findFunction("ommxIntersectionOutcome");
   lib->appGeometryIndex = index.findFunction("ommxAppGeometryIndex");
   lib->appPrimitiveIndex = index.findFunction("ommxAppPrimitiveIndex");
+  lib->traceRayFlags = index.findFunction("ommxTraceRayFlags");
   uint32_t blockType = 0;
   for (const Instruction& inst : lib->module.debug)
     if (inst.opcode() == SpvOpName && inst.literalString(2) == "OmmxTables")
@@ -715,7 +737,7 @@ RayTracingLowering::RayTracingLowering() {
       if (t && t->words[3] == blockType) lib->tableVariable = inst.resultId();
     }
   if (!lib->anyHitOutcome || !lib->intersectionOutcome || !lib->appGeometryIndex ||
-      !lib->appPrimitiveIndex || !lib->tableVariable)
+      !lib->appPrimitiveIndex || !lib->traceRayFlags || !lib->tableVariable)
     std::abort();
   library_ = std::move(lib);
 }

@@ -12,17 +12,21 @@
 #include "ommx/core/reference.h"
 #include "ommx/trace/scene_json.h"
 #include "ommx/trace/device_scene.h"
+#include "ommx/trace/pipeline_trace.h"
 
 namespace {
 
 const char* kUsage =
-    R"(Usage: ommx-trace SCENE.json [--shader FILE.spv|FILE.comp] [--reference] [--check] [-o OUT.json]
+    R"(Usage: ommx-trace SCENE.json [--shader FILE.spv|FILE.comp] [--pipeline] [--reference] [--check] [-o OUT.json]
 
 Builds the scene on lavapipe through the ommx runtime, traces every ray with a compute
 shader whose ray queries the ommx pass lowered, and writes one result per ray
 (docs/scene-format.md).
   --shader F    use F (SPIR-V, or GLSL compiled with ommx-glslc) instead of the default
                 shader; it must have the default shader's bindings (trace/shaders/trace_body.glsl)
+  --pipeline    trace with a ray tracing pipeline lowered by ommx instead (any-hit
+                invocations are the triangle candidates, intersection invocations
+                the AABB candidates, closest-hit the committed hit; docs/ray-tracing.md)
   --reference   run the CPU reference instead of the device
   --check       run both; exit 1 on any disagreement, printing the ray, the scene
                 elements involved and both answers
@@ -47,7 +51,7 @@ bool readFile(const std::string& path, std::string& out) {
 
 int main(int argc, char** argv) {
   std::string scenePath, shaderPath, outPath;
-  bool reference = false, check = false;
+  bool reference = false, check = false, pipeline = false;
   ommx::SceneLimits limits;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -68,6 +72,8 @@ int main(int argc, char** argv) {
       if (v.empty() || v[0] == '-' || *end || errno == ERANGE)
         return fail("--max-tests: '" + v + "' is not a non-negative integer");
       limits.maxRayPrimitiveTests = n;
+    } else if (a == "--pipeline") {
+      pipeline = true;
     } else if (a == "--reference") {
       reference = true;
     } else if (a == "--check") {
@@ -81,6 +87,8 @@ int main(int argc, char** argv) {
     }
   }
   if (scenePath.empty()) return fail("no scene file (see --help)");
+  if (pipeline && !shaderPath.empty())
+    return fail("--shader replaces the ray-query shader; --pipeline has its own stages");
   std::string text;
   if (!readFile(scenePath, text)) return fail("cannot read '" + scenePath + "'");
   auto scene = ommx::parseSceneJson(text, limits);
@@ -111,7 +119,8 @@ int main(int argc, char** argv) {
   } else {
     auto ctx = ommx::vk::Context::create();
     if (!ctx) return fail(ctx.message());
-    auto traced = ommx::vk::traceOnDevice(**ctx, *scene, shader);
+    auto traced = pipeline ? ommx::vk::tracePipelineOnDevice(**ctx, *scene)
+                           : ommx::vk::traceOnDevice(**ctx, *scene, shader);
     if (!traced) return fail(traced.message());
     results = std::move(*traced);
     for (const auto& m : (*ctx)->validationMessages())
