@@ -14,6 +14,7 @@
 #include "ommx/core/reference.h"
 #include "ommx/trace/scene_json.h"
 #include "ommx/trace/device_scene.h"
+#include "ommx/trace/pipeline_trace.h"
 
 using namespace ommx;
 
@@ -27,7 +28,7 @@ struct Tally {
 
 void expectConforms(vk::Context& ctx, const Scene& scene, const std::string& name,
                     size_t* checked = nullptr, Tally* tally = nullptr,
-                    std::span<const uint32_t> shader = {}) {
+                    std::span<const uint32_t> shader = {}, bool pipeline = false) {
   if (tally)
     for (const SceneRay& ray : scene.rays) {
       const ReferenceRay ref = traceReference(scene, ray);
@@ -39,7 +40,8 @@ void expectConforms(vk::Context& ctx, const Scene& scene, const std::string& nam
       tally->committedTriangles += ref.trace.committed.type == 1;
       tally->committedAabbs += ref.trace.committed.type == 2;
     }
-  auto traced = vk::traceOnDevice(ctx, scene, shader);
+  auto traced =
+      pipeline ? vk::tracePipelineOnDevice(ctx, scene) : vk::traceOnDevice(ctx, scene, shader);
   ASSERT_TRUE(traced.ok()) << name << ": " << traced.message();
   size_t bad = 0;
   for (uint32_t i = 0; i < traced->size(); ++i) {
@@ -228,4 +230,26 @@ TEST_F(GpuScene, ProceedAsAValueAgreesWithTheReference) {
   expectConforms(ctx(), randomScene(23, false, true, true), "partitioned scene 23", &rays, nullptr,
                  kTraceProceedAsValueSpv);
   EXPECT_EQ(rays, 3u * 4096u);
+}
+
+// The same random scenes through a lowered ray tracing pipeline
+// (docs/ray-tracing.md): any-hit and intersection invocations are the
+// candidates, closest-hit the committed hit; EXT, KHR on and off (the
+// pipeline's micromap flag), partitions.
+TEST_F(GpuScene, RayTracingPipelinesAgreeWithTheReference) {
+  ASSERT_TRUE(ctx().hasRayTracingPipeline()) << "no VK_KHR_ray_tracing_pipeline";
+  size_t rays = 0;
+  Tally tally;
+  for (uint32_t seed = 31; seed <= 32; ++seed)
+    expectConforms(ctx(), randomScene(seed, false, true), "ext scene " + std::to_string(seed),
+                   &rays, &tally, {}, true);
+  expectConforms(ctx(), randomScene(33, true, false), "khr scene, micromaps off", &rays, &tally,
+                 {}, true);
+  expectConforms(ctx(), randomScene(34, false, true, true), "partitioned scene 34", &rays, &tally,
+                 {}, true);
+  expectConforms(ctx(), randomScene(35, true, false, true), "partitioned khr scene, micromaps off",
+                 &rays, &tally, {}, true);
+  EXPECT_EQ(rays, 5u * 4096u);
+  for (int o = 0; o < 4; ++o) EXPECT_GT(tally.outcomes[o], 300u) << toString(CandidateOutcome(o));
+  EXPECT_GT(tally.committedAabbs, 100u);
 }
