@@ -287,3 +287,24 @@ TEST_F(GpuPipeline, PipelineWithoutTheMicromapFlag) {
   expectAllMatch(runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 16), run),
                  /*expectIgnored=*/false);
 }
+
+// Recursion: closest-hit traces the same ray again with other flags (0x400
+// among them); the second ray is classified under its own flags, and its
+// closest-hit or miss reads them back.
+TEST_F(GpuPipeline, TracesFromClosestHit) {
+  std::mt19937 rng(49);
+  std::vector<Micromap> micromaps;
+  for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)})
+    micromaps.push_back(randomMicromap(rng, 3, format));
+  for (uint32_t second : {0x400u, 0x401u, 0x480u, 0x440u, 0x2u, 0x408u}) {
+    OmmPipelineRun run;
+    run.rayFlags = {0u, 0x2u, 0x4u};
+    run.applicationAnyHit = false;
+    run.secondRayFlags = second;
+    SCOPED_TRACE("second ray flags " + std::to_string(second));
+    const auto r = runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 16), run);
+    ASSERT_TRUE(r.error.empty()) << r.error;
+    for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
+    EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
+  }
+}

@@ -12,9 +12,9 @@
 #include "gpu_fixture.h"
 #include "kTraceProceedAsValueSpv.h"
 #include "ommx/core/reference.h"
-#include "ommx/trace/scene_json.h"
 #include "ommx/trace/device_scene.h"
 #include "ommx/trace/pipeline_trace.h"
+#include "ommx/trace/scene_json.h"
 
 using namespace ommx;
 
@@ -243,8 +243,8 @@ TEST_F(GpuScene, RayTracingPipelinesAgreeWithTheReference) {
   for (uint32_t seed = 31; seed <= 32; ++seed)
     expectConforms(ctx(), randomScene(seed, false, true), "ext scene " + std::to_string(seed),
                    &rays, &tally, {}, true);
-  expectConforms(ctx(), randomScene(33, true, false), "khr scene, micromaps off", &rays, &tally,
-                 {}, true);
+  expectConforms(ctx(), randomScene(33, true, false), "khr scene, micromaps off", &rays, &tally, {},
+                 true);
   expectConforms(ctx(), randomScene(34, false, true, true), "partitioned scene 34", &rays, &tally,
                  {}, true);
   expectConforms(ctx(), randomScene(35, true, false, true), "partitioned khr scene, micromaps off",

@@ -9,6 +9,7 @@
 #include "kOmmPipelineIntersectionSpv.h"
 #include "kOmmPipelineMissSpv.h"
 #include "kOmmPipelineRaygenSpv.h"
+#include "kOmmPipelineRecursiveClosestHitSpv.h"
 #include "ommx/core/opacity_rules.h"
 #include "ommx/vkutil/acceleration_structure.h"
 #include "ommx/vkutil/ray_tracing.h"
@@ -17,8 +18,9 @@ using namespace ommx;
 
 namespace {
 
-constexpr uint32_t kWords = 12;  // OMM_RECORD_WORDS
+constexpr uint32_t kWords = 13;  // OMM_RECORD_WORDS
 constexpr uint32_t kSentinel = 0xEEEEEEEEu;
+constexpr uint32_t OMM_SECOND_RAY_PAYLOAD = 100;  // OMM_SECOND_RAY
 
 struct Ray {
   float u, v, z;
@@ -53,6 +55,8 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
     report.error = e;
     return report;
   };
+  if (run.secondRayFlags && run.applicationAnyHit)
+    return fail("secondRayFlags needs applicationAnyHit false (any-hit would count both rays)");
 
   // The application's pipeline: raygen, miss, closest-hit, any-hit, intersection;
   // groups raygen | miss | triangles | procedural.
@@ -61,7 +65,9 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
   in.stages = {{VK_SHADER_STAGE_RAYGEN_BIT_KHR,
                 run.raygen.empty() ? std::span<const uint32_t>(kOmmPipelineRaygenSpv) : run.raygen},
                {VK_SHADER_STAGE_MISS_BIT_KHR, kOmmPipelineMissSpv},
-               {VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR, kOmmPipelineClosestHitSpv},
+               {VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR,
+                run.secondRayFlags ? std::span<const uint32_t>(kOmmPipelineRecursiveClosestHitSpv)
+                                   : std::span<const uint32_t>(kOmmPipelineClosestHitSpv)},
                {VK_SHADER_STAGE_ANY_HIT_BIT_KHR, kOmmPipelineAnyHitSpv},
                {VK_SHADER_STAGE_INTERSECTION_BIT_KHR, kOmmPipelineIntersectionSpv}};
   const uint32_t anyHit = run.applicationAnyHit ? 3u : VK_SHADER_UNUSED_KHR;
@@ -99,7 +105,8 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
                    {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER},
                    {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER},
                    {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER}};
-  desc.pushConstantSize = 8;
+  desc.pushConstantSize = 12;
+  desc.maxRecursionDepth = run.secondRayFlags ? 2 : 1;
   desc.flags = VkPipelineCreateFlags(lowered->flags);
   auto pipeline = vk::RayTracingPipeline::create(ctx, desc);
   if (!pipeline) return fail(pipeline.message());
@@ -178,7 +185,8 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
       {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, rayBuf->handle()},
       {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, recordBuf->handle()},
       {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, tableBuf->handle()}};
-  const uint32_t push[2] = {uint32_t(rays.size()), run.anyHitPolicy};
+  const uint32_t push[3] = {uint32_t(rays.size()), run.anyHitPolicy,
+                            run.secondRayFlags.value_or(0u)};
   if (Status s =
           pipeline->trace(bindings, std::span(reinterpret_cast<const uint8_t*>(push), sizeof(push)),
                           uint32_t(rays.size()));
@@ -209,7 +217,17 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
     if (wantIsec && r[5] != e.flags) why << std::hex << " intersection saw flags 0x" << r[5];
     if (wantOutcome != kSentinel && r[3] != e.flags)
       why << std::hex << " closest-hit/miss saw flags 0x" << r[3];
-    const uint32_t wantPayload = wantOutcome == kSentinel ? 7u : wantOutcome;
+    uint32_t wantPayload = wantOutcome == kSentinel ? 7u : wantOutcome;
+    if (run.secondRayFlags && wantOutcome == 2u) {
+      // Closest-hit traced the same ray again; no application any-hit.
+      const uint32_t f2 = *run.secondRayFlags;
+      const CandidateOutcome o2 = expectedOutcome(t, e.point, f2, run.micromapsEnabled);
+      const bool committed2 = o2 == CandidateOutcome::kOpaque || o2 == CandidateOutcome::kNonOpaque;
+      const bool skip2 = f2 & OMMX_RAY_SKIP_CLOSEST_HIT_SHADER;
+      wantPayload = committed2 ? (skip2 ? OMM_SECOND_RAY_PAYLOAD : 2u) : 0u;
+      if (wantPayload != OMM_SECOND_RAY_PAYLOAD && r[12] != f2)
+        why << std::hex << " the second ray's closest-hit/miss saw flags 0x" << r[12];
+    }
     if (r[11] != wantPayload) why << std::dec << " payload " << r[11] << " want " << wantPayload;
     if (wantOutcome == 2u) {
       float a[2];

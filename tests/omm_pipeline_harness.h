@@ -8,6 +8,7 @@
 // native implementation does.
 #pragma once
 
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -23,6 +24,9 @@ struct OmmPipelineRun {
   // A ray generation shader whose flags are a constant (then rayFlags must be
   // that one value); empty: the one reading each ray's flags.
   std::span<const uint32_t> raygen;
+  // Recursion: closest-hit traces the same ray again with these flags (and
+  // reports what the second ray met); needs applicationAnyHit false.
+  std::optional<uint32_t> secondRayFlags;
 };
 
 struct OmmPipelineReport {

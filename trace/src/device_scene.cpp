@@ -103,7 +103,8 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
     // record 1, the procedural group; ray queries ignore the offset. A BLAS
     // holds one kind of geometry.
     const auto& geometries = scene.blases[si.blas].geometries;
-    inst.instanceShaderBindingTableRecordOffset = !geometries.empty() && geometries[0].aabbs ? 1 : 0;
+    inst.instanceShaderBindingTableRecordOffset =
+        !geometries.empty() && geometries[0].aabbs ? 1 : 0;
     inst.accelerationStructureReference = d.blases_[si.blas].address();
     instances.push_back(inst);
     blasOf.push_back(&d.emulated_[si.blas]);

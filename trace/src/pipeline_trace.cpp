@@ -34,7 +34,8 @@ struct GpuResult {
 
 VkRayTracingShaderGroupCreateInfoKHR group(VkRayTracingShaderGroupTypeKHR type, uint32_t general,
                                            uint32_t closest, uint32_t any, uint32_t isec) {
-  VkRayTracingShaderGroupCreateInfoKHR g{VK_STRUCTURE_TYPE_RAY_TRACING_SHADER_GROUP_CREATE_INFO_KHR};
+  VkRayTracingShaderGroupCreateInfoKHR g{
+      VK_STRUCTURE_TYPE_RAY_TRACING_SHADER_GROUP_CREATE_INFO_KHR};
   g.type = type;
   g.generalShader = general;
   g.closestHitShader = closest;
@@ -114,8 +115,8 @@ Result<std::vector<RayTrace>> tracePipelineOnDevice(Context& ctx, const Scene& s
        built->tableBuffer().buffer()}};
   const uint32_t pc[2] = {n, maxCandidates};
   if (n)
-    if (Status s = pipeline->trace(
-            bindings, std::span(reinterpret_cast<const uint8_t*>(pc), sizeof(pc)), n);
+    if (Status s = pipeline->trace(bindings,
+                                   std::span(reinterpret_cast<const uint8_t*>(pc), sizeof(pc)), n);
         !s)
       return s;
 

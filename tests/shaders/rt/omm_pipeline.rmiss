@@ -3,6 +3,11 @@
 #include "omm_pipeline.glsl"
 layout(location = 0) rayPayloadInEXT uint payload;
 void main() {
+  if (payload == OMM_SECOND_RAY) {  // the second ray missed
+    records[ommRecord() + 12u] = gl_IncomingRayFlagsEXT;
+    payload = 0u;
+    return;
+  }
   records[ommRecord()] = 0u;
   records[ommRecord() + 3u] = gl_IncomingRayFlagsEXT;
   payload = 0u;
