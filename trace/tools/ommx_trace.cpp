@@ -8,11 +8,11 @@
 #include <iterator>
 #include <string>
 
-#include "ommx/core/reference.h"
 #include "ommx/glslc/glsl_frontend.h"
+#include "ommx/core/reference.h"
+#include "ommx/trace/scene_json.h"
 #include "ommx/trace/device_scene.h"
 #include "ommx/trace/pipeline_trace.h"
-#include "ommx/trace/scene_json.h"
 
 namespace {
 
