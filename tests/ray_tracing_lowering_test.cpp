@@ -70,7 +70,7 @@ TEST(RayTracingLowering, EachStageGetsItsRewrite) {
     uint32_t trace, incoming, anyHit, intersection, hitIndices;
     bool table;
   } cases[] = {{"rt/omm_pipeline.rgen", 1, 0, 0, 0, 0, false},
-               {"rt/omm_pipeline.rmiss", 0, 1, 0, 0, 0, false},
+               {"rt/omm_pipeline.rmiss", 0, 2, 0, 0, 0, false},  // two reads
                // gl_PrimitiveID and gl_GeometryIndexEXT: the application's values
                {"rt/omm_pipeline.rchit", 0, 1, 0, 0, 2, true},
                {"rt/omm_pipeline.rahit", 0, 1, 1, 0, 0, true},
