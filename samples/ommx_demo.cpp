@@ -12,6 +12,9 @@
 //                 hardware approaches for fully known micro-triangles.
 // Writes PNGs, checks that alpha test and ommx give identical images, counts
 // the pixels the forced 2-state variant changes, and prints rays per second.
+// --pipeline renders with a ray tracing pipeline instead (foliage.rgen ...):
+// the alpha test in the application's any-hit shader, which ommx's lowering
+// runs only for unknown micro-triangles (docs/ray-tracing.md).
 #include <stb_image_write.h>
 
 #include <algorithm>
@@ -25,14 +28,20 @@
 #include <string>
 #include <vector>
 
+#include "kFoliageAnyHitSpv.h"
+#include "kFoliageClosestHitSpv.h"
+#include "kFoliageMissSpv.h"
+#include "kFoliageRaygenSpv.h"
 #include "kFoliageSpv.h"
 #include "ommx/assets/bake.h"
 #include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_tracing.h"
 #include "ommx/runtime/scene_tables.h"
+#include "ommx/runtime/table_buffer.h"
 #include "ommx/vkutil/acceleration_structure.h"
 #include "ommx/vkutil/compute.h"
+#include "ommx/vkutil/ray_tracing.h"
 #include "ommx/vkutil/sampled_image.h"
-#include "ommx/runtime/table_buffer.h"
 
 using namespace ommx;
 
@@ -49,6 +58,7 @@ struct Config {
   bool partition = false;      // EmulatedBlasOptions::partitionOpaqueTriangles for the ommx mode
   bool sampleTexture = false;  // the alpha test samples a texture instead of filtering a buffer
   uint32_t partitionRun = 16;  // EmulatedBlasOptions::partitionRun
+  bool pipeline = false;       // render with a ray tracing pipeline (any-hit alpha test)
   std::string out = "demo-output";
 };
 
@@ -215,6 +225,10 @@ struct Renderer {
   bool sampleTexture = false;
   Params params{};
   uint32_t pixels;
+  // --pipeline: the ray tracing pipelines, as the application built it and as
+  // ommx lowered it.
+  bool rayTracing = false;
+  vk::RayTracingPipeline rtPlain, rtLowered;
 
   vk::ComputeDispatch dispatchFor(const Mode& m, uint32_t extraFlags) {
     vk::ComputeDispatch d;
@@ -241,7 +255,18 @@ struct Renderer {
     vk::ComputeDispatch d = dispatchFor(m, extraFlags);
     if (!useLowered) d.bindings.pop_back();  // the plain shader has no table buffer
     const auto t0 = std::chrono::steady_clock::now();
-    if (Status s = (useLowered ? lowered : plain).dispatch(d); !s) return s;
+    if (rayTracing) {
+      // The stages have no texture binding (binding 5).
+      std::vector<vk::DescriptorBinding> b;
+      for (const auto& x : d.bindings)
+        if (x.type != VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER) b.push_back(x);
+      if (Status s = (useLowered ? rtLowered : rtPlain)
+                         .trace(b, d.pushConstants, params.width, params.height);
+          !s)
+        return s;
+    } else if (Status s = (useLowered ? lowered : plain).dispatch(d); !s) {
+      return s;
+    }
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (keep) {
@@ -278,6 +303,65 @@ struct RowResult {
   uint64_t rays;
   size_t cardTriangles, opaqueByMicromap;
 };
+
+// --pipeline: raygen | miss | closest-hit | any-hit, one triangle hit group.
+// The application's pipeline renders the alpha-test and opaque-floor modes;
+// lowerPipeline's the ommx mode (the table at set 1 binding 0, as the
+// compute shader's).
+Status buildRayTracingPipelines(vk::Context& ctx, Renderer& r) {
+  if (r.sampleTexture)
+    return Status::error("--pipeline filters alpha from the buffer; drop --alpha-texture");
+  RayTracingPipelineInput in;
+  in.flags = kPipelineCreateRayTracingOpacityMicromap;
+  in.stages = {{VK_SHADER_STAGE_RAYGEN_BIT_KHR, kFoliageRaygenSpv},
+               {VK_SHADER_STAGE_MISS_BIT_KHR, kFoliageMissSpv},
+               {VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR, kFoliageClosestHitSpv},
+               {VK_SHADER_STAGE_ANY_HIT_BIT_KHR, kFoliageAnyHitSpv}};
+  auto group = [](VkRayTracingShaderGroupTypeKHR type, uint32_t general, uint32_t closest,
+                  uint32_t any) {
+    VkRayTracingShaderGroupCreateInfoKHR g{
+        VK_STRUCTURE_TYPE_RAY_TRACING_SHADER_GROUP_CREATE_INFO_KHR};
+    g.type = type;
+    g.generalShader = general;
+    g.closestHitShader = closest;
+    g.anyHitShader = any;
+    g.intersectionShader = VK_SHADER_UNUSED_KHR;
+    return g;
+  };
+  const uint32_t u = VK_SHADER_UNUSED_KHR;
+  in.groups = {group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, u, u),
+               group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, u, u),
+               group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, u, 2, 3)};
+  const RayTracingLowering lowering;
+  auto lowered = lowering.lowerPipeline(in);
+  if (!lowered) return lowered.status();
+  if (lowered->tableSet != 1 || lowered->tableBinding != 0)
+    return Status::error("the lowered pipeline should bind the table at set 1 binding 0");
+  vk::RayTracingPipelineDesc desc;
+  desc.groups = in.groups;
+  desc.raygenGroup = 0;
+  desc.missGroups = {1};
+  desc.hitGroups = {2};
+  for (uint32_t b = 0; b <= 4; ++b)
+    desc.bindings.push_back({0, b,
+                             b == 0 ? VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR
+                                    : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER});
+  desc.pushConstantSize = sizeof(Params);
+  for (const auto& st : in.stages) desc.stages.push_back({st.stage, st.spirv});
+  auto plain = vk::RayTracingPipeline::create(ctx, desc);
+  if (!plain) return plain.status();
+  desc.stages.clear();
+  for (const auto& st : lowered->stages) desc.stages.push_back({st.stage, st.spirv});
+  desc.groups = lowered->groups;
+  desc.bindings.push_back({1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER});
+  desc.flags = VkPipelineCreateFlags(lowered->flags);
+  auto low = vk::RayTracingPipeline::create(ctx, desc);
+  if (!low) return low.status();
+  r.rtPlain = std::move(*plain);
+  r.rtLowered = std::move(*low);
+  r.rayTracing = true;
+  return {};
+}
 
 Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, const Config& c,
                            bool write) {
@@ -359,6 +443,8 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   auto plainPipeline = vk::ComputePipeline::create(ctx, layout);
   if (!plainPipeline) return plainPipeline.status();
   r.plain = std::move(*plainPipeline);
+  if (c.pipeline)
+    if (Status s = buildRayTracingPipelines(ctx, r); !s) return s;
 
   // One untimed render per mode for the pictures and the counters, plus the
   // forced 2-state variant of ommx.
@@ -439,8 +525,9 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
 void printTable(const Config& c, const RowResult& r) {
   const double mrays = double(r.rays) / 1e6;
   std::printf(
-      "\n%ux%u, %u layers of %u leaf cards, micromap level %u (4-state); %llu rays per frame\n",
-      c.width, c.height, c.layers, c.cardsPerLayer, c.level, (unsigned long long)r.rays);
+      "\n%ux%u, %u layers of %u leaf cards, micromap level %u (4-state); %llu rays per frame%s\n",
+      c.width, c.height, c.layers, c.cardsPerLayer, c.level, (unsigned long long)r.rays,
+      c.pipeline ? "; ray tracing pipeline (alpha test in any-hit)" : "");
   std::printf("%-14s %10s %10s %12s %12s %15s %16s\n", "mode", "ms/frame", "Mrays/s", "speed/alpha",
               "time/opaque", "candidates/ray", "alpha fetch/ray");
   std::printf("%-14s %10.1f %10.2f %11.2fx %11.2fx %15.2f %16.2f\n", "alpha test", r.msAlpha,
@@ -516,13 +603,15 @@ int main(int argc, char** argv) {
       c.partitionRun = integer(1, 1u << 20);
     else if (a == "--alpha-texture")
       c.sampleTexture = true;
+    else if (a == "--pipeline")
+      c.pipeline = true;
     else if (a == "--grid")
       c.grid = integer(1, 32);
     else if (a == "--help" || a == "-h") {
       std::puts(
           "Usage: ommx-demo [--width N] [--height N] [--layers N] [--level N] [--repetitions N] "
           "[--out DIR] [--grid N] [--partition [--partition-run N]] [--alpha-texture] "
-          "[--benchmark]");
+          "[--pipeline] [--benchmark]");
       return 0;
     } else {
       return fail("unknown option '" + a + "' (see --help)");

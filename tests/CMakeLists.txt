@@ -138,3 +138,17 @@ ommx_test(layer_tests SOURCES layer/layer_test.cpp layer/traversal_test.cpp ${ap
           ${layer_trace_h} ${layer_trace_vert_h} ${layer_trace_rgen_h} LIBS ommx::core Vulkan::Vulkan)
 target_compile_definitions(layer_tests PRIVATE OMMX_LAYER_DIR="${PROJECT_BINARY_DIR}/layer")
 add_dependencies(layer_tests VkLayer_ommx_opacity_micromap)
+
+# ommx-demo's two renderers at a small size: ommx's image must equal the alpha
+# test's (the demo exits 1 otherwise); the pipeline one goes through
+# RayTracingLowering (docs/ray-tracing.md).
+if(TARGET ommx-demo)
+  foreach(mode IN ITEMS "RayQueries;" "RayTracingPipeline;--pipeline")
+    list(GET mode 0 name)
+    list(GET mode 1 flag)
+    add_test(NAME Demo.${name}ImagesIdentical
+             COMMAND $<TARGET_FILE:ommx-demo> ${flag} --width 96 --height 54 --repetitions 1
+                     --out ${PROJECT_BINARY_DIR}/demo-test-${name})
+    set_tests_properties(Demo.${name}ImagesIdentical PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
+  endforeach()
+endif()
