@@ -308,3 +308,24 @@ TEST_F(GpuPipeline, TracesFromClosestHit) {
     EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
   }
 }
+
+// Pipeline libraries: the hit groups in a library lowered on its own (the
+// supplied any-hit goes into it), linked by the pipeline holding raygen and
+// miss, which passes the library's table binding to its own lowering.
+TEST_F(GpuPipeline, PipelineLibraries) {
+  std::mt19937 rng(50);
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 2, kFormat4State),
+                                     randomMicromap(rng, 4, kFormat2State)};
+  auto targets = flagMatrixTargets(micromaps, 16);
+  for (auto& t : plainTargets()) targets.push_back(std::move(t));
+  for (bool appAnyHit : {true, false}) {
+    OmmPipelineRun run;
+    run.rayFlags = allRayFlagCombinations();
+    run.applicationAnyHit = appAnyHit;
+    run.asLibraries = true;
+    SCOPED_TRACE(appAnyHit ? "application any-hit" : "supplied any-hit");
+    const auto r = runOmmPipeline(ctx(), lowering_, targets, run);
+    expectAllMatch(r);
+    EXPECT_EQ(r.suppliedAnyHits, appAnyHit ? 0u : 1u);
+  }
+}

@@ -60,6 +60,7 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
 
   // The application's pipeline: raygen, miss, closest-hit, any-hit, intersection;
   // groups raygen | miss | triangles | procedural.
+  std::vector<RayTracingPipelineOutput> libraryParts;
   RayTracingPipelineInput in;
   in.flags = run.micromapsEnabled ? kPipelineCreateRayTracingOpacityMicromap : 0;
   in.stages = {{VK_SHADER_STAGE_RAYGEN_BIT_KHR,
@@ -87,17 +88,51 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
                group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, u, u, u),
                group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, u, 2, anyHit, u),
                group(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, u, 2, anyHit, 4)};
-  auto lowered = lowering.lowerPipeline(in);
-  if (!lowered) return fail("lowerPipeline: " + lowered.message());
-  if (lowered->tableSet != 1 || lowered->tableBinding != 0)
-    return fail("the table should default to set 1 binding 0, got set " +
-                std::to_string(lowered->tableSet));
-  if (lowered->groups.size() != in.groups.size()) return fail("the group count changed");
-  report.suppliedAnyHits = lowered->suppliedAnyHits;
-
   vk::RayTracingPipelineDesc desc;
-  for (const auto& s : lowered->stages) desc.stages.push_back({s.stage, s.spirv});
-  desc.groups = lowered->groups;
+  RayTracingPipelineOutput lowered;
+  if (!run.asLibraries) {
+    auto l = lowering.lowerPipeline(in);
+    if (!l) return fail("lowerPipeline: " + l.message());
+    lowered = std::move(*l);
+    if (lowered.groups.size() != in.groups.size()) return fail("the group count changed");
+    for (const auto& s : lowered.stages) desc.stages.push_back({s.stage, s.spirv});
+    desc.groups = lowered.groups;
+    report.suppliedAnyHits = lowered.suppliedAnyHits;
+  } else {
+    // The hit groups in a library lowered on its own (stage indices local to
+    // it; the supplied any-hit goes into it), linked by a pipeline holding
+    // raygen and miss. (lavapipe 25.0.7 never ran a raygen taken from a
+    // library, with or without ommx, so raygen stays in the pipeline.)
+    RayTracingPipelineInput hits;
+    hits.flags = in.flags | VK_PIPELINE_CREATE_LIBRARY_BIT_KHR;
+    hits.stages = {in.stages[2], in.stages[3], in.stages[4]};
+    const uint32_t localAnyHit = run.applicationAnyHit ? 1u : VK_SHADER_UNUSED_KHR;
+    hits.groups = {
+        group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, u, 0, localAnyHit, u),
+        group(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, u, 0, localAnyHit, 2)};
+    auto library = lowering.lowerPipeline(hits);
+    if (!library) return fail("lowerPipeline (library): " + library.message());
+    RayTracingPipelineInput linking;
+    linking.flags = in.flags;
+    linking.stages = {in.stages[0], in.stages[1]};
+    linking.groups = {in.groups[0], in.groups[1]};
+    linking.libraries = {{library->tableSet, library->tableBinding, library->micromapsEnabled}};
+    auto l = lowering.lowerPipeline(linking);
+    if (!l) return fail("lowerPipeline (linking): " + l.message());
+    lowered = std::move(*l);
+    for (const auto& s : lowered.stages) desc.stages.push_back({s.stage, s.spirv});
+    desc.groups = lowered.groups;
+    report.suppliedAnyHits = lowered.suppliedAnyHits + library->suppliedAnyHits;
+    libraryParts.push_back(std::move(*library));  // its SPIR-V outlives the pipeline's creation
+    vk::RayTracingLibraryDesc lib;
+    for (const auto& s : libraryParts[0].stages) lib.stages.push_back({s.stage, s.spirv});
+    lib.groups = libraryParts[0].groups;
+    lib.flags = VkPipelineCreateFlags(libraryParts[0].flags);
+    desc.libraries.push_back(std::move(lib));
+  }
+  if (lowered.tableSet != 1 || lowered.tableBinding != 0)
+    return fail("the table should default to set 1 binding 0, got set " +
+                std::to_string(lowered.tableSet));
   desc.raygenGroup = 0;
   desc.missGroups = {1};
   desc.hitGroups = {2, 3};
@@ -107,7 +142,7 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
                    {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER}};
   desc.pushConstantSize = 12;
   desc.maxRecursionDepth = run.secondRayFlags ? 2 : 1;
-  desc.flags = VkPipelineCreateFlags(lowered->flags);
+  desc.flags = VkPipelineCreateFlags(lowered.flags);
   auto pipeline = vk::RayTracingPipeline::create(ctx, desc);
   if (!pipeline) return fail(pipeline.message());
 

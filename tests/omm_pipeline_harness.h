@@ -27,6 +27,8 @@ struct OmmPipelineRun {
   // Recursion: closest-hit traces the same ray again with these flags (and
   // reports what the second ray met); needs applicationAnyHit false.
   std::optional<uint32_t> secondRayFlags;
+  // Take the hit groups from a pipeline library lowered on its own.
+  bool asLibraries = false;
 };
 
 struct OmmPipelineReport {

@@ -222,6 +222,9 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
     vkGetPhysicalDeviceFeatures2(ctx->physicalDevice_, &f2);
     if (rtp.rayTracingPipeline) {
       deviceExtensions.push_back(VK_KHR_RAY_TRACING_PIPELINE_EXTENSION_NAME);
+      // Pipeline libraries of ray tracing pipelines, where the device has them.
+      if (hasDeviceExtension(ctx->physicalDevice_, VK_KHR_PIPELINE_LIBRARY_EXTENSION_NAME))
+        deviceExtensions.push_back(VK_KHR_PIPELINE_LIBRARY_EXTENSION_NAME);
       rtp = {VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_RAY_TRACING_PIPELINE_FEATURES_KHR};
       rtp.rayTracingPipeline = VK_TRUE;
       rq.pNext = &rtp;

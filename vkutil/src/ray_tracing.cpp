@@ -12,12 +12,14 @@ struct RayTracingPipeline::Objects {
   std::vector<VkDescriptorSetLayout> setLayouts;
   VkPipelineLayout layout = VK_NULL_HANDLE;
   VkPipeline pipeline = VK_NULL_HANDLE;
+  std::vector<VkPipeline> libraries;
   std::map<VkDescriptorType, uint32_t> typeCounts;
   uint32_t pushConstantSize = 0;
   Buffer sbt;
   VkStridedDeviceAddressRegionKHR raygen{}, miss{}, hit{}, callable{};
   ~Objects() {
     if (pipeline) vkDestroyPipeline(device, pipeline, nullptr);
+    for (auto l : libraries) vkDestroyPipeline(device, l, nullptr);
     if (layout) vkDestroyPipelineLayout(device, layout, nullptr);
     for (auto l : setLayouts) vkDestroyDescriptorSetLayout(device, l, nullptr);
     for (auto m : modules) vkDestroyShaderModule(device, m, nullptr);
@@ -50,21 +52,26 @@ Result<RayTracingPipeline> RayTracingPipeline::create(Context& ctx,
   o.device = ctx.device();
   VkDevice dev = o.device;
 
+  auto stageInfos = [&](const std::vector<RayTracingStage>& in,
+                        std::vector<VkPipelineShaderStageCreateInfo>& out) -> Status {
+    for (const RayTracingStage& s : in) {
+      VkShaderModuleCreateInfo smci{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+      smci.codeSize = s.spirv.size_bytes();
+      smci.pCode = s.spirv.data();
+      VkShaderModule m;
+      if (VkResult r = vkCreateShaderModule(dev, &smci, nullptr, &m); r != VK_SUCCESS)
+        return vkError("vkCreateShaderModule", r);
+      o.modules.push_back(m);
+      VkPipelineShaderStageCreateInfo st{VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
+      st.stage = s.stage;
+      st.module = m;
+      st.pName = "main";
+      out.push_back(st);
+    }
+    return {};
+  };
   std::vector<VkPipelineShaderStageCreateInfo> stages;
-  for (const RayTracingStage& s : d.stages) {
-    VkShaderModuleCreateInfo smci{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
-    smci.codeSize = s.spirv.size_bytes();
-    smci.pCode = s.spirv.data();
-    VkShaderModule m;
-    if (VkResult r = vkCreateShaderModule(dev, &smci, nullptr, &m); r != VK_SUCCESS)
-      return vkError("vkCreateShaderModule", r);
-    o.modules.push_back(m);
-    VkPipelineShaderStageCreateInfo st{VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
-    st.stage = s.stage;
-    st.module = m;
-    st.pName = "main";
-    stages.push_back(st);
-  }
+  if (Status s = stageInfos(d.stages, stages); !s) return s;
 
   std::map<uint32_t, std::vector<VkDescriptorSetLayoutBinding>> sets;
   uint32_t setCount = 0;
@@ -92,8 +99,42 @@ Result<RayTracingPipeline> RayTracingPipeline::create(Context& ctx,
   if (VkResult r = vkCreatePipelineLayout(dev, &plci, nullptr, &o.layout); r != VK_SUCCESS)
     return vkError("vkCreatePipelineLayout", r);
 
+  VkRayTracingPipelineInterfaceCreateInfoKHR interface {
+    VK_STRUCTURE_TYPE_RAY_TRACING_PIPELINE_INTERFACE_CREATE_INFO_KHR
+  };
+  interface.maxPipelineRayPayloadSize = d.maxPayloadSize;
+  interface.maxPipelineRayHitAttributeSize = d.maxHitAttributeSize;
+  uint32_t groupCount = uint32_t(d.groups.size());
+  for (const RayTracingLibraryDesc& l : d.libraries) {
+    std::vector<VkPipelineShaderStageCreateInfo> libStages;
+    if (Status s = stageInfos(l.stages, libStages); !s) return s;
+    VkRayTracingPipelineCreateInfoKHR li{VK_STRUCTURE_TYPE_RAY_TRACING_PIPELINE_CREATE_INFO_KHR};
+    li.flags = l.flags | VK_PIPELINE_CREATE_LIBRARY_BIT_KHR;
+    li.stageCount = uint32_t(libStages.size());
+    li.pStages = libStages.data();
+    li.groupCount = uint32_t(l.groups.size());
+    li.pGroups = l.groups.data();
+    li.maxPipelineRayRecursionDepth = d.maxRecursionDepth;
+    li.pLibraryInterface = &interface;
+    li.layout = o.layout;
+    VkPipeline lib;
+    if (VkResult r = ctx.vkCreateRayTracingPipelinesKHR(dev, VK_NULL_HANDLE, VK_NULL_HANDLE, 1, &li,
+                                                        nullptr, &lib);
+        r != VK_SUCCESS)
+      return vkError("vkCreateRayTracingPipelinesKHR (library)", r);
+    o.libraries.push_back(lib);
+    groupCount += uint32_t(l.groups.size());
+  }
+  VkPipelineLibraryCreateInfoKHR libraryInfo{VK_STRUCTURE_TYPE_PIPELINE_LIBRARY_CREATE_INFO_KHR};
+  libraryInfo.libraryCount = uint32_t(o.libraries.size());
+  libraryInfo.pLibraries = o.libraries.data();
+
   VkRayTracingPipelineCreateInfoKHR ci{VK_STRUCTURE_TYPE_RAY_TRACING_PIPELINE_CREATE_INFO_KHR};
   ci.flags = d.flags;
+  if (!o.libraries.empty()) {
+    ci.pLibraryInfo = &libraryInfo;
+    ci.pLibraryInterface = &interface;
+  }
   ci.stageCount = uint32_t(stages.size());
   ci.pStages = stages.data();
   ci.groupCount = uint32_t(d.groups.size());
@@ -108,9 +149,9 @@ Result<RayTracingPipeline> RayTracingPipeline::create(Context& ctx,
   // The shader binding table: raygen | miss... | hit..., each region aligned.
   const auto& props = ctx.rayTracingProperties();
   const uint32_t handleSize = props.shaderGroupHandleSize;
-  std::vector<uint8_t> handles(size_t(handleSize) * d.groups.size());
-  if (VkResult r = ctx.vkGetRayTracingShaderGroupHandlesKHR(
-          dev, o.pipeline, 0, uint32_t(d.groups.size()), handles.size(), handles.data());
+  std::vector<uint8_t> handles(size_t(handleSize) * groupCount);
+  if (VkResult r = ctx.vkGetRayTracingShaderGroupHandlesKHR(dev, o.pipeline, 0, groupCount,
+                                                            handles.size(), handles.data());
       r != VK_SUCCESS)
     return vkError("vkGetRayTracingShaderGroupHandlesKHR", r);
   const VkDeviceSize stride = alignUp(handleSize, props.shaderGroupHandleAlignment);

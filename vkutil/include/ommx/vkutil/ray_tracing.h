@@ -22,9 +22,20 @@ struct RayTracingStage {
   std::span<const uint32_t> spirv;
 };
 
+// A pipeline library (VK_KHR_pipeline_library) linked into the pipeline.
+struct RayTracingLibraryDesc {
+  std::vector<RayTracingStage> stages;
+  std::vector<VkRayTracingShaderGroupCreateInfoKHR> groups;
+  VkPipelineCreateFlags flags = 0;  // VK_PIPELINE_CREATE_LIBRARY_BIT_KHR is added
+};
+
 struct RayTracingPipelineDesc {
   std::vector<RayTracingStage> stages;
   std::vector<VkRayTracingShaderGroupCreateInfoKHR> groups;
+  // Libraries: their groups follow the pipeline's own in the group order the
+  // SBT indices below refer to.
+  std::vector<RayTracingLibraryDesc> libraries;
+  uint32_t maxPayloadSize = 32, maxHitAttributeSize = 8;  // the libraries' interface
   uint32_t raygenGroup = 0;
   std::vector<uint32_t> missGroups;  // miss index i is missGroups[i]
   std::vector<uint32_t> hitGroups;   // SBT hit record i is hitGroups[i]
