@@ -329,3 +329,41 @@ TEST_F(GpuPipeline, PipelineLibraries) {
     EXPECT_EQ(r.suppliedAnyHits, appAnyHit ? 0u : 1u);
   }
 }
+
+// Partitioned geometry: fully opaque triangles are driver-opaque, so a
+// pipeline without the micromap flag must have the driver return them
+// (NoOpaque added, marked in the carrier) while every stage still reads the
+// application's flags; with the flag, traversal commits them itself.
+TEST_F(GpuPipeline, PartitionedGeometryWithAndWithoutMicromaps) {
+  std::mt19937 rng(51);
+  const Micromap m = randomMicromap(rng, 3, kFormat4State);
+  std::vector<std::vector<uint8_t>> indexData;
+  std::vector<OmmTarget> targets;
+  for (uint32_t raw :
+       {0xFFFEu, 0xFFFFu, 0xFFFCu, 0u})  // FULLY_OPAQUE, _TRANSPARENT, _UNKNOWN_OPAQUE, data
+    for (bool opaque : {false, true})
+      for (uint32_t inst : {0u, uint32_t(kInstanceForceNoOpaque), uint32_t(kInstanceForceOpaque)}) {
+        indexData.emplace_back(4);
+        std::memcpy(indexData.back().data(), &raw, 2);
+        OmmTarget t;
+        t.geometry.primitiveCount = 1;
+        t.geometry.flags = opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
+        t.geometry.opacityMicromap = TrianglesOpacityMicromap{kIndexTypeUint16, nullptr, 2, 0, &m};
+        t.instanceFlags = inst;
+        t.points = microTriangleCentroids(3);
+        targets.push_back(std::move(t));
+      }
+  for (size_t i = 0; i < targets.size(); ++i)
+    targets[i].geometry.opacityMicromap->indexData = indexData[i].data();
+  for (bool micromaps : {true, false})
+    for (bool appAnyHit : {true, false}) {
+      OmmPipelineRun run;
+      run.rayFlags = allRayFlagCombinations();
+      run.partition = true;
+      run.micromapsEnabled = micromaps;
+      run.applicationAnyHit = appAnyHit;
+      SCOPED_TRACE(std::string(micromaps ? "micromaps" : "no micromaps") +
+                   (appAnyHit ? ", application any-hit" : ", supplied any-hit"));
+      expectAllMatch(runOmmPipeline(ctx(), lowering_, targets, run), micromaps);
+    }
+}

@@ -153,20 +153,32 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
   std::vector<VkAccelerationStructureInstanceKHR> instances;
   for (size_t k = 0; k < targets.size(); ++k) {
     const OmmTarget& t = targets[k];
-    auto blas = EmulatedBlas::create(std::span(&t.geometry, 1), t.buildFlags);
+    EmulatedBlasOptions options;
+    options.partitionOpaqueTriangles = run.partition;
+    static const uint32_t kTriangle[3] = {0, 1, 2};
+    GeometryDesc desc = t.geometry;
+    if (run.partition && desc.type == GeometryDesc::Type::kTriangles)
+      desc.vertexIndices = kTriangle;
+    auto blas = EmulatedBlas::create(std::span(&desc, 1), t.buildFlags, options);
     if (!blas) return fail("target " + std::to_string(k) + ": " + blas.message());
     blases.push_back(std::move(*blas));
-    vk::GeometryData g;
+    // The driver's geometry: the target itself, or its partition (the one
+    // triangle lands in the opaque or the non-opaque one).
     const bool aabb = t.geometry.type == GeometryDesc::Type::kAabbs;
-    if (aabb) {
-      g.type = vk::GeometryData::Type::kAabbs;
-      g.aabbs.aabbs = {{0, 0, -0.1f, 1, 1, 0.1f}};
-      g.aabbs.flags = blases.back().driverGeometryFlags(0);
-    } else {
-      g.triangles.vertices = {0, 0, 0, 1, 0, 0, 0, 1, 0};
-      g.triangles.flags = blases.back().driverGeometryFlags(0);
+    std::vector<vk::GeometryData> geometries;
+    for (const DriverGeometry& dg : blases.back().driverGeometries()) {
+      vk::GeometryData g;
+      if (aabb) {
+        g.type = vk::GeometryData::Type::kAabbs;
+        g.aabbs.aabbs = {{0, 0, -0.1f, 1, 1, 0.1f}};
+        g.aabbs.flags = dg.flags;
+      } else {
+        g.triangles.vertices = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+        g.triangles.flags = dg.flags;
+      }
+      geometries.push_back(std::move(g));
     }
-    auto built = vk::buildBottomLevel(ctx, std::span(&g, 1));
+    auto built = vk::buildBottomLevel(ctx, geometries);
     if (!built) return fail(built.message());
     VkAccelerationStructureInstanceKHR inst{};
     inst.transform = vk::identityTransform();

@@ -29,6 +29,9 @@ struct OmmPipelineRun {
   std::optional<uint32_t> secondRayFlags;
   // Take the hit groups from a pipeline library lowered on its own.
   bool asLibraries = false;
+  // EmulatedBlasOptions::partitionOpaqueTriangles: fully opaque triangles go
+  // to an opaque driver geometry (then the tables say so in their header).
+  bool partition = false;
 };
 
 struct OmmPipelineReport {

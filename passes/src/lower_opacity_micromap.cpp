@@ -1,6 +1,7 @@
 // The lowering pass. It reads top-down as the transformation:
 //
-//   1. refuse what is out of scope (any-hit shaders, OpTraceRayKHR with 0x400);
+//   1. refuse what belongs to the ray-tracing lowering (any-hit shaders,
+//      OpTraceRayKHR with 0x400) unless it drives this pass;
 //   2. decide EXT or KHR semantics and, per entry point, whether micromaps apply;
 //   3. remove the extension's capabilities, extension strings and mode;
 //   4. give every ray-query object a "shadow": a uint holding the ray flags
