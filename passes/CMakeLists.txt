@@ -21,6 +21,7 @@ add_library(ommx_passes STATIC
   src/lower_opacity_micromap.cpp
   src/ray_tracing_stage.cpp
   src/ray_tracing_pipeline.cpp
+  src/ray_tracing_create_info.cpp
   ${lowering_library_h} ${lowering_library_registry_h} ${ray_tracing_library_h} ${supplied_any_hit_h})
 add_library(ommx::passes ALIAS ommx_passes)
 target_include_directories(ommx_passes

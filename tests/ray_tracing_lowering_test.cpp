@@ -295,3 +295,75 @@ TEST(RayTracingLowering, PipelineRefusals) {
             std::string::npos)
       << kind.message();
 }
+
+// What the application passes to vkCreateRayTracingPipelinesKHR, read as is.
+TEST(RayTracingLowering, InputFromCreateInfo) {
+  const RayTracingPipelineInput app = pipeline();
+  std::vector<VkPipelineShaderStageCreateInfo> stages(app.stages.size());
+  std::vector<VkShaderModuleCreateInfo> modules(app.stages.size());
+  for (size_t i = 0; i < stages.size(); ++i) {
+    stages[i] = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
+    stages[i].stage = app.stages[i].stage;
+    stages[i].pName = "main";
+    if (i == 0) {
+      // A module handle the callback resolves.
+      stages[i].module = reinterpret_cast<VkShaderModule>(uintptr_t(0x1234));
+    } else {
+      // VK_KHR_maintenance5: the module's create info chained instead.
+      modules[i] = {VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+      modules[i].codeSize = app.stages[i].spirv.size_bytes();
+      modules[i].pCode = app.stages[i].spirv.data();
+      stages[i].pNext = &modules[i];
+    }
+  }
+  VkRayTracingPipelineCreateInfoKHR info{VK_STRUCTURE_TYPE_RAY_TRACING_PIPELINE_CREATE_INFO_KHR};
+  info.stageCount = uint32_t(stages.size());
+  info.pStages = stages.data();
+  info.groupCount = uint32_t(app.groups.size());
+  info.pGroups = app.groups.data();
+  // The micromap bit in VkPipelineCreateFlags2CreateInfoKHR, which replaces flags.
+  struct {
+    VkStructureType sType;
+    const void* pNext;
+    uint64_t flags;
+  } flags2{VkStructureType(1000470005), nullptr, kPipelineCreateRayTracingOpacityMicromap};
+  info.pNext = &flags2;
+  info.flags = 0;
+  VkPipeline libraryHandle = reinterpret_cast<VkPipeline>(uintptr_t(0x5678));
+  VkPipelineLibraryCreateInfoKHR libraries{VK_STRUCTURE_TYPE_PIPELINE_LIBRARY_CREATE_INFO_KHR};
+  libraries.libraryCount = 1;
+  libraries.pLibraries = &libraryHandle;
+  info.pLibraryInfo = &libraries;
+  RayTracingCreateInfoSources sources;
+  sources.spirvOf = [&](VkShaderModule m) {
+    return m == stages[0].module ? app.stages[0].spirv : std::span<const uint32_t>();
+  };
+  const VkPipeline known = libraryHandle;
+  sources.libraryOf = [known](VkPipeline p) -> std::optional<RayTracingPipelineInput::Library> {
+    if (p == known) return RayTracingPipelineInput::Library{1, 0, true};
+    return std::nullopt;
+  };
+  auto in = rayTracingPipelineInput(info, sources);
+  ASSERT_TRUE(in.ok()) << in.message();
+  EXPECT_EQ(in->flags, kPipelineCreateRayTracingOpacityMicromap);
+  ASSERT_EQ(in->stages.size(), app.stages.size());
+  for (size_t i = 0; i < app.stages.size(); ++i) {
+    EXPECT_EQ(in->stages[i].stage, app.stages[i].stage);
+    EXPECT_EQ(in->stages[i].spirv.data(), app.stages[i].spirv.data());
+  }
+  EXPECT_EQ(in->groups.size(), app.groups.size());
+  ASSERT_EQ(in->libraries.size(), 1u);
+  auto out = lowering().lowerPipeline(*in);
+  ASSERT_TRUE(out.ok()) << out.message();
+  EXPECT_TRUE(out->micromapsEnabled);
+
+  libraryHandle = reinterpret_cast<VkPipeline>(uintptr_t(0x9999));  // unknown to libraryOf
+  auto unknown = rayTracingPipelineInput(info, sources);
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_NE(unknown.message().find("pLibraries[0]"), std::string::npos) << unknown.message();
+  stages[2].pNext = nullptr;
+  info.pLibraryInfo = nullptr;
+  auto noCode = rayTracingPipelineInput(info, sources);
+  ASSERT_FALSE(noCode.ok());
+  EXPECT_NE(noCode.message().find("pStages[2]"), std::string::npos) << noCode.message();
+}

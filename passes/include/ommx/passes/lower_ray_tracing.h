@@ -12,6 +12,7 @@
 #include <vulkan/vulkan.h>
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <span>
@@ -106,6 +107,22 @@ struct RayTracingPipelineOutput {
   uint32_t tableSet = 0, tableBinding = 0;
   uint32_t suppliedAnyHits = 0;
 };
+
+// Where rayTracingPipelineInput finds what a VkRayTracingPipelineCreateInfoKHR
+// only names: the SPIR-V of each VkShaderModule (stages may instead chain a
+// VkShaderModuleCreateInfo, VK_KHR_maintenance5), and, for each library in
+// pLibraryInfo, what lowerPipeline returned for it (nullopt: unknown).
+struct RayTracingCreateInfoSources {
+  std::function<std::span<const uint32_t>(VkShaderModule)> spirvOf;
+  std::function<std::optional<RayTracingPipelineInput::Library>(VkPipeline)> libraryOf;
+};
+
+// What an application passes to vkCreateRayTracingPipelinesKHR, as the input
+// of lowerPipeline: flags (VkPipelineCreateFlags2CreateInfoKHR in pNext takes
+// their place, as in Vulkan), stages, groups, libraries. Errors name the
+// member: "pStages[2]: ...".
+Result<RayTracingPipelineInput> rayTracingPipelineInput(
+    const VkRayTracingPipelineCreateInfoKHR& info, const RayTracingCreateInfoSources& sources);
 
 class RayTracingLowering {
  public:
