@@ -367,3 +367,17 @@ TEST(RayTracingLowering, InputFromCreateInfo) {
   ASSERT_FALSE(noCode.ok());
   EXPECT_NE(noCode.message().find("pStages[2]"), std::string::npos) << noCode.message();
 }
+
+// Callable shaders cannot trace and have no incoming flags: lowered only for
+// the ray queries they hold, otherwise left as they are.
+TEST(RayTracingLowering, CallableShadersPassThrough) {
+  auto r = lowering().lowerStage(compile(R"(#version 460
+#extension GL_EXT_ray_tracing : require
+layout(location = 0) callableDataInEXT uint data;
+void main() { data += 1u; })",
+                                         "rcall"),
+                                 atSet1());
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_FALSE(r->stats.tableBound);
+  EXPECT_EQ(r->stats.traceRaySites + r->stats.incomingFlagReads + r->stats.anyHitPrologues, 0u);
+}
