@@ -85,10 +85,24 @@ endforeach()
 
 ommx_embed_glslc(trace_value_h shaders/trace_proceed_as_value.comp kTraceProceedAsValueSpv
                  ${PROJECT_SOURCE_DIR}/trace/shaders/trace_body.glsl)
-ommx_test(gpu_scene_tests SOURCES gpu_scene_test.cpp ${trace_value_h} LIBS ommx_trace)
+ommx_test(gpu_scene_tests SOURCES gpu_scene_test.cpp random_scene.cpp ${trace_value_h} LIBS ommx_trace)
 target_compile_definitions(gpu_scene_tests PRIVATE OMMX_TEST_SCENE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/scenes")
 
 ommx_test(scene_json_tests SOURCES scene_json_test.cpp LIBS ommx_trace)
+
+# ommx-trace's default EXT shader after spirv-opt -O, as a file for --shader.
+set(trace_ext_o_spv ${CMAKE_CURRENT_BINARY_DIR}/shaders/trace_ext_optimized.spv)
+add_custom_command(
+  OUTPUT ${trace_ext_o_spv}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_CURRENT_BINARY_DIR}/shaders
+  COMMAND $<TARGET_FILE:ommx-glslc> -I${OMMX_GLSL_DIR} -o ${trace_ext_o_spv}.unoptimized
+          ${PROJECT_SOURCE_DIR}/trace/shaders/trace_ext.comp
+  COMMAND ${SPIRV_OPT} -O ${trace_ext_o_spv}.unoptimized -o ${trace_ext_o_spv}
+  DEPENDS ${PROJECT_SOURCE_DIR}/trace/shaders/trace_ext.comp
+          ${PROJECT_SOURCE_DIR}/trace/shaders/trace_body.glsl ommx-glslc
+  COMMENT "ommx-glslc + spirv-opt -O trace_ext.comp -> trace_ext_optimized.spv"
+  VERBATIM)
+add_custom_target(trace_ext_optimized_spv ALL DEPENDS ${trace_ext_o_spv})
 
 # ommx-trace --check on every scene in tests/scenes: device and reference agree.
 file(GLOB OMMX_TEST_SCENES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/scenes/*.json)
@@ -99,7 +113,45 @@ foreach(scene IN LISTS OMMX_TEST_SCENES)
   # The same scene through a lowered ray tracing pipeline (docs/ray-tracing.md).
   add_test(NAME TracePipelineCheck.${name} COMMAND $<TARGET_FILE:ommx-trace> ${scene} --pipeline --check)
   set_tests_properties(TracePipelineCheck.${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
+  # The same scene through VK_EXT_opacity_micromap and the layer (ommx-trace
+  # finds it in the build tree), the validation layer below it.
+  add_test(NAME TraceCheckLayer.${name} COMMAND $<TARGET_FILE:ommx-trace> ${scene} --layer --check)
+  set_tests_properties(TraceCheckLayer.${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
+  # EXT scenes again with the shapes applications ship, which the layer must
+  # lower as they come: proceed used as a value, and spirv-opt -O output.
+  file(READ ${scene} scene_text)
+  if(NOT scene_text MATCHES "\"mode\"[ ]*:[ ]*\"khr\"")
+    add_test(NAME TraceCheckLayer.${name}.ProceedAsValue
+             COMMAND $<TARGET_FILE:ommx-trace> ${scene} --layer --check
+                     --shader ${CMAKE_CURRENT_SOURCE_DIR}/shaders/trace_proceed_as_value.comp)
+    add_test(NAME TraceCheckLayer.${name}.OptimizedModule
+             COMMAND $<TARGET_FILE:ommx-trace> ${scene} --layer --check --shader ${trace_ext_o_spv})
+    set_tests_properties(TraceCheckLayer.${name}.ProceedAsValue TraceCheckLayer.${name}.OptimizedModule
+                         PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
+  endif()
 endforeach()
+# The same random scenes through the layer (found in the build tree).
+ommx_test(layer_scene_tests SOURCES layer/layer_scene_test.cpp random_scene.cpp LIBS ommx_trace)
+add_dependencies(layer_scene_tests VkLayer_ommx_opacity_micromap)
+add_test(NAME TraceLayer.FailsWithoutTheLayer
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layer/trace_layer_missing_test.sh
+                 $<TARGET_FILE:ommx-trace> ${CMAKE_CURRENT_SOURCE_DIR}/scenes/basic.json)
+set_tests_properties(TraceLayer.FailsWithoutTheLayer PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
+
+# The user's program (samples/foliage_ext) against ommx-demo's ommx mode.
+if(OMMX_BUILD_SAMPLES)
+  add_test(NAME Sample.FoliageExtMatchesDemo
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layer/foliage_sample_test.sh
+                   $<TARGET_FILE:ommx-demo> $<TARGET_FILE:foliage-ext>
+                   ${PROJECT_BINARY_DIR}/foliage-sample-test)
+  set_tests_properties(Sample.FoliageExtMatchesDemo PROPERTIES
+                       ENVIRONMENT "${OMMX_TEST_ENV}" TIMEOUT 300)
+  add_test(NAME Sample.FoliageSceneFileErrors
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layer/foliage_scene_file_test.sh
+                   $<TARGET_FILE:ommx-demo> $<TARGET_FILE:foliage-ext>
+                   ${PROJECT_BINARY_DIR}/foliage-scene-file-test)
+  set_tests_properties(Sample.FoliageSceneFileErrors PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
+endif()
 
 ommx_test(gltf_tests SOURCES gltf_test.cpp LIBS ommx_assets)
 target_include_directories(gltf_tests PRIVATE /usr/include/stb ${PROJECT_SOURCE_DIR}/assets/src)
