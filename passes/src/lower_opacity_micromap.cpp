@@ -146,14 +146,15 @@ class Pass {
       if (ep.words[1] == SpvExecutionModelAnyHitKHR)
         return refuse(ep,
                       "an any-hit shader needs the ray-tracing lowering "
-                      "(ommx::RayTracingLowering, ommx-opt --ray-tracing)");
+                      "(ommx::RayTracingLowering, which ommx-opt uses for ray-tracing stages)");
     for (const Instruction& inst : m_.functions)
       if (inst.opcode() == SpvOpTraceRayKHR) {
         const Instruction* flags = builder_.global(inst.words[2]);
         if (flags && flags->opcode() == SpvOpConstant && (flags->words[3] & OMMX_RAY_FORCE_2_STATE))
           return refuse(inst,
                         "OpTraceRayKHR with ForceOpacityMicromap2State (0x400) needs the "
-                        "ray-tracing lowering (ommx::RayTracingLowering, ommx-opt --ray-tracing)");
+                        "ray-tracing lowering (ommx::RayTracingLowering, which ommx-opt uses for "
+                        "ray-tracing stages)");
       }
     return {};
   }
