@@ -8,6 +8,8 @@ ommx_embed_shader(lowering_library_registry_h library/lowering_library.comp
                   kOmmxLoweringLibraryRegistry DEFINES OMMX_LIBRARY_REGISTRY)
 # The ray-tracing lowering's helpers and the any-hit shader it supplies.
 ommx_embed_shader(ray_tracing_library_h library/ray_tracing_library.comp kOmmxRayTracingLibrary)
+ommx_embed_shader(ray_tracing_library_registry_h library/ray_tracing_library.comp
+                  kOmmxRayTracingLibraryRegistry DEFINES OMMX_LIBRARY_REGISTRY)
 ommx_embed_shader(supplied_any_hit_h library/supplied_any_hit.rahit kOmmxSuppliedAnyHit)
 
 add_library(ommx_passes STATIC
@@ -22,7 +24,8 @@ add_library(ommx_passes STATIC
   src/ray_tracing_stage.cpp
   src/ray_tracing_pipeline.cpp
   src/ray_tracing_create_info.cpp
-  ${lowering_library_h} ${lowering_library_registry_h} ${ray_tracing_library_h} ${supplied_any_hit_h})
+  ${lowering_library_h} ${lowering_library_registry_h} ${ray_tracing_library_h}
+  ${ray_tracing_library_registry_h} ${supplied_any_hit_h})
 add_library(ommx::passes ALIAS ommx_passes)
 target_include_directories(ommx_passes
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>

@@ -43,12 +43,14 @@ uint ommxAnyHitOutcome(uint customIndex, uint instance, uint geometryIndex, uint
                        ommxAppRayFlags(incoming), micromapsEnabled);
 }
 
+// An intersection shader cannot ask the driver whether its AABB is opaque,
+// so each backend gives the driver's view — the geometry's flag under the
+// instance's overrides, before ray flags — from its records; `known` false
+// (never culled) for an AABB they do not describe.
 #ifdef OMMX_TABLES_GLSL
-// An intersection shader cannot ask the driver whether its AABB is opaque;
-// the tables record every BLAS with AABBs (SceneTables), so the driver's view
-// — the geometry's flag under the instance's overrides, before ray flags —
-// comes from them. False (`known` false) for an instance they do not describe.
-bool ommxAabbDriverOpaque(uint instance, uint geometryIndex, out bool known) {
+// The tables record every BLAS with AABBs (SceneTables).
+bool ommxAabbDriverOpaque(uint driverCustomIndex, uint instance, uint geometryIndex,
+                          out bool known) {
   known = false;
   uint instanceCount = ommxWords[OMMX_HEADER_INSTANCE_COUNT];
   if (instance >= instanceCount) return false;
@@ -59,18 +61,45 @@ bool ommxAabbDriverOpaque(uint instance, uint geometryIndex, out bool known) {
   uint instanceFlags = ommxInstanceFlagsWord(instance, instanceCount);
   return ommxOverrideAndCull(opaque, instanceFlags, 0u) == OMMX_OUTCOME_OPAQUE;
 }
+#else
+// The registry: slot -> instance record (the application's flags, the BLAS
+// entry) -> the AABB geometry's record. Unlike ommxCandidateSource this does
+// not stop at instances without micromaps: an AABB BLAS never has them, yet
+// CullNoOpaque (which the driver did not get) needs its opacity. The layer's
+// AABB geometry records are OMMX_GEOMETRY_IS_AABBS | OMMX_GEOMETRY_OPAQUE;
+// a BLAS whose entry has none (geometry count 0) is not described.
+bool ommxAabbDriverOpaque(uint driverCustomIndex, uint instance, uint geometryIndex,
+                          out bool known) {
+  known = false;
+  uvec4 record;
+  if (!ommxRegInstanceRecord(driverCustomIndex, instance, record)) return false;
+  uvec2 blas = OMMX_REG_ADDRESS_FIELD(record, 0u, OMMX_REG_I_BLAS);
+  if (ommxRegIsNull(blas)) return false;
+  uvec4 entry = ommxRegLoad4(blas, OMMX_REG_B_GEOMETRIES);
+  uvec2 geometries = OMMX_REG_ADDRESS_FIELD(entry, OMMX_REG_B_GEOMETRIES, OMMX_REG_B_GEOMETRIES);
+  if (ommxRegIsNull(geometries) ||
+      geometryIndex >= OMMX_REG_FIELD(entry, OMMX_REG_B_GEOMETRIES, OMMX_REG_B_GEOMETRY_COUNT))
+    return false;
+  uint flags = ommxRegLoad(ommxRegAddress(geometries, geometryIndex, OMMX_REG_GEOMETRY_BYTES, 0u),
+                           OMMX_REG_G_FLAGS);
+  if ((flags & OMMX_GEOMETRY_IS_AABBS) == 0u) return false;
+  known = true;
+  uint instanceFlags = OMMX_REG_FIELD(record, 0u, OMMX_REG_I_CUSTOM_INDEX_FLAGS) >> 24u;
+  return ommxOverrideAndCull((flags & OMMX_GEOMETRY_OPAQUE) != 0u, instanceFlags, 0u) ==
+         OMMX_OUTCOME_OPAQUE;
+}
+#endif
 
 // The intersection prologue's decision for the current AABB: CULLED when
 // CullOpaque / CullNoOpaque drop it after the instance and ray overrides
-// (the driver saw neither Opaque nor CullNoOpaque). An AABB the tables do
+// (the driver saw neither Opaque nor CullNoOpaque). An AABB the backend does
 // not describe is never culled here.
 uint ommxIntersectionOutcome(uint customIndex, uint instance, uint geometryIndex, uint incoming) {
   bool known;
-  bool opaque = ommxAabbDriverOpaque(instance, geometryIndex, known);
+  bool opaque = ommxAabbDriverOpaque(customIndex, instance, geometryIndex, known);
   if (!known) return OMMX_OUTCOME_NON_OPAQUE;
   return ommxOutcomeOf(customIndex, instance, geometryIndex, 0u, vec2(0.0), false, opaque,
                        ommxAppRayFlags(incoming), true);
 }
-#endif
 
 #endif  // OMMX_RAY_TRACING_GLSL

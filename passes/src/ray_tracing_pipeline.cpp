@@ -6,7 +6,9 @@
 //      driver does not know it) and remember it: it says whether micromaps
 //      apply to the pipeline's traversals;
 //   2. one table binding for every stage: explicit, else the libraries', else
-//      one past the highest descriptor set any stage uses;
+//      one past the highest descriptor set any stage uses; in layer mode
+//      (registryAddress) none, and every library must be layer mode's with
+//      the same registry;
 //   3. lower each stage on its own (ray_tracing_stage.cpp);
 //   4. give every triangle hit group without an any-hit shader the supplied
 //      one, appended after the application's stages so that every index the
@@ -15,6 +17,7 @@
 #include <spirv/unified1/spirv.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <map>
 #include <set>
 
@@ -87,6 +90,31 @@ Result<Bindings> bindingsOf(std::span<const uint32_t> spirv) {
   return b;
 }
 
+std::string hex(uint64_t v) {
+  char s[24];
+  std::snprintf(s, sizeof s, "0x%llx", static_cast<unsigned long long>(v));
+  return s;
+}
+
+std::string modeOf(const std::optional<uint64_t>& registry) {
+  return registry ? "layer mode (registryAddress " + hex(*registry) + ")" : "table mode";
+}
+
+// A library's stages read the table or the registry as they were lowered;
+// linked into a pipeline of the other mode (or another registry) they would
+// read a descriptor the layout lacks or another device's records.
+Status checkLibraryModes(const RayTracingPipelineInput& input) {
+  for (size_t i = 0; i < input.libraries.size(); ++i) {
+    const auto& l = input.libraries[i];
+    if (l.registryAddress != input.registryAddress)
+      return Status::error("error: pLibraries[" + std::to_string(i) + "] was lowered in " +
+                           modeOf(l.registryAddress) + " but the pipeline linking it is in " +
+                           modeOf(input.registryAddress) + "; a pipeline and its libraries " +
+                           "must be lowered in one mode");
+  }
+  return {};
+}
+
 }  // namespace
 
 Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
@@ -100,7 +128,13 @@ Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
   out.micromapsEnabled = (input.flags & kPipelineCreateRayTracingOpacityMicromap) != 0;
   out.flags = input.flags & ~kPipelineCreateRayTracingOpacityMicromap;
 
-  // 2. Table binding.
+  // 2. Table binding (layer mode: none).
+  if (Status s = checkLibraryModes(input); !s) return s;
+  const bool layerMode = input.registryAddress.has_value();
+  if (layerMode && (input.tableSet || input.tableBinding))
+    return Status::error(
+        "error: RayTracingPipelineInput: tableSet/tableBinding place the table buffer, which "
+        "layer mode (registryAddress) does not bind");
   for (size_t i = 0; i < input.libraries.size(); ++i) {
     const auto& l = input.libraries[i];
     const auto& first = input.libraries[0];
@@ -110,14 +144,16 @@ Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
                            "created with VK_PIPELINE_CREATE_RAY_TRACING_OPACITY_MICROMAP_BIT_EXT "
                            "but the pipeline linking it was " +
                            (out.micromapsEnabled ? "" : "not"));
-    if (l.tableSet != first.tableSet || l.tableBinding != first.tableBinding)
+    if (!layerMode && (l.tableSet != first.tableSet || l.tableBinding != first.tableBinding))
       return Status::error("error: pLibraries[" + std::to_string(i) +
                            "] binds the ommx table at set " + std::to_string(l.tableSet) +
                            " binding " + std::to_string(l.tableBinding) +
                            ", pLibraries[0] at set " + std::to_string(first.tableSet) +
                            " binding " + std::to_string(first.tableBinding));
   }
-  if (input.tableSet) {
+  if (layerMode) {
+    out.tableSet = 0;
+  } else if (input.tableSet) {
     out.tableSet = *input.tableSet;
   } else if (!input.libraries.empty()) {
     out.tableSet = input.libraries[0].tableSet;
@@ -128,10 +164,12 @@ Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
       out.tableSet = std::max(out.tableSet, b->nextFreeSet);
     }
   }
-  out.tableBinding =
-      input.tableBinding.value_or(input.libraries.empty() ? 0u : input.libraries[0].tableBinding);
+  out.tableBinding = layerMode
+                         ? 0u
+                         : input.tableBinding.value_or(
+                               input.libraries.empty() ? 0u : input.libraries[0].tableBinding);
   for (const auto& l : input.libraries)
-    if (l.tableSet != out.tableSet || l.tableBinding != out.tableBinding)
+    if (!layerMode && (l.tableSet != out.tableSet || l.tableBinding != out.tableBinding))
       return Status::error(
           "error: the libraries bind the ommx table at set " + std::to_string(l.tableSet) +
           " binding " + std::to_string(l.tableBinding) + ", this pipeline at set " +
@@ -139,7 +177,7 @@ Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
 
   // The table's descriptor is in the pipeline layout for every stage, so no
   // stage may use it, whether or not that stage reads the table.
-  for (size_t i = 0; i < input.stages.size(); ++i) {
+  for (size_t i = 0; i < input.stages.size() && !layerMode; ++i) {
     auto b = bindingsOf(input.stages[i].spirv);
     if (!b) return Status::error(at(i, input.stages[i].stage) + ": " + b.message());
     if (auto u = b->used.find({out.tableSet, out.tableBinding}); u != b->used.end())
@@ -150,8 +188,13 @@ Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
   }
 
   RayTracingStageOptions options;
-  options.tableSet = out.tableSet;
-  options.tableBinding = out.tableBinding;
+  if (layerMode) {
+    options.registryAddress = input.registryAddress;
+    out.registryAddress = input.registryAddress;
+  } else {
+    options.tableSet = out.tableSet;
+    options.tableBinding = out.tableBinding;
+  }
   options.micromapsEnabled = out.micromapsEnabled;
   options.targetEnv = input.targetEnv;
   options.validate = input.validate;

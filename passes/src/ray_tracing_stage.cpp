@@ -17,17 +17,28 @@
 //   6a. hit stages' reads of gl_GeometryIndexEXT and gl_PrimitiveID return
 //      the application's values where the runtime partitioned geometry
 //      (ommxAppGeometryIndex / ommxAppPrimitiveIndex), as for ray queries;
+//      in layer mode (RayTracingStageOptions::registryAddress), where the
+//      layer never partitions but owns the instance custom index, reads of
+//      gl_InstanceCustomIndexEXT return the application's instead
+//      (ommxAppCustomIndexOf);
 //   7. list the new globals in the entry points' interfaces and validate.
+//
+// Layer mode links the same helpers compiled over the layer's registry
+// (ommx/registry.glsl) instead of the table buffer: no descriptor, the
+// registry's address baked in, the module addressing PhysicalStorageBuffer64.
 #include <spirv/unified1/spirv.h>
 #include <spirv-tools/libspirv.hpp>
 
+#include <cstdio>
 #include <map>
 #include <set>
 
 #include "kOmmxRayTracingLibrary.h"
+#include "kOmmxRayTracingLibraryRegistry.h"
 #include "kOmmxSuppliedAnyHit.h"
 #include "library_linker.h"
 #include "module_builder.h"
+#include "module_requirements.h"
 #include "ommx/constants.h"
 #include "ommx/passes/lower_ray_tracing.h"
 #include "ommx/ray_flags_carrier.h"
@@ -42,15 +53,28 @@ using spirv::InstructionBuilder;
 using spirv::Module;
 using spirv::ModuleBuilder;
 
-struct RayTracingLowering::Library {
+namespace {
+
+// glsl/ommx/ray_tracing.glsl compiled over one backend, parsed and indexed.
+struct BackendHelpers {
   Module module;
   uint32_t anyHitOutcome = 0;        // ommxAnyHitOutcome(8 values)
   uint32_t intersectionOutcome = 0;  // ommxIntersectionOutcome(4 values)
   uint32_t appGeometryIndex = 0;     // ommxAppGeometryIndex(uint instance, int geometry)
   // ommxAppPrimitiveIndex(uint instance, int geometry, int primitive)
   uint32_t appPrimitiveIndex = 0;
-  uint32_t traceRayFlags = 0;  // ommxTraceRayFlags(uint flags, bool micromapsEnabled)
-  uint32_t tableVariable = 0;
+  uint32_t traceRayFlags = 0;   // ommxTraceRayFlags(uint flags, bool micromapsEnabled)
+  uint32_t appCustomIndex = 0;  // ommxAppCustomIndexOf(uint driverCustomIndex, uint instance)
+  uint32_t tableVariable = 0;   // table backend: the OmmxTables variable
+  // registry backend: the spec constants ommxRegistryAddressLo/Hi
+  uint32_t registryAddress[2] = {0, 0};
+};
+
+}  // namespace
+
+struct RayTracingLowering::Library {
+  BackendHelpers tables;    // table mode
+  BackendHelpers registry;  // layer mode
 };
 
 namespace {
@@ -72,20 +96,28 @@ class StagePass {
  public:
   StagePass(Module& module, const RayTracingLowering::Library& library,
             const RayTracingStageOptions& options)
-      : m_(module), builder_(module), library_(library), options_(options) {}
+      : m_(module),
+        builder_(module),
+        layerMode_(options.registryAddress.has_value()),
+        library_(layerMode_ ? library.registry : library.tables),
+        options_(options) {
+    stats_.layerMode = layerMode_;
+  }
 
   Result<RayTracingStageStats> run() {
     if (Status s = checkScope(); !s) return s;
     index();
-    const bool table = needsTable();
-    if (table) {
-      if (Status s = chooseTableBinding(); !s) return s;
-      importHelpers();
+    const bool helpers = needsHelpers();
+    if (helpers) {
+      if (!layerMode_)
+        if (Status s = chooseTableBinding(); !s) return s;
+      if (Status s = importHelpers(); !s) return s;
     }
     if (Status s = rewriteTraceRays(); !s) return s;
     if (Status s = rewriteIncomingFlagReads(); !s) return s;
-    if (table) {
-      if (Status s = remapHitIndices(); !s) return s;
+    if (helpers) {
+      // Before the prologues, whose own reads must stay the driver's.
+      if (Status s = layerMode_ ? remapCustomIndices() : remapHitIndices(); !s) return s;
       for (const Instruction& ep : m_.entryPoints) {
         Status s;
         if (ep.words[1] == SpvExecutionModelAnyHitKHR) s = addAnyHitPrologue(ep);
@@ -137,24 +169,38 @@ class StagePass {
     for (const Instruction& ep : m_.entryPoints) models_.insert(ep.words[1]);
   }
 
-  bool needsTable() const {
+  // Whether any helper is called: the prologues, the traces of a pipeline
+  // without micromaps (table mode: the tables say whether the driver must
+  // return every candidate; the layer makes it return them all anyway) and
+  // the hit reads each mode remaps.
+  bool needsHelpers() const {
     bool traces = false;
     for (const Instruction& inst : m_.functions) traces |= inst.opcode() == SpvOpTraceRayKHR;
-    return models_.count(SpvExecutionModelAnyHitKHR) || (traces && !options_.micromapsEnabled) ||
-           models_.count(SpvExecutionModelIntersectionKHR) || !hitIndexVariables().empty();
+    const bool remapped = layerMode_
+                              ? !hitBuiltinVariables({SpvBuiltInInstanceCustomIndexKHR}).empty()
+                              : !hitIndexVariables().empty();
+    return models_.count(SpvExecutionModelAnyHitKHR) ||
+           (traces && !options_.micromapsEnabled && !layerMode_) ||
+           models_.count(SpvExecutionModelIntersectionKHR) || remapped;
   }
 
   // Variables of BuiltIn RayGeometryIndexKHR / PrimitiveId in a module with a
   // hit stage (the only stages that have them).
   std::map<uint32_t, uint32_t> hitIndexVariables() const {
+    return hitBuiltinVariables({SpvBuiltInRayGeometryIndexKHR, SpvBuiltInPrimitiveId});
+  }
+
+  // Variables of these builtins in a module with a hit stage (any-hit,
+  // closest-hit, intersection: the stages that have a hit to describe).
+  std::map<uint32_t, uint32_t> hitBuiltinVariables(std::initializer_list<uint32_t> builtins) const {
     std::map<uint32_t, uint32_t> out;
     const bool hitStage = models_.count(SpvExecutionModelAnyHitKHR) ||
                           models_.count(SpvExecutionModelClosestHitKHR) ||
                           models_.count(SpvExecutionModelIntersectionKHR);
     if (!hitStage) return out;
     for (const auto& [id, builtin] : builtinOf_)
-      if (builtin == SpvBuiltInRayGeometryIndexKHR || builtin == SpvBuiltInPrimitiveId)
-        out[id] = builtin;
+      for (uint32_t b : builtins)
+        if (builtin == b) out[id] = builtin;
     return out;
   }
 
@@ -174,7 +220,7 @@ class StagePass {
       if (it->opcode() != SpvOpTraceRayKHR) continue;
       const uint32_t flags = it->words[2];
       const Instruction* constant = builder_.global(flags);
-      if (!options_.micromapsEnabled) {
+      if (!options_.micromapsEnabled && !layerMode_) {
         // The tables decide whether the driver must return every candidate.
         if (entryLabel == m_.functions.end()) return refuse(*it, "outside a function body");
         Site site{it, entryLabel};
@@ -277,8 +323,25 @@ class StagePass {
     return out;
   }
 
-  void importHelpers() {
+  Status importHelpers() {
     spirv::LibraryLinker linker(builder_, library_.module);
+    if (layerMode_) {
+      // The registry's address words replace the library's spec constants;
+      // only what layer mode calls is copied (it never partitions geometry,
+      // and its traces need no helper).
+      const uint64_t address = *options_.registryAddress;
+      const std::map<uint32_t, uint32_t> baked = {
+          {library_.registryAddress[0], builder_.constantUint(uint32_t(address))},
+          {library_.registryAddress[1], builder_.constantUint(uint32_t(address >> 32))}};
+      const auto ids = linker.importFunctions(
+          {library_.anyHitOutcome, library_.intersectionOutcome, library_.appCustomIndex}, baked);
+      anyHitOutcome_ = ids[0];
+      intersectionOutcome_ = ids[1];
+      appCustomIndex_ = ids[2];
+      recordParameterTypes(ids);
+      // The device-address loads need PhysicalStorageBuffer64 addressing.
+      return spirv::importRequirements(m_, library_.module);
+    }
     const auto ids = linker.importFunctions(
         {library_.anyHitOutcome, library_.intersectionOutcome, library_.appGeometryIndex,
          library_.appPrimitiveIndex, library_.traceRayFlags},
@@ -296,8 +359,13 @@ class StagePass {
         if (a.words[2] == SpvDecorationBinding) a.words[3] = stats_.tableBinding;
       }
     if (m_.version < kVersion1_3) requireExtension("SPV_KHR_storage_buffer_storage_class");
-    // The helpers' parameters: glslang passes each by pointer to a Function
-    // variable of its type.
+    recordParameterTypes(ids);
+    return {};
+  }
+
+  // The helpers' parameters: glslang passes each by pointer to a Function
+  // variable of its type.
+  void recordParameterTypes(const std::vector<uint32_t>& ids) {
     for (uint32_t fn : ids) {
       std::vector<uint32_t>& params = parameterTypes_[fn];
       bool in = false;
@@ -363,6 +431,49 @@ class StagePass {
     return {};
   }
 
+  // ---- 6a. The application's instance custom index (layer mode) ---------------
+  //
+  //   %r = OpLoad %int %gl_InstanceCustomIndexEXT  ->  %s = OpLoad %int %gl_InstanceCustomIndexEXT
+  //                                                   %r = ommxAppCustomIndexOf(%s, gl_InstanceID)
+  //
+  // The driver's value is the layer's TLAS slot; the instance record holds
+  // the application's. Only loads are rewritten, so any other use of the
+  // variable (which would read the slot) is refused.
+  Status remapCustomIndices() {
+    const std::map<uint32_t, uint32_t> variables =
+        hitBuiltinVariables({SpvBuiltInInstanceCustomIndexKHR});
+    if (variables.empty()) return {};
+    const uint32_t u = builder_.typeUint();
+    InstIt entryLabel = m_.functions.end();
+    for (InstIt it = m_.functions.begin(); it != m_.functions.end(); ++it) {
+      if (it->opcode() == SpvOpFunction) entryLabel = m_.functions.end();
+      if (it->opcode() == SpvOpLabel && entryLabel == m_.functions.end()) entryLabel = it;
+      for (uint16_t i : it->idOperands)
+        if (variables.count(it->words[i]) && it->opcode() != SpvOpLoad)
+          return refuse(*it,
+                        "InstanceCustomIndexKHR may only be loaded (in layer mode ommx rewrites "
+                        "each load to return the application's custom index)");
+      if (it->opcode() != SpvOpLoad || !variables.count(it->words[3])) continue;
+      if (entryLabel == m_.functions.end()) return refuse(*it, "a load outside a function body");
+      const uint32_t type = it->typeId(), result = it->resultId();
+      const uint32_t raw = m_.takeId();
+      it->words[2] = raw;
+      const InstIt next = std::next(it);
+      Site site{next, entryLabel};
+      const uint32_t slot = convert(site, raw, type, u);
+      const uint32_t instance = loadInput(site, SpvBuiltInInstanceId, u);
+      const uint32_t value = callAt(site, appCustomIndex_, u, {slot, instance});
+      m_.functions.insert(next, InstructionBuilder(type == u ? SpvOpCopyObject : SpvOpBitcast)
+                                    .type(type)
+                                    .result(result)
+                                    .id(value)
+                                    .build());
+      it = std::prev(next);
+      ++stats_.customIndexReads;
+    }
+    return {};
+  }
+
   // Where code goes before `at`, in the function whose first block is `entry`.
   struct Site {
     InstIt at;
@@ -390,7 +501,7 @@ class StagePass {
           ep.words[1] == SpvExecutionModelClosestHitKHR ||
           ep.words[1] == SpvExecutionModelIntersectionKHR) {
         interfaceOf_[ep.words[2]].push_back(var);
-        interfaceOf_[ep.words[2]].push_back(table_);
+        if (table_) interfaceOf_[ep.words[2]].push_back(table_);
       }
     return convert(s, loaded, ptr->words[3], type);
   }
@@ -455,7 +566,7 @@ class StagePass {
     if (!bary) return hitAttributeError_;
     Prologue p = beginPrologue(label);
     p.interface = &interfaceOf_[ep.words[2]];
-    p.interface->push_back(table_);
+    if (table_) p.interface->push_back(table_);  // layer mode binds none
     p.interface->push_back(bary);
     const uint32_t u = builder_.typeUint();
     std::vector<uint32_t> args = {loadBuiltin(p, SpvBuiltInInstanceCustomIndexKHR, u),
@@ -498,7 +609,7 @@ class StagePass {
     if (label == m_.functions.end()) return refuse(ep, "the entry point names no function body");
     Prologue p = beginPrologue(label);
     p.interface = &interfaceOf_[ep.words[2]];
-    p.interface->push_back(table_);
+    if (table_) p.interface->push_back(table_);  // layer mode binds none
     const uint32_t u = builder_.typeUint();
     std::vector<uint32_t> args = {loadBuiltin(p, SpvBuiltInInstanceCustomIndexKHR, u),
                                   loadBuiltin(p, SpvBuiltInInstanceId, u),
@@ -667,6 +778,7 @@ class StagePass {
       const uint32_t nameEnd = 3 + uint32_t(ep.literalString(3).size() / 4 + 1);
       for (size_t i = nameEnd; i < ep.words.size(); ++i) listed.insert(ep.words[i]);
       for (uint32_t g : adds->second) {
+        if (!g) continue;
         const Instruction* v = builder_.global(g);
         const bool io = v && v->words[3] == SpvStorageClassInput;
         if (listed.count(g) || (m_.version < kVersion1_4 && !io)) continue;
@@ -680,7 +792,8 @@ class StagePass {
 
   Module& m_;
   ModuleBuilder builder_;
-  const RayTracingLowering::Library& library_;
+  const bool layerMode_;
+  const BackendHelpers& library_;
   const RayTracingStageOptions& options_;
   RayTracingStageStats stats_;
   std::set<uint32_t> models_;
@@ -688,7 +801,7 @@ class StagePass {
   std::map<uint32_t, uint32_t> typeOf_;
   std::map<uint32_t, std::vector<uint32_t>> parameterTypes_;
   uint32_t anyHitOutcome_ = 0, intersectionOutcome_ = 0;
-  uint32_t appGeometryIndex_ = 0, appPrimitiveIndex_ = 0, traceRayFlags_ = 0;
+  uint32_t appGeometryIndex_ = 0, appPrimitiveIndex_ = 0, traceRayFlags_ = 0, appCustomIndex_ = 0;
   uint32_t hitAttribute_ = 0, vec2_ = 0;
   Status hitAttributeError_;
   uint32_t table_ = 0;
@@ -712,33 +825,73 @@ Status validate(const std::vector<uint32_t>& spirv, TargetEnv env) {
                        messages);
 }
 
+// Parses one backend's helper library and finds what the pass calls. The
+// libraries are built with the project: failing here is a build defect.
+BackendHelpers loadBackend(std::span<const uint32_t> spirv, bool registry) {
+  BackendHelpers lib;
+  auto parsed = spirv::parseModule(spirv);
+  if (!parsed) std::abort();
+  lib.module = std::move(*parsed);
+  spirv::ModuleBuilder b(lib.module);
+  spirv::LibraryLinker index(b, lib.module);
+  lib.anyHitOutcome = index.findFunction("ommxAnyHitOutcome");
+  lib.intersectionOutcome = index.findFunction("ommxIntersectionOutcome");
+  lib.appGeometryIndex = index.findFunction("ommxAppGeometryIndex");
+  lib.appPrimitiveIndex = index.findFunction("ommxAppPrimitiveIndex");
+  lib.traceRayFlags = index.findFunction("ommxTraceRayFlags");
+  lib.appCustomIndex = index.findFunction("ommxAppCustomIndexOf");
+  uint32_t blockType = 0;
+  std::map<std::string, uint32_t> named;
+  for (const Instruction& inst : lib.module.debug)
+    if (inst.opcode() == SpvOpName) {
+      if (inst.literalString(2) == "OmmxTables") blockType = inst.words[1];
+      named[inst.literalString(2)] = inst.words[1];
+    }
+  for (const Instruction& inst : lib.module.globals)
+    if (inst.opcode() == SpvOpVariable) {
+      const Instruction* t = b.global(inst.typeId());
+      if (t && blockType && t->words[3] == blockType) lib.tableVariable = inst.resultId();
+    }
+  bool complete = lib.anyHitOutcome && lib.intersectionOutcome && lib.appGeometryIndex &&
+                  lib.appPrimitiveIndex && lib.traceRayFlags && lib.appCustomIndex;
+  if (registry) {
+    const char* words[2] = {"ommxRegistryAddressLo", "ommxRegistryAddressHi"};
+    for (int w = 0; w < 2; ++w) {
+      const Instruction* c = named.count(words[w]) ? b.global(named[words[w]]) : nullptr;
+      if (c && c->opcode() == SpvOpSpecConstant) lib.registryAddress[w] = c->resultId();
+      complete &= lib.registryAddress[w] != 0;
+    }
+  } else {
+    complete &= lib.tableVariable != 0;
+  }
+  if (!complete) std::abort();
+  return lib;
+}
+
+Status checkLayerOptions(const RayTracingStageOptions& options) {
+  if (!options.registryAddress) return {};
+  const uint64_t address = *options.registryAddress;
+  if (options.tableSet || options.tableBinding)
+    return Status::error(
+        "error: RayTracingStageOptions: tableSet/tableBinding place the table buffer, which "
+        "layer mode (registryAddress) does not bind");
+  char hex[24];
+  std::snprintf(hex, sizeof hex, "0x%llx", static_cast<unsigned long long>(address));
+  if (address == 0)
+    return Status::error(
+        "error: RayTracingStageOptions: registryAddress 0 is not a device address");
+  if (address % 8 != 0)
+    return Status::error(std::string("error: RayTracingStageOptions: registryAddress ") + hex +
+                         " is not 8-byte aligned (ommx/registry_layout.h)");
+  return {};
+}
+
 }  // namespace
 
 RayTracingLowering::RayTracingLowering() {
   auto lib = std::make_unique<Library>();
-  auto parsed = spirv::parseModule(kOmmxRayTracingLibrary);
-  // The library is built with the project; failing to parse it is a build defect.
-  if (!parsed) std::abort();
-  lib->module = std::move(*parsed);
-  spirv::ModuleBuilder b(lib->module);
-  spirv::LibraryLinker index(b, lib->module);
-  lib->anyHitOutcome = index.findFunction("ommxAnyHitOutcome");
-  lib->intersectionOutcome = index.findFunction("ommxIntersectionOutcome");
-  lib->appGeometryIndex = index.findFunction("ommxAppGeometryIndex");
-  lib->appPrimitiveIndex = index.findFunction("ommxAppPrimitiveIndex");
-  lib->traceRayFlags = index.findFunction("ommxTraceRayFlags");
-  uint32_t blockType = 0;
-  for (const Instruction& inst : lib->module.debug)
-    if (inst.opcode() == SpvOpName && inst.literalString(2) == "OmmxTables")
-      blockType = inst.words[1];
-  for (const Instruction& inst : lib->module.globals)
-    if (inst.opcode() == SpvOpVariable) {
-      const Instruction* t = b.global(inst.typeId());
-      if (t && t->words[3] == blockType) lib->tableVariable = inst.resultId();
-    }
-  if (!lib->anyHitOutcome || !lib->intersectionOutcome || !lib->appGeometryIndex ||
-      !lib->appPrimitiveIndex || !lib->traceRayFlags || !lib->tableVariable)
-    std::abort();
+  lib->tables = loadBackend(kOmmxRayTracingLibrary, false);
+  lib->registry = loadBackend(kOmmxRayTracingLibraryRegistry, true);
   library_ = std::move(lib);
 }
 
@@ -746,8 +899,10 @@ RayTracingLowering::~RayTracingLowering() = default;
 
 Result<RayTracingStageResult> RayTracingLowering::lowerStage(
     std::span<const uint32_t> spirv, const RayTracingStageOptions& options) const {
-  // 1. Ray queries (and the extension's declarations) first.
+  if (Status s = checkLayerOptions(options); !s) return s;
+  // 1. Ray queries (and the extension's declarations) first, in the same mode.
   LoweringOptions rq;
+  rq.registryAddress = options.registryAddress;
   rq.semantics = options.rayQuerySemantics;
   rq.tableSet = options.tableSet;
   rq.tableBinding = options.tableBinding;

@@ -37,7 +37,8 @@ Options:
 Ray-tracing stages (ray generation, any-hit, closest-hit, miss, intersection,
 callable) are lowered for ray tracing pipelines (docs/ray-tracing.md), each on
 its own. Every stage of a pipeline must bind the table at the same set, so
-they need an explicit --ommx-set.
+they need an explicit --ommx-set, unless --registry-address (layer mode, no
+table) is given.
   --no-pipeline-micromaps    The pipeline is created without
                              VK_PIPELINE_CREATE_RAY_TRACING_OPACITY_MICROMAP_BIT_EXT.
   --supplied-any-hit         Write (no input) the any-hit shader to give triangle hit
@@ -148,6 +149,7 @@ int main(int argc, char** argv) {
   rt.tableBinding = options.tableBinding;
   rt.micromapsEnabled = pipelineMicromaps;
   rt.rayQuerySemantics = options.semantics;
+  rt.registryAddress = options.registryAddress;
   rt.targetEnv = options.targetEnv;
   rt.validate = options.validate;
   std::vector<uint32_t> words;
@@ -157,7 +159,8 @@ int main(int argc, char** argv) {
     return fail(error);
   }
   if (suppliedAnyHit || isRayTracingStage(words)) {
-    if (!options.tableSet)
+    // Layer mode binds nothing, so the stages have no set to agree on.
+    if (!options.tableSet && !options.registryAddress)
       return fail(
           "a ray-tracing stage needs --ommx-set: every stage of the pipeline must bind the table "
           "at the same set, which one stage cannot choose alone (ommx::RayTracingLowering::"
@@ -169,10 +172,16 @@ int main(int argc, char** argv) {
       const auto& s = result->stats;
       std::fprintf(stderr,
                    "ommx-opt: ray tracing: %u traceRayEXT, %u IncomingRayFlags reads, %u any-hit "
-                   "and %u intersection prologues; table %s set %u binding %u\n",
+                   "and %u intersection prologues; %s",
                    s.traceRaySites, s.incomingFlagReads, s.anyHitPrologues, s.intersectionPrologues,
-                   s.tableBound ? "at" : "unused,", s.tableSet, s.tableBinding);
-      if (s.rayQueries.tableBound) ommx::cli::printLoweringStats("ommx-opt", s.rayQueries);
+                   s.layerMode ? "layer mode: " : "");
+      if (s.layerMode)
+        std::fprintf(stderr, "%u custom index reads, no table\n", s.customIndexReads);
+      else
+        std::fprintf(stderr, "table %s set %u binding %u\n", s.tableBound ? "at" : "unused,",
+                     s.tableSet, s.tableBinding);
+      if (s.rayQueries.tableBound || s.rayQueries.initializeSites)
+        ommx::cli::printLoweringStats("ommx-opt", s.rayQueries);
     }
     return writeOutput(output, result->spirv, error) ? 0 : fail(error);
   }

@@ -41,6 +41,14 @@ struct RayTracingStageOptions {
   bool micromapsEnabled = true;
   // Semantics of ray queries inside the stage (they are lowered too).
   MicromapSemantics rayQuerySemantics = MicromapSemantics::kAuto;
+  // Layer mode, as LoweringOptions::registryAddress: the device address of
+  // the ommx layer's registry (8-aligned, not 0), baked into the module. No
+  // descriptor is added (tableSet/tableBinding must be unset); the prologues
+  // and ray queries read the registry; reads of InstanceCustomIndexKHR in
+  // hit stages return the application's custom index (the driver's is the
+  // layer's TLAS slot); geometry and primitive indices are the driver's (the
+  // layer does not partition); the module addresses PhysicalStorageBuffer64.
+  std::optional<uint64_t> registryAddress;
   TargetEnv targetEnv = TargetEnv::kVulkan1_2;
   bool validate = true;
 };
@@ -51,6 +59,8 @@ struct RayTracingStageStats {
   uint32_t anyHitPrologues = 0;        // any-hit entry points given the classification prologue
   uint32_t intersectionPrologues = 0;  // intersection entry points given the culling prologue
   uint32_t hitIndexReads = 0;  // gl_GeometryIndexEXT / gl_PrimitiveID reads given the app's values
+  uint32_t customIndexReads = 0;  // gl_InstanceCustomIndexEXT reads given the app's (layer mode)
+  bool layerMode = false;         // registryAddress was set
   uint32_t tableSet = 0, tableBinding = 0;
   bool tableBound = false;   // false when no prologue needed the table
   LoweringStats rayQueries;  // the ray queries of the stage, if any
@@ -73,17 +83,23 @@ struct RayTracingPipelineInput {
   std::vector<RayTracingStageInput> stages;
   std::vector<VkRayTracingShaderGroupCreateInfoKHR> groups;
   // Pipeline libraries linked in (VkPipelineLibraryCreateInfoKHR), each the
-  // result of lowerPipeline for that library: their table binding and
-  // micromap opt-in must match this pipeline's.
+  // result of lowerPipeline for that library: their mode (table or layer),
+  // table binding or registry address, and micromap opt-in must match this
+  // pipeline's.
   struct Library {
     uint32_t tableSet = 0, tableBinding = 0;
     bool micromapsEnabled = true;
+    std::optional<uint64_t> registryAddress;  // set: lowered in layer mode
   };
   std::vector<Library> libraries;
   // Where the table buffer goes; default: one past the highest descriptor set
   // any stage uses (or the libraries' binding), binding 0.
   std::optional<uint32_t> tableSet;
   std::optional<uint32_t> tableBinding;
+  // Layer mode (RayTracingStageOptions::registryAddress) for every stage and
+  // the supplied any-hit: no table binding (tableSet/tableBinding unset),
+  // the pipeline layout is the application's as it is.
+  std::optional<uint64_t> registryAddress;
   TargetEnv targetEnv = TargetEnv::kVulkan1_2;
   bool validate = true;
 };
@@ -104,7 +120,10 @@ struct RayTracingPipelineOutput {
   // any-hit shader names a supplied one.
   std::vector<VkRayTracingShaderGroupCreateInfoKHR> groups;
   bool micromapsEnabled = true;
+  // Table mode: where the stages read the table (the layout must have it).
+  // Layer mode: 0, 0 and no binding; registryAddress is the input's.
   uint32_t tableSet = 0, tableBinding = 0;
+  std::optional<uint64_t> registryAddress;
   uint32_t suppliedAnyHits = 0;
 };
 
