@@ -73,7 +73,7 @@ ommx_test(gpu_pipeline_tests
           ${omm_pipeline_rint_h}
   LIBS ommx_vkutil ommx_passes)
 
-ommx_test(lowering_tests SOURCES lowering_test.cpp ray_tracing_lowering_test.cpp LIBS ommx_glslc ommx_passes)
+ommx_test(lowering_tests SOURCES lowering_test.cpp ray_tracing_lowering_test.cpp ray_tracing_layer_mode_test.cpp LIBS ommx_glslc ommx_passes)
 target_compile_definitions(lowering_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                                   OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
 

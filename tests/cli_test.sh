@@ -38,6 +38,13 @@ grep -q "needs --ommx-set" "$tmp/err" || { echo "FAIL: set text"; cat "$tmp/err"
 check "ommx-opt lowers the any-hit shader" 0 "$bin/ommx-opt" "$tmp/ahit.spv" -o "$tmp/ahit.low.spv" --ommx-set 1 --print-stats
 grep -q "1 any-hit and 0 intersection prologues" "$tmp/err" || { echo "FAIL: any-hit stats"; cat "$tmp/err"; failures=$((failures + 1)); }
 spirv-val --target-env vulkan1.2 "$tmp/ahit.low.spv" || { echo "FAIL: spirv-val rejects the any-hit"; failures=$((failures + 1)); }
+# Layer mode: no table, so no set to give; the registry is read instead.
+check "ommx-opt lowers the any-hit shader in layer mode" 0 "$bin/ommx-opt" "$tmp/ahit.spv" -o "$tmp/ahit.layer.spv" --registry-address 0x7f0000001000 --print-stats
+grep -q "1 any-hit and 0 intersection prologues; layer mode" "$tmp/err" || { echo "FAIL: layer any-hit stats"; cat "$tmp/err"; failures=$((failures + 1)); }
+spirv-val --target-env vulkan1.2 "$tmp/ahit.layer.spv" || { echo "FAIL: spirv-val rejects the layer-mode any-hit"; failures=$((failures + 1)); }
+[ "$(spirv-dis "$tmp/ahit.layer.spv" | grep -c DescriptorSet)" = "$(spirv-dis "$tmp/ahit.spv" | grep -c DescriptorSet)" ] || { echo "FAIL: the layer-mode any-hit binds a descriptor"; failures=$((failures + 1)); }
+check "ommx-opt refuses a set with a registry address for a ray-tracing stage" 1 "$bin/ommx-opt" "$tmp/ahit.spv" -o "$tmp/w.spv" --registry-address 0x7f0000001000 --ommx-set 1
+grep -q "tableSet/tableBinding" "$tmp/err" || { echo "FAIL: layer set text"; cat "$tmp/err"; failures=$((failures + 1)); }
 check "ommx-opt writes the supplied any-hit" 0 "$bin/ommx-opt" --supplied-any-hit --ommx-set 2 -o "$tmp/supplied.spv"
 spirv-val --target-env vulkan1.2 "$tmp/supplied.spv" || { echo "FAIL: spirv-val rejects the supplied any-hit"; failures=$((failures + 1)); }
 check "ommx-trace --help" 0 "$bin/ommx-trace" --help
