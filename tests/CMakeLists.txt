@@ -73,6 +73,13 @@ ommx_test(gpu_pipeline_tests
           ${omm_pipeline_rint_h}
   LIBS ommx_vkutil ommx_passes)
 
+# Layer mode for ray tracing pipelines over a registry built by hand.
+ommx_test(gpu_rt_layer_tests
+  SOURCES gpu_rt_layer_mode_test.cpp registry_pipeline_harness.cpp registry_harness.cpp
+          omm_harness.cpp ${omm_pipeline_rgen_h} ${omm_pipeline_rmiss_h} ${omm_pipeline_rchit_h}
+          ${omm_pipeline_rahit_h} ${omm_pipeline_rint_h}
+  LIBS ommx_vkutil ommx_passes)
+
 ommx_test(lowering_tests SOURCES lowering_test.cpp ray_tracing_lowering_test.cpp ray_tracing_layer_mode_test.cpp LIBS ommx_glslc ommx_passes)
 target_compile_definitions(lowering_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                                   OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")

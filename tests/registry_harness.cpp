@@ -111,16 +111,8 @@ uint32_t resultOf(CandidateOutcome o) {
 
 }  // namespace
 
-RegReport runRegistryScene(vk::Context& ctx, const RegScene& scene,
-                           const std::vector<uint32_t>& rayFlags,
-                           const std::function<std::vector<uint32_t>(uint64_t)>& lowerFor,
-                           uint32_t wordsPerRay, bool micromapsEnabled, uint32_t timedDispatches) {
-  RegReport report;
-  auto fail = [&](const std::string& e) {
-    report.error = e;
-    return report;
-  };
-
+Result<RegBuiltScene> buildRegistryScene(vk::Context& ctx, const RegScene& scene,
+                                         bool micromapsEnabled) {
   // Driver BLASes: micromap geometry is built non-opaque.
   std::vector<vk::AccelerationStructure> driverBlases;
   for (const RegBlas& b : scene.blases) {
@@ -132,12 +124,16 @@ RegReport runRegistryScene(vk::Context& ctx, const RegScene& scene,
         const float x = 2.0f * float(p), y = 2.0f * float(g);
         d.triangles.vertices.insert(d.triangles.vertices.end(),
                                     {x, y, 0, x + 1, y, 0, x, y + 1, 0});
+        d.aabbs.aabbs.push_back({x, y, -0.1f, x + 1, y + 1, 0.1f});
       }
+      // The layer leaves AABB geometry as the application gave it.
+      d.type = geometry.aabb ? vk::GeometryData::Type::kAabbs : vk::GeometryData::Type::kTriangles;
       d.triangles.flags = geometry.opaque && !geometry.hasMicromap ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
+      d.aabbs.flags = geometry.opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
       geometries.push_back(std::move(d));
     }
     auto built = vk::buildBottomLevel(ctx, geometries);
-    if (!built) return fail(built.message());
+    if (!built) return built.status();
     driverBlases.push_back(std::move(*built));
   }
 
@@ -172,6 +168,7 @@ RegReport runRegistryScene(vk::Context& ctx, const RegScene& scene,
       const uint32_t code = geometry.hasMicromap ? indexTypeCode(geometry.indexType) : 0u;
       r.u32(record + OMMX_REG_G_FLAGS,
             (geometry.opaque ? OMMX_GEOMETRY_OPAQUE : 0u) |
+                (geometry.aabb ? OMMX_GEOMETRY_IS_AABBS : 0u) |
                 (geometry.hasMicromap ? OMMX_GEOMETRY_HAS_MICROMAP : 0u) |
                 code << OMMX_GEOMETRY_INDEX_SHIFT);
       r.u32(record + OMMX_REG_G_BASE_TRIANGLE, geometry.baseTriangle);
@@ -220,7 +217,7 @@ RegReport runRegistryScene(vk::Context& ctx, const RegScene& scene,
 
   // The registry starts 256-aligned inside its buffer, as images must.
   auto registryBuf = ctx.createBuffer(r.bytes.size() + 256, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-  if (!registryBuf) return fail(registryBuf.message());
+  if (!registryBuf) return registryBuf.status();
   const uint64_t shift = (256 - registryBuf->address() % 256) % 256;
   const uint64_t base = registryBuf->address() + shift;
   for (auto [field, target] : r.addresses) r.u64(field, base + target);
@@ -235,46 +232,83 @@ RegReport runRegistryScene(vk::Context& ctx, const RegScene& scene,
     d.transform.matrix[2][3] = 4.0f * float(i);
     d.instanceCustomIndex = driverCustomIndex(inst);
     d.mask = 0xFF;
+    d.instanceShaderBindingTableRecordOffset =
+        !scene.blases[inst.blas].geometries.empty() && scene.blases[inst.blas].geometries[0].aabb;
     d.flags = driverInstanceFlags(inst, scene.blases[inst.blas]);
     d.accelerationStructureReference = driverBlases[inst.blas].address();
     instances.push_back(d);
   }
   auto tlas = vk::buildTopLevel(ctx, instances);
-  if (!tlas) return fail(tlas.message());
+  if (!tlas) return tlas.status();
+
+  // What each point must give.
+  RegBuiltScene built;
+  for (const RegPoint& p : scene.points) {
+    const RegInstance& inst = scene.instances[p.instance];
+    const RegBlas& blas = scene.blases[inst.blas];
+    const RegGeometry& g = blas.geometries[p.geometry];
+    RegBuiltScene::Expect e;
+    e.aabb = g.aabb;
+    e.found = inst.slot == RegSlot::kPrepared;
+    const bool lookup = e.found && blas.hasMicromaps() && !blas.nullEntry &&
+                        p.geometry < blas.recordGeometryCount.value_or(blas.geometries.size());
+    if (lookup) {
+      e.opacity.geometryOpaque = g.opaque;
+      e.instanceFlags = inst.flags;
+      if (micromapsEnabled && g.hasMicromap) {
+        auto image = images.find(&g);
+        e.opacity.micromapAttached = micromapState(
+            g, p, image == images.end() ? std::vector<uint8_t>{} : image->second, e.opacity.state);
+      }
+    } else {
+      // The driver's view: the flags it was given.
+      e.opacity.geometryOpaque = g.opaque && !g.hasMicromap;
+      e.instanceFlags = driverInstanceFlags(inst, blas);
+    }
+    e.customIndex = e.found ? inst.customIndex : driverCustomIndex(inst);
+    built.points.push_back(e);
+  }
+  built.registry = std::move(*registryBuf);
+  built.address = base;
+  built.blases = std::move(driverBlases);
+  built.tlas = std::move(*tlas);
+  return built;
+}
+
+CandidateOutcome RegBuiltScene::outcome(size_t point, uint32_t rayFlags) const {
+  const Expect& e = points[point];
+  if (e.aabb) return classifyAabbCandidate(e.opacity.geometryOpaque, e.instanceFlags, rayFlags);
+  return classifyTriangleCandidate(e.opacity, e.instanceFlags, rayFlags);
+}
+
+RegReport runRegistryScene(vk::Context& ctx, const RegScene& scene,
+                           const std::vector<uint32_t>& rayFlags,
+                           const std::function<std::vector<uint32_t>(uint64_t)>& lowerFor,
+                           uint32_t wordsPerRay, bool micromapsEnabled, uint32_t timedDispatches) {
+  RegReport report;
+  auto fail = [&](const std::string& e) {
+    report.error = e;
+    return report;
+  };
+
+  auto builtScene = buildRegistryScene(ctx, scene, micromapsEnabled);
+  if (!builtScene) return fail(builtScene.message());
+  const uint64_t base = builtScene->address;
+  const vk::AccelerationStructure* tlas = &*builtScene->tlas;
 
   // Rays and what each must give.
   std::vector<Ray> rays;
   std::vector<std::array<uint32_t, 2>> expected;
   std::vector<const RegPoint*> pointOf;
-  for (const RegPoint& p : scene.points) {
-    const RegInstance& inst = scene.instances[p.instance];
-    const RegBlas& blas = scene.blases[inst.blas];
-    const RegGeometry& g = blas.geometries[p.geometry];
-    const bool found = inst.slot == RegSlot::kPrepared;
-    const bool lookup = found && blas.hasMicromaps() && !blas.nullEntry &&
-                        p.geometry < blas.recordGeometryCount.value_or(blas.geometries.size());
-    TriangleOpacity opacity;
-    uint32_t instanceFlags;
-    if (lookup) {
-      opacity.geometryOpaque = g.opaque;
-      instanceFlags = inst.flags;
-      if (micromapsEnabled && g.hasMicromap) {
-        auto image = images.find(&g);
-        opacity.micromapAttached = micromapState(
-            g, p, image == images.end() ? std::vector<uint8_t>{} : image->second, opacity.state);
-      }
-    } else {
-      // The driver's view: the flags it was given.
-      opacity.geometryOpaque = g.opaque && !g.hasMicromap;
-      instanceFlags = driverInstanceFlags(inst, blas);
-    }
+  for (size_t i = 0; i < scene.points.size(); ++i) {
+    const RegPoint& p = scene.points[i];
+    const RegBuiltScene::Expect& e = builtScene->points[i];
     for (uint32_t flags : rayFlags) {
       rays.push_back({2.0f * float(p.primitive) + p.u, 2.0f * float(p.geometry) + p.v,
                       4.0f * float(p.instance) + 1.0f, flags});
-      const uint32_t outcome = resultOf(classifyTriangleCandidate(opacity, instanceFlags, flags));
-      const uint32_t customIndex =
-          outcome == 0 ? ~0u : (found ? inst.customIndex : driverCustomIndex(inst));
-      if (outcome != 0 && found) ++report.appCustomIndices;
+      const uint32_t outcome = resultOf(builtScene->outcome(i, flags));
+      const uint32_t customIndex = outcome == 0 ? ~0u : e.customIndex;
+      if (outcome != 0 && e.found) ++report.appCustomIndices;
       expected.push_back({outcome, customIndex});
       pointOf.push_back(&p);
     }

@@ -17,6 +17,8 @@
 #include <vector>
 
 #include "ommx/core/micromap.h"
+#include "ommx/core/opacity_rules.h"
+#include "ommx/vkutil/acceleration_structure.h"
 #include "ommx/vkutil/context.h"
 
 // One geometry of a BLAS: primitive p of geometry g is the triangle
@@ -24,6 +26,11 @@
 struct RegGeometry {
   uint32_t primitiveCount = 1;
   bool opaque = false;  // the application's VK_GEOMETRY_OPAQUE_BIT_KHR
+  // AABB geometry instead: primitive p is the box over the triangle's bounds,
+  // z in [-0.1, 0.1] (a BLAS holds one kind). Its record is what the layer
+  // writes for AABBs, OMMX_GEOMETRY_IS_AABBS | OMMX_GEOMETRY_OPAQUE; its
+  // instances get SBT record offset 1 (the procedural hit group).
+  bool aabb = false;
   // VkAccelerationStructureTrianglesOpacityMicromapEXT attached:
   bool hasMicromap = false;
   uint32_t indexType = ommx::kIndexTypeNone;
@@ -80,6 +87,29 @@ struct RegReport {
   std::string error;
   double dispatchMs = 0;  // with timedDispatches > 0: the fastest dispatch
 };
+
+// A scene as the layer prepares it: the registry (at `address`, inside
+// `registry`), the driver's BLASes and TLAS, and per point what the C++ rules
+// say of the records (or of the driver's view where there are none).
+struct RegBuiltScene {
+  std::optional<ommx::vk::Buffer> registry;
+  uint64_t address = 0;
+  std::vector<ommx::vk::AccelerationStructure> blases;
+  std::optional<ommx::vk::AccelerationStructure> tlas;
+  struct Expect {
+    bool aabb = false;
+    ommx::TriangleOpacity opacity;  // geometryOpaque alone for AABBs
+    uint32_t instanceFlags = 0;
+    bool found = false;        // the slot holds the instance's record
+    uint32_t customIndex = 0;  // what a read of the custom index returns
+  };
+  std::vector<Expect> points;  // scene.points' order
+  ommx::CandidateOutcome outcome(size_t point, uint32_t rayFlags) const;
+};
+
+// Builds `scene`; an error names what failed.
+ommx::Result<RegBuiltScene> buildRegistryScene(ommx::vk::Context& ctx, const RegScene& scene,
+                                               bool micromapsEnabled = true);
 
 // Every point of every instance traced with each of `rayFlags` through
 // `lowered`, which reads the registry at the address lowerFor() is given and

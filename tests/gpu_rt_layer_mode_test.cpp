@@ -1,0 +1,169 @@
+// Layer mode for ray tracing pipelines on lavapipe: the pipeline lowered by
+// RayTracingLowering::lowerPipeline with registryAddress reads a registry
+// built by hand (tests/registry_pipeline_harness.h). Each ray's stages,
+// outcome and custom index must be what the C++ rules say of the records,
+// for every instance flag combination over 2- and 4-state micromaps, plain
+// triangles, AABBs, every legal ray flag combination, with the application's
+// any-hit (accepting or ignoring) and with the supplied one.
+#include <random>
+
+#include "gpu_fixture.h"
+#include "omm_harness.h"
+#include "ommx/core/opacity_rules.h"
+#include "registry_pipeline_harness.h"
+
+using namespace ommx;
+
+namespace {
+
+constexpr uint32_t kLevel = 2;
+
+Micromap randomMicromap(std::mt19937& rng, uint32_t format) {
+  const uint64_t bytes = triangleDataSize(kLevel, format);
+  std::vector<uint8_t> data(bytes);
+  for (auto& b : data) b = uint8_t(rng());
+  const MicromapTriangleKHR triangle{0, uint16_t(kLevel), uint16_t(format)};
+  const MicromapUsageKHR usage{1, kLevel, format};
+  auto m = Micromap::build({std::span(&usage, 1), &triangle, 8, data});
+  EXPECT_TRUE(m.ok()) << m.message();
+  return std::move(*m);
+}
+
+std::vector<uint32_t> allRayFlagCombinations() {
+  std::vector<uint32_t> out;
+  for (uint32_t opacity : {0u, 0x1u, 0x2u, 0x40u, 0x80u})
+    for (uint32_t force2 : {0u, 0x400u})
+      for (uint32_t terminate : {0u, 0x4u}) out.push_back(opacity | force2 | terminate);
+  return out;
+}
+
+uint32_t instanceFlagCombination(uint32_t k) {
+  return ((k & 1) ? uint32_t(kInstanceForceOpaque) : 0u) |
+         ((k & 2) ? uint32_t(kInstanceForceNoOpaque) : 0u) |
+         ((k & 4) ? uint32_t(kInstanceForceOpacityMicromap2State) : 0u) |
+         ((k & 8) ? uint32_t(kInstanceDisableOpacityMicromaps) : 0u);
+}
+
+struct Scene {
+  Micromap fourState, twoState;
+  RegScene reg;
+};
+
+// BLAS 0: a 4-state micromap on non-opaque geometry; 1: a 2-state one on
+// opaque geometry; 2: a plain non-opaque triangle; 3, 4: a non-opaque and an
+// opaque AABB. Every instance flag combination on the micromap BLASes, a few
+// on the others, and one instance the layer did not prepare (slot 0: the
+// driver's view, the driver's custom index).
+std::unique_ptr<Scene> makeScene() {
+  std::mt19937 rng(1234);
+  auto s = std::make_unique<Scene>();
+  s->fourState = randomMicromap(rng, kFormat4State);
+  s->twoState = randomMicromap(rng, kFormat2State);
+  auto micromapped = [](const Micromap* m, bool opaque) {
+    RegGeometry g;
+    g.opaque = opaque;
+    g.hasMicromap = true;
+    g.micromap = m;
+    return g;
+  };
+  RegGeometry plain, aabb, opaqueAabb;
+  aabb.aabb = opaqueAabb.aabb = true;
+  opaqueAabb.opaque = true;
+  s->reg.blases = {{{micromapped(&s->fourState, false)}},
+                   {{micromapped(&s->twoState, true)}},
+                   {{plain}},
+                   {{aabb}},
+                   {{opaqueAabb}}};
+  auto add = [&](uint32_t blas, uint32_t flags, RegSlot slot = RegSlot::kPrepared) {
+    const uint32_t i = uint32_t(s->reg.instances.size());
+    s->reg.instances.push_back({blas, flags, 1000u + 7u * i, slot});
+    const bool isAabb = s->reg.blases[blas].geometries[0].aabb;
+    for (auto c : microTriangleCentroids(kLevel, isAabb ? 3 : ~0u))
+      s->reg.points.push_back({i, 0, 0, c[0], c[1]});
+  };
+  for (uint32_t blas : {0u, 1u})
+    for (uint32_t k = 0; k < 16; ++k) add(blas, instanceFlagCombination(k));
+  for (uint32_t blas : {2u, 3u, 4u})
+    for (uint32_t k : {0u, 1u, 2u, 12u}) add(blas, instanceFlagCombination(k));
+  add(0, 0, RegSlot::kZero);
+  return s;
+}
+
+const Scene& scene() {
+  static std::unique_ptr<Scene> s = makeScene();
+  return *s;
+}
+
+const RayTracingLowering& lowering() {
+  static RayTracingLowering l;
+  return l;
+}
+
+void expectConforms(const RegPipelineReport& r) {
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
+  EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
+  // Not degenerate: every outcome occurs, and custom indices came from records.
+  for (CandidateOutcome o : {CandidateOutcome::kIgnored, CandidateOutcome::kCulled,
+                             CandidateOutcome::kOpaque, CandidateOutcome::kNonOpaque})
+    EXPECT_GT(r.perOutcome[uint32_t(o)], 0u) << toString(o);
+  EXPECT_GT(r.appCustomIndices, 0u);
+  EXPECT_GT(r.intersectionCalls, 0u);
+}
+
+}  // namespace
+
+class GpuRayTracingLayerMode : public GpuTest {};
+
+TEST_F(GpuRayTracingLayerMode, ApplicationAnyHitAccepting) {
+  RegPipelineRun run;
+  run.rayFlags = allRayFlagCombinations();
+  run.anyHitPolicy = 0;
+  const RegPipelineReport r = runRegistryPipeline(ctx(), lowering(), scene().reg, run);
+  expectConforms(r);
+  EXPECT_GT(r.anyHitCalls, 0u);
+  EXPECT_EQ(r.suppliedAnyHits, 0u);
+}
+
+TEST_F(GpuRayTracingLayerMode, ApplicationAnyHitIgnoring) {
+  RegPipelineRun run;
+  run.rayFlags = allRayFlagCombinations();
+  run.anyHitPolicy = 1;
+  expectConforms(runRegistryPipeline(ctx(), lowering(), scene().reg, run));
+}
+
+// Triangle groups without an any-hit get the supplied one, which classifies
+// through the registry; the procedural group culls in its intersection
+// prologue alone.
+TEST_F(GpuRayTracingLayerMode, SuppliedAnyHit) {
+  RegPipelineRun run;
+  run.rayFlags = allRayFlagCombinations();
+  run.applicationAnyHit = false;
+  const RegPipelineReport r = runRegistryPipeline(ctx(), lowering(), scene().reg, run);
+  expectConforms(r);
+  EXPECT_EQ(r.suppliedAnyHits, 1u);
+  EXPECT_EQ(r.anyHitCalls, 0u);
+}
+
+// The hit groups from a library lowered in layer mode on its own.
+TEST_F(GpuRayTracingLayerMode, HitGroupsFromALibrary) {
+  RegPipelineRun run;
+  run.rayFlags = allRayFlagCombinations();
+  run.asLibraries = true;
+  run.applicationAnyHit = false;
+  expectConforms(runRegistryPipeline(ctx(), lowering(), scene().reg, run));
+}
+
+// Without the pipeline's micromap opt-in, micromap geometry is classified by
+// its opacity flag (the registry's record), not by its micromap.
+TEST_F(GpuRayTracingLayerMode, PipelineWithoutMicromaps) {
+  RegPipelineRun run;
+  run.rayFlags = allRayFlagCombinations();
+  run.micromapsEnabled = false;
+  const RegPipelineReport r = runRegistryPipeline(ctx(), lowering(), scene().reg, run);
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
+  EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
+  EXPECT_EQ(r.perOutcome[uint32_t(CandidateOutcome::kIgnored)], 0u);
+  EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kCulled)], 0u);
+}
