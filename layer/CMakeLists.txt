@@ -32,6 +32,7 @@ add_library(VkLayer_ommx_opacity_micromap MODULE
   src/registry.cpp
   src/acceleration_structures.cpp
   src/shader_modules.cpp
+  src/ray_tracing_pipelines.cpp
   ${layer_shaders})
 target_include_directories(VkLayer_ommx_opacity_micromap PRIVATE ${CMAKE_CURRENT_BINARY_DIR}
                                                                   ${OMMX_GLSL_DIR})

@@ -193,8 +193,17 @@ ommx_embed_shader(app_push_h layer/shaders/app_push.comp kAppPushSpv)
 ommx_embed_shader(layer_trace_h layer/shaders/trace.comp kLayerTraceSpv OPTIMIZE -O)
 ommx_embed_shader(layer_trace_vert_h layer/shaders/trace.vert kLayerTraceVertSpv OPTIMIZE -O)
 ommx_embed_shader(layer_trace_rgen_h layer/shaders/trace.rgen kLayerTraceRgenSpv OPTIMIZE -O)
+set(layer_pipeline_h)
+foreach(stage Rgen:rgen Ahit:rahit Chit:rchit Miss:rmiss)
+  string(REPLACE ":" ";" parts ${stage})
+  list(GET parts 0 symbol)
+  list(GET parts 1 extension)
+  ommx_embed_shader(h layer/shaders/pipeline.${extension} kPipeline${symbol}Spv OPTIMIZE -O)
+  list(APPEND layer_pipeline_h ${h})
+endforeach()
 ommx_test(layer_tests SOURCES layer/layer_test.cpp layer/traversal_test.cpp ${app_push_h}
-          ${layer_trace_h} ${layer_trace_vert_h} ${layer_trace_rgen_h} LIBS ommx::core Vulkan::Vulkan)
+          ${layer_trace_h} ${layer_trace_vert_h} ${layer_trace_rgen_h} ${layer_pipeline_h}
+          LIBS ommx::core Vulkan::Vulkan)
 target_compile_definitions(layer_tests PRIVATE OMMX_LAYER_DIR="${PROJECT_BINARY_DIR}/layer")
 add_dependencies(layer_tests VkLayer_ommx_opacity_micromap)
 

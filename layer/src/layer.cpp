@@ -744,6 +744,7 @@ PFN_vkVoidFunction deviceHook(const char* name) {
   if (PFN_vkVoidFunction f = findHook(kDeviceHooks, name)) return f;
   if (PFN_vkVoidFunction f = accelerationStructureHook(name)) return f;
   if (PFN_vkVoidFunction f = shaderModuleHook(name)) return f;
+  if (PFN_vkVoidFunction f = rayTracingPipelineHook(name)) return f;
   return micromapHook(name);
 }
 

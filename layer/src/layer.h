@@ -19,6 +19,7 @@
 #include <memory>
 #include <mutex>
 #include <shared_mutex>
+#include <span>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -287,6 +288,12 @@ struct DeviceData {
   Registry registry;
   // Shader modules the pass could not lower: pipelines using them fail.
   std::unordered_map<VkShaderModule, std::string> unlowerable;
+  // Ray-tracing modules, kept as the application gave them: a pipeline's
+  // stages are lowered together when the pipeline is created.
+  std::unordered_map<VkShaderModule, std::vector<uint32_t>> rayTracingModules;
+  // Ray tracing pipeline libraries the layer lowered: whether micromaps
+  // apply in them (a pipeline linking them must agree).
+  std::unordered_map<VkPipeline, bool> rayTracingLibraries;
 
   VkPipelineLayout pipelineLayout = VK_NULL_HANDLE;
   std::array<VkPipeline, size_t(LayerPipeline::kCount)> pipelines{};
@@ -325,9 +332,15 @@ PFN_vkVoidFunction findHook(const Hook (&hooks)[N], const char* name) {
   return nullptr;
 }
 
-// Hooks of acceleration_structures.cpp and shader_modules.cpp.
+// Hooks of acceleration_structures.cpp, shader_modules.cpp and
+// ray_tracing_pipelines.cpp.
 PFN_vkVoidFunction accelerationStructureHook(const char* name);
 PFN_vkVoidFunction shaderModuleHook(const char* name);
+PFN_vkVoidFunction rayTracingPipelineHook(const char* name);
+
+// Whether a module declares RayTracingKHR (a ray-tracing stage, lowered with
+// its pipeline rather than on its own). shader_modules.cpp.
+bool declaresRayTracing(std::span<const uint32_t> words);
 
 // memory.cpp. Buffers usable as storage, transfer destination and
 // acceleration-structure build input, at a device address.

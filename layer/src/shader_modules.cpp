@@ -13,6 +13,21 @@
 #include "shaders/kPlaceholderSpv.h"
 
 namespace ommx::layer {
+namespace {}  // namespace
+
+bool declaresRayTracing(std::span<const uint32_t> words) {
+  // The capabilities open every module (after the 5-word header); a
+  // malformed one is not ray tracing, and the pass will say what is wrong.
+  constexpr uint32_t kOpCapability = 17, kCapabilityRayTracingKHR = 4479;
+  for (size_t at = 5; at < words.size();) {
+    const uint32_t count = words[at] >> 16, op = words[at] & 0xFFFFu;
+    if (op != kOpCapability || count < 2 || at + count > words.size()) return false;
+    if (words[at + 1] == kCapabilityRayTracingKHR) return true;
+    at += count;
+  }
+  return false;
+}
+
 namespace {
 
 const MicromapLowering& lowering() {
@@ -48,20 +63,39 @@ Lowered lower(DeviceData& d, const uint32_t* code, size_t bytes) {
   return out;
 }
 
+// A placeholder for the driver, where the module the application gave must
+// not reach it: `module` is the application's handle.
+VkResult createPlaceholder(DeviceData& d, const VkShaderModuleCreateInfo* info,
+                           const VkAllocationCallbacks* allocator, VkShaderModule* module) {
+  VkShaderModuleCreateInfo placeholder = *info;
+  placeholder.pCode = kPlaceholderSpv;
+  placeholder.codeSize = sizeof(kPlaceholderSpv);
+  return d.vk.CreateShaderModule(d.device, &placeholder, allocator, module);
+}
+
 VKAPI_ATTR VkResult VKAPI_CALL CreateShaderModule(VkDevice device,
                                                   const VkShaderModuleCreateInfo* info,
                                                   const VkAllocationCallbacks* allocator,
                                                   VkShaderModule* module) {
   DeviceData& d = *deviceData(device);
+  const std::span<const uint32_t> words(info->pCode, info->codeSize / 4);
+  if (declaresRayTracing(words)) {
+    // A ray-tracing stage is lowered with the rest of its pipeline
+    // (ray_tracing_pipelines.cpp), from the words kept here; the driver
+    // never builds a pipeline from this handle.
+    VkResult r = createPlaceholder(d, info, allocator, module);
+    if (r == VK_SUCCESS) {
+      std::lock_guard lock(d.mutex);
+      d.rayTracingModules[*module].assign(words.begin(), words.end());
+    }
+    return r;
+  }
   Lowered l = lower(d, info->pCode, info->codeSize);
   if (!l.error.empty()) {
     // A valid handle the application may destroy; pipelines made from it
-    // fail (checkStages). The driver gets a placeholder, not the module it
+    // fail (StageLowering). The driver gets a placeholder, not the module it
     // cannot run.
-    VkShaderModuleCreateInfo placeholder = *info;
-    placeholder.pCode = kPlaceholderSpv;
-    placeholder.codeSize = sizeof(kPlaceholderSpv);
-    VkResult r = d.vk.CreateShaderModule(device, &placeholder, allocator, module);
+    VkResult r = createPlaceholder(d, info, allocator, module);
     if (r == VK_SUCCESS) {
       std::lock_guard lock(d.mutex);
       d.unlowerable[*module] = l.error;
@@ -81,6 +115,7 @@ VKAPI_ATTR void VKAPI_CALL DestroyShaderModule(VkDevice device, VkShaderModule m
   {
     std::lock_guard lock(d.mutex);
     d.unlowerable.erase(module);
+    d.rayTracingModules.erase(module);
   }
   d.vk.DestroyShaderModule(device, module, allocator);
 }
@@ -107,6 +142,12 @@ class StageLowering {
         std::lock_guard lock(d_.mutex);
         auto it = d_.unlowerable.find(stages[s].module);
         if (it != d_.unlowerable.end()) return fail(where + ": " + it->second);
+        // Its driver handle is a placeholder (lowered with ray tracing
+        // pipelines only).
+        if (d_.rayTracingModules.count(stages[s].module))
+          return fail(where +
+                      ": a module that declares RayTracingKHR is supported by the ommx layer in "
+                      "ray tracing pipelines only");
         continue;
       }
       auto* inline_ = const_cast<VkShaderModuleCreateInfo*>(findInChain<VkShaderModuleCreateInfo>(
@@ -180,39 +221,6 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateGraphicsPipelines(VkDevice device, VkPipeli
   return d.vk.CreateGraphicsPipelines(device, cache, count, infos, allocator, pipelines);
 }
 
-VKAPI_ATTR VkResult VKAPI_CALL CreateRayTracingPipelinesKHR(
-    VkDevice device, VkDeferredOperationKHR deferred, VkPipelineCache cache, uint32_t count,
-    const VkRayTracingPipelineCreateInfoKHR* infos, const VkAllocationCallbacks* allocator,
-    VkPipeline* pipelines) {
-  DeviceData& d = *deviceData(device);
-  StageLowering lowering(d, "vkCreateRayTracingPipelinesKHR");
-  std::vector<VkRayTracingPipelineCreateInfoKHR> driverInfos(infos, infos + count);
-  for (uint32_t i = 0; i < count; ++i) {
-    // traceRayEXT over micromap geometry needs the any-hit side of the
-    // emulation, which the layer does not have yet: a pipeline with hit or
-    // miss shaders would run the application's any-hit for every
-    // micro-triangle, so it is refused rather than silently wrong. Ray
-    // queries in ray-generation (and callable) shaders are lowered.
-    for (uint32_t s = 0; s < infos[i].stageCount; ++s)
-      if (infos[i].pStages[s].stage &
-          (VK_SHADER_STAGE_ANY_HIT_BIT_KHR | VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR |
-           VK_SHADER_STAGE_MISS_BIT_KHR | VK_SHADER_STAGE_INTERSECTION_BIT_KHR)) {
-        reportFor(d, "vkCreateRayTracingPipelinesKHR: pCreateInfos[" + std::to_string(i) +
-                         "].pStages[" + std::to_string(s) +
-                         "]: hit, miss and intersection shaders (traceRayEXT through micromap "
-                         "geometry) are not emulated by the ommx layer yet; only ray queries are");
-        return refusePipelines(count, pipelines);
-      }
-    if (!lowering.lowerStages(infos[i].stageCount, infos[i].pStages, i))
-      return refusePipelines(count, pipelines);
-    // The driver has never heard of the bit (the lowered stages do what it asks).
-    driverInfos[i].flags &=
-        ~VkPipelineCreateFlags(VK_PIPELINE_CREATE_RAY_TRACING_OPACITY_MICROMAP_BIT_EXT);
-  }
-  return d.vk.CreateRayTracingPipelinesKHR(device, deferred, cache, count, driverInfos.data(),
-                                           allocator, pipelines);
-}
-
 VKAPI_ATTR VkResult VKAPI_CALL CreateShadersEXT(VkDevice device, uint32_t count,
                                                 const ShaderCreateInfoEXT* infos,
                                                 const VkAllocationCallbacks* allocator,
@@ -236,7 +244,6 @@ const Hook kHooks[] = {
     OMMX_HOOK("vkDestroyShaderModule", DestroyShaderModule),
     OMMX_HOOK("vkCreateComputePipelines", CreateComputePipelines),
     OMMX_HOOK("vkCreateGraphicsPipelines", CreateGraphicsPipelines),
-    OMMX_HOOK("vkCreateRayTracingPipelinesKHR", CreateRayTracingPipelinesKHR),
     OMMX_HOOK("vkCreateShadersEXT", CreateShadersEXT),
 };
 

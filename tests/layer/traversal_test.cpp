@@ -20,6 +20,10 @@
 #include "kLayerTraceRgenSpv.h"
 #include "kLayerTraceSpv.h"
 #include "kLayerTraceVertSpv.h"
+#include "kPipelineAhitSpv.h"
+#include "kPipelineChitSpv.h"
+#include "kPipelineMissSpv.h"
+#include "kPipelineRgenSpv.h"
 #include "ommx/core/bird_curve.h"     // oracle only
 #include "ommx/core/opacity_rules.h"  // oracle only
 
@@ -268,7 +272,10 @@ class Scene {
 // shader, a vertex shader drawn as points with rasterizer discard, or a
 // ray-generation shader with a ray query. One ray straight down per origin,
 // every triangle candidate confirmed.
-enum class Stage { kCompute, kVertex, kRaygen };
+// kPipeline*: traceRayEXT from a ray-generation shader, the closest-hit and
+// miss shaders recording what was committed, with or without an
+// application any-hit (tests/layer/shaders/pipeline.*).
+enum class Stage { kCompute, kVertex, kRaygen, kPipeline, kPipelineWithoutAnyHit };
 
 class Tracer {
  public:
@@ -303,8 +310,9 @@ class Tracer {
       mi.codeSize = sizeof(kLayerTraceRgenSpv);
       mi.pCode = kLayerTraceRgenSpv;
     }
-    VkShaderModule module;
-    moduleResult = vkCreateShaderModule(gpu.device, &mi, nullptr, &module);
+    VkShaderModule module = VK_NULL_HANDLE;
+    if (stage != Stage::kPipeline && stage != Stage::kPipelineWithoutAnyHit)
+      moduleResult = vkCreateShaderModule(gpu.device, &mi, nullptr, &module);
     VkPipelineShaderStageCreateInfo si{VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
     si.module = module;
     si.pName = "main";
@@ -336,6 +344,8 @@ class Tracer {
       gi.layout = layout_;
       pipelineResult =
           vkCreateGraphicsPipelines(gpu.device, VK_NULL_HANDLE, 1, &gi, nullptr, &pipeline_);
+    } else if (stage == Stage::kPipeline || stage == Stage::kPipelineWithoutAnyHit) {
+      createTracingPipeline(stage == Stage::kPipeline);
     } else {
       si.stage = VK_SHADER_STAGE_RAYGEN_BIT_KHR;
       VkRayTracingShaderGroupCreateInfoKHR group{
@@ -354,7 +364,7 @@ class Tracer {
                                                         1, &ri, nullptr, &pipeline_);
       if (pipelineResult == VK_SUCCESS) makeShaderBindingTable();
     }
-    vkDestroyShaderModule(gpu.device, module, nullptr);
+    if (module) vkDestroyShaderModule(gpu.device, module, nullptr);
     VkDescriptorPoolSize sizes[2] = {{VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, 1},
                                      {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 2}};
     VkDescriptorPoolCreateInfo pi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
@@ -425,7 +435,7 @@ class Tracer {
         vkCmdEndRendering(cb);
       } else {
         VkStridedDeviceAddressRegionKHR none{};
-        gpu_.CmdTraceRaysKHR(cb, &raygen_, &none, &none, &none, n, 1, 1);
+        gpu_.CmdTraceRaysKHR(cb, &raygen_, &miss_, &hit_, &none, n, 1, 1);
       }
     }
     barrier2(cb, VK_PIPELINE_STAGE_2_ALL_COMMANDS_BIT, VK_ACCESS_2_SHADER_WRITE_BIT,
@@ -440,21 +450,86 @@ class Tracer {
   VkResult moduleResult = VK_ERROR_UNKNOWN, pipelineResult = VK_ERROR_UNKNOWN;
 
  private:
-  void makeShaderBindingTable() {
+  // raygen, miss, closest-hit and (optionally) any-hit; groups: raygen,
+  // miss, one triangle hit group.
+  void createTracingPipeline(bool anyHit) {
+    struct Code {
+      const uint32_t* words;
+      size_t bytes;
+      VkShaderStageFlagBits stage;
+    };
+    const Code code[] = {
+        {kPipelineRgenSpv, sizeof(kPipelineRgenSpv), VK_SHADER_STAGE_RAYGEN_BIT_KHR},
+        {kPipelineMissSpv, sizeof(kPipelineMissSpv), VK_SHADER_STAGE_MISS_BIT_KHR},
+        {kPipelineChitSpv, sizeof(kPipelineChitSpv), VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR},
+        {kPipelineAhitSpv, sizeof(kPipelineAhitSpv), VK_SHADER_STAGE_ANY_HIT_BIT_KHR}};
+    const uint32_t stageCount = anyHit ? 4 : 3;
+    std::vector<VkShaderModule> modules(stageCount);
+    std::vector<VkPipelineShaderStageCreateInfo> stages(stageCount);
+    moduleResult = VK_SUCCESS;
+    for (uint32_t k = 0; k < stageCount; ++k) {
+      VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+      mi.codeSize = code[k].bytes;
+      mi.pCode = code[k].words;
+      if (VkResult r = vkCreateShaderModule(gpu_.device, &mi, nullptr, &modules[k]);
+          r != VK_SUCCESS)
+        moduleResult = r;
+      stages[k] = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
+      stages[k].stage = code[k].stage;
+      stages[k].module = modules[k];
+      stages[k].pName = "main";
+    }
+    VkRayTracingShaderGroupCreateInfoKHR groups[3];
+    for (auto& g : groups) {
+      g = {VK_STRUCTURE_TYPE_RAY_TRACING_SHADER_GROUP_CREATE_INFO_KHR};
+      g.generalShader = g.closestHitShader = g.anyHitShader = g.intersectionShader =
+          VK_SHADER_UNUSED_KHR;
+    }
+    groups[0].type = groups[1].type = VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR;
+    groups[0].generalShader = 0;
+    groups[1].generalShader = 1;
+    groups[2].type = VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR;
+    groups[2].closestHitShader = 2;
+    if (anyHit) groups[2].anyHitShader = 3;
+    VkRayTracingPipelineCreateInfoKHR ri{VK_STRUCTURE_TYPE_RAY_TRACING_PIPELINE_CREATE_INFO_KHR};
+    // Micromaps apply to a pipeline only when it asks for them.
+    ri.flags = VK_PIPELINE_CREATE_RAY_TRACING_OPACITY_MICROMAP_BIT_EXT;
+    ri.stageCount = stageCount;
+    ri.pStages = stages.data();
+    ri.groupCount = 3;
+    ri.pGroups = groups;
+    ri.maxPipelineRayRecursionDepth = 1;
+    ri.layout = layout_;
+    pipelineResult = gpu_.CreateRayTracingPipelinesKHR(gpu_.device, VK_NULL_HANDLE, VK_NULL_HANDLE,
+                                                       1, &ri, nullptr, &pipeline_);
+    for (VkShaderModule m : modules) vkDestroyShaderModule(gpu_.device, m, nullptr);
+    if (pipelineResult == VK_SUCCESS) makeShaderBindingTable(3);
+  }
+
+  void makeShaderBindingTable(uint32_t groupCount = 1) {
     VkPhysicalDeviceRayTracingPipelinePropertiesKHR rt{
         VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_RAY_TRACING_PIPELINE_PROPERTIES_KHR};
     VkPhysicalDeviceProperties2 p2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2, &rt};
     vkGetPhysicalDeviceProperties2(gpu_.physical, &p2);
     const uint32_t handle = rt.shaderGroupHandleSize;
     const VkDeviceSize align = rt.shaderGroupBaseAlignment;
-    Buffer sbt = gpu_.buffer(handle + align, VK_BUFFER_USAGE_SHADER_BINDING_TABLE_BIT_KHR);
+    // One group per base-aligned record: raygen, miss, hit.
+    const VkDeviceSize record = (handle + align - 1) & ~(align - 1);
+    Buffer sbt =
+        gpu_.buffer(record * groupCount + align, VK_BUFFER_USAGE_SHADER_BINDING_TABLE_BIT_KHR);
     const VkDeviceAddress at = (sbt.address + align - 1) & ~(align - 1);
-    std::vector<uint8_t> bytes(handle);
-    gpu_.GetRayTracingShaderGroupHandlesKHR(gpu_.device, pipeline_, 0, 1, handle, bytes.data());
-    std::memcpy(sbt.mapped + (at - sbt.address), bytes.data(), handle);
+    std::vector<uint8_t> bytes(size_t(handle) * groupCount);
+    gpu_.GetRayTracingShaderGroupHandlesKHR(gpu_.device, pipeline_, 0, groupCount, bytes.size(),
+                                            bytes.data());
+    for (uint32_t g = 0; g < groupCount; ++g)
+      std::memcpy(sbt.mapped + (at - sbt.address) + g * record, bytes.data() + g * handle, handle);
     const VkDeviceSize stride = (handle + rt.shaderGroupHandleAlignment - 1) &
                                 ~VkDeviceSize(rt.shaderGroupHandleAlignment - 1);
     raygen_ = {at, stride, stride};
+    if (groupCount == 3) {
+      miss_ = {at + record, stride, stride};
+      hit_ = {at + 2 * record, stride, stride};
+    }
   }
 
   Gpu& gpu_;
@@ -463,7 +538,7 @@ class Tracer {
   VkPipelineLayout layout_ = VK_NULL_HANDLE;
   VkPipeline pipeline_ = VK_NULL_HANDLE;
   VkDescriptorPool pool_ = VK_NULL_HANDLE;
-  VkStridedDeviceAddressRegionKHR raygen_{};
+  VkStridedDeviceAddressRegionKHR raygen_{}, miss_{}, hit_{};
 };
 
 // A ray per sampled micro-triangle of each triangle of each instance, and
@@ -735,6 +810,70 @@ TEST_F(LayerTraversal, UpdatesMixedInstancesAndShortIndexBuffers) {
   const std::vector<Probe> ps = probes(rng, 4, level, 16);
   const auto got = tracer.trace(tlas.handle, originsOf(ps), rayFlags);
   EXPECT_EQ(expectRays(ps, got, truth, "mixed").size(), 4u);
+}
+
+// The conformance shape for ray tracing pipelines through the layer:
+// traceRayEXT with every ray flag set (0x400 given dynamically) over every
+// instance flag combination; the application's any-hit runs exactly for
+// the candidates that are non-opaque after the rules, closest-hit and miss
+// see the flags the application traced with and its custom index; a hit
+// group without any-hit accepts those candidates.
+TEST_F(LayerTraversal, RayTracingPipelinesRunAnyHitOnlyWhereTheRulesSay) {
+  std::mt19937 rng(17);
+  const std::vector<uint32_t> rayFlags(std::begin(kRayFlags), std::end(kRayFlags));
+  for (uint32_t format : {1u, 2u}) {
+    const uint32_t level = format == 1 ? 3 : 5;
+    std::vector<std::pair<uint32_t, uint32_t>> tris(4, {level, format});
+    Inputs in = makeInputs(rng, tris);
+    const ommx::Micromap host = hostBuild(in);
+    Gpu::Mm mm = gpuBuild(gpu(), in);
+    Attachment a;
+    a.indexType = VK_INDEX_TYPE_UINT16;
+    a.indices = {2, 0xFFFD, 1, 0};
+    Scene scene(gpu());
+    AccelerationStructure blas = scene.blas(
+        4, mm.handle, a, VK_BUILD_ACCELERATION_STRUCTURE_ALLOW_DISABLE_OPACITY_MICROMAPS_EXT);
+    AccelerationStructure tlas = scene.tlas(blas, false);
+    const std::vector<Probe> ps = probes(rng, 4, level, 16);
+    for (Stage stage : {Stage::kPipeline, Stage::kPipelineWithoutAnyHit}) {
+      const bool anyHit = stage == Stage::kPipeline;
+      const std::string what = std::string(format == 1 ? "2-state" : "4-state") +
+                               (anyHit ? ", application any-hit" : ", no any-hit");
+      Tracer tracer(gpu(), stage);
+      ASSERT_EQ(tracer.moduleResult, VK_SUCCESS) << what;
+      ASSERT_EQ(tracer.pipelineResult, VK_SUCCESS) << what;
+      const auto got = tracer.trace(tlas.handle, originsOf(ps), rayFlags);
+      const size_t n = ps.size();
+      int failures = 0;
+      std::set<ommx::CandidateOutcome> seen;
+      for (size_t f = 0; f < rayFlags.size(); ++f)
+        for (size_t k = 0; k < n && failures < 10; ++k) {
+          const Probe& p = ps[k];
+          const Tracer::Result& r = got[f * n + k];
+          const ommx::CandidateOutcome want = expected(p, a, &host, rayFlags[f]);
+          seen.insert(want);
+          const bool hit =
+              want == ommx::CandidateOutcome::kOpaque || want == ommx::CandidateOutcome::kNonOpaque;
+          const uint32_t anyHits = anyHit && want == ommx::CandidateOutcome::kNonOpaque ? 1 : 0;
+          const bool ok = (r.committed & 1u) == (hit ? 1u : 0u) &&
+                          (r.committed >> 1) == rayFlags[f] && r.candidates == anyHits &&
+                          (!hit || (r.customIndex == kCustomIndexBase + p.instance &&
+                                    r.instancePrimitive == (p.instance << 16 | p.triangle)));
+          if (!ok) {
+            ++failures;
+            ADD_FAILURE() << what << ": ray flags 0x" << std::hex << rayFlags[f]
+                          << " instance flags 0x" << kInstanceFlags[p.instance] << std::dec
+                          << " triangle " << p.triangle << " micro-triangle " << p.microIndex
+                          << ": expected " << ommx::toString(want) << ", got committed "
+                          << (r.committed & 1u) << " incoming flags 0x" << std::hex
+                          << (r.committed >> 1) << std::dec << " any-hits " << r.candidates
+                          << " custom index 0x" << std::hex << r.customIndex;
+          }
+        }
+      EXPECT_EQ(seen.size(), 4u) << what;
+      if (HasFailure()) return;
+    }
+  }
 }
 
 // A module the pass cannot lower never reaches the driver half-lowered:

@@ -1,0 +1,153 @@
+// Ray tracing pipelines under the extension: the stages of a pipeline are
+// lowered together (ommx::RayTracingLowering in layer mode: prologues in
+// any-hit and intersection shaders, an any-hit supplied to triangle hit
+// groups without one, traced flags carried past the driver, custom-index
+// reads given the application's value), from the SPIR-V the layer kept when
+// each module was created. The driver gets modules of the lowered words for
+// the duration of the call; group count and order, and so the shader group
+// handles and SBT layout, stay the application's.
+#include <cstring>
+
+#include "layer.h"
+#include "ommx/passes/lower_ray_tracing.h"
+
+namespace ommx::layer {
+namespace {
+
+const RayTracingLowering& rtLowering() {
+  static const RayTracingLowering pass;  // parses its helpers once
+  return pass;
+}
+
+// Driver modules made for one call and destroyed after it.
+struct TemporaryModules {
+  DeviceData& d;
+  std::vector<VkShaderModule> modules;
+  ~TemporaryModules() {
+    for (VkShaderModule m : modules) d.vk.DestroyShaderModule(d.device, m, nullptr);
+  }
+  VkShaderModule create(const std::vector<uint32_t>& words) {
+    VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+    mi.codeSize = words.size() * 4;
+    mi.pCode = words.data();
+    VkShaderModule m = VK_NULL_HANDLE;
+    if (d.vk.CreateShaderModule(d.device, &mi, nullptr, &m) != VK_SUCCESS) return VK_NULL_HANDLE;
+    modules.push_back(m);
+    return m;
+  }
+};
+
+// What the driver gets for one create info.
+struct DriverPipeline {
+  VkRayTracingPipelineCreateInfoKHR info;
+  std::vector<VkPipelineShaderStageCreateInfo> stages;
+  std::vector<VkRayTracingShaderGroupCreateInfoKHR> groups;
+  bool library = false, micromapsEnabled = true;
+};
+
+// Lowers pCreateInfos[index]; the error names the create info and member.
+Result<DriverPipeline> lowerCreateInfo(DeviceData& d, const VkRayTracingPipelineCreateInfoKHR& app,
+                                       uint32_t index, TemporaryModules& temporaries) {
+  const std::string at =
+      "vkCreateRayTracingPipelinesKHR: pCreateInfos[" + std::to_string(index) + "]: ";
+  RayTracingCreateInfoSources sources;
+  sources.spirvOf = [&](VkShaderModule m) -> std::span<const uint32_t> {
+    std::lock_guard lock(d.mutex);
+    auto it = d.rayTracingModules.find(m);
+    return it == d.rayTracingModules.end() ? std::span<const uint32_t>() : it->second;
+  };
+  sources.libraryOf = [&](VkPipeline p) -> std::optional<RayTracingPipelineInput::Library> {
+    std::lock_guard lock(d.mutex);
+    auto it = d.rayTracingLibraries.find(p);
+    if (it == d.rayTracingLibraries.end()) return std::nullopt;
+    RayTracingPipelineInput::Library l;
+    l.micromapsEnabled = it->second;
+    l.registryAddress = d.registry.buffer.address;  // the layer lowers in layer mode only
+    return l;
+  };
+  auto input = rayTracingPipelineInput(app, sources);
+  if (!input) return Status::error(at + input.message());
+  input->registryAddress = d.registry.buffer.address;
+  auto lowered = rtLowering().lowerPipeline(*input);
+  if (!lowered) return Status::error(at + lowered.message());
+
+  DriverPipeline out{app, {}, lowered->groups, false, lowered->micromapsEnabled};
+  for (size_t s = 0; s < lowered->stages.size(); ++s) {
+    const VkShaderModule m = temporaries.create(lowered->stages[s].spirv);
+    if (!m)
+      return Status::error(at + "the driver refused the lowered module of stage " +
+                           std::to_string(s));
+    VkPipelineShaderStageCreateInfo st{VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
+    if (s < app.stageCount) {
+      // pName, flags and specialization stay the application's; an inline
+      // VkShaderModuleCreateInfo gives way to the lowered module.
+      st = app.pStages[s];
+      if (st.module == VK_NULL_HANDLE) st.pNext = nullptr;
+    } else {
+      st.pName = "main";
+    }
+    st.stage = lowered->stages[s].stage;
+    st.module = m;
+    out.stages.push_back(st);
+  }
+  out.info.flags = VkPipelineCreateFlags(lowered->flags);
+  out.library = (out.info.flags & VK_PIPELINE_CREATE_LIBRARY_BIT_KHR) != 0;
+  return out;
+}
+
+VKAPI_ATTR VkResult VKAPI_CALL
+CreateRayTracingPipelinesKHR(VkDevice device, VkDeferredOperationKHR, VkPipelineCache cache,
+                             uint32_t count, const VkRayTracingPipelineCreateInfoKHR* infos,
+                             const VkAllocationCallbacks* allocator, VkPipeline* pipelines) {
+  DeviceData& d = *deviceData(device);
+  TemporaryModules temporaries{d, {}};
+  std::vector<DriverPipeline> lowered;
+  lowered.reserve(count);
+  for (uint32_t i = 0; i < count; ++i) {
+    auto p = lowerCreateInfo(d, infos[i], i, temporaries);
+    if (!p) {
+      reportFor(d, p.message());
+      for (uint32_t k = 0; k < count; ++k) pipelines[k] = VK_NULL_HANDLE;
+      return VK_ERROR_UNKNOWN;
+    }
+    lowered.push_back(std::move(*p));
+  }
+  std::vector<VkRayTracingPipelineCreateInfoKHR> driverInfos;
+  for (DriverPipeline& p : lowered) {
+    p.info.stageCount = uint32_t(p.stages.size());
+    p.info.pStages = p.stages.data();
+    p.info.groupCount = uint32_t(p.groups.size());
+    p.info.pGroups = p.groups.data();
+    driverInfos.push_back(p.info);
+  }
+  // Synchronously: the temporary modules must outlive the compilation, so a
+  // deferred operation the application asked for completes before return.
+  VkResult r = d.vk.CreateRayTracingPipelinesKHR(device, VK_NULL_HANDLE, cache, count,
+                                                 driverInfos.data(), allocator, pipelines);
+  std::lock_guard lock(d.mutex);
+  for (uint32_t i = 0; i < count; ++i)
+    if (pipelines[i] && lowered[i].library)
+      d.rayTracingLibraries[pipelines[i]] = lowered[i].micromapsEnabled;
+  return r;
+}
+
+VKAPI_ATTR void VKAPI_CALL DestroyPipeline(VkDevice device, VkPipeline pipeline,
+                                           const VkAllocationCallbacks* allocator) {
+  DeviceData& d = *deviceData(device);
+  {
+    std::lock_guard lock(d.mutex);
+    d.rayTracingLibraries.erase(pipeline);
+  }
+  d.vk.DestroyPipeline(device, pipeline, allocator);
+}
+
+const Hook kHooks[] = {
+    OMMX_HOOK("vkCreateRayTracingPipelinesKHR", CreateRayTracingPipelinesKHR),
+    OMMX_HOOK("vkDestroyPipeline", DestroyPipeline),
+};
+
+}  // namespace
+
+PFN_vkVoidFunction rayTracingPipelineHook(const char* name) { return findHook(kHooks, name); }
+
+}  // namespace ommx::layer
