@@ -167,3 +167,24 @@ TEST_F(GpuRayTracingLayerMode, PipelineWithoutMicromaps) {
   EXPECT_EQ(r.perOutcome[uint32_t(CandidateOutcome::kIgnored)], 0u);
   EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kCulled)], 0u);
 }
+
+// What the layer's BLAS builds give today for a BLAS of AABBs alone: its
+// entry has no geometry records (the layer writes them for micromap BLASes
+// only), so the intersection prologue never culls its AABBs, and CullNoOpaque
+// rays reach the intersection shader of non-opaque ones; the any-hit
+// prologue culls them where the group has an any-hit (the application's).
+// Everything else still follows the rules.
+TEST_F(GpuRayTracingLayerMode, AabbsWithoutRecordsAreNotCulledByTheIntersectionPrologue) {
+  RegScene reg = scene().reg;
+  for (RegBlas& b : reg.blases)
+    if (b.geometries[0].aabb) b.recordGeometryCount = 0;
+  for (bool applicationAnyHit : {true, false}) {
+    SCOPED_TRACE(applicationAnyHit ? "application any-hit" : "no any-hit");
+    RegPipelineRun run;
+    run.rayFlags = allRayFlagCombinations();
+    run.applicationAnyHit = applicationAnyHit;
+    const RegPipelineReport r = runRegistryPipeline(ctx(), lowering(), reg, run);
+    expectConforms(r);
+    EXPECT_GT(r.undescribedAabbRays, 0u);
+  }
+}

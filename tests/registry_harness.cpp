@@ -250,6 +250,8 @@ Result<RegBuiltScene> buildRegistryScene(vk::Context& ctx, const RegScene& scene
     RegBuiltScene::Expect e;
     e.aabb = g.aabb;
     e.found = inst.slot == RegSlot::kPrepared;
+    e.described = e.found && !blas.nullEntry &&
+                  p.geometry < blas.recordGeometryCount.value_or(blas.geometries.size());
     const bool lookup = e.found && blas.hasMicromaps() && !blas.nullEntry &&
                         p.geometry < blas.recordGeometryCount.value_or(blas.geometries.size());
     if (lookup) {

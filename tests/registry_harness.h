@@ -100,7 +100,10 @@ struct RegBuiltScene {
     bool aabb = false;
     ommx::TriangleOpacity opacity;  // geometryOpaque alone for AABBs
     uint32_t instanceFlags = 0;
-    bool found = false;        // the slot holds the instance's record
+    bool found = false;  // the slot holds the instance's record
+    // The registry holds the geometry's record (for an AABB: what the
+    // intersection prologue needs to cull it).
+    bool described = false;
     uint32_t customIndex = 0;  // what a read of the custom index returns
   };
   std::vector<Expect> points;  // scene.points' order

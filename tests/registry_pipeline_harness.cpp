@@ -167,11 +167,22 @@ RegPipelineReport runRegistryPipeline(vk::Context& ctx, const RayTracingLowering
     report.anyHitCalls += r[1];
     report.intersectionCalls += r[4];
     // What a native implementation runs for this candidate.
-    const uint32_t wantIsec = x.aabb && o != CandidateOutcome::kCulled ? 1 : 0;
+    uint32_t wantIsec = x.aabb && o != CandidateOutcome::kCulled ? 1 : 0;
     const uint32_t wantAnyHit = run.applicationAnyHit && o == CandidateOutcome::kNonOpaque ? 1 : 0;
-    const bool committed =
-        o == CandidateOutcome::kOpaque ||
-        (o == CandidateOutcome::kNonOpaque && !(wantAnyHit && run.anyHitPolicy == 1));
+    bool committed = o == CandidateOutcome::kOpaque ||
+                     (o == CandidateOutcome::kNonOpaque && !(wantAnyHit && run.anyHitPolicy == 1));
+    // An AABB the registry does not describe (docs/ray-tracing.md, "Layer
+    // mode"): the intersection prologue cannot cull it, so under CullNoOpaque
+    // (which the driver did not get) an AABB non-opaque in the driver's view
+    // runs its intersection shader; the any-hit prologue then culls it, and a
+    // group without any-hit accepts it.
+    if (x.aabb && !x.described && (e.flags & OMMX_RAY_CULL_NO_OPAQUE) &&
+        classifyAabbCandidate(x.opacity.geometryOpaque, x.instanceFlags, 0) ==
+            CandidateOutcome::kNonOpaque) {
+      ++report.undescribedAabbRays;
+      wantIsec = 1;
+      committed = !run.applicationAnyHit;
+    }
     const bool skipClosest = e.flags & OMMX_RAY_SKIP_CLOSEST_HIT_SHADER;
     const uint32_t wantOutcome = committed ? (skipClosest ? kSentinel : 2u) : 0u;
     std::ostringstream why;
