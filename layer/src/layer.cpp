@@ -504,6 +504,16 @@ VkAccessFlags2 translateAccess(VkAccessFlags2 access) {
   return out;
 }
 
+// Any sync2 barrier (memory, buffer, image): stages first, from the
+// untranslated access masks that say whether micromap work is involved.
+template <class Barrier>
+void translateBarrier(Barrier& b) {
+  b.srcStageMask = translateStages(b.srcStageMask, b.srcAccessMask);
+  b.dstStageMask = translateStages(b.dstStageMask, b.dstAccessMask);
+  b.srcAccessMask = translateAccess(b.srcAccessMask);
+  b.dstAccessMask = translateAccess(b.dstAccessMask);
+}
+
 // A VkDependencyInfo with translated masks, owning its arrays.
 struct TranslatedDependency {
   VkDependencyInfo info;
@@ -515,12 +525,7 @@ struct TranslatedDependency {
     buffers.assign(in.pBufferMemoryBarriers,
                    in.pBufferMemoryBarriers + in.bufferMemoryBarrierCount);
     images.assign(in.pImageMemoryBarriers, in.pImageMemoryBarriers + in.imageMemoryBarrierCount);
-    auto fix = [](auto& b) {
-      b.srcStageMask = translateStages(b.srcStageMask, b.srcAccessMask);
-      b.dstStageMask = translateStages(b.dstStageMask, b.dstAccessMask);
-      b.srcAccessMask = translateAccess(b.srcAccessMask);
-      b.dstAccessMask = translateAccess(b.dstAccessMask);
-    };
+    auto fix = [](auto& b) { translateBarrier(b); };
     for (auto& b : memory) fix(b);
     for (auto& b : buffers) fix(b);
     for (auto& b : images) fix(b);
@@ -534,6 +539,27 @@ VKAPI_ATTR void VKAPI_CALL CmdPipelineBarrier2(VkCommandBuffer cb, const VkDepen
   DeviceData& d = *deviceData(cb);
   TranslatedDependency t(*dep);
   d.vk.CmdPipelineBarrier2(cb, &t.info);
+}
+
+// A subpass dependency may carry its masks in a chained VkMemoryBarrier2
+// (synchronization2), which then replaces the sync1 masks: translated for
+// the call and put back after it.
+VKAPI_ATTR VkResult VKAPI_CALL CreateRenderPass2(VkDevice device,
+                                                 const VkRenderPassCreateInfo2* info,
+                                                 const VkAllocationCallbacks* allocator,
+                                                 VkRenderPass* renderPass) {
+  DeviceData& d = *deviceData(device);
+  std::vector<std::pair<VkMemoryBarrier2*, VkMemoryBarrier2>> saved;
+  for (uint32_t i = 0; i < info->dependencyCount; ++i) {
+    auto* b = const_cast<VkMemoryBarrier2*>(findInChain<VkMemoryBarrier2>(
+        info->pDependencies[i].pNext, VK_STRUCTURE_TYPE_MEMORY_BARRIER_2));
+    if (!b) continue;
+    saved.push_back({b, *b});
+    translateBarrier(*b);
+  }
+  VkResult r = d.vk.CreateRenderPass2(device, info, allocator, renderPass);
+  for (auto& [b, original] : saved) *b = original;
+  return r;
 }
 
 VKAPI_ATTR void VKAPI_CALL CmdSetEvent2(VkCommandBuffer cb, VkEvent event,
@@ -717,6 +743,8 @@ const Hook kDeviceHooks[] = {
     OMMX_HOOK("vkGetDeviceBufferMemoryRequirementsKHR", GetDeviceBufferMemoryRequirements),
     OMMX_HOOK("vkAllocateMemory", AllocateMemory),
     OMMX_HOOK("vkCmdPipelineBarrier2", CmdPipelineBarrier2),
+    OMMX_HOOK("vkCreateRenderPass2", CreateRenderPass2),
+    OMMX_HOOK("vkCreateRenderPass2KHR", CreateRenderPass2),
     OMMX_HOOK("vkCmdPipelineBarrier2KHR", CmdPipelineBarrier2),
     OMMX_HOOK("vkCmdSetEvent2", CmdSetEvent2),
     OMMX_HOOK("vkCmdSetEvent2KHR", CmdSetEvent2),

@@ -147,7 +147,8 @@ struct InstanceData {
   X(CmdCopyAccelerationStructureToMemoryKHR) \
   X(CmdCopyMemoryToAccelerationStructureKHR) \
   X(CreateGraphicsPipelines) \
-  X(CreateRayTracingPipelinesKHR)
+  X(CreateRayTracingPipelinesKHR) \
+  X(CreateRenderPass2)
 // clang-format on
 
 struct DeviceDispatch {
