@@ -110,11 +110,16 @@ void recordBlas(DeviceData& d, VkCommandBuffer cb, AccelerationStructure* as, Dr
   std::vector<Copy> copies;
   VkDeviceSize bytes = VkDeviceSize(n) * OMMX_REG_GEOMETRY_BYTES;
   uint32_t blasFlags = 0;
+  // AABB geometry gets records too: the intersection prologue of ray
+  // tracing pipelines culls by the AABB's opacity, which the driver no
+  // longer applies once the ray's CullNoOpaque is taken from it.
+  bool aabbs = false;
   for (uint32_t j = 0; j < n; ++j) {
     VkAccelerationStructureGeometryKHR& g = b.geometries[j];
     uint32_t* r = &rec[size_t(j) * OMMX_REG_GEOMETRY_BYTES / 4];
     const bool opaque = g.flags & VK_GEOMETRY_OPAQUE_BIT_KHR;
     if (g.geometryType == VK_GEOMETRY_TYPE_AABBS_KHR) {
+      aabbs = true;
       r[OMMX_REG_G_FLAGS / 4] = OMMX_GEOMETRY_IS_AABBS | (opaque ? OMMX_GEOMETRY_OPAQUE : 0u);
       continue;
     }
@@ -164,7 +169,7 @@ void recordBlas(DeviceData& d, VkCommandBuffer cb, AccelerationStructure* as, Dr
   if (!as || as->entry == kNoEntry) return;
 
   uint64_t entry[2] = {0, 0};  // geometries address; count | flags << 32
-  if (blasFlags) {
+  if (blasFlags || aabbs) {
     LayerBuffer* buf = recordsBuffer(d, as->blas, bytes);
     if (!buf) {
       report(
