@@ -168,12 +168,11 @@ TEST_F(GpuRayTracingLayerMode, PipelineWithoutMicromaps) {
   EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kCulled)], 0u);
 }
 
-// What the layer's BLAS builds give today for a BLAS of AABBs alone: its
-// entry has no geometry records (the layer writes them for micromap BLASes
-// only), so the intersection prologue never culls its AABBs, and CullNoOpaque
-// rays reach the intersection shader of non-opaque ones; the any-hit
-// prologue culls them where the group has an any-hit (the application's).
-// Everything else still follows the rules.
+// A BLAS entry of AABBs without geometry records (what the layer wrote
+// before it recorded AABB BLASes too): the intersection prologue cannot
+// cull its AABBs, so CullNoOpaque rays reach the intersection shader of
+// non-opaque ones; the any-hit prologue culls them where the group has an
+// any-hit (the application's). Everything else still follows the rules.
 TEST_F(GpuRayTracingLayerMode, AabbsWithoutRecordsAreNotCulledByTheIntersectionPrologue) {
   RegScene reg = scene().reg;
   for (RegBlas& b : reg.blases)
