@@ -30,7 +30,7 @@ struct RegPipelineReport {
   uint64_t appCustomIndices = 0;          // hits whose custom index came from a record
   uint64_t anyHitCalls = 0, intersectionCalls = 0;
   // CullNoOpaque rays on non-opaque AABBs without a geometry record, which
-  // the layer does not cull (expected as such).
+  // the intersection prologue cannot cull (expected as such).
   uint64_t undescribedAabbRays = 0;
   uint32_t suppliedAnyHits = 0;
   std::vector<std::string> firstMismatches;
