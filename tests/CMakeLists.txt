@@ -56,7 +56,31 @@ ommx_test(gpu_tests
 target_compile_definitions(gpu_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                              OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
 
-ommx_test(lowering_tests SOURCES lowering_test.cpp LIBS ommx_glslc)
+# Ray tracing pipelines (docs/ray-tracing.md): the pipeline case shape.
+set(OMMX_RT_SHADERS ${CMAKE_CURRENT_SOURCE_DIR}/shaders/rt)
+ommx_embed_shader(omm_pipeline_rgen_h ${OMMX_RT_SHADERS}/omm_pipeline.rgen kOmmPipelineRaygenSpv)
+ommx_embed_shader(omm_pipeline_c1_h ${OMMX_RT_SHADERS}/omm_pipeline.rgen kOmmPipelineConstOpaque2StateSpv
+  DEFINES "OMM_FLAGS=(gl_RayFlagsOpaqueEXT|gl_RayFlagsForceOpacityMicromap2StateEXT)")
+ommx_embed_shader(omm_pipeline_rmiss_h ${OMMX_RT_SHADERS}/omm_pipeline.rmiss kOmmPipelineMissSpv)
+ommx_embed_shader(omm_pipeline_rchit_h ${OMMX_RT_SHADERS}/omm_pipeline.rchit kOmmPipelineClosestHitSpv)
+ommx_embed_shader(omm_pipeline_rchit_rec_h ${OMMX_RT_SHADERS}/omm_pipeline.rchit
+                  kOmmPipelineRecursiveClosestHitSpv DEFINES OMM_RECURSE)
+ommx_embed_shader(omm_pipeline_rahit_h ${OMMX_RT_SHADERS}/omm_pipeline.rahit kOmmPipelineAnyHitSpv)
+ommx_embed_shader(omm_pipeline_rint_h ${OMMX_RT_SHADERS}/omm_pipeline.rint kOmmPipelineIntersectionSpv)
+ommx_test(gpu_pipeline_tests
+  SOURCES gpu_pipeline_test.cpp omm_pipeline_harness.cpp omm_harness.cpp ${omm_pipeline_rgen_h}
+          ${omm_pipeline_c1_h} ${omm_pipeline_rmiss_h} ${omm_pipeline_rchit_h} ${omm_pipeline_rchit_rec_h} ${omm_pipeline_rahit_h}
+          ${omm_pipeline_rint_h}
+  LIBS ommx_vkutil ommx_passes)
+
+# Layer mode for ray tracing pipelines over a registry built by hand.
+ommx_test(gpu_rt_layer_tests
+  SOURCES gpu_rt_layer_mode_test.cpp registry_pipeline_harness.cpp registry_harness.cpp
+          omm_harness.cpp ${omm_pipeline_rgen_h} ${omm_pipeline_rmiss_h} ${omm_pipeline_rchit_h}
+          ${omm_pipeline_rahit_h} ${omm_pipeline_rint_h}
+  LIBS ommx_vkutil ommx_passes)
+
+ommx_test(lowering_tests SOURCES lowering_test.cpp ray_tracing_lowering_test.cpp ray_tracing_layer_mode_test.cpp LIBS ommx_glslc ommx_passes)
 target_compile_definitions(lowering_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                                   OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
 
@@ -100,6 +124,9 @@ foreach(scene IN LISTS OMMX_TEST_SCENES)
   get_filename_component(name ${scene} NAME_WE)
   add_test(NAME TraceCheck.${name} COMMAND $<TARGET_FILE:ommx-trace> ${scene} --check)
   set_tests_properties(TraceCheck.${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
+  # The same scene through a lowered ray tracing pipeline (docs/ray-tracing.md).
+  add_test(NAME TracePipelineCheck.${name} COMMAND $<TARGET_FILE:ommx-trace> ${scene} --pipeline --check)
+  set_tests_properties(TracePipelineCheck.${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
   # The same scene through VK_EXT_opacity_micromap and the layer (ommx-trace
   # finds it in the build tree), the validation layer below it.
   add_test(NAME TraceCheckLayer.${name} COMMAND $<TARGET_FILE:ommx-trace> ${scene} --layer --check)
@@ -173,7 +200,30 @@ ommx_embed_shader(app_push_h layer/shaders/app_push.comp kAppPushSpv)
 ommx_embed_shader(layer_trace_h layer/shaders/trace.comp kLayerTraceSpv OPTIMIZE -O)
 ommx_embed_shader(layer_trace_vert_h layer/shaders/trace.vert kLayerTraceVertSpv OPTIMIZE -O)
 ommx_embed_shader(layer_trace_rgen_h layer/shaders/trace.rgen kLayerTraceRgenSpv OPTIMIZE -O)
+set(layer_pipeline_h)
+foreach(stage Rgen:rgen Ahit:rahit Chit:rchit Miss:rmiss)
+  string(REPLACE ":" ";" parts ${stage})
+  list(GET parts 0 symbol)
+  list(GET parts 1 extension)
+  ommx_embed_shader(h layer/shaders/pipeline.${extension} kPipeline${symbol}Spv OPTIMIZE -O)
+  list(APPEND layer_pipeline_h ${h})
+endforeach()
 ommx_test(layer_tests SOURCES layer/layer_test.cpp layer/traversal_test.cpp ${app_push_h}
-          ${layer_trace_h} ${layer_trace_vert_h} ${layer_trace_rgen_h} LIBS ommx::core Vulkan::Vulkan)
+          ${layer_trace_h} ${layer_trace_vert_h} ${layer_trace_rgen_h} ${layer_pipeline_h}
+          LIBS ommx::core Vulkan::Vulkan)
 target_compile_definitions(layer_tests PRIVATE OMMX_LAYER_DIR="${PROJECT_BINARY_DIR}/layer")
 add_dependencies(layer_tests VkLayer_ommx_opacity_micromap)
+
+# ommx-demo's two renderers at a small size: ommx's image must equal the alpha
+# test's (the demo exits 1 otherwise); the pipeline one goes through
+# RayTracingLowering (docs/ray-tracing.md).
+if(TARGET ommx-demo)
+  foreach(mode IN ITEMS "RayQueries;" "RayTracingPipeline;--pipeline")
+    list(GET mode 0 name)
+    list(GET mode 1 flag)
+    add_test(NAME Demo.${name}ImagesIdentical
+             COMMAND $<TARGET_FILE:ommx-demo> ${flag} --width 96 --height 54 --repetitions 1
+                     --out ${PROJECT_BINARY_DIR}/demo-test-${name})
+    set_tests_properties(Demo.${name}ImagesIdentical PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
+  endforeach()
+endif()

@@ -1,6 +1,7 @@
 // The lowering pass. It reads top-down as the transformation:
 //
-//   1. refuse what is out of scope (any-hit shaders, OpTraceRayKHR with 0x400);
+//   1. refuse what belongs to the ray-tracing lowering (any-hit shaders,
+//      OpTraceRayKHR with 0x400) unless it drives this pass;
 //   2. decide EXT or KHR semantics and, per entry point, whether micromaps apply;
 //   3. remove the extension's capabilities, extension strings and mode;
 //   4. give every ray-query object a "shadow": a uint holding the ray flags
@@ -140,18 +141,20 @@ class Pass {
   }
 
   Status checkScope() {
+    if (options_.rayTracingStage) return {};
     for (const Instruction& ep : m_.entryPoints)
       if (ep.words[1] == SpvExecutionModelAnyHitKHR)
         return refuse(ep,
-                      "any-hit shaders are out of scope: ommx emulates micromaps for ray "
-                      "queries, not for ray tracing pipelines");
+                      "an any-hit shader needs the ray-tracing lowering "
+                      "(ommx::RayTracingLowering, which ommx-opt uses for ray-tracing stages)");
     for (const Instruction& inst : m_.functions)
       if (inst.opcode() == SpvOpTraceRayKHR) {
         const Instruction* flags = builder_.global(inst.words[2]);
         if (flags && flags->opcode() == SpvOpConstant && (flags->words[3] & OMMX_RAY_FORCE_2_STATE))
           return refuse(inst,
-                        "OpTraceRayKHR with ForceOpacityMicromap2State (0x400) is out of "
-                        "scope: ommx emulates micromaps for ray queries only");
+                        "OpTraceRayKHR with ForceOpacityMicromap2State (0x400) needs the "
+                        "ray-tracing lowering (ommx::RayTracingLowering, which ommx-opt uses for "
+                        "ray-tracing stages)");
       }
     return {};
   }

@@ -12,13 +12,14 @@
 #include "ommx/glslc/glsl_frontend.h"
 #include "ommx/trace/device_scene.h"
 #include "ommx/trace/layer_trace.h"
+#include "ommx/trace/pipeline_trace.h"
 #include "ommx/trace/scene_json.h"
 
 namespace {
 
 const char* kUsage =
-    R"(Usage: ommx-trace SCENE.json [--layer] [--shader FILE.spv|FILE.comp] [--reference] [--check]
-                  [-o OUT.json]
+    R"(Usage: ommx-trace SCENE.json [--layer] [--shader FILE.spv|FILE.comp] [--pipeline] [--reference]
+                  [--check] [-o OUT.json]
 
 Builds the scene on lavapipe through the ommx runtime, traces every ray with a compute
 shader whose ray queries the ommx pass lowered, and writes one result per ray
@@ -31,6 +32,9 @@ shader whose ray queries the ommx pass lowered, and writes one result per ray
                 instance flags, and the shader given to vkCreateShaderModule unlowered
   --shader F    use F (SPIR-V, or GLSL compiled with ommx-glslc) instead of the default
                 shader; it must have the default shader's bindings (trace/shaders/trace_body.glsl)
+  --pipeline    trace with a ray tracing pipeline lowered by ommx instead (any-hit
+                invocations are the triangle candidates, intersection invocations
+                the AABB candidates, closest-hit the committed hit; docs/ray-tracing.md)
   --reference   run the CPU reference instead of the device
   --check       run both; exit 1 on any disagreement, printing the ray, the scene
                 elements involved and both answers
@@ -55,7 +59,7 @@ bool readFile(const std::string& path, std::string& out) {
 
 int main(int argc, char** argv) {
   std::string scenePath, shaderPath, outPath;
-  bool reference = false, check = false, layer = false;
+  bool reference = false, check = false, layer = false, pipeline = false;
   ommx::SceneLimits limits;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -76,6 +80,8 @@ int main(int argc, char** argv) {
       if (v.empty() || v[0] == '-' || *end || errno == ERANGE)
         return fail("--max-tests: '" + v + "' is not a non-negative integer");
       limits.maxRayPrimitiveTests = n;
+    } else if (a == "--pipeline") {
+      pipeline = true;
     } else if (a == "--reference") {
       reference = true;
     } else if (a == "--check") {
@@ -93,6 +99,10 @@ int main(int argc, char** argv) {
   if (scenePath.empty()) return fail("no scene file (see --help)");
   if (layer && reference && !check)
     return fail("--layer traces on the device; --reference alone never uses it");
+  if (pipeline && !shaderPath.empty())
+    return fail("--shader replaces the ray-query shader; --pipeline has its own stages");
+  // The layer side of ray tracing pipelines is not there yet (docs/ray-tracing.md).
+  if (pipeline && layer) return fail("--pipeline does not work with --layer yet");
   std::string text;
   if (!readFile(scenePath, text)) return fail("cannot read '" + scenePath + "'");
   auto scene = ommx::parseSceneJson(text, limits);
@@ -134,7 +144,8 @@ int main(int argc, char** argv) {
   } else {
     auto ctx = ommx::vk::Context::create();
     if (!ctx) return fail(ctx.message());
-    auto traced = ommx::vk::traceOnDevice(**ctx, *scene, shader);
+    auto traced = pipeline ? ommx::vk::tracePipelineOnDevice(**ctx, *scene)
+                           : ommx::vk::traceOnDevice(**ctx, *scene, shader);
     if (!traced) return fail(traced.message());
     results = std::move(*traced);
     for (const auto& m : (*ctx)->validationMessages())
