@@ -86,6 +86,54 @@ TEST(Lowering, EveryRayQueryStageLowersAndValidates) {
   }
 }
 
+// The helpers keep the last candidate's records in Private variables whose
+// zero value means "nothing cached". glslang initializes globals in main(),
+// which the pass does not import, and an uninitialized Private variable is
+// undefined (lavapipe happens to zero it, so the GPU tests would not notice):
+// every Private variable the pass adds must carry a null initializer, but for
+// the ray-flag shadow it gives each ray query (written by every
+// rayQueryInitializeEXT before any read), in both backends.
+TEST(Lowering, HelperCachesGetNullInitializers) {
+  struct Privates {
+    std::set<uint32_t> all, nullInitialized;
+    size_t rayQueries = 0;
+  };
+  auto privates = [](const std::vector<uint32_t>& w) {
+    Privates p;
+    std::set<uint32_t> nulls, rayQueryTypes, rayQueryPointers;
+    for (size_t at = 5; at < w.size(); at += w[at] >> 16) {
+      const uint32_t count = w[at] >> 16, op = w[at] & 0xFFFF;
+      if (op == 46 /*OpConstantNull*/) nulls.insert(w[at + 2]);
+      if (op == 4472 /*OpTypeRayQueryKHR*/) rayQueryTypes.insert(w[at + 1]);
+      if (op == 32 /*OpTypePointer*/ && rayQueryTypes.count(w[at + 3]))
+        rayQueryPointers.insert(w[at + 1]);
+      if (op == 59 /*OpVariable*/ && w[at + 3] == 6 /*Private*/) {
+        p.all.insert(w[at + 2]);
+        p.rayQueries += rayQueryPointers.count(w[at + 1]);
+        if (count == 5 && nulls.count(w[at + 4])) p.nullInitialized.insert(w[at + 2]);
+      }
+    }
+    return p;
+  };
+  for (bool layer : {false, true}) {
+    SCOPED_TRACE(layer ? "layer mode" : "table mode");
+    const auto input = compileFile("omm_shape.comp", TargetEnv::kVulkan1_3);
+    LoweringOptions o;
+    o.targetEnv = TargetEnv::kVulkan1_3;  // SPIR-V 1.6: interfaces list Private variables
+    if (layer) o.registryAddress = 0x10000ull;
+    auto r = lower(input, o);  // validates, interfaces included
+    ASSERT_TRUE(r.ok()) << r.message();
+    const Privates in = privates(input), out = privates(r->spirv);
+    ASSERT_GT(in.rayQueries, 0u);
+    size_t added = 0, nullInitialized = 0;
+    for (uint32_t v : out.all)
+      if (!in.all.count(v)) ++added, nullInitialized += out.nullInitialized.count(v);
+    EXPECT_GT(nullInitialized, 0u) << "no helper cache with a null initializer";
+    EXPECT_EQ(added - nullInitialized, in.rayQueries)
+        << "Private variables added without a null initializer, beyond one shadow a ray query";
+  }
+}
+
 TEST(Lowering, KhrSpecConstantKeepsItsSpecId) {
   auto r = lower(compileFile("omm_shape_khr_spec.comp"));
   ASSERT_TRUE(r.ok()) << r.message();
