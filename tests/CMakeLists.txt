@@ -131,6 +131,10 @@ foreach(scene IN LISTS OMMX_TEST_SCENES)
   # finds it in the build tree), the validation layer below it.
   add_test(NAME TraceCheckLayer.${name} COMMAND $<TARGET_FILE:ommx-trace> ${scene} --layer --check)
   set_tests_properties(TraceCheckLayer.${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
+  # And through a ray tracing pipeline the layer lowers.
+  add_test(NAME TracePipelineCheckLayer.${name}
+           COMMAND $<TARGET_FILE:ommx-trace> ${scene} --pipeline --layer --check)
+  set_tests_properties(TracePipelineCheckLayer.${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
   # EXT scenes again with the shapes applications ship, which the layer must
   # lower as they come: proceed used as a value, and spirv-opt -O output.
   file(READ ${scene} scene_text)

@@ -15,63 +15,14 @@ ComputeProgram::ComputeProgram(Device& device, std::span<const uint32_t> spirv,
                                const std::vector<std::pair<uint32_t, uint32_t>>& specialization)
     : device_(device), pushBytes_(pushConstantBytes) {
   VkDevice dev = device_.device;
-  std::vector<VkDescriptorSetLayoutBinding> lb;
-  std::vector<VkDescriptorPoolSize> sizes;
-  for (const Binding& b : bindings) {
-    lb.push_back({b.binding, b.type, 1, VK_SHADER_STAGE_COMPUTE_BIT, nullptr});
-    sizes.push_back({b.type, 1});
-  }
-  VkDescriptorSetLayoutCreateInfo sli{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
-  sli.bindingCount = uint32_t(lb.size());
-  sli.pBindings = lb.data();
-  check(vkCreateDescriptorSetLayout(dev, &sli, nullptr, &setLayout_),
-        "vkCreateDescriptorSetLayout");
+  set_ = createDescriptorSet(dev, bindings, VK_SHADER_STAGE_COMPUTE_BIT);
   VkPushConstantRange range{VK_SHADER_STAGE_COMPUTE_BIT, 0, pushBytes_};
   VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
   pli.setLayoutCount = 1;
-  pli.pSetLayouts = &setLayout_;
+  pli.pSetLayouts = &set_.layout;
   pli.pushConstantRangeCount = pushBytes_ ? 1 : 0;
   pli.pPushConstantRanges = &range;
   check(vkCreatePipelineLayout(dev, &pli, nullptr, &layout_), "vkCreatePipelineLayout");
-  VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
-  dpi.maxSets = 1;
-  dpi.poolSizeCount = uint32_t(sizes.size());
-  dpi.pPoolSizes = sizes.data();
-  check(vkCreateDescriptorPool(dev, &dpi, nullptr, &pool_), "vkCreateDescriptorPool");
-  VkDescriptorSetAllocateInfo dai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO, nullptr, pool_, 1,
-                                  &setLayout_};
-  check(vkAllocateDescriptorSets(dev, &dai, &set_), "vkAllocateDescriptorSets");
-
-  // The write structures point into these; deques keep them in place.
-  std::deque<VkDescriptorBufferInfo> bufferInfos;
-  std::deque<VkDescriptorImageInfo> imageInfos;
-  std::deque<VkWriteDescriptorSetAccelerationStructureKHR> asInfos;
-  std::vector<VkWriteDescriptorSet> writes;
-  for (const Binding& b : bindings) {
-    // A binding without a resource is left unwritten: the program can be
-    // created (to time pipeline creation) but not dispatched.
-    if (!b.buffer && !b.accelerationStructure && !b.view) continue;
-    VkWriteDescriptorSet w{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
-    w.dstSet = set_;
-    w.dstBinding = b.binding;
-    w.descriptorCount = 1;
-    w.descriptorType = b.type;
-    if (b.type == VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR) {
-      auto& a = asInfos.emplace_back();
-      a = {VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET_ACCELERATION_STRUCTURE_KHR};
-      a.accelerationStructureCount = 1;
-      a.pAccelerationStructures = &b.accelerationStructure;
-      w.pNext = &a;
-    } else if (b.type == VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER) {
-      w.pImageInfo = &imageInfos.emplace_back(
-          VkDescriptorImageInfo{b.sampler, b.view, VK_IMAGE_LAYOUT_SHADER_READ_ONLY_OPTIMAL});
-    } else {
-      w.pBufferInfo = &bufferInfos.emplace_back(VkDescriptorBufferInfo{b.buffer, 0, VK_WHOLE_SIZE});
-    }
-    writes.push_back(w);
-  }
-  if (!writes.empty())
-    vkUpdateDescriptorSets(dev, uint32_t(writes.size()), writes.data(), 0, nullptr);
 
   auto t0 = std::chrono::steady_clock::now();
   VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
@@ -110,17 +61,15 @@ ComputeProgram::~ComputeProgram() { destroy(); }
 void ComputeProgram::destroy() {
   VkDevice dev = device_.device;
   if (pipeline_) vkDestroyPipeline(dev, pipeline_, nullptr);
-  if (pool_) vkDestroyDescriptorPool(dev, pool_, nullptr);
   if (layout_) vkDestroyPipelineLayout(dev, layout_, nullptr);
-  if (setLayout_) vkDestroyDescriptorSetLayout(dev, setLayout_, nullptr);
-  pipeline_ = VK_NULL_HANDLE, pool_ = VK_NULL_HANDLE, layout_ = VK_NULL_HANDLE;
-  setLayout_ = VK_NULL_HANDLE;
+  destroyDescriptorSet(dev, set_);
+  pipeline_ = VK_NULL_HANDLE, layout_ = VK_NULL_HANDLE;
 }
 
 void ComputeProgram::record(VkCommandBuffer cb, const void* push, uint32_t groupsX,
                             uint32_t groupsY, uint32_t groupsZ) {
   vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_);
-  vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, layout_, 0, 1, &set_, 0, nullptr);
+  vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, layout_, 0, 1, &set_.set, 0, nullptr);
   if (pushBytes_) vkCmdPushConstants(cb, layout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, pushBytes_, push);
   vkCmdDispatch(cb, groupsX, groupsY, groupsZ);
 }

@@ -151,7 +151,12 @@ void Device::pickPhysicalDevice(const DeviceOptions& options) {
                 " does not offer VK_EXT_opacity_micromap through it (the layer offers it on "
                 "devices that have VK_KHR_acceleration_structure)");
   vkGetPhysicalDeviceMemoryProperties(physical, &memory_);
-  asProperties.pNext = options.ommxLayer ? &micromapProperties : nullptr;
+  if (options.rayTracingPipeline &&
+      !hasDeviceExtension(physical, VK_KHR_RAY_TRACING_PIPELINE_EXTENSION_NAME))
+    throw Error(deviceName + " lacks " + VK_KHR_RAY_TRACING_PIPELINE_EXTENSION_NAME);
+  micromapProperties.pNext = &rayTracingProperties;
+  asProperties.pNext = options.ommxLayer ? static_cast<void*>(&micromapProperties)
+                                         : static_cast<void*>(&rayTracingProperties);
   VkPhysicalDeviceProperties2 p2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2, &asProperties};
   vkGetPhysicalDeviceProperties2(physical, &p2);
 }
@@ -168,8 +173,13 @@ void Device::createDevice(const DeviceOptions& options) {
                   "FALSE");
     omm.micromapCaptureReplay = omm.micromapHostCommands = VK_FALSE;
   }
+  VkPhysicalDeviceRayTracingPipelineFeaturesKHR rt{
+      VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_RAY_TRACING_PIPELINE_FEATURES_KHR,
+      options.ommxLayer ? &omm : nullptr};
+  rt.rayTracingPipeline = VK_TRUE;
+  void* afterRayQuery = options.rayTracingPipeline ? static_cast<void*>(&rt) : rt.pNext;
   VkPhysicalDeviceRayQueryFeaturesKHR rq{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_RAY_QUERY_FEATURES_KHR,
-                                         options.ommxLayer ? &omm : nullptr};
+                                         afterRayQuery};
   rq.rayQuery = VK_TRUE;
   VkPhysicalDeviceAccelerationStructureFeaturesKHR as{
       VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_ACCELERATION_STRUCTURE_FEATURES_KHR, &rq};
@@ -188,6 +198,7 @@ void Device::createDevice(const DeviceOptions& options) {
                                          VK_KHR_RAY_QUERY_EXTENSION_NAME,
                                          VK_KHR_DEFERRED_HOST_OPERATIONS_EXTENSION_NAME};
   if (options.ommxLayer) extensions.push_back(VK_EXT_OPACITY_MICROMAP_EXTENSION_NAME);
+  if (options.rayTracingPipeline) extensions.push_back(VK_KHR_RAY_TRACING_PIPELINE_EXTENSION_NAME);
   uint32_t families = 0;
   vkGetPhysicalDeviceQueueFamilyProperties(physical, &families, nullptr);
   std::vector<VkQueueFamilyProperties> fp(families);
@@ -224,6 +235,11 @@ void Device::createDevice(const DeviceOptions& options) {
   RAWVK_LOAD(GetAccelerationStructureBuildSizesKHR);
   RAWVK_LOAD(GetAccelerationStructureDeviceAddressKHR);
   RAWVK_LOAD(CmdBuildAccelerationStructuresKHR);
+  if (options.rayTracingPipeline) {
+    RAWVK_LOAD(CreateRayTracingPipelinesKHR);
+    RAWVK_LOAD(GetRayTracingShaderGroupHandlesKHR);
+    RAWVK_LOAD(CmdTraceRaysKHR);
+  }
   if (options.ommxLayer) {
     RAWVK_LOAD(CreateMicromapEXT);
     RAWVK_LOAD(DestroyMicromapEXT);

@@ -7,6 +7,7 @@
 #include "rawvk/acceleration.h"
 #include "rawvk/compute.h"
 #include "rawvk/device.h"
+#include "rawvk/tracing.h"
 
 namespace ommx {
 namespace {
@@ -75,7 +76,8 @@ struct LayerTrace::Impl {
   std::unique_ptr<rawvk::Device> device;
   std::unique_ptr<rawvk::SceneBuilder> builder;
   std::unique_ptr<rawvk::TopLevel> tlas;
-  std::unique_ptr<rawvk::ComputeProgram> program;
+  std::unique_ptr<rawvk::ComputeProgram> program;  // or, with --pipeline:
+  std::unique_ptr<rawvk::TracingProgram> tracing;
   rawvk::Buffer *results = nullptr, *candidates = nullptr;
   uint32_t rays = 0, maxCandidates = 0;
   double lastDispatch = 0;
@@ -88,6 +90,7 @@ void LayerTrace::Impl::build(const Scene& scene, std::span<const uint32_t> shade
   rawvk::DeviceOptions dopt;
   dopt.ommxLayer = true;
   dopt.validation = o.validation;
+  dopt.rayTracingPipeline = o.pipeline;
   device = std::make_unique<rawvk::Device>(dopt);
   rawvk::Device& dev = *device;
   builder = std::make_unique<rawvk::SceneBuilder>(dev);
@@ -123,6 +126,11 @@ void LayerTrace::Impl::build(const Scene& scene, std::span<const uint32_t> shade
     inst.instanceCustomIndex = si.customIndex & 0xFFFFFF;
     inst.mask = si.mask & 0xFF;
     inst.flags = si.flags & 0xFF;  // 0x10 / 0x20 as the application gives them
+    // --pipeline takes AABB hits from hit record 1, the procedural group (as
+    // DeviceScene does); ray queries ignore the offset.
+    const auto& geometries = scene.blases[si.blas].geometries;
+    inst.instanceShaderBindingTableRecordOffset =
+        !geometries.empty() && geometries[0].aabbs ? 1 : 0;
     inst.accelerationStructureReference = builder->blasAddress(si.blas);
     instances.push_back(inst);
   }
@@ -150,6 +158,22 @@ void LayerTrace::Impl::build(const Scene& scene, std::span<const uint32_t> shade
   const rawvk::Buffer* storage[5] = {rayBuf, results, candidates, aabbIndex, boxes};
   for (uint32_t i = 0; i < 5; ++i)
     bindings[i + 1] = {i + 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, storage[i]->buffer};
+  if (o.pipeline) {
+    rawvk::TracingDesc desc;
+    for (const trace_io::PipelineStage& s : trace_io::pipelineStages())
+      desc.stages.push_back({s.stage, s.spirv});
+    desc.groups = trace_io::pipelineGroups();
+    desc.raygenGroup = trace_io::kPipelineRaygenGroup;
+    desc.missGroups = {trace_io::kPipelineMissGroup};
+    desc.hitGroups = {trace_io::kPipelineHitGroups[0], trace_io::kPipelineHitGroups[1]};
+    desc.bindings = bindings;
+    desc.pushConstantBytes = 8;
+    desc.flags = trace_io::pipelineUsesMicromaps(scene)
+                     ? VK_PIPELINE_CREATE_RAY_TRACING_OPACITY_MICROMAP_BIT_EXT
+                     : 0;
+    tracing = std::make_unique<rawvk::TracingProgram>(dev, desc);
+    return;
+  }
   if (shader.empty()) shader = trace_io::defaultShader(scene);
   std::vector<std::pair<uint32_t, uint32_t>> specialization;
   if (scene.khr) specialization.push_back({0, scene.enableOpacityMicromap ? 1u : 0u});
@@ -182,9 +206,13 @@ Result<std::vector<RayTrace>> LayerTrace::trace() {
   try {
     VkCommandBuffer cb = d.device->begin();
     const uint32_t pc[2] = {d.rays, d.maxCandidates};
-    const trace_io::Groups groups = trace_io::groupsFor(d.rays);
-    d.program->record(cb, pc, groups.x, groups.y);
-    rawvk::memoryBarrier(cb, VK_PIPELINE_STAGE_2_COMPUTE_SHADER_BIT,
+    if (d.tracing) {
+      d.tracing->record(cb, pc, d.rays);
+    } else {
+      const trace_io::Groups groups = trace_io::groupsFor(d.rays);
+      d.program->record(cb, pc, groups.x, groups.y);
+    }
+    rawvk::memoryBarrier(cb, VK_PIPELINE_STAGE_2_ALL_COMMANDS_BIT,
                          VK_ACCESS_2_SHADER_STORAGE_WRITE_BIT, VK_PIPELINE_STAGE_2_HOST_BIT,
                          VK_ACCESS_2_HOST_READ_BIT);
     const auto t0 = std::chrono::steady_clock::now();
@@ -198,8 +226,12 @@ Result<std::vector<RayTrace>> LayerTrace::trace() {
 }
 
 double LayerTrace::lastDispatchSeconds() const { return impl_->lastDispatch; }
-double LayerTrace::moduleSeconds() const { return impl_->program->moduleSeconds; }
-double LayerTrace::pipelineSeconds() const { return impl_->program->pipelineSeconds; }
+double LayerTrace::moduleSeconds() const {
+  return impl_->program ? impl_->program->moduleSeconds : 0;
+}
+double LayerTrace::pipelineSeconds() const {
+  return impl_->program ? impl_->program->pipelineSeconds : 0;
+}
 std::vector<std::string> LayerTrace::validationMessages() const {
   return impl_->device->messages();
 }

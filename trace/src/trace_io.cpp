@@ -5,6 +5,11 @@
 
 #include "kTraceExtSpv.h"
 #include "kTraceKhrSpv.h"
+#include "kTracePipelineAnyHitSpv.h"
+#include "kTracePipelineClosestHitSpv.h"
+#include "kTracePipelineIntersectionSpv.h"
+#include "kTracePipelineMissSpv.h"
+#include "kTracePipelineRaygenSpv.h"
 
 namespace ommx::trace_io {
 
@@ -43,6 +48,35 @@ std::span<const uint32_t> defaultShader(const Scene& scene) {
   return scene.khr ? std::span<const uint32_t>(kTraceKhrSpv)
                    : std::span<const uint32_t>(kTraceExtSpv);
 }
+
+std::vector<PipelineStage> pipelineStages() {
+  return {{VK_SHADER_STAGE_RAYGEN_BIT_KHR, kTracePipelineRaygenSpv},
+          {VK_SHADER_STAGE_MISS_BIT_KHR, kTracePipelineMissSpv},
+          {VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR, kTracePipelineClosestHitSpv},
+          {VK_SHADER_STAGE_ANY_HIT_BIT_KHR, kTracePipelineAnyHitSpv},
+          {VK_SHADER_STAGE_INTERSECTION_BIT_KHR, kTracePipelineIntersectionSpv}};
+}
+
+std::vector<VkRayTracingShaderGroupCreateInfoKHR> pipelineGroups() {
+  auto group = [](VkRayTracingShaderGroupTypeKHR type, uint32_t general, uint32_t closest,
+                  uint32_t any, uint32_t isec) {
+    VkRayTracingShaderGroupCreateInfoKHR g{
+        VK_STRUCTURE_TYPE_RAY_TRACING_SHADER_GROUP_CREATE_INFO_KHR};
+    g.type = type;
+    g.generalShader = general;
+    g.closestHitShader = closest;
+    g.anyHitShader = any;
+    g.intersectionShader = isec;
+    return g;
+  };
+  const uint32_t u = VK_SHADER_UNUSED_KHR;
+  return {group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, u, u, u),
+          group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, u, u, u),
+          group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, u, 2, 3, u),
+          group(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, u, 2, u, 4)};
+}
+
+bool pipelineUsesMicromaps(const Scene& scene) { return !scene.khr || scene.enableOpacityMicromap; }
 
 Groups groupsFor(uint32_t rays) {
   const uint32_t groups = (rays + 63) / 64;

@@ -34,7 +34,9 @@ shader whose ray queries the ommx pass lowered, and writes one result per ray
                 shader; it must have the default shader's bindings (trace/shaders/trace_body.glsl)
   --pipeline    trace with a ray tracing pipeline lowered by ommx instead (any-hit
                 invocations are the triangle candidates, intersection invocations
-                the AABB candidates, closest-hit the committed hit; docs/ray-tracing.md)
+                the AABB candidates, closest-hit the committed hit; docs/ray-tracing.md);
+                with --layer the pipeline's stages go to vkCreateRayTracingPipelinesKHR
+                unlowered and the layer lowers them
   --reference   run the CPU reference instead of the device
   --check       run both; exit 1 on any disagreement, printing the ray, the scene
                 elements involved and both answers
@@ -101,8 +103,6 @@ int main(int argc, char** argv) {
     return fail("--layer traces on the device; --reference alone never uses it");
   if (pipeline && !shaderPath.empty())
     return fail("--shader replaces the ray-query shader; --pipeline has its own stages");
-  // The layer side of ray tracing pipelines is not there yet (docs/ray-tracing.md).
-  if (pipeline && layer) return fail("--pipeline does not work with --layer yet");
   std::string text;
   if (!readFile(scenePath, text)) return fail("cannot read '" + scenePath + "'");
   auto scene = ommx::parseSceneJson(text, limits);
@@ -132,7 +132,9 @@ int main(int argc, char** argv) {
   if (reference && !check) {
     for (const auto& ray : scene->rays) results.push_back(ommx::traceReference(*scene, ray).trace);
   } else if (layer) {
-    auto traced = ommx::LayerTrace::create(*scene, shader);
+    ommx::LayerTraceOptions lo;
+    lo.pipeline = pipeline;
+    auto traced = ommx::LayerTrace::create(*scene, shader, lo);
     if (!traced) return fail(traced.message());
     auto rays = (*traced)->trace();
     if (!rays) return fail(rays.message());

@@ -10,18 +10,10 @@
 #include <utility>
 #include <vector>
 
+#include "rawvk/descriptor_set.h"
 #include "rawvk/device.h"
 
 namespace rawvk {
-
-struct Binding {
-  uint32_t binding = 0;
-  VkDescriptorType type = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-  VkBuffer buffer = VK_NULL_HANDLE;  // storage buffers: the whole buffer
-  VkAccelerationStructureKHR accelerationStructure = VK_NULL_HANDLE;
-  VkImageView view = VK_NULL_HANDLE;  // combined image samplers
-  VkSampler sampler = VK_NULL_HANDLE;
-};
 
 class ComputeProgram {
  public:
@@ -43,10 +35,8 @@ class ComputeProgram {
   void destroy();
   Device& device_;
   uint32_t pushBytes_ = 0;
-  VkDescriptorSetLayout setLayout_ = VK_NULL_HANDLE;
+  DescriptorSet set_;
   VkPipelineLayout layout_ = VK_NULL_HANDLE;
-  VkDescriptorPool pool_ = VK_NULL_HANDLE;
-  VkDescriptorSet set_ = VK_NULL_HANDLE;
   VkPipeline pipeline_ = VK_NULL_HANDLE;
 };
 

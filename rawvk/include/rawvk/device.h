@@ -27,6 +27,8 @@ struct DeviceOptions {
   // Only lavapipe (llvmpipe) is accepted: the samples and tests compare
   // images and traversal answers made on it.
   bool requireLavapipe = true;
+  // VK_KHR_ray_tracing_pipeline and its feature (traceRayEXT programs).
+  bool rayTracingPipeline = false;
 };
 
 // A host-visible, coherent buffer with a device address.
@@ -85,6 +87,12 @@ class Device {
   PFN_vkGetAccelerationStructureBuildSizesKHR GetAccelerationStructureBuildSizesKHR = nullptr;
   PFN_vkGetAccelerationStructureDeviceAddressKHR GetAccelerationStructureDeviceAddressKHR = nullptr;
   PFN_vkCmdBuildAccelerationStructuresKHR CmdBuildAccelerationStructuresKHR = nullptr;
+  // With DeviceOptions::rayTracingPipeline.
+  PFN_vkCreateRayTracingPipelinesKHR CreateRayTracingPipelinesKHR = nullptr;
+  PFN_vkGetRayTracingShaderGroupHandlesKHR GetRayTracingShaderGroupHandlesKHR = nullptr;
+  PFN_vkCmdTraceRaysKHR CmdTraceRaysKHR = nullptr;
+  VkPhysicalDeviceRayTracingPipelinePropertiesKHR rayTracingProperties{
+      VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_RAY_TRACING_PIPELINE_PROPERTIES_KHR};
 
  private:
   void createInstance(const DeviceOptions& options);

@@ -9,10 +9,10 @@
 
 #include "ommx/core/scene.h"
 #include "ommx/runtime/scene_tables.h"
+#include "ommx/runtime/table_buffer.h"
 #include "ommx/vkutil/acceleration_structure.h"
 #include "ommx/vkutil/compute.h"
 #include "ommx/vkutil/context.h"
-#include "ommx/runtime/table_buffer.h"
 
 namespace ommx::vk {
 

@@ -30,6 +30,10 @@ struct LayerTraceOptions {
   // validation on (when installed).
   bool validation = true;
   uint32_t maxCandidates = 64;  // recorded per ray; more is an error
+  // Trace with the ray tracing pipeline of --pipeline (trace_io::pipelineStages,
+  // given to vkCreateRayTracingPipelinesKHR unlowered: the layer lowers
+  // them) instead of the compute shader.
+  bool pipeline = false;
 };
 
 class LayerTrace {

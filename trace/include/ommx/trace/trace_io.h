@@ -5,6 +5,8 @@
 // RayTraces.
 #pragma once
 
+#include <vulkan/vulkan.h>
+
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -41,6 +43,23 @@ AabbTables aabbTables(const Scene& scene);
 
 // The default shader of the scene's mode (trace_ext.comp or trace_khr.comp).
 std::span<const uint32_t> defaultShader(const Scene& scene);
+
+// The ray tracing pipeline of --pipeline (trace/shaders/pipeline), as the
+// application writes it: stages raygen | miss | closest-hit | any-hit |
+// intersection; groups raygen, miss, triangles {closest-hit, any-hit},
+// procedural {closest-hit, intersection} (AABB instances use hit record 1).
+struct PipelineStage {
+  VkShaderStageFlagBits stage;
+  std::span<const uint32_t> spirv;
+};
+std::vector<PipelineStage> pipelineStages();
+std::vector<VkRayTracingShaderGroupCreateInfoKHR> pipelineGroups();
+inline constexpr uint32_t kPipelineRaygenGroup = 0, kPipelineMissGroup = 1;
+inline constexpr uint32_t kPipelineHitGroups[2] = {2, 3};
+// Whether micromaps apply to the scene's pipeline (its
+// VK_PIPELINE_CREATE_RAY_TRACING_OPACITY_MICROMAP_BIT_EXT): always under EXT
+// semantics, per the KHR scene's switch.
+bool pipelineUsesMicromaps(const Scene& scene);
 
 // Workgroups for `rays`: rows of at most 4096 groups of 64
 // (maxComputeWorkGroupCount[0] may be 65535).
