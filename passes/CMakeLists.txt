@@ -17,6 +17,7 @@ add_library(ommx_passes STATIC
   src/spirv_module.cpp
   src/module_builder.cpp
   src/library_linker.cpp
+  src/table_binding.cpp
   src/module_requirements.cpp
   src/helper_library.cpp
   src/prefilter.cpp

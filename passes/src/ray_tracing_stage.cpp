@@ -32,6 +32,7 @@
 #include <cstdio>
 #include <map>
 #include <set>
+#include <tuple>
 
 #include "kOmmxRayTracingLibrary.h"
 #include "kOmmxRayTracingLibraryRegistry.h"
@@ -44,6 +45,7 @@
 #include "ommx/ray_flags_carrier.h"
 #include "ommx/table_layout.h"
 #include "spirv_module.h"
+#include "table_binding.h"
 
 namespace ommx {
 
@@ -280,31 +282,12 @@ class StagePass {
 
   // ---- Table binding and helpers ----------------------------------------------
   Status chooseTableBinding() {
-    std::map<uint32_t, std::pair<uint32_t, uint32_t>> setBinding;  // variable -> (set, binding)
-    for (const Instruction& a : m_.annotations) {
-      if (a.opcode() != SpvOpDecorate) continue;
-      if (a.words[2] == SpvDecorationDescriptorSet) setBinding[a.words[1]].first = a.words[3];
-      if (a.words[2] == SpvDecorationBinding) setBinding[a.words[1]].second = a.words[3];
-    }
-    uint32_t nextSet = 0;
-    for (const auto& [var, sb] : setBinding) nextSet = std::max(nextSet, sb.first + 1);
     // The ray-query pass may have bound its own copy of the table already:
     // that one is the same buffer, not a collision.
-    const std::set<uint32_t> tables = tableVariables();
-    if (!options_.tableSet)
-      for (uint32_t t : tables)
-        if (setBinding.count(t)) nextSet = setBinding[t].first;
-    stats_.tableSet = options_.tableSet.value_or(nextSet);
-    stats_.tableBinding = options_.tableBinding.value_or(OMMX_DEFAULT_BINDING);
-    for (const auto& [var, sb] : setBinding)
-      if (!tables.count(var) && sb.first == stats_.tableSet && sb.second == stats_.tableBinding) {
-        const Instruction* v = builder_.global(var);
-        return Status::error("error: " + (v ? describe(*v) : "%" + std::to_string(var)) +
-                             ": descriptor set " + std::to_string(sb.first) + " binding " +
-                             std::to_string(sb.second) +
-                             " is already used by the module; choose another with --ommx-set / "
-                             "--ommx-binding");
-      }
+    auto chosen = spirv::chooseTableBinding(m_, builder_, options_.tableSet, options_.tableBinding,
+                                            tableVariables());
+    if (!chosen) return chosen.status();
+    std::tie(stats_.tableSet, stats_.tableBinding) = *chosen;
     stats_.tableBound = true;
     return {};
   }
