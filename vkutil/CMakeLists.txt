@@ -5,6 +5,7 @@ add_library(ommx_vkutil STATIC
   src/context.cpp
   src/acceleration_structure.cpp
   src/compute.cpp
+  src/descriptor_sets.cpp
   src/ray_tracing.cpp
   src/sampled_image.cpp)
 target_include_directories(ommx_vkutil PUBLIC include)

@@ -3,17 +3,18 @@
 #include <cstring>
 #include <map>
 
+#include "descriptor_sets.h"
+
 namespace ommx::vk {
 
 struct RayTracingPipeline::Objects {
   Context* context = nullptr;
   VkDevice device = VK_NULL_HANDLE;
   std::vector<VkShaderModule> modules;
-  std::vector<VkDescriptorSetLayout> setLayouts;
+  DescriptorLayouts setLayouts;
   VkPipelineLayout layout = VK_NULL_HANDLE;
   VkPipeline pipeline = VK_NULL_HANDLE;
   std::vector<VkPipeline> libraries;
-  std::map<VkDescriptorType, uint32_t> typeCounts;
   uint32_t pushConstantSize = 0;
   Buffer sbt;
   VkStridedDeviceAddressRegionKHR raygen{}, miss{}, hit{}, callable{};
@@ -21,7 +22,7 @@ struct RayTracingPipeline::Objects {
     if (pipeline) vkDestroyPipeline(device, pipeline, nullptr);
     for (auto l : libraries) vkDestroyPipeline(device, l, nullptr);
     if (layout) vkDestroyPipelineLayout(device, layout, nullptr);
-    for (auto l : setLayouts) vkDestroyDescriptorSetLayout(device, l, nullptr);
+    destroySetLayouts(device, setLayouts);
     for (auto m : modules) vkDestroyShaderModule(device, m, nullptr);
   }
 };
@@ -73,27 +74,13 @@ Result<RayTracingPipeline> RayTracingPipeline::create(Context& ctx,
   std::vector<VkPipelineShaderStageCreateInfo> stages;
   if (Status s = stageInfos(d.stages, stages); !s) return s;
 
-  std::map<uint32_t, std::vector<VkDescriptorSetLayoutBinding>> sets;
-  uint32_t setCount = 0;
-  for (const DescriptorBinding& b : d.bindings) {
-    sets[b.set].push_back({b.binding, b.type, 1, kAllRayTracingStages, nullptr});
-    setCount = std::max(setCount, b.set + 1);
-    ++o.typeCounts[b.type];
-  }
-  for (uint32_t s = 0; s < setCount; ++s) {
-    VkDescriptorSetLayoutCreateInfo lci{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
-    lci.bindingCount = uint32_t(sets[s].size());
-    lci.pBindings = sets[s].data();
-    VkDescriptorSetLayout l;
-    if (VkResult r = vkCreateDescriptorSetLayout(dev, &lci, nullptr, &l); r != VK_SUCCESS)
-      return vkError("vkCreateDescriptorSetLayout", r);
-    o.setLayouts.push_back(l);
-  }
+  if (Status s = createSetLayouts(dev, d.bindings, kAllRayTracingStages, o.setLayouts); !s)
+    return s;
   o.pushConstantSize = d.pushConstantSize;
   VkPushConstantRange pcr{kAllRayTracingStages, 0, o.pushConstantSize};
   VkPipelineLayoutCreateInfo plci{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
-  plci.setLayoutCount = uint32_t(o.setLayouts.size());
-  plci.pSetLayouts = o.setLayouts.data();
+  plci.setLayoutCount = uint32_t(o.setLayouts.sets.size());
+  plci.pSetLayouts = o.setLayouts.sets.data();
   plci.pushConstantRangeCount = o.pushConstantSize ? 1 : 0;
   plci.pPushConstantRanges = &pcr;
   if (VkResult r = vkCreatePipelineLayout(dev, &plci, nullptr, &o.layout); r != VK_SUCCESS)
@@ -187,49 +174,10 @@ Status RayTracingPipeline::trace(std::span<const DescriptorBinding> bindings,
                                  uint32_t height) {
   Objects& o = *o_;
   VkDevice dev = o.device;
-  const uint32_t setCount = uint32_t(o.setLayouts.size());
+  const uint32_t setCount = uint32_t(o.setLayouts.sets.size());
   VkDescriptorPool pool = VK_NULL_HANDLE;
-  std::vector<VkDescriptorSet> descriptorSets(setCount);
-  if (setCount) {
-    std::vector<VkDescriptorPoolSize> sizes;
-    for (auto [t, n] : o.typeCounts) sizes.push_back({t, n});
-    VkDescriptorPoolCreateInfo dpci{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
-    dpci.maxSets = setCount;
-    dpci.poolSizeCount = uint32_t(sizes.size());
-    dpci.pPoolSizes = sizes.data();
-    if (VkResult r = vkCreateDescriptorPool(dev, &dpci, nullptr, &pool); r != VK_SUCCESS)
-      return vkError("vkCreateDescriptorPool", r);
-    VkDescriptorSetAllocateInfo dsai{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
-    dsai.descriptorPool = pool;
-    dsai.descriptorSetCount = setCount;
-    dsai.pSetLayouts = o.setLayouts.data();
-    if (VkResult r = vkAllocateDescriptorSets(dev, &dsai, descriptorSets.data()); r != VK_SUCCESS) {
-      vkDestroyDescriptorPool(dev, pool, nullptr);
-      return vkError("vkAllocateDescriptorSets", r);
-    }
-    std::vector<VkDescriptorBufferInfo> bufferInfos(bindings.size());
-    std::vector<VkWriteDescriptorSetAccelerationStructureKHR> asInfos(bindings.size());
-    std::vector<VkWriteDescriptorSet> writes;
-    for (size_t i = 0; i < bindings.size(); ++i) {
-      const DescriptorBinding& b = bindings[i];
-      VkWriteDescriptorSet w{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
-      w.dstSet = descriptorSets[b.set];
-      w.dstBinding = b.binding;
-      w.descriptorCount = 1;
-      w.descriptorType = b.type;
-      if (b.type == VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR) {
-        asInfos[i].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET_ACCELERATION_STRUCTURE_KHR;
-        asInfos[i].accelerationStructureCount = 1;
-        asInfos[i].pAccelerationStructures = &b.accelerationStructure;
-        w.pNext = &asInfos[i];
-      } else {
-        bufferInfos[i] = {b.buffer, 0, VK_WHOLE_SIZE};
-        w.pBufferInfo = &bufferInfos[i];
-      }
-      writes.push_back(w);
-    }
-    vkUpdateDescriptorSets(dev, uint32_t(writes.size()), writes.data(), 0, nullptr);
-  }
+  std::vector<VkDescriptorSet> descriptorSets;
+  if (Status s = allocateSets(dev, o.setLayouts, bindings, pool, descriptorSets); !s) return s;
   Status s = o.context->submitAndWait([&](VkCommandBuffer cmd) {
     vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_RAY_TRACING_KHR, o.pipeline);
     if (setCount)
