@@ -6,32 +6,7 @@
 layout(local_size_x = 64) in;
 
 layout(set = 0, binding = 0) uniform accelerationStructureEXT scene;
-struct Ray {
-  vec4 originTMin;
-  vec4 directionTMax;
-  uint cullMask;
-  uint flags;
-  uint confirm;
-  uint pad;
-};
-struct Candidate {
-  uint type;  // 1 triangle, 2 AABB
-  uint instance;
-  uint geometry;
-  uint primitive;
-  float t;
-  uint pad0, pad1, pad2;
-};
-struct Result {
-  uint candidateCount;
-  uint type;  // 0 none, 1 triangle, 2 AABB
-  uint instance;
-  uint geometry;
-  uint primitive;
-  float t;
-  float u;
-  float v;
-};
+#include "trace_records.glsl"
 layout(set = 0, binding = 1, std430) readonly buffer Rays { Ray rays[]; };
 layout(set = 0, binding = 2, std430) writeonly buffer Results { Result results[]; };
 layout(set = 0, binding = 3, std430) writeonly buffer Candidates { Candidate candidates[]; };

@@ -6,32 +6,7 @@
 // ignoreIntersectionEXT / reports nothing. The committed hit is what
 // closest-hit sees (none when miss runs).
 #extension GL_EXT_ray_tracing : require
-struct Ray {
-  vec4 originTMin;
-  vec4 directionTMax;
-  uint cullMask;
-  uint flags;
-  uint confirm;
-  uint pad;
-};
-struct Candidate {
-  uint type;  // 1 triangle, 2 AABB
-  uint instance;
-  uint geometry;
-  uint primitive;
-  float t;
-  uint pad0, pad1, pad2;
-};
-struct Result {
-  uint candidateCount;  // zeroed by the host
-  uint type;            // 0 none, 1 triangle, 2 AABB
-  uint instance;
-  uint geometry;
-  uint primitive;
-  float t;
-  float u;
-  float v;
-};
+#include "../trace_records.glsl"
 layout(set = 0, binding = 1, std430) readonly buffer Rays { Ray rays[]; };
 layout(set = 0, binding = 2, std430) buffer Results { Result results[]; };
 layout(set = 0, binding = 3, std430) writeonly buffer Candidates { Candidate candidates[]; };
