@@ -22,31 +22,12 @@
 #include "ommx/micromap_layout.h"
 #include "ommx/passes/lower_opacity_micromap.h"
 #include "registry_harness.h"
+#include "test_inputs.h"
 
 using namespace ommx;
 
 namespace {
-
-Micromap randomMicromap(std::mt19937& rng, uint32_t level, uint32_t format, uint32_t count) {
-  const uint64_t bytes = triangleDataSize(level, format);
-  std::vector<uint8_t> data(bytes * count);
-  for (auto& b : data) b = uint8_t(rng());
-  std::vector<MicromapTriangleKHR> tris;
-  for (uint32_t i = 0; i < count; ++i)
-    tris.push_back({uint32_t(i * bytes), uint16_t(level), uint16_t(format)});
-  const MicromapUsageKHR usage{count, level, format};
-  auto m = Micromap::build({std::span(&usage, 1), tris.data(), 8, data});
-  EXPECT_TRUE(m.ok()) << m.message();
-  return std::move(*m);
-}
-
-std::vector<uint32_t> allRayFlagCombinations() {
-  std::vector<uint32_t> out;
-  for (uint32_t opacity : {0u, 0x1u, 0x2u, 0x40u, 0x80u})
-    for (uint32_t force2 : {0u, 0x400u})
-      for (uint32_t terminate : {0u, 0x4u}) out.push_back(opacity | force2 | terminate);
-  return out;
-}
+using namespace ommx::test;
 
 // tests/shaders/registry_shape.comp through ommx::glslc.
 std::vector<uint32_t> compileRegistryShape() {
@@ -98,14 +79,6 @@ void addPoints(RegScene& scene, uint32_t instance, uint32_t level, uint32_t limi
 
 uint32_t allOnes(uint32_t indexType) {
   return indexType == kIndexTypeUint8 ? 0xFFu : indexType == kIndexTypeUint16 ? 0xFFFFu : ~0u;
-}
-
-// The four instance flags of docs/semantics.md section 4, every combination.
-uint32_t instanceFlagCombination(uint32_t k) {
-  return ((k & 1) ? uint32_t(kInstanceForceOpaque) : 0u) |
-         ((k & 2) ? uint32_t(kInstanceForceNoOpaque) : 0u) |
-         ((k & 4) ? uint32_t(kInstanceForceOpacityMicromap2State) : 0u) |
-         ((k & 8) ? uint32_t(kInstanceDisableOpacityMicromaps) : 0u);
 }
 
 }  // namespace
@@ -181,7 +154,7 @@ TEST_F(GpuLayerMode, RegistryLookupFollowsTheRules) {
   LoweringStats stats;
   const auto shader = compileRegistryShape();
   RegReport r =
-      runRegistryScene(ctx(), scene, allRayFlagCombinations(), layerLowering(shader, &stats));
+      runRegistryScene(ctx(), scene, rayFlagCombinations(), layerLowering(shader, &stats));
   expectConforms(r);
   EXPECT_GT(r.appCustomIndices, r.rays / 4);
   EXPECT_TRUE(stats.layerMode);
@@ -249,7 +222,7 @@ TEST_F(GpuLayerMode, CorruptRegistryDataComesOutAsDocumented) {
   }
   for (uint32_t i = 0; i < scene.instances.size(); ++i) addPoints(scene, i, 3, 64);
   const auto shader = compileRegistryShape();
-  RegReport r = runRegistryScene(ctx(), scene, allRayFlagCombinations(), layerLowering(shader));
+  RegReport r = runRegistryScene(ctx(), scene, rayFlagCombinations(), layerLowering(shader));
   expectConforms(r);
   // Once more after the corrupt reads: the device is still usable.
   RegScene intact;
@@ -288,7 +261,7 @@ TEST_F(GpuLayerMode, MicromapsOffFallBackToTheGeometryRecord) {
     EXPECT_TRUE(l.ok()) << l.message();
     return l.ok() ? l->spirv : std::vector<uint32_t>{};
   };
-  RegReport r = runRegistryScene(ctx(), scene, allRayFlagCombinations(), lowerKhrOff, 2, false);
+  RegReport r = runRegistryScene(ctx(), scene, rayFlagCombinations(), lowerKhrOff, 2, false);
   expectConforms(r);
 }
 
@@ -323,7 +296,7 @@ TEST_F(GpuLayerMode, OptimizedModulesKeepTheFastFormAndConform) {
                  {kRegistryShapeOptimizedSpv, 2}};
   for (const Module& module : modules) {
     LoweringStats stats;
-    RegReport r = runRegistryScene(ctx(), scene, allRayFlagCombinations(),
+    RegReport r = runRegistryScene(ctx(), scene, rayFlagCombinations(),
                                    layerLowering(module.spirv, &stats), module.wordsPerRay);
     EXPECT_EQ(stats.fusedProceedSites, 1u) << "the nested fallback was used";
     expectConforms(r);
@@ -372,7 +345,7 @@ TEST_F(GpuLayerMode, CostAgainstTableMode) {
   auto tableShader = lowerOpacityMicromaps(kOmmShapeSpv, tableOptions);
   ASSERT_TRUE(tableShader.ok()) << tableShader.message();
   OmmRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations();
   run.timedDispatches = 3;
   OmmReport table = runOmmShape(ctx(), tableShader->spirv, targets, run);
   ASSERT_TRUE(table.error.empty()) << table.error;
@@ -425,6 +398,6 @@ TEST_F(GpuLayerMode, SpirvBefore1_5GetsTheExtensionAndConforms) {
       EXPECT_TRUE(extension);
       EXPECT_EQ(w[1], module[1]) << "the SPIR-V version changed";
     }
-    expectConforms(runRegistryScene(ctx(), scene, allRayFlagCombinations(), layerLowering(module)));
+    expectConforms(runRegistryScene(ctx(), scene, rayFlagCombinations(), layerLowering(module)));
   }
 }

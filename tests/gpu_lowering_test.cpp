@@ -21,10 +21,12 @@
 #include "omm_harness.h"
 #include "ommx/glslc/glsl_frontend.h"
 #include "ommx/passes/lower_opacity_micromap.h"
+#include "test_inputs.h"
 
 using namespace ommx;
 
 namespace {
+using namespace ommx::test;
 
 std::vector<uint32_t> lower(std::span<const uint32_t> spirv,
                             MicromapSemantics semantics = MicromapSemantics::kAuto) {
@@ -35,28 +37,6 @@ std::vector<uint32_t> lower(std::span<const uint32_t> spirv,
   auto r = lowerOpacityMicromaps(spirv, o);
   EXPECT_TRUE(r.ok()) << r.message();
   return r.ok() ? r->spirv : std::vector<uint32_t>{};
-}
-
-// A micromap of `count` triangles at `level` in `format` with random states.
-Micromap randomMicromap(std::mt19937& rng, uint32_t level, uint32_t format, uint32_t count = 1) {
-  const uint64_t bytes = triangleDataSize(level, format);
-  std::vector<uint8_t> data(bytes * count);
-  for (auto& b : data) b = uint8_t(rng());
-  std::vector<MicromapTriangleKHR> tris;
-  for (uint32_t i = 0; i < count; ++i)
-    tris.push_back({uint32_t(i * bytes), uint16_t(level), uint16_t(format)});
-  const MicromapUsageKHR usage{count, level, format};
-  auto m = Micromap::build({std::span(&usage, 1), tris.data(), 8, data});
-  EXPECT_TRUE(m.ok()) << m.message();
-  return std::move(*m);
-}
-
-std::vector<uint32_t> allRayFlagCombinations() {
-  std::vector<uint32_t> out;
-  for (uint32_t opacity : {0u, 0x1u, 0x2u, 0x40u, 0x80u})
-    for (uint32_t force2 : {0u, 0x400u})
-      for (uint32_t terminate : {0u, 0x4u}) out.push_back(opacity | force2 | terminate);
-  return out;
 }
 
 void expectAllMatch(const OmmReport& r) {
@@ -109,7 +89,7 @@ TEST_F(GpuLowering, EveryFlagCombinationAtLevels0To8) {
       micromaps.push_back(randomMicromap(rng, level, format));
   const auto shader = lower(kOmmShapeSpv);
   OmmRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations();
   expectAllMatch(runOmmShape(ctx(), shader, flagMatrixTargets(micromaps, 16), run));
 }
 
@@ -119,7 +99,7 @@ TEST_F(GpuLowering, StructuredProgramBehavesLikeTheSimpleShape) {
                                      randomMicromap(rng, 2, kFormat2State)};
   const auto shader = lower(kOmmShapeStructuredSpv);
   OmmRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations();
   expectAllMatch(runOmmShape(ctx(), shader, flagMatrixTargets(micromaps, 64), run));
 }
 
@@ -196,7 +176,7 @@ TEST_F(GpuLowering, SpecialIndicesIndexTypesAndBaseTriangle) {
     targets.push_back(std::move(t));
   }
   OmmRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations();
   expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeSpv), targets, run));
 }
 
@@ -240,7 +220,7 @@ TEST_F(GpuLowering, KhrSpecConstantSwitchesMicromapsAtPipelineCreation) {
                                      randomMicromap(rng, 2, kFormat2State)};
   const auto shader = compileAndLower("omm_shape_khr_spec.comp");
   OmmRun on;
-  on.rayFlags = allRayFlagCombinations();
+  on.rayFlags = rayFlagCombinations();
   on.specialization = {{7, 1}};
   on.micromapsEnabled = true;
   expectAllMatch(runOmmShape(ctx(), shader, khrTargets(micromaps), on));
@@ -257,7 +237,7 @@ TEST_F(GpuLowering, KhrConstantTrueAndFalse) {
   std::mt19937 rng(22);
   std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State)};
   OmmRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations();
   run.micromapsEnabled = true;
   expectAllMatch(
       runOmmShape(ctx(), compileAndLower("omm_shape_khr_true.comp"), khrTargets(micromaps), run));
@@ -270,7 +250,7 @@ TEST_F(GpuLowering, ForcedKhrModeWithoutExecutionModeDisablesMicromaps) {
   std::mt19937 rng(23);
   std::vector<Micromap> micromaps = {randomMicromap(rng, 2, kFormat4State)};
   OmmRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations();
   run.micromapsEnabled = false;
   expectAllMatch(
       runOmmShape(ctx(), lower(kOmmShapeSpv, MicromapSemantics::kKhr), khrTargets(micromaps), run));
@@ -363,7 +343,7 @@ TEST_F(GpuLowering, FunctionStorageRayQueryAndSignedFlags) {
   std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State),
                                      randomMicromap(rng, 2, kFormat2State)};
   OmmRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations();
   expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeFunctionStorageSpv),
                              flagMatrixTargets(micromaps, 16), run));
   // The proceed in the loop header itself, with OpPhis on both sides.
@@ -379,7 +359,7 @@ TEST_F(GpuLowering, OptimizedModulesKeepTheFastFormAndConform) {
   std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State),
                                      randomMicromap(rng, 2, kFormat2State)};
   OmmRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations();
   const std::span<const uint32_t> modules[] = {kOmmShapeOptimizedSpv, kOmmShapeSizeOptimizedSpv,
                                                kOmmShapeStructuredOptimizedSpv};
   for (std::span<const uint32_t> module : modules) {

@@ -11,33 +11,12 @@
 #include "omm_pipeline_harness.h"
 #include "ommx/core/micromap.h"
 #include "ommx/core/opacity_rules.h"
+#include "test_inputs.h"
 
 using namespace ommx;
 
 namespace {
-
-Micromap randomMicromap(std::mt19937& rng, uint32_t level, uint32_t format, uint32_t count = 1) {
-  const uint64_t bytes = triangleDataSize(level, format);
-  std::vector<uint8_t> data(bytes * count);
-  for (auto& b : data) b = uint8_t(rng());
-  std::vector<MicromapTriangleKHR> tris;
-  for (uint32_t i = 0; i < count; ++i)
-    tris.push_back({uint32_t(i * bytes), uint16_t(level), uint16_t(format)});
-  const MicromapUsageKHR usage{count, level, format};
-  auto m = Micromap::build({std::span(&usage, 1), tris.data(), 8, data});
-  EXPECT_TRUE(m.ok()) << m.message();
-  return std::move(*m);
-}
-
-// Every legal combination of the opacity ray flags with 0x400,
-// TerminateOnFirstHit and SkipClosestHitShader.
-std::vector<uint32_t> allRayFlagCombinations() {
-  std::vector<uint32_t> out;
-  for (uint32_t opacity : {0u, 0x1u, 0x2u, 0x40u, 0x80u})
-    for (uint32_t force2 : {0u, 0x400u})
-      for (uint32_t extra : {0u, 0x4u, 0x8u}) out.push_back(opacity | force2 | extra);
-  return out;
-}
+using namespace ommx::test;
 
 uint32_t instanceFlagsOf(uint32_t combination) {
   return ((combination & 1) ? uint32_t(kInstanceForceOpaque) : 0u) |
@@ -122,7 +101,7 @@ TEST_F(GpuPipeline, EveryFlagCombinationAtLevels0To8) {
     for (uint32_t level = 0; level <= 8; ++level)
       micromaps.push_back(randomMicromap(rng, level, format));
   OmmPipelineRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations({0u, 0x4u, 0x8u});
   const auto r = runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 8), run);
   expectAllMatch(r);
   EXPECT_EQ(r.suppliedAnyHits, 0u);
@@ -138,7 +117,7 @@ TEST_F(GpuPipeline, AnyHitAcceptsOrTerminates) {
     micromaps.push_back(randomMicromap(rng, 3, format));
   for (uint32_t policy : {0u, 2u}) {
     OmmPipelineRun run;
-    run.rayFlags = allRayFlagCombinations();
+    run.rayFlags = rayFlagCombinations({0u, 0x4u, 0x8u});
     run.anyHitPolicy = policy;
     SCOPED_TRACE(policy == 0 ? "accept" : "terminateRayEXT");
     expectAllMatch(runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 16), run));
@@ -156,7 +135,7 @@ TEST_F(GpuPipeline, HitGroupsWithoutAnyHit) {
   auto targets = flagMatrixTargets(micromaps, 16);
   for (auto& t : plainTargets()) targets.push_back(std::move(t));
   OmmPipelineRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations({0u, 0x4u, 0x8u});
   run.applicationAnyHit = false;
   const auto r = runOmmPipeline(ctx(), lowering_, targets, run);
   expectAllMatch(r);
@@ -174,7 +153,7 @@ TEST_F(GpuPipeline, AabbsWithIntersectionShaderMixedIn) {
   for (auto& t : plainTargets()) targets.push_back(std::move(t));
   for (bool appAnyHit : {true, false}) {
     OmmPipelineRun run;
-    run.rayFlags = allRayFlagCombinations();
+    run.rayFlags = rayFlagCombinations({0u, 0x4u, 0x8u});
     run.applicationAnyHit = appAnyHit;
     SCOPED_TRACE(appAnyHit ? "application any-hit" : "supplied any-hit");
     const auto r = runOmmPipeline(ctx(), lowering_, targets, run);
@@ -222,7 +201,7 @@ TEST_F(GpuPipeline, SpecialIndicesNullMicromapAndIndexTypes) {
     }
   for (bool appAnyHit : {true, false}) {
     OmmPipelineRun run;
-    run.rayFlags = allRayFlagCombinations();
+    run.rayFlags = rayFlagCombinations({0u, 0x4u, 0x8u});
     run.applicationAnyHit = appAnyHit;
     SCOPED_TRACE(appAnyHit ? "application any-hit" : "supplied any-hit");
     expectAllMatch(runOmmPipeline(ctx(), lowering_, targets, run));
@@ -282,7 +261,7 @@ TEST_F(GpuPipeline, PipelineWithoutTheMicromapFlag) {
   std::mt19937 rng(48);
   std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State)};
   OmmPipelineRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations({0u, 0x4u, 0x8u});
   run.micromapsEnabled = false;
   expectAllMatch(runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 16), run),
                  /*expectIgnored=*/false);
@@ -320,7 +299,7 @@ TEST_F(GpuPipeline, PipelineLibraries) {
   for (auto& t : plainTargets()) targets.push_back(std::move(t));
   for (bool appAnyHit : {true, false}) {
     OmmPipelineRun run;
-    run.rayFlags = allRayFlagCombinations();
+    run.rayFlags = rayFlagCombinations({0u, 0x4u, 0x8u});
     run.applicationAnyHit = appAnyHit;
     run.asLibraries = true;
     SCOPED_TRACE(appAnyHit ? "application any-hit" : "supplied any-hit");
@@ -358,7 +337,7 @@ TEST_F(GpuPipeline, PartitionedGeometryWithAndWithoutMicromaps) {
   for (bool micromaps : {true, false})
     for (bool appAnyHit : {true, false}) {
       OmmPipelineRun run;
-      run.rayFlags = allRayFlagCombinations();
+      run.rayFlags = rayFlagCombinations({0u, 0x4u, 0x8u});
       run.partition = true;
       run.micromapsEnabled = micromaps;
       run.applicationAnyHit = appAnyHit;

@@ -11,38 +11,14 @@
 #include "omm_harness.h"
 #include "ommx/core/opacity_rules.h"
 #include "registry_pipeline_harness.h"
+#include "test_inputs.h"
 
 using namespace ommx;
 
 namespace {
+using namespace ommx::test;
 
 constexpr uint32_t kLevel = 2;
-
-Micromap randomMicromap(std::mt19937& rng, uint32_t format) {
-  const uint64_t bytes = triangleDataSize(kLevel, format);
-  std::vector<uint8_t> data(bytes);
-  for (auto& b : data) b = uint8_t(rng());
-  const MicromapTriangleKHR triangle{0, uint16_t(kLevel), uint16_t(format)};
-  const MicromapUsageKHR usage{1, kLevel, format};
-  auto m = Micromap::build({std::span(&usage, 1), &triangle, 8, data});
-  EXPECT_TRUE(m.ok()) << m.message();
-  return std::move(*m);
-}
-
-std::vector<uint32_t> allRayFlagCombinations() {
-  std::vector<uint32_t> out;
-  for (uint32_t opacity : {0u, 0x1u, 0x2u, 0x40u, 0x80u})
-    for (uint32_t force2 : {0u, 0x400u})
-      for (uint32_t terminate : {0u, 0x4u}) out.push_back(opacity | force2 | terminate);
-  return out;
-}
-
-uint32_t instanceFlagCombination(uint32_t k) {
-  return ((k & 1) ? uint32_t(kInstanceForceOpaque) : 0u) |
-         ((k & 2) ? uint32_t(kInstanceForceNoOpaque) : 0u) |
-         ((k & 4) ? uint32_t(kInstanceForceOpacityMicromap2State) : 0u) |
-         ((k & 8) ? uint32_t(kInstanceDisableOpacityMicromaps) : 0u);
-}
 
 struct Scene {
   Micromap fourState, twoState;
@@ -57,8 +33,8 @@ struct Scene {
 std::unique_ptr<Scene> makeScene() {
   std::mt19937 rng(1234);
   auto s = std::make_unique<Scene>();
-  s->fourState = randomMicromap(rng, kFormat4State);
-  s->twoState = randomMicromap(rng, kFormat2State);
+  s->fourState = randomMicromap(rng, kLevel, kFormat4State);
+  s->twoState = randomMicromap(rng, kLevel, kFormat2State);
   auto micromapped = [](const Micromap* m, bool opaque) {
     RegGeometry g;
     g.opaque = opaque;
@@ -117,7 +93,7 @@ class GpuRayTracingLayerMode : public GpuTest {};
 
 TEST_F(GpuRayTracingLayerMode, ApplicationAnyHitAccepting) {
   RegPipelineRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations();
   run.anyHitPolicy = 0;
   const RegPipelineReport r = runRegistryPipeline(ctx(), lowering(), scene().reg, run);
   expectConforms(r);
@@ -127,7 +103,7 @@ TEST_F(GpuRayTracingLayerMode, ApplicationAnyHitAccepting) {
 
 TEST_F(GpuRayTracingLayerMode, ApplicationAnyHitIgnoring) {
   RegPipelineRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations();
   run.anyHitPolicy = 1;
   expectConforms(runRegistryPipeline(ctx(), lowering(), scene().reg, run));
 }
@@ -137,7 +113,7 @@ TEST_F(GpuRayTracingLayerMode, ApplicationAnyHitIgnoring) {
 // prologue alone.
 TEST_F(GpuRayTracingLayerMode, SuppliedAnyHit) {
   RegPipelineRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations();
   run.applicationAnyHit = false;
   const RegPipelineReport r = runRegistryPipeline(ctx(), lowering(), scene().reg, run);
   expectConforms(r);
@@ -148,7 +124,7 @@ TEST_F(GpuRayTracingLayerMode, SuppliedAnyHit) {
 // The hit groups from a library lowered in layer mode on its own.
 TEST_F(GpuRayTracingLayerMode, HitGroupsFromALibrary) {
   RegPipelineRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations();
   run.asLibraries = true;
   run.applicationAnyHit = false;
   expectConforms(runRegistryPipeline(ctx(), lowering(), scene().reg, run));
@@ -158,7 +134,7 @@ TEST_F(GpuRayTracingLayerMode, HitGroupsFromALibrary) {
 // its opacity flag (the registry's record), not by its micromap.
 TEST_F(GpuRayTracingLayerMode, PipelineWithoutMicromaps) {
   RegPipelineRun run;
-  run.rayFlags = allRayFlagCombinations();
+  run.rayFlags = rayFlagCombinations();
   run.micromapsEnabled = false;
   const RegPipelineReport r = runRegistryPipeline(ctx(), lowering(), scene().reg, run);
   ASSERT_TRUE(r.error.empty()) << r.error;
@@ -180,7 +156,7 @@ TEST_F(GpuRayTracingLayerMode, AabbsWithoutRecordsAreNotCulledByTheIntersectionP
   for (bool applicationAnyHit : {true, false}) {
     SCOPED_TRACE(applicationAnyHit ? "application any-hit" : "no any-hit");
     RegPipelineRun run;
-    run.rayFlags = allRayFlagCombinations();
+    run.rayFlags = rayFlagCombinations();
     run.applicationAnyHit = applicationAnyHit;
     const RegPipelineReport r = runRegistryPipeline(ctx(), lowering(), reg, run);
     expectConforms(r);
