@@ -72,22 +72,12 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
                {VK_SHADER_STAGE_ANY_HIT_BIT_KHR, kOmmPipelineAnyHitSpv},
                {VK_SHADER_STAGE_INTERSECTION_BIT_KHR, kOmmPipelineIntersectionSpv}};
   const uint32_t anyHit = run.applicationAnyHit ? 3u : VK_SHADER_UNUSED_KHR;
-  auto group = [](VkRayTracingShaderGroupTypeKHR type, uint32_t general, uint32_t closest,
-                  uint32_t any, uint32_t isec) {
-    VkRayTracingShaderGroupCreateInfoKHR g{
-        VK_STRUCTURE_TYPE_RAY_TRACING_SHADER_GROUP_CREATE_INFO_KHR};
-    g.type = type;
-    g.generalShader = general;
-    g.closestHitShader = closest;
-    g.anyHitShader = any;
-    g.intersectionShader = isec;
-    return g;
-  };
   const uint32_t u = VK_SHADER_UNUSED_KHR;
-  in.groups = {group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, u, u, u),
-               group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, u, u, u),
-               group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, u, 2, anyHit, u),
-               group(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, u, 2, anyHit, 4)};
+  in.groups = {
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, u, u, u),
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, u, u, u),
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, u, 2, anyHit, u),
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, u, 2, anyHit, 4)};
   vk::RayTracingPipelineDesc desc;
   RayTracingPipelineOutput lowered;
   if (!run.asLibraries) {
@@ -108,8 +98,9 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
     hits.stages = {in.stages[2], in.stages[3], in.stages[4]};
     const uint32_t localAnyHit = run.applicationAnyHit ? 1u : VK_SHADER_UNUSED_KHR;
     hits.groups = {
-        group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, u, 0, localAnyHit, u),
-        group(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, u, 0, localAnyHit, 2)};
+        shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, u, 0, localAnyHit, u),
+        shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, u, 0, localAnyHit,
+                    2)};
     auto library = lowering.lowerPipeline(hits);
     if (!library) return fail("lowerPipeline (library): " + library.message());
     RayTracingPipelineInput linking;

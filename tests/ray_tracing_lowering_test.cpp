@@ -151,17 +151,6 @@ void main() { traceNV(scene, 0u, 0xFFu, 0u, 0u, 0u, vec3(0), 0.0, vec3(0, 0, 1),
 
 namespace {
 
-VkRayTracingShaderGroupCreateInfoKHR group(VkRayTracingShaderGroupTypeKHR type, uint32_t general,
-                                           uint32_t closest, uint32_t any, uint32_t isec) {
-  VkRayTracingShaderGroupCreateInfoKHR g{
-      VK_STRUCTURE_TYPE_RAY_TRACING_SHADER_GROUP_CREATE_INFO_KHR};
-  g.type = type;
-  g.generalShader = general;
-  g.closestHitShader = closest;
-  g.anyHitShader = any;
-  g.intersectionShader = isec;
-  return g;
-}
 constexpr uint32_t kUnused = VK_SHADER_UNUSED_KHR;
 
 struct Spirv {
@@ -193,13 +182,15 @@ RayTracingPipelineInput pipeline() {
                {VK_SHADER_STAGE_ANY_HIT_BIT_KHR, spirv().rahit},
                {VK_SHADER_STAGE_INTERSECTION_BIT_KHR, spirv().rint}};
   in.groups = {
-      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, kUnused, kUnused, kUnused),
-      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, kUnused, kUnused, kUnused),
-      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, kUnused, 2, 3, kUnused),
-      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, kUnused, 2, kUnused, kUnused),
-      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, kUnused, kUnused, kUnused,
-            kUnused),
-      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, kUnused, 2, kUnused, 4)};
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, kUnused, kUnused, kUnused),
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, kUnused, kUnused, kUnused),
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, kUnused, 2, 3, kUnused),
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, kUnused, 2, kUnused,
+                  kUnused),
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, kUnused, kUnused,
+                  kUnused, kUnused),
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, kUnused, 2, kUnused,
+                  4)};
   return in;
 }
 

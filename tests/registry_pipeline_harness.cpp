@@ -25,18 +25,6 @@ struct Ray {
   uint32_t flags;
 };
 
-VkRayTracingShaderGroupCreateInfoKHR group(VkRayTracingShaderGroupTypeKHR type, uint32_t general,
-                                           uint32_t closest, uint32_t any, uint32_t isec) {
-  VkRayTracingShaderGroupCreateInfoKHR g{
-      VK_STRUCTURE_TYPE_RAY_TRACING_SHADER_GROUP_CREATE_INFO_KHR};
-  g.type = type;
-  g.generalShader = general;
-  g.closestHitShader = closest;
-  g.anyHitShader = any;
-  g.intersectionShader = isec;
-  return g;
-}
-
 }  // namespace
 
 RegPipelineReport runRegistryPipeline(vk::Context& ctx, const RayTracingLowering& lowering,
@@ -62,10 +50,12 @@ RegPipelineReport runRegistryPipeline(vk::Context& ctx, const RayTracingLowering
                {VK_SHADER_STAGE_INTERSECTION_BIT_KHR, kOmmPipelineIntersectionSpv}};
   const uint32_t anyHit = run.applicationAnyHit ? 3u : kUnused;
   in.groups = {
-      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, kUnused, kUnused, kUnused),
-      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, kUnused, kUnused, kUnused),
-      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, kUnused, 2, anyHit, kUnused),
-      group(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, kUnused, 2, anyHit, 4)};
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, kUnused, kUnused, kUnused),
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, kUnused, kUnused, kUnused),
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, kUnused, 2, anyHit,
+                  kUnused),
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, kUnused, 2, anyHit,
+                  4)};
   vk::RayTracingPipelineDesc desc;
   RayTracingPipelineOutput lowered;
   std::vector<RayTracingPipelineOutput> libraryParts;
@@ -80,10 +70,10 @@ RegPipelineReport runRegistryPipeline(vk::Context& ctx, const RayTracingLowering
     hits.registryAddress = in.registryAddress;
     hits.stages = {in.stages[2], in.stages[3], in.stages[4]};
     const uint32_t localAnyHit = run.applicationAnyHit ? 1u : kUnused;
-    hits.groups = {group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, kUnused, 0,
-                         localAnyHit, kUnused),
-                   group(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, kUnused, 0,
-                         localAnyHit, 2)};
+    hits.groups = {shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, kUnused, 0,
+                               localAnyHit, kUnused),
+                   shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, kUnused,
+                               0, localAnyHit, 2)};
     auto library = lowering.lowerPipeline(hits);
     if (!library) return fail("lowerPipeline (library): " + library.message());
     RayTracingPipelineInput linking;

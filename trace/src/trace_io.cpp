@@ -10,6 +10,7 @@
 #include "kTracePipelineIntersectionSpv.h"
 #include "kTracePipelineMissSpv.h"
 #include "kTracePipelineRaygenSpv.h"
+#include "ommx/passes/lower_ray_tracing.h"
 
 namespace ommx::trace_io {
 
@@ -58,22 +59,11 @@ std::vector<PipelineStage> pipelineStages() {
 }
 
 std::vector<VkRayTracingShaderGroupCreateInfoKHR> pipelineGroups() {
-  auto group = [](VkRayTracingShaderGroupTypeKHR type, uint32_t general, uint32_t closest,
-                  uint32_t any, uint32_t isec) {
-    VkRayTracingShaderGroupCreateInfoKHR g{
-        VK_STRUCTURE_TYPE_RAY_TRACING_SHADER_GROUP_CREATE_INFO_KHR};
-    g.type = type;
-    g.generalShader = general;
-    g.closestHitShader = closest;
-    g.anyHitShader = any;
-    g.intersectionShader = isec;
-    return g;
-  };
   const uint32_t u = VK_SHADER_UNUSED_KHR;
-  return {group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, u, u, u),
-          group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, u, u, u),
-          group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, u, 2, 3, u),
-          group(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, u, 2, u, 4)};
+  return {shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, u, u, u),
+          shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, u, u, u),
+          shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, u, 2, 3, u),
+          shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, u, 2, u, 4)};
 }
 
 bool pipelineUsesMicromaps(const Scene& scene) { return !scene.khr || scene.enableOpacityMicromap; }

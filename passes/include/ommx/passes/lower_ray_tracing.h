@@ -30,6 +30,21 @@ inline constexpr uint64_t kPipelineCreateRayTracingOpacityMicromap = 0x01000000u
 // VK_PIPELINE_CREATE_RAY_TRACING_ALLOW_MOTION_BIT_NV: motion blur is refused.
 inline constexpr uint64_t kPipelineCreateRayTracingAllowMotion = 0x00100000ull;
 
+// A shader group as RayTracingPipelineInput::groups (and the driver) take
+// it; VK_SHADER_UNUSED_KHR where the group has no such shader.
+inline VkRayTracingShaderGroupCreateInfoKHR shaderGroup(VkRayTracingShaderGroupTypeKHR type,
+                                                        uint32_t general, uint32_t closestHit,
+                                                        uint32_t anyHit, uint32_t intersection) {
+  VkRayTracingShaderGroupCreateInfoKHR g{
+      VK_STRUCTURE_TYPE_RAY_TRACING_SHADER_GROUP_CREATE_INFO_KHR};
+  g.type = type;
+  g.generalShader = general;
+  g.closestHitShader = closestHit;
+  g.anyHitShader = anyHit;
+  g.intersectionShader = intersection;
+  return g;
+}
+
 struct RayTracingStageOptions {
   // Where the table buffer is bound; every stage of a pipeline must agree, so
   // lowerPipeline chooses one for all. Defaults as for ray queries.
