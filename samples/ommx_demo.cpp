@@ -59,6 +59,9 @@ struct Config {
   uint32_t grid = 1;           // each card an grid x grid mesh of quads (a tessellated leaf)
   bool partition = false;      // EmulatedBlasOptions::partitionOpaqueTriangles for the ommx mode
   bool sampleTexture = false;  // the alpha test samples a texture instead of filtering a buffer
+  // The alpha test's cost: the largest of this many alpha layers, every one
+  // the leaf (samples/shaders/foliage.comp, kAlphaLayers).
+  uint32_t alphaLayers = 1;
   // Time frames by the process's CPU time (lavapipe's worker threads run in
   // the process) instead of wall time: on a shared machine other processes
   // stretch wall time but not the CPU time the frame's shading takes.
@@ -242,6 +245,7 @@ struct Renderer {
   vk::Buffer uvs, alpha, image, stats;
   vk::SampledImage texture;
   bool sampleTexture = false;
+  uint32_t alphaLayers = 1;  // Config::alphaLayers
   Params params{};
   uint32_t pixels;
   // --pipeline: the ray tracing pipelines, as the application built it and as
@@ -261,7 +265,7 @@ struct Renderer {
         {0, 5, VK_DESCRIPTOR_TYPE_COMBINED_IMAGE_SAMPLER, VK_NULL_HANDLE, VK_NULL_HANDLE,
          texture.view(), texture.sampler()},
         {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, m.tableBuffer.buffer()}};
-    d.specialization = {{0, sampleTexture ? 1u : 0u}};
+    d.specialization = {{0, sampleTexture ? 1u : 0u}, {1, alphaLayers}};
     Params p = params;
     p.extraRayFlags = extraFlags;
     d.pushConstants.resize(sizeof p);
@@ -370,6 +374,7 @@ Status buildRayTracingPipelines(vk::Context& ctx, Renderer& r) {
                              b == 0 ? VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR
                                     : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER});
   desc.pushConstantSize = sizeof(Params);
+  desc.specialization = {{1, r.alphaLayers}};  // the any-hit shader's kAlphaLayers
   for (const auto& st : in.stages) desc.stages.push_back({st.stage, st.spirv});
   auto plain = vk::RayTracingPipeline::create(ctx, desc);
   if (!plain) return plain.status();
@@ -419,7 +424,11 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
   const uint32_t pixels = c.width * c.height;
   auto uvs =
       ctx.createBuffer(cards.uvs.data(), cards.uvs.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-  auto alpha = ctx.createBuffer(leaf.alpha.data(), leaf.alpha.size() * 4,
+  // Every alpha layer is the leaf (Config::alphaLayers).
+  std::vector<float> alphaLayers;
+  for (uint32_t l = 0; l < c.alphaLayers; ++l)
+    alphaLayers.insert(alphaLayers.end(), leaf.alpha.begin(), leaf.alpha.end());
+  auto alpha = ctx.createBuffer(alphaLayers.data(), alphaLayers.size() * 4,
                                 VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto image = ctx.createBuffer(pixels * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto stats = ctx.createBuffer(size_t(pixels) * 16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
@@ -435,6 +444,7 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
              std::move(*stats),
              std::move(*texture),
              c.sampleTexture,
+             c.alphaLayers,
              {},
              pixels};
   const float eye[3] = {0.0f, 1.5f, -1.5f}, target[3] = {0.0f, 1.2f, 6.0f};
@@ -525,7 +535,7 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
     out.twoStateDiff += twoState.pixels[i] != modes[0].pixels[i];
   out.micromapBytes = micromap->size() + bake->indices.size();
   out.tableBytes = modes[1].tables.sizeBytes();
-  out.textureBytes = uint64_t(c.alphaSize) * c.alphaSize;  // as an 8-bit alpha channel
+  out.textureBytes = uint64_t(c.alphaSize) * c.alphaSize * c.alphaLayers;  // 8-bit alpha channels
   out.bakeSeconds = bakeSeconds;
   out.cardTriangles = cards.positions.size() / 9;
   out.opaqueByMicromap = modes[1].opaqueByMicromap;
@@ -564,9 +574,12 @@ Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, c
 void printTable(const Config& c, const RowResult& r) {
   const double mrays = double(r.rays) / 1e6;
   std::printf(
-      "\n%ux%u, %u layers of %u leaf cards, micromap level %u (4-state); %llu rays per frame%s\n",
+      "\n%ux%u, %u layers of %u leaf cards, micromap level %u (4-state); %llu rays per frame%s%s\n",
       c.width, c.height, c.layers, c.cardsPerLayer, c.level, (unsigned long long)r.rays,
-      c.pipeline ? "; ray tracing pipeline (alpha test in any-hit)" : "");
+      c.pipeline ? "; ray tracing pipeline (alpha test in any-hit)" : "",
+      c.alphaLayers > 1
+          ? ("; alpha test over " + std::to_string(c.alphaLayers) + " alpha layers").c_str()
+          : "");
   std::printf("%-14s %10s %10s %12s %12s %15s %16s\n", "mode", "ms/frame", "Mrays/s", "speed/alpha",
               "time/opaque", "candidates/ray", "alpha fetch/ray");
   std::printf("%-14s %10.1f %10.2f %11.2fx %11.2fx %15.2f %16.2f\n", "alpha test", r.msAlpha,
@@ -644,6 +657,8 @@ int main(int argc, char** argv) {
       c.partitionRun = integer(1, 1u << 20);
     else if (a == "--alpha-texture")
       c.sampleTexture = true;
+    else if (a == "--alpha-layers")
+      c.alphaLayers = integer(1, 64);
     else if (a == "--cpu-time")
       c.cpuTime = true;
     else if (a == "--pipeline")
@@ -654,7 +669,11 @@ int main(int argc, char** argv) {
       std::puts(
           "Usage: ommx-demo [--width N] [--height N] [--layers N] [--level N] [--repetitions N] "
           "[--out DIR] [--grid N] [--partition [--partition-run N]] [--alpha-texture] "
-          "[--pipeline] [--benchmark] [--cpu-time] [--export FILE]\n"
+          "[--alpha-layers N] [--pipeline] [--benchmark] [--cpu-time] [--export FILE]\n"
+          "  --alpha-layers N  the alpha test takes the largest of N alpha layers, each the "
+          "leaf: the\n"
+          "                 images are unchanged, the alpha test costs N layers (ommx's lookup "
+          "does not)\n"
           "  --pipeline     render with a ray tracing pipeline, the alpha test in any-hit "
           "(docs/ray-tracing.md)\n"
           "  --cpu-time     time frames by the process's CPU time (every thread) instead of "
@@ -666,8 +685,12 @@ int main(int argc, char** argv) {
       return fail("unknown option '" + a + "' (see --help)");
     }
   }
-  if (!c.exportPath.empty() && (c.benchmark || c.sampleTexture))
-    return fail("--export writes the default frame; it excludes --benchmark and --alpha-texture");
+  if (!c.exportPath.empty() && (c.benchmark || c.sampleTexture || c.alphaLayers != 1))
+    return fail(
+        "--export writes the default frame; it excludes --benchmark, --alpha-texture and "
+        "--alpha-layers");
+  if (c.sampleTexture && c.alphaLayers != 1)
+    return fail("--alpha-layers layers the buffer the alpha test filters; drop --alpha-texture");
   auto ctx = vk::Context::create();
   if (!ctx) return fail(ctx.message());
   std::printf("device: %s (%s)\n", (*ctx)->deviceName().c_str(), (*ctx)->driverInfo().c_str());
@@ -697,6 +720,22 @@ int main(int argc, char** argv) {
                   row->candidatesPerRayAlpha, row->candidatesPerRayOmmx,
                   row->identical ? "yes" : "NO");
     }
+  // What the alpha test costs decides what ommx saves: the default scene with
+  // the alpha test over more and more (identical) alpha layers. ommx's cost
+  // per candidate does not change; the alpha test it skips for the known
+  // micro-triangles grows.
+  std::printf("\n%12s %10s %10s %10s %10s %10s %9s\n", "alpha layers", "alpha ms", "ommx ms",
+              "opaque ms", "ommx/alpha", "ommx/opq", "identical");
+  for (uint32_t alphaLayers : {1u, 2u, 4u, 8u, 16u}) {
+    Config k = c;
+    k.alphaLayers = alphaLayers;
+    auto row = runScene(**ctx, lowering, k, false);
+    if (!row) return fail(row.message());
+    allIdentical &= row->identical;
+    std::printf("%12u %10.1f %10.1f %10.1f %9.2fx %9.2fx %9s\n", alphaLayers, row->msAlpha,
+                row->msOmmx, row->msOpaque, row->alphaOverOmmx, row->ommxOverOpaque,
+                row->identical ? "yes" : "NO");
+  }
   std::printf(
       "(ommx/alpha: speed-up of ommx over shader alpha testing; ommx/opq: ommx time over the "
       "opaque floor%s)\n",

@@ -222,11 +222,19 @@ add_dependencies(layer_tests VkLayer_ommx_opacity_micromap)
 # test's (the demo exits 1 otherwise); the pipeline one goes through
 # RayTracingLowering (docs/ray-tracing.md).
 if(TARGET ommx-demo)
-  foreach(mode IN ITEMS "RayQueries;" "RayTracingPipeline;--pipeline")
-    list(GET mode 0 name)
-    list(GET mode 1 flag)
+  # With --alpha-layers the alpha test reads several (identical) layers: the
+  # images must still be the one-layer images.
+  foreach(mode IN ITEMS "RayQueries;" "RayTracingPipeline;--pipeline"
+                        "RayQueriesAlphaLayers;--alpha-layers=3"
+                        "RayTracingPipelineAlphaLayers;--pipeline;--alpha-layers=3")
+    list(POP_FRONT mode name)
+    set(flags)
+    foreach(f IN LISTS mode)
+      string(REPLACE "=" ";" f "${f}")
+      list(APPEND flags ${f})
+    endforeach()
     add_test(NAME Demo.${name}ImagesIdentical
-             COMMAND $<TARGET_FILE:ommx-demo> ${flag} --width 96 --height 54 --repetitions 1
+             COMMAND $<TARGET_FILE:ommx-demo> ${flags} --width 96 --height 54 --repetitions 1
                      --out ${PROJECT_BINARY_DIR}/demo-test-${name})
     set_tests_properties(Demo.${name}ImagesIdentical PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}")
   endforeach()

@@ -68,7 +68,9 @@ check "foliage-ext refuses an unknown option" 1 "$bin/foliage-ext" --frobnicate
 grep -q "^foliage-ext: unknown or incomplete option '--frobnicate'" "$tmp/err" || { echo "FAIL: foliage-ext option text"; cat "$tmp/err"; failures=$((failures + 1)); }
 check "foliage-ext refuses a missing scene file" 1 "$bin/foliage-ext" "$tmp/none.scene"
 grep -q "^foliage-ext: cannot read '$tmp/none.scene'" "$tmp/err" || { echo "FAIL: foliage-ext missing file text"; cat "$tmp/err"; failures=$((failures + 1)); }
-for opt in "--width -5" "--height 0" "--level 13" "--layers 2.5" "--repetitions x" "--grid 1e999" "--partition-run -1"; do
+check "ommx-demo refuses --alpha-layers with --alpha-texture" 1 "$bin/ommx-demo" --alpha-layers 2 --alpha-texture
+grep -q "^ommx-demo: --alpha-layers layers the buffer" "$tmp/err" || { echo "FAIL: --alpha-layers --alpha-texture text"; cat "$tmp/err"; failures=$((failures + 1)); }
+for opt in "--width -5" "--height 0" "--level 13" "--layers 2.5" "--repetitions x" "--grid 1e999" "--partition-run -1" "--alpha-layers 0" "--alpha-layers 65"; do
   check "ommx-demo refuses $opt" 1 "$bin/ommx-demo" $opt
   grep -q "^ommx-demo: ${opt%% *}: '${opt#* }' is not an integer in" "$tmp/err" || { echo "FAIL: ommx-demo $opt text"; cat "$tmp/err"; failures=$((failures + 1)); }
 done

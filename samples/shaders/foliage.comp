@@ -18,6 +18,12 @@ layout(set = 0, binding = 5) uniform sampler2D alphaTexture;  // the same texels
 // How the alpha test reads alpha: false, texels from a buffer filtered here;
 // true, a texture sampled through a sampler, as renderers do.
 layout(constant_id = 0) const bool kSampleTexture = false;
+// The alpha test's cost (ommx-demo --alpha-layers N): alpha is the largest of
+// N layers, as materials that combine several masks compute it. The demo
+// fills every layer with the same leaf, so the value, each decision and every
+// image are those of one layer; only what the alpha test costs grows. ommx's
+// lookup costs the same whatever N is.
+layout(constant_id = 1) const uint kAlphaLayers = 1u;
 layout(push_constant) uniform Params {
   vec4 eye;      // xyz
   vec4 forward;  // xyz, w: tan(fov/2)
@@ -46,10 +52,17 @@ float alphaAt(vec2 uv) {
   vec2 t = g - f;
   ivec2 i0 = clamp(ivec2(f), ivec2(0), ivec2(int(pc.alphaSize) - 1));
   ivec2 i1 = clamp(ivec2(f) + 1, ivec2(0), ivec2(int(pc.alphaSize) - 1));
-  float a = alphaTexels[i0.y * pc.alphaSize + i0.x], b = alphaTexels[i0.y * pc.alphaSize + i1.x];
-  float c = alphaTexels[i1.y * pc.alphaSize + i0.x], d = alphaTexels[i1.y * pc.alphaSize + i1.x];
   ++fetches;
-  return mix(mix(a, b, t.x), mix(c, d, t.x), t.y);
+  float alpha = 0.0;
+  for (uint layer = 0u; layer < kAlphaLayers; ++layer) {
+    uint base = layer * pc.alphaSize * pc.alphaSize;
+    float a = alphaTexels[base + i0.y * pc.alphaSize + i0.x];
+    float b = alphaTexels[base + i0.y * pc.alphaSize + i1.x];
+    float c = alphaTexels[base + i1.y * pc.alphaSize + i0.x];
+    float d = alphaTexels[base + i1.y * pc.alphaSize + i1.x];
+    alpha = max(alpha, mix(mix(a, b, t.x), mix(c, d, t.x), t.y));
+  }
+  return alpha;
 }
 
 // The alpha test of the candidate triangle, as every alpha-tested renderer does it.

@@ -44,6 +44,9 @@ struct RayTracingPipelineDesc {
   uint32_t pushConstantSize = 0;
   uint32_t maxRecursionDepth = 1;
   VkPipelineCreateFlags flags = 0;
+  // Specialization constants, given to every stage of the pipeline (not to
+  // its libraries'): a stage without the constant ignores it.
+  std::vector<SpecializationValue> specialization;
 };
 
 class RayTracingPipeline {
