@@ -120,8 +120,14 @@ class Gpu {
     VkPhysicalDeviceAccelerationStructureFeaturesKHR as{
         VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_ACCELERATION_STRUCTURE_FEATURES_KHR, &rq};
     as.accelerationStructure = VK_TRUE;
+    // Graphics pipeline libraries let a stage carry its module inline (a
+    // VkShaderModuleCreateInfo in the stage's pNext, module VK_NULL_HANDLE),
+    // which the layer must lower as it lowers vkCreateShaderModule.
+    VkPhysicalDeviceGraphicsPipelineLibraryFeaturesEXT gpl{
+        VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_GRAPHICS_PIPELINE_LIBRARY_FEATURES_EXT, &as};
+    gpl.graphicsPipelineLibrary = VK_TRUE;
     VkPhysicalDeviceVulkan13Features f13{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_3_FEATURES,
-                                         &as};
+                                         &gpl};
     f13.synchronization2 = VK_TRUE;
     f13.dynamicRendering = VK_TRUE;
     f13.privateData = VK_TRUE;
@@ -135,7 +141,9 @@ class Gpu {
     std::vector<const char*> deviceExtensions = {VK_KHR_ACCELERATION_STRUCTURE_EXTENSION_NAME,
                                                  VK_KHR_DEFERRED_HOST_OPERATIONS_EXTENSION_NAME,
                                                  VK_KHR_RAY_QUERY_EXTENSION_NAME,
-                                                 VK_KHR_RAY_TRACING_PIPELINE_EXTENSION_NAME};
+                                                 VK_KHR_RAY_TRACING_PIPELINE_EXTENSION_NAME,
+                                                 VK_KHR_PIPELINE_LIBRARY_EXTENSION_NAME,
+                                                 VK_EXT_GRAPHICS_PIPELINE_LIBRARY_EXTENSION_NAME};
     if (micromap) deviceExtensions.push_back(VK_EXT_OPACITY_MICROMAP_EXTENSION_NAME);
     const float priority = 1.0f;
     VkDeviceQueueCreateInfo qi{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};

@@ -283,7 +283,10 @@ class Tracer {
     uint32_t committed, candidates, customIndex, instancePrimitive;
   };
 
-  explicit Tracer(Gpu& gpu, Stage stage = Stage::kCompute) : gpu_(gpu), stage_(stage) {
+  // `inlineModule` (compute and vertex): the stage carries its module inline
+  // (no vkCreateShaderModule; the create info in the stage's pNext).
+  explicit Tracer(Gpu& gpu, Stage stage = Stage::kCompute, bool inlineModule = false)
+      : gpu_(gpu), stage_(stage) {
     VkDescriptorSetLayoutBinding b[3] = {
         {0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, 1, VK_SHADER_STAGE_ALL},
         {1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_ALL},
@@ -311,11 +314,16 @@ class Tracer {
       mi.pCode = kLayerTraceRgenSpv;
     }
     VkShaderModule module = VK_NULL_HANDLE;
-    if (stage != Stage::kPipeline && stage != Stage::kPipelineWithoutAnyHit)
+    if (inlineModule)
+      moduleResult = VK_SUCCESS;  // there is no module
+    else if (stage != Stage::kPipeline && stage != Stage::kPipelineWithoutAnyHit)
       moduleResult = vkCreateShaderModule(gpu.device, &mi, nullptr, &module);
     VkPipelineShaderStageCreateInfo si{VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
     si.module = module;
     si.pName = "main";
+    const void* code = mi.pCode;
+    const size_t size = mi.codeSize;
+    if (inlineModule) si.pNext = &mi;
     if (stage == Stage::kCompute) {
       si.stage = VK_SHADER_STAGE_COMPUTE_BIT;
       VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
@@ -364,6 +372,8 @@ class Tracer {
                                                         1, &ri, nullptr, &pipeline_);
       if (pipelineResult == VK_SUCCESS) makeShaderBindingTable();
     }
+    // What the application passed is its own again once the call returns.
+    createInfoIntact = mi.pCode == code && mi.codeSize == size;
     if (module) vkDestroyShaderModule(gpu.device, module, nullptr);
     VkDescriptorPoolSize sizes[2] = {{VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, 1},
                                      {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 2}};
@@ -448,6 +458,9 @@ class Tracer {
   }
 
   VkResult moduleResult = VK_ERROR_UNKNOWN, pipelineResult = VK_ERROR_UNKNOWN;
+  // kComputeInline: the stage's VkShaderModuleCreateInfo points at the
+  // application's words again after pipeline creation.
+  bool createInfoIntact = true;
 
  private:
   // raygen, miss, closest-hit and (optionally) any-hit; groups: raygen,
@@ -915,6 +928,69 @@ TEST_F(LayerTraversal, AModuleThatCannotBeLoweredFailsPipelineCreation) {
 
 // The same rays from a vertex shader (rasterizer discard) and from a
 // ray-generation shader: every stage's ray queries see micromaps.
+// Stages whose module comes inline (graphics pipeline libraries or
+// maintenance5: no VkShaderModule) are lowered at pipeline creation, and the
+// application's create info is left as it was.
+TEST_F(LayerTraversal, StagesCarryingTheirModuleInlineSeeMicromaps) {
+  std::mt19937 rng(11);
+  const uint32_t level = 4;
+  std::vector<std::pair<uint32_t, uint32_t>> tris(2, {level, 2u});
+  Inputs in = makeInputs(rng, tris);
+  const ommx::Micromap host = hostBuild(in);
+  Gpu::Mm mm = gpuBuild(gpu(), in);
+  Attachment a;
+  a.indexType = VK_INDEX_TYPE_UINT32;
+  a.indices = {1, 0};
+  Scene scene(gpu());
+  AccelerationStructure blas = scene.blas(2, mm.handle, a, 0);
+  AccelerationStructure tlas = scene.tlas(blas, false);
+  const std::vector<Probe> ps = probes(rng, 2, level, 64);
+  const std::vector<uint32_t> rayFlags(std::begin(kRayFlags), std::end(kRayFlags));
+  Tracer tracer(gpu(), Stage::kVertex, /*inlineModule=*/true);
+  ASSERT_EQ(tracer.pipelineResult, VK_SUCCESS);
+  EXPECT_TRUE(tracer.createInfoIntact);
+  const std::set<ommx::CandidateOutcome> seen = expectRays(
+      ps, tracer.trace(tlas.handle, originsOf(ps), rayFlags), a, &host, "inline vertex module");
+  EXPECT_GE(seen.size(), 3u) << "the rays should meet opaque, non-opaque and ignored candidates";
+
+  // A compute stage: lavapipe (Mesa 25.0.7) crashes dispatching a ray-query
+  // compute pipeline whose module came inline, with or without the ommx
+  // layer, so only its creation is checked: accepted, create info restored.
+  Tracer compute(gpu(), Stage::kCompute, /*inlineModule=*/true);
+  EXPECT_EQ(compute.pipelineResult, VK_SUCCESS);
+  EXPECT_TRUE(compute.createInfoIntact);
+}
+
+// An inline module the pass cannot lower fails its pipeline, as a
+// VkShaderModule does, and the message names the stage.
+TEST_F(LayerTraversal, AnInlineModuleThatCannotBeLoweredFailsPipelineCreation) {
+  std::vector<uint32_t> words(kLayerTraceSpv, kLayerTraceSpv + std::size(kLayerTraceSpv));
+  words.back() = (0x40u << 16) | (words.back() & 0xFFFFu);  // OpFunctionEnd past the end
+  VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+  mi.codeSize = words.size() * 4;
+  mi.pCode = words.data();
+  VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
+  VkPipelineLayout layout;
+  vkCreatePipelineLayout(gpu().device, &pli, nullptr, &layout);
+  VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
+  ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, &mi};
+  ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+  ci.stage.pName = "main";
+  ci.layout = layout;
+  VkPipeline pipeline = reinterpret_cast<VkPipeline>(uint64_t(1));
+  EXPECT_EQ(vkCreateComputePipelines(gpu().device, VK_NULL_HANDLE, 1, &ci, nullptr, &pipeline),
+            VK_ERROR_UNKNOWN);
+  EXPECT_EQ(pipeline, VK_NULL_HANDLE);
+  EXPECT_EQ(mi.pCode, words.data());
+  vkDestroyPipelineLayout(gpu().device, layout, nullptr);
+  std::lock_guard lock(gMessagesMutex);
+  ASSERT_EQ(gMessages.size(), 1u);
+  EXPECT_NE(gMessages[0].find("vkCreateComputePipelines: pCreateInfos[0].pStages[0]: error: word"),
+            std::string::npos)
+      << gMessages[0];
+  gMessages.clear();
+}
+
 TEST_F(LayerTraversal, VertexAndRayGenerationShadersSeeMicromaps) {
   std::mt19937 rng(5);
   const uint32_t level = 3;
