@@ -458,7 +458,7 @@ class Tracer {
   }
 
   VkResult moduleResult = VK_ERROR_UNKNOWN, pipelineResult = VK_ERROR_UNKNOWN;
-  // kComputeInline: the stage's VkShaderModuleCreateInfo points at the
+  // With inlineModule: the stage's VkShaderModuleCreateInfo points at the
   // application's words again after pipeline creation.
   bool createInfoIntact = true;
 
