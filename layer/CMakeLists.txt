@@ -25,8 +25,14 @@ list(APPEND layer_shaders ${h})
 ommx_embed_shader(h shaders/placeholder.comp kPlaceholderSpv)
 list(APPEND layer_shaders ${h})
 
+# The size of every structure the headers know, for copying pNext chains
+# (src/chain_edit.h).
+include(${PROJECT_SOURCE_DIR}/cmake/structure_sizes.cmake)
+ommx_structure_sizes(${CMAKE_CURRENT_BINARY_DIR}/ommx_structure_sizes.inc)
+
 add_library(VkLayer_ommx_opacity_micromap MODULE
   src/layer.cpp
+  src/chain_edit.cpp
   src/micromaps.cpp
   src/memory.cpp
   src/registry.cpp

@@ -217,6 +217,12 @@ ommx_test(layer_tests SOURCES layer/layer_test.cpp layer/traversal_test.cpp ${ap
           LIBS ommx::core Vulkan::Vulkan)
 target_compile_definitions(layer_tests PRIVATE OMMX_LAYER_DIR="${PROJECT_BINARY_DIR}/layer")
 add_dependencies(layer_tests VkLayer_ommx_opacity_micromap)
+# The layer's chain editing on its own (the layer is a module; its source is
+# compiled in, with the structure sizes generated for it).
+ommx_test(chain_edit_tests SOURCES layer/chain_edit_test.cpp
+          ${PROJECT_SOURCE_DIR}/layer/src/chain_edit.cpp LIBS Vulkan::Headers)
+target_include_directories(chain_edit_tests PRIVATE ${PROJECT_SOURCE_DIR}/layer/src
+                                                    ${PROJECT_BINARY_DIR}/layer)
 
 # ommx-demo's two renderers at a small size: ommx's image must equal the alpha
 # test's (the demo exits 1 otherwise); the pipeline one goes through

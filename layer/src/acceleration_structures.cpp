@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <cstring>
 
+#include "chain_edit.h"
 #include "layer.h"
 #include "ommx/core/micromap_state.h"
 #include "ommx/registry_layout.h"
@@ -96,10 +97,24 @@ struct DriverBuild {
 
 // ------------------------------------------------------------------ BLAS
 
+// The driver's view of triangle geometry `g` (the layer's copy): its chain
+// without the micromap structure, which the driver does not know. The chain
+// is copied, never changed (chain_edit.h); `edits` keeps the copies alive
+// for the driver's call.
+void stripMicromap(VkAccelerationStructureGeometryKHR& g,
+                   std::vector<std::unique_ptr<ChainEdit>>& edits) {
+  edits.push_back(std::make_unique<ChainEdit>(
+      g.geometry.triangles.pNext,
+      std::initializer_list<VkStructureType>{
+          VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_TRIANGLES_OPACITY_MICROMAP_EXT}));
+  edits.back()->remove(VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_TRIANGLES_OPACITY_MICROMAP_EXT);
+  g.geometry.triangles.pNext = edits.back()->head();
+}
+
 // Records a BLAS build's geometry records and index copies, and takes the
 // micromap structures out of the driver's geometry.
 void recordBlas(DeviceData& d, VkCommandBuffer cb, AccelerationStructure* as, DriverBuild& b,
-                std::vector<std::unique_ptr<ChainUnlink>>& unlinks) {
+                std::vector<std::unique_ptr<ChainEdit>>& unlinks) {
   const uint32_t n = b.info.geometryCount;
   std::vector<uint32_t> rec(size_t(n) * OMMX_REG_GEOMETRY_BYTES / 4, 0);
   struct Copy {
@@ -129,9 +144,7 @@ void recordBlas(DeviceData& d, VkCommandBuffer cb, AccelerationStructure* as, Dr
         VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_TRIANGLES_OPACITY_MICROMAP_EXT);
     r[OMMX_REG_G_FLAGS / 4] = opaque ? OMMX_GEOMETRY_OPAQUE : 0u;
     if (!omm) continue;
-    unlinks.push_back(std::make_unique<ChainUnlink>(
-        const_cast<void**>(&g.geometry.triangles.pNext),
-        VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_TRIANGLES_OPACITY_MICROMAP_EXT));
+    stripMicromap(g, unlinks);
     // Every candidate must reach the lookup, which applies the opaque flag
     // itself where the micromap does not decide.
     g.flags &= ~VK_GEOMETRY_OPAQUE_BIT_KHR;
@@ -313,12 +326,9 @@ VKAPI_ATTR void VKAPI_CALL GetAccelerationStructureBuildSizesKHR(
     VkAccelerationStructureBuildSizesInfoKHR* sizes) {
   DeviceData& d = *deviceData(device);
   DriverBuild b = driverCopy(*info, nullptr);
-  std::vector<std::unique_ptr<ChainUnlink>> unlinks;
+  std::vector<std::unique_ptr<ChainEdit>> unlinks;
   for (auto& g : b.geometries)
-    if (g.geometryType == VK_GEOMETRY_TYPE_TRIANGLES_KHR)
-      unlinks.push_back(std::make_unique<ChainUnlink>(
-          const_cast<void**>(&g.geometry.triangles.pNext),
-          VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_TRIANGLES_OPACITY_MICROMAP_EXT));
+    if (g.geometryType == VK_GEOMETRY_TYPE_TRIANGLES_KHR) stripMicromap(g, unlinks);
   d.vk.GetAccelerationStructureBuildSizesKHR(device, type, &b.info, maxPrimitiveCounts, sizes);
 }
 
@@ -328,7 +338,7 @@ VKAPI_ATTR void VKAPI_CALL CmdBuildAccelerationStructuresKHR(
   DeviceData& d = *deviceData(cb);
   std::vector<DriverBuild> builds;
   builds.reserve(count);
-  std::vector<std::unique_ptr<ChainUnlink>> unlinks;
+  std::vector<std::unique_ptr<ChainEdit>> unlinks;
   {
     std::lock_guard lock(d.mutex);
     // Inputs (indices, instances) may have been written by earlier commands.

@@ -2,6 +2,7 @@
 // creation, and the translation of the extension's enumerants wherever they
 // appear in core calls. The micromap commands are in micromaps.cpp.
 #include "layer.h"
+#include "chain_edit.h"
 
 #include <cstdio>
 #include <cstdlib>
@@ -240,15 +241,12 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
   std::vector<const char*> extensions;
   VkPhysicalDeviceFeatures coreFeatures{};
   VkPhysicalDeviceVulkan12Features added12{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES};
-  VkPhysicalDeviceVulkan12Features* app12 = nullptr;
-  VkPhysicalDeviceVulkan12Features saved12{};
-  VkPhysicalDeviceFeatures2* appFeatures2 = nullptr;
-  VkPhysicalDeviceFeatures savedCore{};
-  VkPhysicalDeviceBufferDeviceAddressFeatures savedBda{}, *restoreBda = nullptr;
-  VkPhysicalDevice8BitStorageFeatures saved8{}, *restore8 = nullptr;
-  ChainUnlink unlinkFeature(const_cast<void**>(&modified.pNext),
-                            VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_OPACITY_MICROMAP_FEATURES_EXT);
-  if (!active) unlinkFeature.restore();
+  // The feature structures the layer changes are copies (chain_edit.h).
+  ChainEdit edit(info->pNext, {VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_OPACITY_MICROMAP_FEATURES_EXT,
+                               VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES,
+                               VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_BUFFER_DEVICE_ADDRESS_FEATURES,
+                               VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_8BIT_STORAGE_FEATURES,
+                               VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2});
   if (active) {
     // The emulation reads and writes through device addresses, with 64-bit
     // arithmetic and byte access at the ends of buffers.
@@ -276,19 +274,17 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
     modified.enabledExtensionCount = uint32_t(extensions.size());
     modified.ppEnabledExtensionNames = extensions.data();
 
-    // Enable the prerequisites where the application left them off; the
-    // application's structures are changed for the call and restored.
-    app12 =
-        const_cast<VkPhysicalDeviceVulkan12Features*>(findInChain<VkPhysicalDeviceVulkan12Features>(
-            modified.pNext, VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES));
-    auto* appBda = const_cast<VkPhysicalDeviceBufferDeviceAddressFeatures*>(
-        findInChain<VkPhysicalDeviceBufferDeviceAddressFeatures>(
-            modified.pNext, VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_BUFFER_DEVICE_ADDRESS_FEATURES));
-    auto* app8 = const_cast<VkPhysicalDevice8BitStorageFeatures*>(
-        findInChain<VkPhysicalDevice8BitStorageFeatures>(
-            modified.pNext, VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_8BIT_STORAGE_FEATURES));
+    // The driver does not know the micromap feature structure; it gets the
+    // prerequisites enabled where the application left them off.
+    edit.remove(VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_OPACITY_MICROMAP_FEATURES_EXT);
+    auto* app12 = edit.find<VkPhysicalDeviceVulkan12Features>(
+        VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES);
+    auto* appBda = edit.find<VkPhysicalDeviceBufferDeviceAddressFeatures>(
+        VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_BUFFER_DEVICE_ADDRESS_FEATURES);
+    auto* app8 = edit.find<VkPhysicalDevice8BitStorageFeatures>(
+        VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_8BIT_STORAGE_FEATURES);
+    modified.pNext = edit.head();
     if (app12) {
-      saved12 = *app12;
       app12->bufferDeviceAddress = VK_TRUE;
       app12->storageBuffer8BitAccess = VK_TRUE;
     } else if (appBda || app8) {
@@ -300,11 +296,7 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
             "micromap emulation needs both");
         return VK_ERROR_FEATURE_NOT_PRESENT;
       }
-      savedBda = *appBda;
-      saved8 = *app8;
-      restoreBda = appBda;
-      restore8 = app8;
-      appBda->bufferDeviceAddress = VK_TRUE;  // restored after the call, as the others
+      appBda->bufferDeviceAddress = VK_TRUE;
       app8->storageBuffer8BitAccess = VK_TRUE;
     } else {
       added12.bufferDeviceAddress = VK_TRUE;
@@ -312,10 +304,8 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
       added12.pNext = const_cast<void*>(modified.pNext);
       modified.pNext = &added12;
     }
-    appFeatures2 = const_cast<VkPhysicalDeviceFeatures2*>(findInChain<VkPhysicalDeviceFeatures2>(
-        modified.pNext, VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2));
-    if (appFeatures2) {
-      savedCore = appFeatures2->features;
+    if (auto* appFeatures2 =
+            edit.find<VkPhysicalDeviceFeatures2>(VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2)) {
       appFeatures2->features.shaderInt64 = VK_TRUE;
     } else {
       if (info->pEnabledFeatures) coreFeatures = *info->pEnabledFeatures;
@@ -324,11 +314,6 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
     }
   }
   VkResult r = create(pd, &modified, allocator, device);
-  if (app12) *app12 = saved12;
-  if (appFeatures2) appFeatures2->features = savedCore;
-  if (restoreBda) *restoreBda = savedBda;
-  if (restore8) *restore8 = saved8;
-  unlinkFeature.restore();
   if (r != VK_SUCCESS) return r;
 
   auto data = std::make_unique<DeviceData>();
@@ -465,19 +450,17 @@ VKAPI_ATTR VkResult VKAPI_CALL AllocateMemory(VkDevice device, const VkMemoryAll
                                               const VkAllocationCallbacks* allocator,
                                               VkDeviceMemory* memory) {
   DeviceData& d = *deviceData(device);
-  auto* flags = const_cast<VkMemoryAllocateFlagsInfo*>(findInChain<VkMemoryAllocateFlagsInfo>(
-      info->pNext, VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_FLAGS_INFO));
-  if (flags) {
-    const VkMemoryAllocateFlags saved = flags->flags;
-    flags->flags |= VK_MEMORY_ALLOCATE_DEVICE_ADDRESS_BIT;
-    VkResult r = d.vk.AllocateMemory(device, info, allocator, memory);
-    flags->flags = saved;
-    return r;
-  }
+  VkMemoryAllocateInfo modified = *info;
+  ChainEdit edit(info->pNext, {VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_FLAGS_INFO});
   VkMemoryAllocateFlagsInfo added{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_FLAGS_INFO, info->pNext,
                                   VK_MEMORY_ALLOCATE_DEVICE_ADDRESS_BIT, 0};
-  VkMemoryAllocateInfo modified = *info;
-  modified.pNext = &added;
+  if (auto* flags =
+          edit.find<VkMemoryAllocateFlagsInfo>(VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_FLAGS_INFO)) {
+    flags->flags |= VK_MEMORY_ALLOCATE_DEVICE_ADDRESS_BIT;
+    modified.pNext = edit.head();
+  } else {
+    modified.pNext = &added;
+  }
   return d.vk.AllocateMemory(device, &modified, allocator, memory);
 }
 
@@ -542,24 +525,27 @@ VKAPI_ATTR void VKAPI_CALL CmdPipelineBarrier2(VkCommandBuffer cb, const VkDepen
 }
 
 // A subpass dependency may carry its masks in a chained VkMemoryBarrier2
-// (synchronization2), which then replaces the sync1 masks: translated for
-// the call and put back after it.
+// (synchronization2), which then replaces the sync1 masks: translated in a
+// copy of the dependencies and of their chains.
 VKAPI_ATTR VkResult VKAPI_CALL CreateRenderPass2(VkDevice device,
                                                  const VkRenderPassCreateInfo2* info,
                                                  const VkAllocationCallbacks* allocator,
                                                  VkRenderPass* renderPass) {
   DeviceData& d = *deviceData(device);
-  std::vector<std::pair<VkMemoryBarrier2*, VkMemoryBarrier2>> saved;
-  for (uint32_t i = 0; i < info->dependencyCount; ++i) {
-    auto* b = const_cast<VkMemoryBarrier2*>(findInChain<VkMemoryBarrier2>(
-        info->pDependencies[i].pNext, VK_STRUCTURE_TYPE_MEMORY_BARRIER_2));
+  VkRenderPassCreateInfo2 modified = *info;
+  std::vector<VkSubpassDependency2> dependencies(info->pDependencies,
+                                                 info->pDependencies + info->dependencyCount);
+  std::vector<std::unique_ptr<ChainEdit>> edits;
+  for (VkSubpassDependency2& dep : dependencies) {
+    edits.push_back(std::make_unique<ChainEdit>(
+        dep.pNext, std::initializer_list<VkStructureType>{VK_STRUCTURE_TYPE_MEMORY_BARRIER_2}));
+    auto* b = edits.back()->find<VkMemoryBarrier2>(VK_STRUCTURE_TYPE_MEMORY_BARRIER_2);
     if (!b) continue;
-    saved.push_back({b, *b});
     translateBarrier(*b);
+    dep.pNext = edits.back()->head();
   }
-  VkResult r = d.vk.CreateRenderPass2(device, info, allocator, renderPass);
-  for (auto& [b, original] : saved) *b = original;
-  return r;
+  modified.pDependencies = dependencies.data();
+  return d.vk.CreateRenderPass2(device, &modified, allocator, renderPass);
 }
 
 VKAPI_ATTR void VKAPI_CALL CmdSetEvent2(VkCommandBuffer cb, VkEvent event,

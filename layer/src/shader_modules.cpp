@@ -8,6 +8,7 @@
 #include <cstring>
 #include <optional>
 
+#include "chain_edit.h"
 #include "layer.h"
 #include "ommx/passes/lower_opacity_micromap.h"
 #include "shaders/kPlaceholderSpv.h"
@@ -121,20 +122,20 @@ VKAPI_ATTR void VKAPI_CALL DestroyShaderModule(VkDevice device, VkShaderModule m
 }
 
 // A pipeline's stages, lowered where they carry their module inline: the
-// application's VkShaderModuleCreateInfo points at the lowered words for
-// the driver's call and is put back after it.
+// driver gets copies of the stages whose chain holds a copy of the
+// application's VkShaderModuleCreateInfo naming the lowered words
+// (chain_edit.h); what the application passed is never written.
 class StageLowering {
  public:
   StageLowering(DeviceData& d, const char* command) : d_(d), command_(command) {}
-  ~StageLowering() {
-    for (auto& [info, code] : restore_) {
-      info->pCode = code.first;
-      info->codeSize = code.second;
-    }
-  }
 
-  // False (with the message reported) when a stage cannot be lowered.
-  bool lowerStages(uint32_t count, const VkPipelineShaderStageCreateInfo* stages, uint32_t index) {
+  // The stages for the driver (`stages` itself when none carries a module
+  // inline that lowering changes), or null when a stage cannot be lowered
+  // (the message reported).
+  const VkPipelineShaderStageCreateInfo* lowerStages(uint32_t count,
+                                                     const VkPipelineShaderStageCreateInfo* stages,
+                                                     uint32_t index) {
+    std::vector<VkPipelineShaderStageCreateInfo>* copy = nullptr;
     for (uint32_t s = 0; s < count; ++s) {
       const std::string where = std::string(command_) + ": pCreateInfos[" + std::to_string(index) +
                                 "].pStages[" + std::to_string(s) + "]";
@@ -150,17 +151,37 @@ class StageLowering {
                       "ray tracing pipelines only");
         continue;
       }
-      auto* inline_ = const_cast<VkShaderModuleCreateInfo*>(findInChain<VkShaderModuleCreateInfo>(
-          stages[s].pNext, VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO));
       // No module at all (a library or identifier stage): nothing to lower.
-      if (inline_ && !lowerInline(*inline_, where)) return false;
+      const auto* inline_ = findInChain<VkShaderModuleCreateInfo>(
+          stages[s].pNext, VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO);
+      if (!inline_) continue;
+      const void* code = inline_->pCode;
+      size_t size = inline_->codeSize;
+      if (!lowerCode(code, size, where)) return nullptr;
+      if (code == inline_->pCode) continue;
+      if (!copy) {
+        stageCopies_.push_back(
+            std::make_unique<std::vector<VkPipelineShaderStageCreateInfo>>(stages, stages + count));
+        copy = stageCopies_.back().get();
+      }
+      edits_.push_back(std::make_unique<ChainEdit>(
+          stages[s].pNext,
+          std::initializer_list<VkStructureType>{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO}));
+      auto* info = edits_.back()->find<VkShaderModuleCreateInfo>(
+          VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO);
+      info->pCode = static_cast<const uint32_t*>(code);
+      info->codeSize = size;
+      (*copy)[s].pNext = edits_.back()->head();
     }
-    return true;
+    return copy ? copy->data() : stages;
   }
 
   bool lowerCode(const void*& code, size_t& size, const std::string& where) {
     Lowered l = lower(d_, static_cast<const uint32_t*>(code), size);
-    if (!l.error.empty()) return fail(where + ": " + l.error);
+    if (!l.error.empty()) {
+      fail(where + ": " + l.error);
+      return false;
+    }
     if (!l.changed) return true;
     owned_.push_back(std::move(l.words));
     code = owned_.back().data();
@@ -169,26 +190,16 @@ class StageLowering {
   }
 
  private:
-  bool lowerInline(VkShaderModuleCreateInfo& info, const std::string& where) {
-    const void* code = info.pCode;
-    size_t size = info.codeSize;
-    if (!lowerCode(code, size, where)) return false;
-    if (code == info.pCode) return true;
-    restore_.push_back({&info, {info.pCode, info.codeSize}});
-    info.pCode = static_cast<const uint32_t*>(code);
-    info.codeSize = size;
-    return true;
-  }
-
-  bool fail(const std::string& message) {
+  std::nullptr_t fail(const std::string& message) {
     reportFor(d_, message);
-    return false;
+    return nullptr;
   }
 
   DeviceData& d_;
   const char* command_;
   std::vector<std::vector<uint32_t>> owned_;
-  std::vector<std::pair<VkShaderModuleCreateInfo*, std::pair<const uint32_t*, size_t>>> restore_;
+  std::vector<std::unique_ptr<std::vector<VkPipelineShaderStageCreateInfo>>> stageCopies_;
+  std::vector<std::unique_ptr<ChainEdit>> edits_;
 };
 
 VkResult refusePipelines(uint32_t count, VkPipeline* pipelines) {
@@ -203,9 +214,14 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateComputePipelines(VkDevice device, VkPipelin
                                                       VkPipeline* pipelines) {
   DeviceData& d = *deviceData(device);
   StageLowering lowering(d, "vkCreateComputePipelines");
-  for (uint32_t i = 0; i < count; ++i)
-    if (!lowering.lowerStages(1, &infos[i].stage, i)) return refusePipelines(count, pipelines);
-  return d.vk.CreateComputePipelines(device, cache, count, infos, allocator, pipelines);
+  std::vector<VkComputePipelineCreateInfo> driverInfos(infos, infos + count);
+  for (uint32_t i = 0; i < count; ++i) {
+    const VkPipelineShaderStageCreateInfo* stage = lowering.lowerStages(1, &infos[i].stage, i);
+    if (!stage) return refusePipelines(count, pipelines);
+    driverInfos[i].stage = *stage;
+  }
+  return d.vk.CreateComputePipelines(device, cache, count, driverInfos.data(), allocator,
+                                     pipelines);
 }
 
 VKAPI_ATTR VkResult VKAPI_CALL CreateGraphicsPipelines(VkDevice device, VkPipelineCache cache,
@@ -215,10 +231,13 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateGraphicsPipelines(VkDevice device, VkPipeli
                                                        VkPipeline* pipelines) {
   DeviceData& d = *deviceData(device);
   StageLowering lowering(d, "vkCreateGraphicsPipelines");
-  for (uint32_t i = 0; i < count; ++i)
-    if (!lowering.lowerStages(infos[i].stageCount, infos[i].pStages, i))
-      return refusePipelines(count, pipelines);
-  return d.vk.CreateGraphicsPipelines(device, cache, count, infos, allocator, pipelines);
+  std::vector<VkGraphicsPipelineCreateInfo> driverInfos(infos, infos + count);
+  for (uint32_t i = 0; i < count; ++i) {
+    driverInfos[i].pStages = lowering.lowerStages(infos[i].stageCount, infos[i].pStages, i);
+    if (!driverInfos[i].pStages && infos[i].stageCount) return refusePipelines(count, pipelines);
+  }
+  return d.vk.CreateGraphicsPipelines(device, cache, count, driverInfos.data(), allocator,
+                                      pipelines);
 }
 
 VKAPI_ATTR VkResult VKAPI_CALL CreateShadersEXT(VkDevice device, uint32_t count,

@@ -7,6 +7,7 @@
 // micro-triangle centroid. Every ray is compared with ommx core's rules, the
 // oracle; the Vulkan path uses no ommx code.
 #include <gtest/gtest.h>
+#include <sys/mman.h>
 #include <vulkan/vulkan.h>
 
 #include <array>
@@ -924,6 +925,140 @@ TEST_F(LayerTraversal, AModuleThatCannotBeLoweredFailsPipelineCreation) {
             std::string::npos)
       << gMessages[0];
   gMessages.clear();
+}
+
+// Structures placed in a page that is then made read-only: the layer must
+// never write to what the application passes (its inputs are const; they may
+// live in read-only memory or be read by other threads during the call).
+class ReadOnlyPage {
+ public:
+  ReadOnlyPage() {
+    page_ = mmap(nullptr, kSize, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  }
+  ~ReadOnlyPage() { munmap(page_, kSize); }
+  template <class T>
+  T* put(const T& value) {
+    used_ = (used_ + 15) & ~size_t(15);
+    auto* p = reinterpret_cast<T*>(static_cast<char*>(page_) + used_);
+    std::memcpy(static_cast<void*>(p), &value, sizeof value);
+    used_ += sizeof value;
+    return p;
+  }
+  bool seal() { return mprotect(page_, kSize, PROT_READ) == 0; }
+
+ private:
+  static constexpr size_t kSize = 1 << 16;
+  void* page_ = nullptr;
+  size_t used_ = 0;
+};
+
+// Every call in which the layer changes what the driver sees of a chain:
+// memory allocation (the device-address flag), a pipeline whose stage
+// carries a lowered module inline, device creation (the micromap feature
+// removed, the prerequisites enabled) and a BLAS build with a micromap. All
+// succeed with the application's structures read-only (before the layer
+// copied chains, each of these wrote to them).
+TEST_F(LayerTraversal, ApplicationStructuresAreNeverWritten) {
+  ReadOnlyPage ro;
+  Gpu& g = gpu();
+  VkMemoryAllocateFlagsInfo flags{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_FLAGS_INFO};
+  VkMemoryAllocateInfo alloc{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO, ro.put(flags), 4096, 0};
+  const VkMemoryAllocateInfo* roAlloc = ro.put(alloc);
+
+  VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+  mi.codeSize = sizeof(kLayerTraceSpv);
+  mi.pCode = kLayerTraceSpv;
+  VkDescriptorSetLayoutBinding b[3] = {
+      {0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, 1, VK_SHADER_STAGE_ALL},
+      {1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_ALL},
+      {2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_ALL}};
+  VkDescriptorSetLayoutCreateInfo li{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
+  li.bindingCount = 3;
+  li.pBindings = b;
+  VkDescriptorSetLayout setLayout;
+  vkCreateDescriptorSetLayout(g.device, &li, nullptr, &setLayout);
+  VkPushConstantRange range{VK_SHADER_STAGE_ALL, 0, 8};
+  VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
+  pli.setLayoutCount = 1;
+  pli.pSetLayouts = &setLayout;
+  pli.pushConstantRangeCount = 1;
+  pli.pPushConstantRanges = &range;
+  VkPipelineLayout layout;
+  vkCreatePipelineLayout(g.device, &pli, nullptr, &layout);
+  VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
+  ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, ro.put(mi)};
+  ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+  ci.stage.pName = "main";
+  ci.layout = layout;
+  const VkComputePipelineCreateInfo* roCompute = ro.put(ci);
+
+  // A second device on the same GPU, its features read-only and without
+  // bufferDeviceAddress, which the layer must enable in a copy.
+  VkPhysicalDeviceOpacityMicromapFeaturesEXT omm{
+      VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_OPACITY_MICROMAP_FEATURES_EXT};
+  omm.micromap = VK_TRUE;
+  VkPhysicalDeviceAccelerationStructureFeaturesKHR as{
+      VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_ACCELERATION_STRUCTURE_FEATURES_KHR, ro.put(omm)};
+  as.accelerationStructure = VK_TRUE;
+  VkPhysicalDeviceVulkan12Features f12{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES,
+                                       ro.put(as)};
+  f12.bufferDeviceAddress = VK_TRUE;  // the acceleration-structure feature requires it
+  f12.storageBuffer8BitAccess = VK_FALSE;
+  const char* extensions[] = {VK_KHR_ACCELERATION_STRUCTURE_EXTENSION_NAME,
+                              VK_KHR_DEFERRED_HOST_OPERATIONS_EXTENSION_NAME,
+                              VK_EXT_OPACITY_MICROMAP_EXTENSION_NAME};
+  const float priority = 1.0f;
+  VkDeviceQueueCreateInfo qi{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};
+  qi.queueCount = 1;
+  qi.pQueuePriorities = &priority;
+  VkDeviceCreateInfo di{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO, ro.put(f12)};
+  di.queueCreateInfoCount = 1;
+  di.pQueueCreateInfos = &qi;
+  di.enabledExtensionCount = 3;
+  di.ppEnabledExtensionNames = extensions;
+  const VkDeviceCreateInfo* roDevice = ro.put(di);
+
+  // A BLAS size query whose triangles chain holds the micromap structure.
+  VkAccelerationStructureTrianglesOpacityMicromapEXT tri{
+      VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_TRIANGLES_OPACITY_MICROMAP_EXT};
+  tri.indexType = VK_INDEX_TYPE_NONE_KHR;
+  VkAccelerationStructureGeometryKHR geometry{
+      VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_KHR};
+  geometry.geometryType = VK_GEOMETRY_TYPE_TRIANGLES_KHR;
+  geometry.geometry.triangles = {
+      VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_GEOMETRY_TRIANGLES_DATA_KHR, ro.put(tri)};
+  geometry.geometry.triangles.vertexFormat = VK_FORMAT_R32G32B32_SFLOAT;
+  geometry.geometry.triangles.vertexStride = 12;
+  geometry.geometry.triangles.maxVertex = 2;
+  geometry.geometry.triangles.indexType = VK_INDEX_TYPE_NONE_KHR;
+  VkAccelerationStructureBuildGeometryInfoKHR build{
+      VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_BUILD_GEOMETRY_INFO_KHR};
+  build.type = VK_ACCELERATION_STRUCTURE_TYPE_BOTTOM_LEVEL_KHR;
+  build.mode = VK_BUILD_ACCELERATION_STRUCTURE_MODE_BUILD_KHR;
+  build.geometryCount = 1;
+  build.pGeometries = ro.put(geometry);
+  const VkAccelerationStructureBuildGeometryInfoKHR* roBuild = ro.put(build);
+  ASSERT_TRUE(ro.seal());
+
+  VkDeviceMemory memory = VK_NULL_HANDLE;
+  EXPECT_EQ(vkAllocateMemory(g.device, roAlloc, nullptr, &memory), VK_SUCCESS);
+  vkFreeMemory(g.device, memory, nullptr);
+  VkPipeline pipeline = VK_NULL_HANDLE;
+  EXPECT_EQ(vkCreateComputePipelines(g.device, VK_NULL_HANDLE, 1, roCompute, nullptr, &pipeline),
+            VK_SUCCESS);
+  vkDestroyPipeline(g.device, pipeline, nullptr);
+  vkDestroyPipelineLayout(g.device, layout, nullptr);
+  vkDestroyDescriptorSetLayout(g.device, setLayout, nullptr);
+  VkDevice second = VK_NULL_HANDLE;
+  EXPECT_EQ(vkCreateDevice(g.physical, roDevice, nullptr, &second), VK_SUCCESS);
+  if (second) vkDestroyDevice(second, nullptr);
+  auto sizesOf = reinterpret_cast<PFN_vkGetAccelerationStructureBuildSizesKHR>(
+      vkGetDeviceProcAddr(g.device, "vkGetAccelerationStructureBuildSizesKHR"));
+  VkAccelerationStructureBuildSizesInfoKHR sizes{
+      VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_BUILD_SIZES_INFO_KHR};
+  const uint32_t primitives = 1;
+  sizesOf(g.device, VK_ACCELERATION_STRUCTURE_BUILD_TYPE_DEVICE_KHR, roBuild, &primitives, &sizes);
+  EXPECT_GT(sizes.accelerationStructureSize, 0u);
 }
 
 // The same rays from a vertex shader (rasterizer discard) and from a
