@@ -955,7 +955,8 @@ class ReadOnlyPage {
 // Every call in which the layer changes what the driver sees of a chain:
 // memory allocation (the device-address flag), a pipeline whose stage
 // carries a lowered module inline, device creation (the micromap feature
-// removed, the prerequisites enabled) and a BLAS build with a micromap. All
+// removed, the prerequisites enabled), a BLAS build with a micromap and a
+// render pass with micromap stages in a dependency's VkMemoryBarrier2. All
 // succeed with the application's structures read-only (before the layer
 // copied chains, each of these wrote to them).
 TEST_F(LayerTraversal, ApplicationStructuresAreNeverWritten) {
@@ -1038,7 +1039,30 @@ TEST_F(LayerTraversal, ApplicationStructuresAreNeverWritten) {
   build.geometryCount = 1;
   build.pGeometries = ro.put(geometry);
   const VkAccelerationStructureBuildGeometryInfoKHR* roBuild = ro.put(build);
+
+  // A render pass whose dependency carries micromap stages in a chained
+  // VkMemoryBarrier2 (translated for the driver).
+  VkMemoryBarrier2 barrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER_2};
+  barrier.srcStageMask = VK_PIPELINE_STAGE_2_MICROMAP_BUILD_BIT_EXT;
+  barrier.srcAccessMask = VK_ACCESS_2_MICROMAP_WRITE_BIT_EXT;
+  barrier.dstStageMask = VK_PIPELINE_STAGE_2_FRAGMENT_SHADER_BIT;
+  barrier.dstAccessMask = VK_ACCESS_2_SHADER_READ_BIT;
+  VkSubpassDependency2 dependency{VK_STRUCTURE_TYPE_SUBPASS_DEPENDENCY_2, ro.put(barrier)};
+  dependency.srcSubpass = VK_SUBPASS_EXTERNAL;
+  dependency.dstSubpass = 0;
+  VkSubpassDescription2 subpass{VK_STRUCTURE_TYPE_SUBPASS_DESCRIPTION_2};
+  subpass.pipelineBindPoint = VK_PIPELINE_BIND_POINT_GRAPHICS;
+  VkRenderPassCreateInfo2 rp{VK_STRUCTURE_TYPE_RENDER_PASS_CREATE_INFO_2};
+  rp.subpassCount = 1;
+  rp.pSubpasses = ro.put(subpass);
+  rp.dependencyCount = 1;
+  rp.pDependencies = ro.put(dependency);
+  const VkRenderPassCreateInfo2* roRenderPass = ro.put(rp);
   ASSERT_TRUE(ro.seal());
+
+  VkRenderPass renderPass = VK_NULL_HANDLE;
+  EXPECT_EQ(vkCreateRenderPass2(g.device, roRenderPass, nullptr, &renderPass), VK_SUCCESS);
+  vkDestroyRenderPass(g.device, renderPass, nullptr);
 
   VkDeviceMemory memory = VK_NULL_HANDLE;
   EXPECT_EQ(vkAllocateMemory(g.device, roAlloc, nullptr, &memory), VK_SUCCESS);
