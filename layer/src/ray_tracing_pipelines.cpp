@@ -8,6 +8,7 @@
 // handles and SBT layout, stay the application's.
 #include <cstring>
 
+#include "chain_edit.h"
 #include "layer.h"
 #include "ommx/passes/lower_ray_tracing.h"
 
@@ -43,6 +44,8 @@ struct DriverPipeline {
   std::vector<VkPipelineShaderStageCreateInfo> stages;
   std::vector<VkRayTracingShaderGroupCreateInfoKHR> groups;
   bool library = false, micromapsEnabled = true;
+  // The stages' chains without their inline modules (chain_edit.h).
+  std::vector<std::unique_ptr<ChainEdit>> chains;
 };
 
 // Lowers pCreateInfos[index]; the error names the create info and member.
@@ -79,10 +82,17 @@ Result<DriverPipeline> lowerCreateInfo(DeviceData& d, const VkRayTracingPipeline
                            std::to_string(s));
     VkPipelineShaderStageCreateInfo st{VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
     if (s < app.stageCount) {
-      // pName, flags and specialization stay the application's; an inline
-      // VkShaderModuleCreateInfo gives way to the lowered module.
+      // pName, flags, specialization and the rest of the chain stay the
+      // application's; an inline VkShaderModuleCreateInfo gives way to the
+      // lowered module.
       st = app.pStages[s];
-      if (st.module == VK_NULL_HANDLE) st.pNext = nullptr;
+      if (st.module == VK_NULL_HANDLE) {
+        out.chains.push_back(std::make_unique<ChainEdit>(
+            st.pNext,
+            std::initializer_list<VkStructureType>{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO}));
+        out.chains.back()->remove(VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO);
+        st.pNext = out.chains.back()->head();
+      }
     } else {
       st.pName = "main";
     }

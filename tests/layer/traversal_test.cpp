@@ -354,7 +354,7 @@ class Tracer {
       pipelineResult =
           vkCreateGraphicsPipelines(gpu.device, VK_NULL_HANDLE, 1, &gi, nullptr, &pipeline_);
     } else if (stage == Stage::kPipeline || stage == Stage::kPipelineWithoutAnyHit) {
-      createTracingPipeline(stage == Stage::kPipeline);
+      createTracingPipeline(stage == Stage::kPipeline, inlineModule);
     } else {
       si.stage = VK_SHADER_STAGE_RAYGEN_BIT_KHR;
       VkRayTracingShaderGroupCreateInfoKHR group{
@@ -466,7 +466,7 @@ class Tracer {
  private:
   // raygen, miss, closest-hit and (optionally) any-hit; groups: raygen,
   // miss, one triangle hit group.
-  void createTracingPipeline(bool anyHit) {
+  void createTracingPipeline(bool anyHit, bool inlineModules) {
     struct Code {
       const uint32_t* words;
       size_t bytes;
@@ -480,15 +480,20 @@ class Tracer {
     const uint32_t stageCount = anyHit ? 4 : 3;
     std::vector<VkShaderModule> modules(stageCount);
     std::vector<VkPipelineShaderStageCreateInfo> stages(stageCount);
+    std::vector<VkShaderModuleCreateInfo> infos(stageCount);
     moduleResult = VK_SUCCESS;
     for (uint32_t k = 0; k < stageCount; ++k) {
-      VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+      VkShaderModuleCreateInfo& mi = infos[k];
+      mi = {VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
       mi.codeSize = code[k].bytes;
       mi.pCode = code[k].words;
-      if (VkResult r = vkCreateShaderModule(gpu_.device, &mi, nullptr, &modules[k]);
-          r != VK_SUCCESS)
-        moduleResult = r;
       stages[k] = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
+      if (inlineModules) {
+        stages[k].pNext = &mi;
+      } else if (VkResult r = vkCreateShaderModule(gpu_.device, &mi, nullptr, &modules[k]);
+                 r != VK_SUCCESS) {
+        moduleResult = r;
+      }
       stages[k].stage = code[k].stage;
       stages[k].module = modules[k];
       stages[k].pName = "main";
@@ -516,7 +521,8 @@ class Tracer {
     ri.layout = layout_;
     pipelineResult = gpu_.CreateRayTracingPipelinesKHR(gpu_.device, VK_NULL_HANDLE, VK_NULL_HANDLE,
                                                        1, &ri, nullptr, &pipeline_);
-    for (VkShaderModule m : modules) vkDestroyShaderModule(gpu_.device, m, nullptr);
+    for (VkShaderModule m : modules)
+      if (m) vkDestroyShaderModule(gpu_.device, m, nullptr);
     if (pipelineResult == VK_SUCCESS) makeShaderBindingTable(3);
   }
 
@@ -849,11 +855,16 @@ TEST_F(LayerTraversal, RayTracingPipelinesRunAnyHitOnlyWhereTheRulesSay) {
         4, mm.handle, a, VK_BUILD_ACCELERATION_STRUCTURE_ALLOW_DISABLE_OPACITY_MICROMAPS_EXT);
     AccelerationStructure tlas = scene.tlas(blas, false);
     const std::vector<Probe> ps = probes(rng, 4, level, 16);
-    for (Stage stage : {Stage::kPipeline, Stage::kPipelineWithoutAnyHit}) {
+    // The last variant gives every stage its module inline.
+    const std::pair<Stage, bool> variants[] = {{Stage::kPipeline, false},
+                                               {Stage::kPipelineWithoutAnyHit, false},
+                                               {Stage::kPipeline, true}};
+    for (auto [stage, inlineModules] : variants) {
       const bool anyHit = stage == Stage::kPipeline;
       const std::string what = std::string(format == 1 ? "2-state" : "4-state") +
-                               (anyHit ? ", application any-hit" : ", no any-hit");
-      Tracer tracer(gpu(), stage);
+                               (anyHit ? ", application any-hit" : ", no any-hit") +
+                               (inlineModules ? ", inline modules" : "");
+      Tracer tracer(gpu(), stage, inlineModules);
       ASSERT_EQ(tracer.moduleResult, VK_SUCCESS) << what;
       ASSERT_EQ(tracer.pipelineResult, VK_SUCCESS) << what;
       const auto got = tracer.trace(tlas.handle, originsOf(ps), rayFlags);
