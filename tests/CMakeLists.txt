@@ -66,11 +66,15 @@ ommx_embed_shader(omm_pipeline_rchit_h ${OMMX_RT_SHADERS}/omm_pipeline.rchit kOm
 ommx_embed_shader(omm_pipeline_rchit_rec_h ${OMMX_RT_SHADERS}/omm_pipeline.rchit
                   kOmmPipelineRecursiveClosestHitSpv DEFINES OMM_RECURSE)
 ommx_embed_shader(omm_pipeline_rahit_h ${OMMX_RT_SHADERS}/omm_pipeline.rahit kOmmPipelineAnyHitSpv)
+ommx_embed_shader(omm_pipeline_rahit_struct_h ${OMMX_RT_SHADERS}/omm_pipeline.rahit
+                  kOmmPipelineAnyHitStructSpv DEFINES OMM_ATTRIBUTE_STRUCT)
+ommx_embed_shader(omm_pipeline_rahit_floats_h ${OMMX_RT_SHADERS}/omm_pipeline.rahit
+                  kOmmPipelineAnyHitFloatsSpv DEFINES OMM_ATTRIBUTE_FLOATS)
 ommx_embed_shader(omm_pipeline_rint_h ${OMMX_RT_SHADERS}/omm_pipeline.rint kOmmPipelineIntersectionSpv)
 ommx_test(gpu_pipeline_tests
   SOURCES gpu_pipeline_test.cpp omm_pipeline_harness.cpp omm_harness.cpp ${omm_pipeline_rgen_h}
           ${omm_pipeline_c1_h} ${omm_pipeline_rmiss_h} ${omm_pipeline_rchit_h} ${omm_pipeline_rchit_rec_h} ${omm_pipeline_rahit_h}
-          ${omm_pipeline_rint_h}
+          ${omm_pipeline_rahit_struct_h} ${omm_pipeline_rahit_floats_h} ${omm_pipeline_rint_h}
   LIBS ommx_vkutil ommx_passes)
 
 # Layer mode for ray tracing pipelines over a registry built by hand.

@@ -7,6 +7,8 @@
 #include <random>
 
 #include "gpu_fixture.h"
+#include "kOmmPipelineAnyHitFloatsSpv.h"
+#include "kOmmPipelineAnyHitStructSpv.h"
 #include "kOmmPipelineConstOpaque2StateSpv.h"
 #include "omm_pipeline_harness.h"
 #include "ommx/core/micromap.h"
@@ -121,6 +123,28 @@ TEST_F(GpuPipeline, AnyHitAcceptsOrTerminates) {
     run.anyHitPolicy = policy;
     SCOPED_TRACE(policy == 0 ? "accept" : "terminateRayEXT");
     expectAllMatch(runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 16), run));
+  }
+}
+
+// The hit attribute declared as HLSL does (a struct around a float2) or as
+// a struct of two floats: the prologue reads the barycentrics from it, so a
+// wrong read would classify the wrong micro-triangle.
+TEST_F(GpuPipeline, HitAttributesThatBeginWithTheBarycentrics) {
+  std::mt19937 rng(47);
+  std::vector<Micromap> micromaps;
+  for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)})
+    micromaps.push_back(randomMicromap(rng, 5, format));
+  for (auto [name, spirv] :
+       {std::pair{"struct { vec2 }", std::span<const uint32_t>(kOmmPipelineAnyHitStructSpv)},
+        std::pair{"struct { float, float }",
+                  std::span<const uint32_t>(kOmmPipelineAnyHitFloatsSpv)}}) {
+    SCOPED_TRACE(name);
+    OmmPipelineRun run;
+    run.rayFlags = rayFlagCombinations({0u, 0x4u});
+    run.anyHit = spirv;
+    const auto r = runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 16), run);
+    expectAllMatch(r);
+    EXPECT_GT(r.anyHitCalls, 0u);
   }
 }
 

@@ -69,7 +69,8 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
                {VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR,
                 run.secondRayFlags ? std::span<const uint32_t>(kOmmPipelineRecursiveClosestHitSpv)
                                    : std::span<const uint32_t>(kOmmPipelineClosestHitSpv)},
-               {VK_SHADER_STAGE_ANY_HIT_BIT_KHR, kOmmPipelineAnyHitSpv},
+               {VK_SHADER_STAGE_ANY_HIT_BIT_KHR,
+                run.anyHit.empty() ? std::span<const uint32_t>(kOmmPipelineAnyHitSpv) : run.anyHit},
                {VK_SHADER_STAGE_INTERSECTION_BIT_KHR, kOmmPipelineIntersectionSpv}};
   const uint32_t anyHit = run.applicationAnyHit ? 3u : VK_SHADER_UNUSED_KHR;
   const uint32_t u = VK_SHADER_UNUSED_KHR;

@@ -27,6 +27,9 @@ struct OmmPipelineRun {
   // Recursion: closest-hit traces the same ray again with these flags (and
   // reports what the second ray met); needs applicationAnyHit false.
   std::optional<uint32_t> secondRayFlags;
+  // The application's any-hit module; empty: the one with a vec2 hit
+  // attribute (tests/shaders/rt/omm_pipeline.rahit).
+  std::span<const uint32_t> anyHit;
   // Take the hit groups from a pipeline library lowered on its own.
   bool asLibraries = false;
   // EmulatedBlasOptions::partitionOpaqueTriangles: fully opaque triangles go

@@ -119,6 +119,23 @@ void main() { payload = 1u; })",
   EXPECT_EQ(r->stats.anyHitPrologues, 1u);
 }
 
+// HLSL's BuiltInTriangleIntersectionAttributes (a struct around a float2)
+// and a struct of two floats hold the barycentrics first: lowered (and
+// valid), the prologue reading its first member(s).
+TEST(RayTracingLowering, HitAttributeStructsThatBeginWithTheBarycentrics) {
+  for (const char* declaration : {"struct A { vec2 barycentrics; }; hitAttributeEXT A hit;\n",
+                                  "struct A { float u; float v; }; hitAttributeEXT A hit;\n"}) {
+    auto r = lowering().lowerStage(compile(std::string(R"(#version 460
+#extension GL_EXT_ray_tracing : require
+layout(location = 0) rayPayloadInEXT uint payload;
+)") + declaration + "void main() { payload = 1u; }",
+                                           "rahit"),
+                                   atSet1());
+    ASSERT_TRUE(r.ok()) << declaration << r.message();
+    EXPECT_EQ(r->stats.anyHitPrologues, 1u);
+  }
+}
+
 TEST(RayTracingLowering, RefusesWhatItCannotLower) {
   auto structAttribute = lowering().lowerStage(compile(R"(#version 460
 #extension GL_EXT_ray_tracing : require
@@ -130,7 +147,8 @@ void main() { if (hit.t > 1.0) ignoreIntersectionEXT; })",
   ASSERT_FALSE(structAttribute.ok());
   EXPECT_NE(structAttribute.message().find("OpVariable"), std::string::npos)
       << structAttribute.message();
-  EXPECT_NE(structAttribute.message().find("hit attribute is not a vec2"), std::string::npos)
+  EXPECT_NE(structAttribute.message().find("hit attribute neither is a vec2 nor begins with one"),
+            std::string::npos)
       << structAttribute.message();
 
   auto nv = lowering().lowerStage(compile(R"(#version 460

@@ -673,22 +673,38 @@ class StagePass {
     return cast;
   }
 
-  // The module's hit attribute variable if it is a vec2 (the triangle
-  // barycentrics), or a new one; 0 with hitAttributeError_ set otherwise.
+  // The module's hit attribute variable, or a new vec2 one; 0 with
+  // hitAttributeError_ set when its type does not begin with the triangle
+  // barycentrics. Accepted: a vec2 (GLSL), a struct whose first member is a
+  // vec2 (HLSL's BuiltInTriangleIntersectionAttributes, or a struct shared
+  // with AABB groups) and a struct whose first two members are floats. For
+  // a triangle hit the attribute holds the barycentrics in its first two
+  // floats; for an AABB hit the prologue does not read them.
   uint32_t hitAttributeBarycentrics() {
     if (hitAttribute_) return hitAttribute_;
     const uint32_t f =
         builder_.findOrAdd(InstructionBuilder(SpvOpTypeFloat).result(0).literal(32).build());
+    float_ = f;
     vec2_ =
         builder_.findOrAdd(InstructionBuilder(SpvOpTypeVector).result(0).id(f).literal(2).build());
     for (const Instruction& g : m_.globals)
       if (g.opcode() == SpvOpVariable && g.words[3] == SpvStorageClassHitAttributeKHR) {
         const Instruction* ptr = builder_.global(g.typeId());
-        if (!ptr || ptr->opcode() != SpvOpTypePointer || ptr->words[3] != vec2_) {
+        const Instruction* type =
+            ptr && ptr->opcode() == SpvOpTypePointer ? builder_.global(ptr->words[3]) : nullptr;
+        if (type && type->resultId() == vec2_) {
+          hitAttributeLayout_ = AttributeLayout::kVector;
+        } else if (type && type->opcode() == SpvOpTypeStruct && type->words.size() >= 3 &&
+                   type->words[2] == vec2_) {
+          hitAttributeLayout_ = AttributeLayout::kVectorMember;
+        } else if (type && type->opcode() == SpvOpTypeStruct && type->words.size() >= 4 &&
+                   type->words[2] == f && type->words[3] == f) {
+          hitAttributeLayout_ = AttributeLayout::kFloatMembers;
+        } else {
           hitAttributeError_ = refuse(
               g,
-              "the any-hit shader's hit attribute is not a vec2: ommx reads the triangle "
-              "barycentrics from it (a struct of attributes for AABBs is not supported yet)");
+              "the any-hit shader's hit attribute neither is a vec2 nor begins with one (or with "
+              "two floats): ommx reads the triangle barycentrics from it");
           return 0;
         }
         return hitAttribute_ = g.resultId();
@@ -699,12 +715,31 @@ class StagePass {
                                            .result(0)
                                            .literal(SpvStorageClassHitAttributeKHR)
                                            .build());
+    hitAttributeLayout_ = AttributeLayout::kVector;
     return hitAttribute_;
   }
 
+  // The barycentrics, as a vec2, from the hit attribute variable.
   uint32_t loadHitAttribute(Prologue& p, uint32_t var) {
     const uint32_t loaded = m_.takeId();
-    emit(p, InstructionBuilder(SpvOpLoad).type(vec2_).result(loaded).id(var));
+    if (hitAttributeLayout_ == AttributeLayout::kVector) {
+      emit(p, InstructionBuilder(SpvOpLoad).type(vec2_).result(loaded).id(var));
+      return loaded;
+    }
+    auto member = [&](uint32_t index, uint32_t type) {
+      const uint32_t ptr = builder_.typePointer(SpvStorageClassHitAttributeKHR, type);
+      const uint32_t chain = m_.takeId(), value = m_.takeId();
+      emit(p, InstructionBuilder(SpvOpAccessChain)
+                  .type(ptr)
+                  .result(chain)
+                  .id(var)
+                  .id(builder_.constantUint(index)));
+      emit(p, InstructionBuilder(SpvOpLoad).type(type).result(value).id(chain));
+      return value;
+    };
+    if (hitAttributeLayout_ == AttributeLayout::kVectorMember) return member(0, vec2_);
+    const uint32_t u = member(0, float_), v = member(1, float_);
+    emit(p, InstructionBuilder(SpvOpCompositeConstruct).type(vec2_).result(loaded).id(u).id(v));
     return loaded;
   }
 
@@ -785,7 +820,10 @@ class StagePass {
   std::map<uint32_t, std::vector<uint32_t>> parameterTypes_;
   uint32_t anyHitOutcome_ = 0, intersectionOutcome_ = 0;
   uint32_t appGeometryIndex_ = 0, appPrimitiveIndex_ = 0, traceRayFlags_ = 0, appCustomIndex_ = 0;
-  uint32_t hitAttribute_ = 0, vec2_ = 0;
+  uint32_t hitAttribute_ = 0, vec2_ = 0, float_ = 0;
+  // Where the barycentrics are in the hit attribute (hitAttributeBarycentrics).
+  enum class AttributeLayout { kVector, kVectorMember, kFloatMembers };
+  AttributeLayout hitAttributeLayout_ = AttributeLayout::kVector;
   Status hitAttributeError_;
   uint32_t table_ = 0;
   std::map<uint32_t, std::vector<uint32_t>> interfaceOf_;  // entry function -> globals to list
