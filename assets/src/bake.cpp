@@ -254,8 +254,12 @@ class Classifier {
   // Regions touching at most this many filter cells are decided exactly
   // (cells are clipped); larger ones are split first.
   bool small(int x0, int x1, int y0, int y1) const {
-    const int cells = c_.bilinear ? (x1 - x0) * (y1 - y0) : (x1 - x0 + 1) * (y1 - y0 + 1);
-    return cells <= kExactCells;
+    // In 64 bits, each side bounded first: far-apart UVs give spans whose
+    // product overflows (a fuzzer's glTF had 22,675,461 x 181,763).
+    const int64_t w = int64_t(x1) - x0 + (c_.bilinear ? 0 : 1);
+    const int64_t h = int64_t(y1) - y0 + (c_.bilinear ? 0 : 1);
+    if (w > kExactCells || h > kExactCells) return false;
+    return w * h <= kExactCells;
   }
 
   // Conservative bounds: whether every tap that can contribute passes (or
