@@ -359,7 +359,7 @@ class Classifier {
     if (target == Verdict::kMixed) return target;
     // Inside one cell (common when micro-triangles are smaller than texels)
     // the region needs no clipping.
-    const bool oneCell = c_.bilinear ? (x1 - x0 == 1 && y1 - y0 == 1) : (x0 == x1 && y0 == y1);
+    const bool oneCell = c_.bilinear ? (x1 == x0 + 1 && y1 == y0 + 1) : (x0 == x1 && y0 == y1);
     if (!c_.bilinear) {
       // Nearest: every texel square the region touches has its value.
       for (int y = y0; y <= y1; ++y) {
@@ -640,7 +640,7 @@ class TriangleBaker {
     int x0, x1, y0, y1;
     classifier_.tapRange(r, x0, x1, y0, y1);
     Verdict v = classifier_.coarse(x0, x1, y0, y1);
-    if (v == Verdict::kMixed && ctx_.bilinear && x1 - x0 == 1 && y1 - y0 == 1) {
+    if (v == Verdict::kMixed && ctx_.bilinear && x1 == x0 + 1 && y1 == y0 + 1) {
       // Inside one bilinear cell the whole subtree is one patch.
       Patch patch;
       patch.x = x0, patch.y = y0;
