@@ -32,6 +32,19 @@ bool forceEnabled() {
 // The reported maximum subdivision level: 12 unless OMMX_LAYER_MAX_SUBDIVISION_LEVEL
 // asks for another one in [3, 15] (3 is the extension's minimum, 15 the
 // emulation's maximum).
+// lavapipe stores OpTraceRayKHR's flags word whole and answers
+// IncomingRayFlagsKHR with it; other drivers are not known to (RADV masks
+// it). OMMX_LAYER_DRIVER_KEEPS_RAY_FLAG_BITS=0/1 overrides, for testing.
+bool keepsUnknownRayFlagBits(InstanceData& inst, VkPhysicalDevice pd) {
+  if (const char* v = std::getenv("OMMX_LAYER_DRIVER_KEEPS_RAY_FLAG_BITS"); v && *v)
+    return std::strcmp(v, "0") != 0;
+  if (!inst.GetPhysicalDeviceProperties2) return false;
+  VkPhysicalDeviceDriverProperties driver{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_DRIVER_PROPERTIES};
+  VkPhysicalDeviceProperties2 props{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2, &driver};
+  inst.GetPhysicalDeviceProperties2(pd, &props);
+  return driver.driverID == VK_DRIVER_ID_MESA_LLVMPIPE;
+}
+
 uint32_t maxSubdivisionLevel() {
   const char* v = std::getenv("OMMX_LAYER_MAX_SUBDIVISION_LEVEL");
   if (!v || !*v) return 12;
@@ -323,6 +336,7 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
   data->nextGdpa = gdpa;
   data->active = active;
   data->maxLevel = maxSubdivisionLevel();
+  data->keepsUnknownRayFlagBits = !active || keepsUnknownRayFlagBits(*inst, pd);
   inst->GetPhysicalDeviceMemoryProperties(pd, &data->memory);
   auto load = [&](const char* name, const char* alias) {
     PFN_vkVoidFunction f = gdpa(*device, name);
@@ -828,14 +842,15 @@ VKAPI_ATTR PFN_vkVoidFunction VKAPI_CALL GetInstanceProcAddr(VkInstance instance
 
 void report(const std::string& message) { std::fprintf(stderr, "%s\n", message.c_str()); }
 
-void reportFor(DeviceData& d, const std::string& message) {
+void reportFor(DeviceData& d, const std::string& message,
+               VkDebugUtilsMessageSeverityFlagBitsEXT severity) {
   InstanceData* inst = d.instance;
   if (!inst || inst->messengers == 0 || !inst->SubmitDebugUtilsMessageEXT) return report(message);
   VkDebugUtilsMessengerCallbackDataEXT data{
       VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CALLBACK_DATA_EXT};
   data.pMessageIdName = kLayerName;
   data.pMessage = message.c_str();
-  inst->SubmitDebugUtilsMessageEXT(inst->instance, VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT,
+  inst->SubmitDebugUtilsMessageEXT(inst->instance, severity,
                                    VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT, &data);
 }
 

@@ -275,6 +275,11 @@ struct DeviceData {
   bool active = false;
   uint32_t maxLevel = 12;  // for 2- and 4-state
   VkPhysicalDeviceMemoryProperties memory{};
+  // Whether the driver keeps ray-flag bits it does not know from
+  // OpTraceRayKHR to the stages' IncomingRayFlagsKHR, which carry the
+  // traced rays' emulated flags (docs/ray-tracing.md): known for lavapipe.
+  bool keepsUnknownRayFlagBits = true;
+  std::atomic<bool> warnedRayFlagBits{false};  // said once per device
 
   std::mutex mutex;                                        // everything below
   std::unordered_map<VkBuffer, VkDeviceSize> bufferSizes;  // buffers with device addresses
@@ -313,7 +318,9 @@ DeviceData* deviceData(const void* dispatchable);
 
 // An error the application should see: through its debug-utils messengers
 // when it has one (as a validation error from this layer), else on stderr.
-void reportFor(DeviceData& d, const std::string& message);
+void reportFor(DeviceData& d, const std::string& message,
+               VkDebugUtilsMessageSeverityFlagBitsEXT severity =
+                   VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT);
 
 // The layer's device hooks by name (layer.cpp and micromaps.cpp), for
 // vkGetDeviceProcAddr on an active device.

@@ -130,6 +130,16 @@ CreateRayTracingPipelinesKHR(VkDevice device, VkDeferredOperationKHR, VkPipeline
     p.info.pGroups = p.groups.data();
     driverInfos.push_back(p.info);
   }
+  // Said once per device: on a driver not known to keep unknown ray-flag
+  // bits, the traced rays' emulated flags may not reach the stages.
+  if (!d.keepsUnknownRayFlagBits && !d.warnedRayFlagBits.exchange(true))
+    reportFor(d,
+              "VK_LAYER_OMMX_opacity_micromap: ray tracing pipelines carry each traced ray's "
+              "Opaque, CullNoOpaque and ForceOpacityMicromap2State flags to the hit, miss and "
+              "intersection stages in ray-flag bits 16 and up, and this driver is not known to "
+              "keep them: rays traced with those flags may be classified without them (ray "
+              "queries are not affected; docs/ray-tracing.md)",
+              VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT);
   // Synchronously: the temporary modules must outlive the compilation, so a
   // deferred operation the application asked for completes before return.
   VkResult r = d.vk.CreateRayTracingPipelinesKHR(device, VK_NULL_HANDLE, cache, count,

@@ -901,6 +901,25 @@ TEST_F(LayerTraversal, RayTracingPipelinesRunAnyHitOnlyWhereTheRulesSay) {
   }
 }
 
+// On a driver not known to keep unknown ray-flag bits (simulated: lavapipe
+// does keep them, and no other test sees the message), the first ray
+// tracing pipeline through the layer says what may be lost, once per device.
+TEST_F(LayerTraversal, DriversNotKnownToKeepRayFlagBitsAreWarnedOnce) {
+  setenv("OMMX_LAYER_DRIVER_KEEPS_RAY_FLAG_BITS", "0", 1);
+  Gpu other;
+  unsetenv("OMMX_LAYER_DRIVER_KEEPS_RAY_FLAG_BITS");
+  ASSERT_TRUE(other.error.empty()) << other.error;
+  for (int i = 0; i < 2; ++i) {
+    Tracer tracer(other, Stage::kPipeline);
+    ASSERT_EQ(tracer.pipelineResult, VK_SUCCESS);
+  }
+  std::lock_guard lock(gMessagesMutex);
+  ASSERT_EQ(gMessages.size(), 1u);
+  EXPECT_NE(gMessages[0].find("this driver is not known to keep them"), std::string::npos)
+      << gMessages[0];
+  gMessages.clear();
+}
+
 // A module the pass cannot lower never reaches the driver half-lowered:
 // the pipeline made from it fails with a Vulkan error, and the message
 // (naming the call, the stage and the refused instruction) reaches the
