@@ -107,7 +107,10 @@ class Pass {
   }
 
   Result<LoweringStats> run() {
-    if (Status s = checkOptions(); !s) return s;
+    if (Status s = spirv::checkRegistryAddress("LoweringOptions", options_.registryAddress,
+                                               options_.tableSet || options_.tableBinding);
+        !s)
+      return s;
     if (Status s = checkScope(); !s) return s;
     if (Status s = decideSemantics(); !s) return s;
     removeExtensionDeclarations();
@@ -125,23 +128,6 @@ class Pass {
 
  private:
   // ---- 1. Scope --------------------------------------------------------
-  Status checkOptions() {
-    if (!layerMode_) return {};
-    const uint64_t address = *options_.registryAddress;
-    if (options_.tableSet || options_.tableBinding)
-      return Status::error(
-          "error: LoweringOptions: tableSet/tableBinding place the table buffer, which layer "
-          "mode (registryAddress) does not bind");
-    char hex[24];
-    std::snprintf(hex, sizeof hex, "0x%llx", static_cast<unsigned long long>(address));
-    if (address == 0)
-      return Status::error("error: LoweringOptions: registryAddress 0 is not a device address");
-    if (address % 8 != 0)
-      return Status::error(std::string("error: LoweringOptions: registryAddress ") + hex +
-                           " is not 8-byte aligned (ommx/registry_layout.h)");
-    return {};
-  }
-
   Status checkScope() {
     if (options_.rayTracingStage) return {};
     for (const Instruction& ep : m_.entryPoints)

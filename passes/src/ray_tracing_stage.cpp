@@ -889,24 +889,6 @@ BackendHelpers loadBackend(std::span<const uint32_t> spirv, bool registry) {
   return lib;
 }
 
-Status checkLayerOptions(const RayTracingStageOptions& options) {
-  if (!options.registryAddress) return {};
-  const uint64_t address = *options.registryAddress;
-  if (options.tableSet || options.tableBinding)
-    return Status::error(
-        "error: RayTracingStageOptions: tableSet/tableBinding place the table buffer, which "
-        "layer mode (registryAddress) does not bind");
-  char hex[24];
-  std::snprintf(hex, sizeof hex, "0x%llx", static_cast<unsigned long long>(address));
-  if (address == 0)
-    return Status::error(
-        "error: RayTracingStageOptions: registryAddress 0 is not a device address");
-  if (address % 8 != 0)
-    return Status::error(std::string("error: RayTracingStageOptions: registryAddress ") + hex +
-                         " is not 8-byte aligned (ommx/registry_layout.h)");
-  return {};
-}
-
 }  // namespace
 
 RayTracingLowering::RayTracingLowering() {
@@ -920,7 +902,10 @@ RayTracingLowering::~RayTracingLowering() = default;
 
 Result<RayTracingStageResult> RayTracingLowering::lowerStage(
     std::span<const uint32_t> spirv, const RayTracingStageOptions& options) const {
-  if (Status s = checkLayerOptions(options); !s) return s;
+  if (Status s = spirv::checkRegistryAddress("RayTracingStageOptions", options.registryAddress,
+                                             options.tableSet || options.tableBinding);
+      !s)
+    return s;
   // 1. Ray queries (and the extension's declarations) first, in the same mode.
   LoweringOptions rq;
   rq.registryAddress = options.registryAddress;

@@ -3,6 +3,7 @@
 #include <spirv/unified1/spirv.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <map>
 #include <string>
 
@@ -38,6 +39,26 @@ Result<std::pair<uint32_t, uint32_t>> chooseTableBinding(const Module& m,
                            "--ommx-binding");
     }
   return chosen;
+}
+
+Status checkRegistryAddress(const char* options, std::optional<uint64_t> registryAddress,
+                            bool tablePlaced) {
+  if (!registryAddress) return {};
+  std::string name = "error: ";
+  name.append(options).append(": ");
+  if (tablePlaced)
+    return Status::error(name +
+                         "tableSet/tableBinding place the table buffer, which layer mode "
+                         "(registryAddress) does not bind");
+  if (*registryAddress == 0)
+    return Status::error(name + "registryAddress 0 is not a device address");
+  if (*registryAddress % 8 != 0) {
+    char hex[24];
+    std::snprintf(hex, sizeof hex, "0x%llx", static_cast<unsigned long long>(*registryAddress));
+    return Status::error(name + "registryAddress " + hex +
+                         " is not 8-byte aligned (ommx/registry_layout.h)");
+  }
+  return {};
 }
 
 }  // namespace ommx::spirv

@@ -23,4 +23,11 @@ Result<std::pair<uint32_t, uint32_t>> chooseTableBinding(
     const Module& module, const ModuleBuilder& builder, std::optional<uint32_t> set,
     std::optional<uint32_t> binding, const std::set<uint32_t>& tableVariables = {});
 
+// Layer mode's place for the records instead of a binding: `registryAddress`
+// (when set) must be a nonzero 8-byte-aligned device address
+// (ommx/registry_layout.h), and excludes a table set or binding
+// (`tablePlaced`). `options` names the options struct in the error.
+Status checkRegistryAddress(const char* options, std::optional<uint64_t> registryAddress,
+                            bool tablePlaced);
+
 }  // namespace ommx::spirv
