@@ -278,6 +278,27 @@ class Scene {
 // application any-hit (tests/layer/shaders/pipeline.*).
 enum class Stage { kCompute, kVertex, kRaygen, kPipeline, kPipelineWithoutAnyHit };
 
+// The trace shaders' interface: the TLAS, the rays and the results, and
+// 8 bytes of push constants, visible to every stage.
+void createTraceLayout(VkDevice device, VkDescriptorSetLayout& setLayout,
+                       VkPipelineLayout& layout) {
+  VkDescriptorSetLayoutBinding b[3] = {
+      {0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, 1, VK_SHADER_STAGE_ALL},
+      {1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_ALL},
+      {2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_ALL}};
+  VkDescriptorSetLayoutCreateInfo li{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
+  li.bindingCount = 3;
+  li.pBindings = b;
+  vkCreateDescriptorSetLayout(device, &li, nullptr, &setLayout);
+  VkPushConstantRange range{VK_SHADER_STAGE_ALL, 0, 8};
+  VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
+  pli.setLayoutCount = 1;
+  pli.pSetLayouts = &setLayout;
+  pli.pushConstantRangeCount = 1;
+  pli.pPushConstantRanges = &range;
+  vkCreatePipelineLayout(device, &pli, nullptr, &layout);
+}
+
 class Tracer {
  public:
   struct Result {
@@ -288,21 +309,7 @@ class Tracer {
   // (no vkCreateShaderModule; the create info in the stage's pNext).
   explicit Tracer(Gpu& gpu, Stage stage = Stage::kCompute, bool inlineModule = false)
       : gpu_(gpu), stage_(stage) {
-    VkDescriptorSetLayoutBinding b[3] = {
-        {0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, 1, VK_SHADER_STAGE_ALL},
-        {1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_ALL},
-        {2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_ALL}};
-    VkDescriptorSetLayoutCreateInfo li{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
-    li.bindingCount = 3;
-    li.pBindings = b;
-    vkCreateDescriptorSetLayout(gpu.device, &li, nullptr, &setLayout_);
-    VkPushConstantRange range{VK_SHADER_STAGE_ALL, 0, 8};
-    VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
-    pli.setLayoutCount = 1;
-    pli.pSetLayouts = &setLayout_;
-    pli.pushConstantRangeCount = 1;
-    pli.pPushConstantRanges = &range;
-    vkCreatePipelineLayout(gpu.device, &pli, nullptr, &layout_);
+    createTraceLayout(gpu.device, setLayout_, layout_);
     VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
     if (stage == Stage::kCompute) {
       mi.codeSize = sizeof(kLayerTraceSpv);
@@ -931,30 +938,38 @@ TEST_F(LayerTraversal, AModuleThatCannotBeLoweredFailsPipelineCreation) {
   VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
   mi.codeSize = words.size() * 4;
   mi.pCode = words.data();
-  VkShaderModule module = VK_NULL_HANDLE;
-  ASSERT_EQ(vkCreateShaderModule(gpu().device, &mi, nullptr, &module), VK_SUCCESS)
-      << "the handle exists; what fails is the pipeline";
   VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
   VkPipelineLayout layout;
   vkCreatePipelineLayout(gpu().device, &pli, nullptr, &layout);
-  VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
-  ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
-  ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
-  ci.stage.module = module;
-  ci.stage.pName = "main";
-  ci.layout = layout;
-  VkPipeline pipeline = reinterpret_cast<VkPipeline>(uint64_t(1));
-  EXPECT_EQ(vkCreateComputePipelines(gpu().device, VK_NULL_HANDLE, 1, &ci, nullptr, &pipeline),
-            VK_ERROR_UNKNOWN);
-  EXPECT_EQ(pipeline, VK_NULL_HANDLE);
-  vkDestroyShaderModule(gpu().device, module, nullptr);
+  // As a VkShaderModule, and inline in the stage (no module).
+  for (bool inlineModule : {false, true}) {
+    SCOPED_TRACE(inlineModule ? "inline module" : "VkShaderModule");
+    VkShaderModule module = VK_NULL_HANDLE;
+    if (!inlineModule) {
+      ASSERT_EQ(vkCreateShaderModule(gpu().device, &mi, nullptr, &module), VK_SUCCESS)
+          << "the handle exists; what fails is the pipeline";
+    }
+    VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
+    ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, inlineModule ? &mi : nullptr};
+    ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+    ci.stage.module = module;
+    ci.stage.pName = "main";
+    ci.layout = layout;
+    VkPipeline pipeline = reinterpret_cast<VkPipeline>(uint64_t(1));
+    EXPECT_EQ(vkCreateComputePipelines(gpu().device, VK_NULL_HANDLE, 1, &ci, nullptr, &pipeline),
+              VK_ERROR_UNKNOWN);
+    EXPECT_EQ(pipeline, VK_NULL_HANDLE);
+    EXPECT_EQ(mi.pCode, words.data());
+    if (module) vkDestroyShaderModule(gpu().device, module, nullptr);
+    std::lock_guard lock(gMessagesMutex);
+    ASSERT_EQ(gMessages.size(), 1u);
+    EXPECT_NE(
+        gMessages[0].find("vkCreateComputePipelines: pCreateInfos[0].pStages[0]: error: word"),
+        std::string::npos)
+        << gMessages[0];
+    gMessages.clear();
+  }
   vkDestroyPipelineLayout(gpu().device, layout, nullptr);
-  std::lock_guard lock(gMessagesMutex);
-  ASSERT_EQ(gMessages.size(), 1u);
-  EXPECT_NE(gMessages[0].find("vkCreateComputePipelines: pCreateInfos[0].pStages[0]: error: word"),
-            std::string::npos)
-      << gMessages[0];
-  gMessages.clear();
 }
 
 // Structures placed in a page that is then made read-only: the layer must
@@ -999,23 +1014,9 @@ TEST_F(LayerTraversal, ApplicationStructuresAreNeverWritten) {
   VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
   mi.codeSize = sizeof(kLayerTraceSpv);
   mi.pCode = kLayerTraceSpv;
-  VkDescriptorSetLayoutBinding b[3] = {
-      {0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, 1, VK_SHADER_STAGE_ALL},
-      {1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_ALL},
-      {2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 1, VK_SHADER_STAGE_ALL}};
-  VkDescriptorSetLayoutCreateInfo li{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
-  li.bindingCount = 3;
-  li.pBindings = b;
   VkDescriptorSetLayout setLayout;
-  vkCreateDescriptorSetLayout(g.device, &li, nullptr, &setLayout);
-  VkPushConstantRange range{VK_SHADER_STAGE_ALL, 0, 8};
-  VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
-  pli.setLayoutCount = 1;
-  pli.pSetLayouts = &setLayout;
-  pli.pushConstantRangeCount = 1;
-  pli.pPushConstantRanges = &range;
   VkPipelineLayout layout;
-  vkCreatePipelineLayout(g.device, &pli, nullptr, &layout);
+  createTraceLayout(g.device, setLayout, layout);
   VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
   ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, ro.put(mi)};
   ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
@@ -1116,70 +1117,10 @@ TEST_F(LayerTraversal, ApplicationStructuresAreNeverWritten) {
 }
 
 // The same rays from a vertex shader (rasterizer discard) and from a
-// ray-generation shader: every stage's ray queries see micromaps.
-// Stages whose module comes inline (graphics pipeline libraries or
-// maintenance5: no VkShaderModule) are lowered at pipeline creation, and the
-// application's create info is left as it was.
-TEST_F(LayerTraversal, StagesCarryingTheirModuleInlineSeeMicromaps) {
-  std::mt19937 rng(11);
-  const uint32_t level = 4;
-  std::vector<std::pair<uint32_t, uint32_t>> tris(2, {level, 2u});
-  Inputs in = makeInputs(rng, tris);
-  const ommx::Micromap host = hostBuild(in);
-  Gpu::Mm mm = gpuBuild(gpu(), in);
-  Attachment a;
-  a.indexType = VK_INDEX_TYPE_UINT32;
-  a.indices = {1, 0};
-  Scene scene(gpu());
-  AccelerationStructure blas = scene.blas(2, mm.handle, a, 0);
-  AccelerationStructure tlas = scene.tlas(blas, false);
-  const std::vector<Probe> ps = probes(rng, 2, level, 64);
-  const std::vector<uint32_t> rayFlags(std::begin(kRayFlags), std::end(kRayFlags));
-  Tracer tracer(gpu(), Stage::kVertex, /*inlineModule=*/true);
-  ASSERT_EQ(tracer.pipelineResult, VK_SUCCESS);
-  EXPECT_TRUE(tracer.createInfoIntact);
-  const std::set<ommx::CandidateOutcome> seen = expectRays(
-      ps, tracer.trace(tlas.handle, originsOf(ps), rayFlags), a, &host, "inline vertex module");
-  EXPECT_GE(seen.size(), 3u) << "the rays should meet opaque, non-opaque and ignored candidates";
-
-  // A compute stage: lavapipe (Mesa 25.0.7) crashes dispatching a ray-query
-  // compute pipeline whose module came inline, with or without the ommx
-  // layer, so only its creation is checked: accepted, create info restored.
-  Tracer compute(gpu(), Stage::kCompute, /*inlineModule=*/true);
-  EXPECT_EQ(compute.pipelineResult, VK_SUCCESS);
-  EXPECT_TRUE(compute.createInfoIntact);
-}
-
-// An inline module the pass cannot lower fails its pipeline, as a
-// VkShaderModule does, and the message names the stage.
-TEST_F(LayerTraversal, AnInlineModuleThatCannotBeLoweredFailsPipelineCreation) {
-  std::vector<uint32_t> words(kLayerTraceSpv, kLayerTraceSpv + std::size(kLayerTraceSpv));
-  words.back() = (0x40u << 16) | (words.back() & 0xFFFFu);  // OpFunctionEnd past the end
-  VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
-  mi.codeSize = words.size() * 4;
-  mi.pCode = words.data();
-  VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
-  VkPipelineLayout layout;
-  vkCreatePipelineLayout(gpu().device, &pli, nullptr, &layout);
-  VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
-  ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO, &mi};
-  ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
-  ci.stage.pName = "main";
-  ci.layout = layout;
-  VkPipeline pipeline = reinterpret_cast<VkPipeline>(uint64_t(1));
-  EXPECT_EQ(vkCreateComputePipelines(gpu().device, VK_NULL_HANDLE, 1, &ci, nullptr, &pipeline),
-            VK_ERROR_UNKNOWN);
-  EXPECT_EQ(pipeline, VK_NULL_HANDLE);
-  EXPECT_EQ(mi.pCode, words.data());
-  vkDestroyPipelineLayout(gpu().device, layout, nullptr);
-  std::lock_guard lock(gMessagesMutex);
-  ASSERT_EQ(gMessages.size(), 1u);
-  EXPECT_NE(gMessages[0].find("vkCreateComputePipelines: pCreateInfos[0].pStages[0]: error: word"),
-            std::string::npos)
-      << gMessages[0];
-  gMessages.clear();
-}
-
+// ray-generation shader: every stage's ray queries see micromaps. The vertex
+// stage also with its module inline (graphics pipeline libraries or
+// maintenance5: no VkShaderModule), lowered at pipeline creation, the
+// application's create info left as it was.
 TEST_F(LayerTraversal, VertexAndRayGenerationShadersSeeMicromaps) {
   std::mt19937 rng(5);
   const uint32_t level = 3;
@@ -1195,13 +1136,26 @@ TEST_F(LayerTraversal, VertexAndRayGenerationShadersSeeMicromaps) {
   AccelerationStructure tlas = scene.tlas(blas, false);
   const std::vector<Probe> ps = probes(rng, 2, level, 64);
   const std::vector<uint32_t> rayFlags(std::begin(kRayFlags), std::end(kRayFlags));
-  for (Stage stage : {Stage::kVertex, Stage::kRaygen}) {
-    Tracer tracer(gpu(), stage);
+  const std::pair<Stage, bool> variants[] = {
+      {Stage::kVertex, false}, {Stage::kRaygen, false}, {Stage::kVertex, true}};
+  for (auto [stage, inlineModule] : variants) {
+    Tracer tracer(gpu(), stage, inlineModule);
     ASSERT_EQ(tracer.moduleResult, VK_SUCCESS);
     ASSERT_EQ(tracer.pipelineResult, VK_SUCCESS);
-    expectRays(ps, tracer.trace(tlas.handle, originsOf(ps), rayFlags), a, &host,
-               stage == Stage::kVertex ? "vertex shader" : "ray-generation shader");
+    EXPECT_TRUE(tracer.createInfoIntact);
+    const std::set<ommx::CandidateOutcome> seen =
+        expectRays(ps, tracer.trace(tlas.handle, originsOf(ps), rayFlags), a, &host,
+                   inlineModule              ? "inline vertex module"
+                   : stage == Stage::kVertex ? "vertex shader"
+                                             : "ray-generation shader");
+    EXPECT_GE(seen.size(), 3u) << "the rays should meet opaque, non-opaque and ignored candidates";
   }
+  // A compute stage: lavapipe (Mesa 25.0.7) crashes dispatching a ray-query
+  // compute pipeline whose module came inline, with or without the ommx
+  // layer, so only its creation is checked: accepted, create info restored.
+  Tracer compute(gpu(), Stage::kCompute, /*inlineModule=*/true);
+  EXPECT_EQ(compute.pipelineResult, VK_SUCCESS);
+  EXPECT_TRUE(compute.createInfoIntact);
 }
 
 }  // namespace
