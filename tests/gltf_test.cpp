@@ -656,25 +656,32 @@ TEST_F(GltfMalformed, EmptyObjectsAreWrittenAsObjects) {
   ASSERT_TRUE(baked.ok()) << baked.message();
 }
 
+// Bakes the first primitive of tests/data/gltf/`file` with `o` on one
+// thread; `seconds` the bake's wall time (for hang guards).
+void bakeTimed(const std::string& file, BakeOptions o, Result<BakeResult>& bake, double& seconds) {
+  auto model = loadGltf((fs::path(OMMX_TESTDATA_DIR) / "gltf" / file).string());
+  ASSERT_TRUE(model.ok()) << model.message();
+  auto input = readGltfBakeInput(*model, 0, 0);
+  ASSERT_TRUE(input.ok()) << input.message();
+  ASSERT_TRUE(input->bake);
+  o.threads = 1;
+  const auto start = std::chrono::steady_clock::now();
+  bake = bakeOpacityMicromap(input->mesh(), input->test, o);
+  seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  ASSERT_TRUE(bake.ok()) << bake.message();
+}
+
 TEST(GltfFuzzFound, FarApartUvsDoNotOverflowTheRegionSize) {
   // Found by the fuzzer (UBSan): UVs millions of texels apart made the
   // baker's texel-cell count of a region overflow int, which then passed for
   // a small region and was decided cell by cell (3.7 s for 8 triangles at
   // level 3, 0.01 s since). The file also seeds the fuzzer's corpus, where
   // UBSan catches the overflow itself.
-  auto model = loadGltf((fs::path(OMMX_TESTDATA_DIR) / "gltf" / "fuzz_far_uvs.gltf").string());
-  ASSERT_TRUE(model.ok()) << model.message();
-  auto input = readGltfBakeInput(*model, 0, 0);
-  ASSERT_TRUE(input.ok()) << input.message();
-  ASSERT_TRUE(input->bake);
   BakeOptions o;
   o.subdivisionLevel = 3;
-  o.threads = 1;
-  const auto start = std::chrono::steady_clock::now();
-  auto bake = bakeOpacityMicromap(input->mesh(), input->test, o);
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  ASSERT_TRUE(bake.ok()) << bake.message();
+  Result<BakeResult> bake = Status::error("not baked");
+  double seconds = 0;
+  ASSERT_NO_FATAL_FAILURE(bakeTimed("fuzz_far_uvs.gltf", o, bake, seconds));
   EXPECT_EQ(bake->stats.microTriangles, 8u * 64u);
   EXPECT_LT(seconds, 1.5) << "a hang guard (100x the fixed time), not a benchmark";
 }
@@ -682,19 +689,11 @@ TEST(GltfFuzzFound, FarApartUvsDoNotOverflowTheRegionSize) {
 TEST(GltfFuzzFound, ASliverTheCoarseBoundsNeverDecideBakesInBoundedTime) {
   // Found by the fuzzer: a triangle whose refinement kept splitting 4-way
   // (up to 4^24 steps) made ommx-bake run for minutes at level 3.
-  auto model = loadGltf((fs::path(OMMX_TESTDATA_DIR) / "gltf" / "fuzz_refine_hang.gltf").string());
-  ASSERT_TRUE(model.ok()) << model.message();
-  auto input = readGltfBakeInput(*model, 0, 0);
-  ASSERT_TRUE(input.ok()) << input.message();
-  ASSERT_TRUE(input->bake);
   BakeOptions o;
   o.automaticLevel = true;
   o.maxSubdivisionLevel = 3;
-  o.threads = 1;
-  const auto start = std::chrono::steady_clock::now();
-  auto bake = bakeOpacityMicromap(input->mesh(), input->test, o);
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  ASSERT_TRUE(bake.ok()) << bake.message();
+  Result<BakeResult> bake = Status::error("not baked");
+  double seconds = 0;
+  ASSERT_NO_FATAL_FAILURE(bakeTimed("fuzz_refine_hang.gltf", o, bake, seconds));
   EXPECT_LT(seconds, 5.0);
 }
