@@ -3,6 +3,7 @@
 #include <map>
 
 #include "descriptor_sets.h"
+#include "specialization.h"
 
 namespace ommx::vk {
 struct ComputePipeline::Objects {
@@ -53,20 +54,13 @@ Result<ComputePipeline> ComputePipeline::create(Context& ctx, const ComputeDispa
   if (VkResult r = vkCreatePipelineLayout(dev, &plci, nullptr, &o.layout); r != VK_SUCCESS)
     return vkError("vkCreatePipelineLayout", r);
 
-  std::vector<VkSpecializationMapEntry> entries;
-  std::vector<uint32_t> values;
-  for (size_t i = 0; i < d.specialization.size(); ++i) {
-    entries.push_back({d.specialization[i].constantId, uint32_t(i * 4), 4});
-    values.push_back(d.specialization[i].value);
-  }
-  VkSpecializationInfo spec{uint32_t(entries.size()), entries.data(), values.size() * 4,
-                            values.data()};
+  const Specialization spec(d.specialization);
   VkComputePipelineCreateInfo cpci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
   cpci.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
   cpci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
   cpci.stage.module = o.module;
   cpci.stage.pName = d.entryPoint;
-  cpci.stage.pSpecializationInfo = entries.empty() ? nullptr : &spec;
+  cpci.stage.pSpecializationInfo = spec.info();
   cpci.layout = o.layout;
   if (VkResult r = vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &cpci, nullptr, &o.pipeline);
       r != VK_SUCCESS)

@@ -4,6 +4,7 @@
 #include <map>
 
 #include "descriptor_sets.h"
+#include "specialization.h"
 
 namespace ommx::vk {
 
@@ -73,16 +74,8 @@ Result<RayTracingPipeline> RayTracingPipeline::create(Context& ctx,
   };
   std::vector<VkPipelineShaderStageCreateInfo> stages;
   if (Status s = stageInfos(d.stages, stages); !s) return s;
-  std::vector<VkSpecializationMapEntry> specEntries;
-  std::vector<uint32_t> specValues;
-  for (size_t i = 0; i < d.specialization.size(); ++i) {
-    specEntries.push_back({d.specialization[i].constantId, uint32_t(i * 4), 4});
-    specValues.push_back(d.specialization[i].value);
-  }
-  const VkSpecializationInfo spec{uint32_t(specEntries.size()), specEntries.data(),
-                                  specValues.size() * 4, specValues.data()};
-  if (!specEntries.empty())
-    for (VkPipelineShaderStageCreateInfo& st : stages) st.pSpecializationInfo = &spec;
+  const Specialization spec(d.specialization);
+  for (VkPipelineShaderStageCreateInfo& st : stages) st.pSpecializationInfo = spec.info();
 
   if (Status s = createSetLayouts(dev, d.bindings, kAllRayTracingStages, o.setLayouts); !s)
     return s;
