@@ -7,6 +7,7 @@
 // micromaps every card hit does, with opaque cards none does.
 #extension GL_EXT_ray_query : require
 #extension GL_EXT_opacity_micromap : require
+#extension GL_GOOGLE_include_directive : require
 layout(local_size_x = 8, local_size_y = 8) in;
 
 layout(set = 0, binding = 0) uniform accelerationStructureEXT scene;
@@ -18,12 +19,6 @@ layout(set = 0, binding = 5) uniform sampler2D alphaTexture;  // the same texels
 // How the alpha test reads alpha: false, texels from a buffer filtered here;
 // true, a texture sampled through a sampler, as renderers do.
 layout(constant_id = 0) const bool kSampleTexture = false;
-// The alpha test's cost (ommx-demo --alpha-layers N): alpha is the largest of
-// N layers, as materials that combine several masks compute it. The demo
-// fills every layer with the same leaf, so the value, each decision and every
-// image are those of one layer; only what the alpha test costs grows. ommx's
-// lookup costs the same whatever N is.
-layout(constant_id = 1) const uint kAlphaLayers = 1u;
 layout(push_constant) uniform Params {
   vec4 eye;      // xyz
   vec4 forward;  // xyz, w: tan(fov/2)
@@ -40,29 +35,13 @@ const uint CARDS = 1u;  // instance custom index of the card instances
 
 uint candidates = 0u, fetches = 0u, rays = 0u;
 
+#include "foliage_alpha.glsl"
+
+// The candidate's alpha, through the sampler or filtered from the buffer.
 float alphaAt(vec2 uv) {
-  // Bilinear, clamp to edge: the alpha test the baker models.
-  if (kSampleTexture) {
-    ++fetches;
-    return textureLod(alphaTexture, uv, 0.0).r;
-  }
-  float n = float(pc.alphaSize);
-  vec2 g = uv * n - 0.5;
-  vec2 f = floor(g);
-  vec2 t = g - f;
-  ivec2 i0 = clamp(ivec2(f), ivec2(0), ivec2(int(pc.alphaSize) - 1));
-  ivec2 i1 = clamp(ivec2(f) + 1, ivec2(0), ivec2(int(pc.alphaSize) - 1));
   ++fetches;
-  float alpha = 0.0;
-  for (uint layer = 0u; layer < kAlphaLayers; ++layer) {
-    uint base = layer * pc.alphaSize * pc.alphaSize;
-    float a = alphaTexels[base + i0.y * pc.alphaSize + i0.x];
-    float b = alphaTexels[base + i0.y * pc.alphaSize + i1.x];
-    float c = alphaTexels[base + i1.y * pc.alphaSize + i0.x];
-    float d = alphaTexels[base + i1.y * pc.alphaSize + i1.x];
-    alpha = max(alpha, mix(mix(a, b, t.x), mix(c, d, t.x), t.y));
-  }
-  return alpha;
+  if (kSampleTexture) return textureLod(alphaTexture, uv, 0.0).r;
+  return filteredAlpha(uv);
 }
 
 // The alpha test of the candidate triangle, as every alpha-tested renderer does it.
