@@ -7,48 +7,23 @@
 
 #include <spirv/unified1/spirv.h>
 
-#include <fstream>
-#include <iterator>
 #include <map>
 #include <set>
 
-#include "ommx/glslc/glsl_frontend.h"
 #include "ommx/passes/lower_ray_tracing.h"
+#include "ray_tracing_stage_sources.h"
 
 using namespace ommx;
+using namespace ommx::test;
 
 namespace {
 
 constexpr uint64_t kRegistry = 0x0000001234567800ull;
 
-std::vector<uint32_t> compile(const std::string& source, const std::string& stage,
-                              const std::string& fileName = "") {
-  GlslCompileOptions o;
-  o.fileName = fileName.empty() ? "inline." + stage : fileName;
-  o.stage = stage;
-  o.includeDirs = {OMMX_GLSL_DIR, std::string(OMMX_TEST_SHADER_DIR) + "/rt"};
-  auto r = compileGlsl(source, o);
-  EXPECT_TRUE(r.ok()) << r.message();
-  return r.ok() ? r->spirv : std::vector<uint32_t>{};
-}
-
-std::vector<uint32_t> compileFile(const std::string& relative) {
-  const std::string path = std::string(OMMX_TEST_SHADER_DIR) + "/" + relative;
-  std::ifstream in(path);
-  EXPECT_TRUE(in.good()) << path;
-  const std::string source((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  return compile(source, relative.substr(relative.rfind('.') + 1), path);
-}
-
 RayTracingStageOptions layerMode() {
   RayTracingStageOptions o;
   o.registryAddress = kRegistry;
   return o;
-}
-
-const RayTracingLowering& lowering() {
-  static RayTracingLowering l;
-  return l;
 }
 
 // A parsed view of a module's words, enough for the checks below.
@@ -133,8 +108,8 @@ TEST(RayTracingLayerMode, EachStageValidatesWithoutADescriptor) {
                {"rt/omm_pipeline.rint", 0, 1, 0, true}};
   for (const Case& c : cases) {
     SCOPED_TRACE(c.file);
-    const Words in{compileFile(c.file)};
-    auto r = lowering().lowerStage(in.w, layerMode());
+    const Words in{compileStageFile(c.file)};
+    auto r = rayTracingLowering().lowerStage(in.w, layerMode());
     ASSERT_TRUE(r.ok()) << r.message();
     const Words out{r->spirv};
     EXPECT_TRUE(r->stats.layerMode);
@@ -159,7 +134,7 @@ TEST(RayTracingLayerMode, EachStageValidatesWithoutADescriptor) {
   // the custom index: the two modes really differ.
   RayTracingStageOptions table;
   table.tableSet = 1;
-  auto t = lowering().lowerStage(compileFile("rt/omm_pipeline.rchit"), table);
+  auto t = rayTracingLowering().lowerStage(compileStageFile("rt/omm_pipeline.rchit"), table);
   ASSERT_TRUE(t.ok()) << t.message();
   EXPECT_EQ(t->stats.customIndexReads, 0u);
   EXPECT_EQ(t->stats.hitIndexReads, 2u);
@@ -178,12 +153,12 @@ TEST(RayTracingLayerMode, CustomIndexReadsReturnTheApplicationsValue) {
 layout(set = 0, binding = 0, std430) buffer Out { uint v[]; };
 )") + (std::string(stage) == "rint" ? "" : "hitAttributeEXT vec2 bary;\n") +
         R"(void main() { v[gl_LaunchIDEXT.x] = uint(gl_InstanceCustomIndexEXT); })";
-    const Words in{compile(source, stage)};
+    const Words in{compileStage(source, stage)};
     const uint32_t var = in.builtinVariable(SpvBuiltInInstanceCustomIndexKHR);
     ASSERT_NE(var, 0u);
     const auto appLoads = in.loadsOf(var);
     ASSERT_EQ(appLoads.size(), 1u);
-    auto r = lowering().lowerStage(in.w, layerMode());
+    auto r = rayTracingLowering().lowerStage(in.w, layerMode());
     ASSERT_TRUE(r.ok()) << r.message();
     EXPECT_EQ(r->stats.customIndexReads, 1u);
     const Words out{r->spirv};
@@ -201,7 +176,7 @@ layout(set = 0, binding = 0, std430) buffer Out { uint v[]; };
 
 // Ray queries inside a ray-tracing stage are lowered in layer mode too.
 TEST(RayTracingLayerMode, RayQueriesInsideStagesUseTheRegistry) {
-  const Words in{compile(R"(#version 460
+  const Words in{compileStage(R"(#version 460
 #extension GL_EXT_ray_tracing : require
 #extension GL_EXT_ray_query : require
 layout(set = 0, binding = 0) uniform accelerationStructureEXT scene;
@@ -212,8 +187,8 @@ void main() {
   while (rayQueryProceedEXT(q)) {}
   v[0] = uint(rayQueryGetIntersectionInstanceCustomIndexEXT(q, true));
 })",
-                         "rgen")};
-  auto r = lowering().lowerStage(in.w, layerMode());
+                              "rgen")};
+  auto r = rayTracingLowering().lowerStage(in.w, layerMode());
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_TRUE(r->stats.rayQueries.layerMode);
   EXPECT_FALSE(r->stats.rayQueries.tableBound);
@@ -226,20 +201,20 @@ void main() {
 }
 
 TEST(RayTracingLayerMode, BadOptionsAreRefused) {
-  const auto rchit = compileFile("rt/omm_pipeline.rchit");
+  const auto rchit = compileStageFile("rt/omm_pipeline.rchit");
   RayTracingStageOptions o = layerMode();
   o.tableSet = 1;
-  auto both = lowering().lowerStage(rchit, o);
+  auto both = rayTracingLowering().lowerStage(rchit, o);
   ASSERT_FALSE(both.ok());
   EXPECT_NE(both.message().find("tableSet/tableBinding"), std::string::npos) << both.message();
   o = layerMode();
   o.registryAddress = 0;
-  auto zero = lowering().lowerStage(rchit, o);
+  auto zero = rayTracingLowering().lowerStage(rchit, o);
   ASSERT_FALSE(zero.ok());
   EXPECT_NE(zero.message().find("registryAddress 0 is not a device address"), std::string::npos)
       << zero.message();
   o.registryAddress = kRegistry + 4;
-  auto odd = lowering().lowerStage(rchit, o);
+  auto odd = rayTracingLowering().lowerStage(rchit, o);
   ASSERT_FALSE(odd.ok());
   EXPECT_NE(odd.message().find("0x1234567804 is not 8-byte aligned"), std::string::npos)
       << odd.message();
@@ -261,11 +236,11 @@ VkRayTracingShaderGroupCreateInfoKHR group(VkRayTracingShaderGroupTypeKHR type, 
 constexpr uint32_t kUnused = VK_SHADER_UNUSED_KHR;
 
 struct Spirv {
-  std::vector<uint32_t> rgen = compileFile("rt/omm_pipeline.rgen");
-  std::vector<uint32_t> rmiss = compileFile("rt/omm_pipeline.rmiss");
-  std::vector<uint32_t> rchit = compileFile("rt/omm_pipeline.rchit");
-  std::vector<uint32_t> rahit = compileFile("rt/omm_pipeline.rahit");
-  std::vector<uint32_t> rint = compileFile("rt/omm_pipeline.rint");
+  std::vector<uint32_t> rgen = compileStageFile("rt/omm_pipeline.rgen");
+  std::vector<uint32_t> rmiss = compileStageFile("rt/omm_pipeline.rmiss");
+  std::vector<uint32_t> rchit = compileStageFile("rt/omm_pipeline.rchit");
+  std::vector<uint32_t> rahit = compileStageFile("rt/omm_pipeline.rahit");
+  std::vector<uint32_t> rint = compileStageFile("rt/omm_pipeline.rint");
 };
 
 const Spirv& spirv() {
@@ -298,7 +273,7 @@ RayTracingPipelineInput pipeline() {
 // the supplied any-hit in layer mode.
 TEST(RayTracingLayerMode, PipelineKeepsItsShapeAndBindsNothing) {
   const RayTracingPipelineInput in = pipeline();
-  auto out = lowering().lowerPipeline(in);
+  auto out = rayTracingLowering().lowerPipeline(in);
   ASSERT_TRUE(out.ok()) << out.message();
   ASSERT_TRUE(out->registryAddress.has_value());
   EXPECT_EQ(*out->registryAddress, kRegistry);
@@ -333,7 +308,7 @@ TEST(RayTracingLayerMode, PipelineKeepsItsShapeAndBindsNothing) {
   // a table binding at all.
   RayTracingPipelineInput placed = pipeline();
   placed.tableSet = 0;
-  auto refused = lowering().lowerPipeline(placed);
+  auto refused = rayTracingLowering().lowerPipeline(placed);
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.message().find("tableSet/tableBinding"), std::string::npos)
       << refused.message();
@@ -344,11 +319,11 @@ TEST(RayTracingLayerMode, PipelineRefusesMixingModes) {
   RayTracingPipelineInput::Library layerLibrary;
   layerLibrary.registryAddress = kRegistry;
   in.libraries = {layerLibrary, layerLibrary};
-  auto linked = lowering().lowerPipeline(in);
+  auto linked = rayTracingLowering().lowerPipeline(in);
   ASSERT_TRUE(linked.ok()) << linked.message();
 
   in.libraries[1] = RayTracingPipelineInput::Library{};  // a table-mode library
-  auto tableLibrary = lowering().lowerPipeline(in);
+  auto tableLibrary = rayTracingLowering().lowerPipeline(in);
   ASSERT_FALSE(tableLibrary.ok());
   EXPECT_NE(tableLibrary.message().find("pLibraries[1] was lowered in table mode but the pipeline "
                                         "linking it is in layer mode (registryAddress "
@@ -357,7 +332,7 @@ TEST(RayTracingLayerMode, PipelineRefusesMixingModes) {
       << tableLibrary.message();
 
   in.libraries[1].registryAddress = kRegistry + 8;  // another device's registry
-  auto other = lowering().lowerPipeline(in);
+  auto other = rayTracingLowering().lowerPipeline(in);
   ASSERT_FALSE(other.ok());
   EXPECT_NE(other.message().find("pLibraries[1] was lowered in layer mode (registryAddress "
                                  "0x1234567808)"),
@@ -367,7 +342,7 @@ TEST(RayTracingLayerMode, PipelineRefusesMixingModes) {
   RayTracingPipelineInput table = pipeline();
   table.registryAddress.reset();
   table.libraries = {layerLibrary};
-  auto layerIntoTable = lowering().lowerPipeline(table);
+  auto layerIntoTable = rayTracingLowering().lowerPipeline(table);
   ASSERT_FALSE(layerIntoTable.ok());
   EXPECT_NE(layerIntoTable.message().find("pLibraries[0] was lowered in layer mode"),
             std::string::npos)

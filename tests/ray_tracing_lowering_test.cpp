@@ -4,35 +4,14 @@
 
 #include <spirv/unified1/spirv.h>
 
-#include <fstream>
-#include <iterator>
-
 #include "ommx/constants.h"
-#include "ommx/glslc/glsl_frontend.h"
 #include "ommx/passes/lower_ray_tracing.h"
+#include "ray_tracing_stage_sources.h"
 
 using namespace ommx;
+using namespace ommx::test;
 
 namespace {
-
-std::vector<uint32_t> compile(const std::string& source, const std::string& stage,
-                              const std::string& fileName = "") {
-  GlslCompileOptions o;
-  o.fileName = fileName.empty() ? "inline." + stage : fileName;
-  o.stage = stage;
-  o.includeDirs = {OMMX_GLSL_DIR, std::string(OMMX_TEST_SHADER_DIR) + "/rt"};
-  auto r = compileGlsl(source, o);
-  EXPECT_TRUE(r.ok()) << r.message();
-  return r.ok() ? r->spirv : std::vector<uint32_t>{};
-}
-
-std::vector<uint32_t> compileFile(const std::string& relative) {
-  const std::string path = std::string(OMMX_TEST_SHADER_DIR) + "/" + relative;
-  std::ifstream in(path);
-  EXPECT_TRUE(in.good()) << path;
-  const std::string source((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  return compile(source, relative.substr(relative.rfind('.') + 1), path);
-}
 
 RayTracingStageOptions atSet1() {
   RayTracingStageOptions o;
@@ -57,11 +36,6 @@ std::vector<uint32_t> traceFlagOperands(const std::vector<uint32_t>& w) {
   return out;
 }
 
-const RayTracingLowering& lowering() {
-  static RayTracingLowering l;
-  return l;
-}
-
 }  // namespace
 
 TEST(RayTracingLowering, EachStageGetsItsRewrite) {
@@ -77,7 +51,7 @@ TEST(RayTracingLowering, EachStageGetsItsRewrite) {
                {"rt/omm_pipeline.rint", 0, 1, 0, 1, 0, true}};
   for (const Case& c : cases) {
     SCOPED_TRACE(c.file);
-    auto r = lowering().lowerStage(compileFile(c.file), atSet1());  // validates
+    auto r = rayTracingLowering().lowerStage(compileStageFile(c.file), atSet1());  // validates
     ASSERT_TRUE(r.ok()) << r.message();
     EXPECT_EQ(r->stats.traceRaySites, c.trace);
     EXPECT_EQ(r->stats.incomingFlagReads, c.incoming);
@@ -93,7 +67,7 @@ TEST(RayTracingLowering, EachStageGetsItsRewrite) {
 
 // A constant 0x400 never reaches the driver: it rides in the carrier bit.
 TEST(RayTracingLowering, ConstantForce2StateIsCarriedNotTraced) {
-  auto r = lowering().lowerStage(compileFile("stages/trace_2state.rgen"), atSet1());
+  auto r = rayTracingLowering().lowerStage(compileStageFile("stages/trace_2state.rgen"), atSet1());
   ASSERT_TRUE(r.ok()) << r.message();
   const auto flags = traceFlagOperands(r->spirv);
   ASSERT_EQ(flags.size(), 1u);
@@ -109,12 +83,12 @@ TEST(RayTracingLowering, ConstantForce2StateIsCarriedNotTraced) {
 }
 
 TEST(RayTracingLowering, AnyHitWithoutHitAttributeGetsOne) {
-  auto r = lowering().lowerStage(compile(R"(#version 460
+  auto r = rayTracingLowering().lowerStage(compileStage(R"(#version 460
 #extension GL_EXT_ray_tracing : require
 layout(location = 0) rayPayloadInEXT uint payload;
 void main() { payload = 1u; })",
-                                         "rahit"),
-                                 atSet1());
+                                                        "rahit"),
+                                           atSet1());
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_EQ(r->stats.anyHitPrologues, 1u);
 }
@@ -125,25 +99,25 @@ void main() { payload = 1u; })",
 TEST(RayTracingLowering, HitAttributeStructsThatBeginWithTheBarycentrics) {
   for (const char* declaration : {"struct A { vec2 barycentrics; }; hitAttributeEXT A hit;\n",
                                   "struct A { float u; float v; }; hitAttributeEXT A hit;\n"}) {
-    auto r = lowering().lowerStage(compile(std::string(R"(#version 460
+    auto r = rayTracingLowering().lowerStage(compileStage(std::string(R"(#version 460
 #extension GL_EXT_ray_tracing : require
 layout(location = 0) rayPayloadInEXT uint payload;
 )") + declaration + "void main() { payload = 1u; }",
-                                           "rahit"),
-                                   atSet1());
+                                                          "rahit"),
+                                             atSet1());
     ASSERT_TRUE(r.ok()) << declaration << r.message();
     EXPECT_EQ(r->stats.anyHitPrologues, 1u);
   }
 }
 
 TEST(RayTracingLowering, RefusesWhatItCannotLower) {
-  auto structAttribute = lowering().lowerStage(compile(R"(#version 460
+  auto structAttribute = rayTracingLowering().lowerStage(compileStage(R"(#version 460
 #extension GL_EXT_ray_tracing : require
 struct Sphere { vec3 normal; float t; };
 hitAttributeEXT Sphere hit;
 void main() { if (hit.t > 1.0) ignoreIntersectionEXT; })",
-                                                       "rahit"),
-                                               atSet1());
+                                                                      "rahit"),
+                                                         atSet1());
   ASSERT_FALSE(structAttribute.ok());
   EXPECT_NE(structAttribute.message().find("OpVariable"), std::string::npos)
       << structAttribute.message();
@@ -151,17 +125,17 @@ void main() { if (hit.t > 1.0) ignoreIntersectionEXT; })",
             std::string::npos)
       << structAttribute.message();
 
-  auto nv = lowering().lowerStage(compile(R"(#version 460
+  auto nv = rayTracingLowering().lowerStage(compileStage(R"(#version 460
 #extension GL_NV_ray_tracing : require
 layout(set = 0, binding = 0) uniform accelerationStructureNV scene;
 layout(location = 0) rayPayloadNV uint payload;
 void main() { traceNV(scene, 0u, 0xFFu, 0u, 0u, 0u, vec3(0), 0.0, vec3(0, 0, 1), 1.0, 0); })",
-                                          "rgen"),
-                                  atSet1());
+                                                         "rgen"),
+                                            atSet1());
   ASSERT_FALSE(nv.ok());
   EXPECT_NE(nv.message().find("SPV_NV_ray_tracing"), std::string::npos) << nv.message();
 
-  auto compute = lowering().lowerStage(compileFile("omm_shape.comp"), atSet1());
+  auto compute = rayTracingLowering().lowerStage(compileStageFile("omm_shape.comp"), atSet1());
   ASSERT_FALSE(compute.ok());
   EXPECT_NE(compute.message().find("not a ray-tracing stage"), std::string::npos)
       << compute.message();
@@ -172,18 +146,18 @@ namespace {
 constexpr uint32_t kUnused = VK_SHADER_UNUSED_KHR;
 
 struct Spirv {
-  std::vector<uint32_t> rgen = compileFile("rt/omm_pipeline.rgen");
-  std::vector<uint32_t> rmiss = compileFile("rt/omm_pipeline.rmiss");
-  std::vector<uint32_t> rchit = compileFile("rt/omm_pipeline.rchit");
-  std::vector<uint32_t> rahit = compileFile("rt/omm_pipeline.rahit");
-  std::vector<uint32_t> rint = compileFile("rt/omm_pipeline.rint");
+  std::vector<uint32_t> rgen = compileStageFile("rt/omm_pipeline.rgen");
+  std::vector<uint32_t> rmiss = compileStageFile("rt/omm_pipeline.rmiss");
+  std::vector<uint32_t> rchit = compileStageFile("rt/omm_pipeline.rchit");
+  std::vector<uint32_t> rahit = compileStageFile("rt/omm_pipeline.rahit");
+  std::vector<uint32_t> rint = compileStageFile("rt/omm_pipeline.rint");
   // A miss shader using descriptor set 2.
-  std::vector<uint32_t> rmissSet2 = compile(R"(#version 460
+  std::vector<uint32_t> rmissSet2 = compileStage(R"(#version 460
 #extension GL_EXT_ray_tracing : require
 layout(set = 2, binding = 0, std430) buffer Out { uint v[]; };
 layout(location = 0) rayPayloadInEXT uint payload;
 void main() { v[0] = gl_IncomingRayFlagsEXT; })",
-                                            "rmiss");
+                                                 "rmiss");
 };
 
 const Spirv& spirv() {
@@ -216,7 +190,7 @@ RayTracingPipelineInput pipeline() {
 
 TEST(RayTracingLowering, PipelineKeepsGroupsAndSuppliesAnyHit) {
   RayTracingPipelineInput in = pipeline();
-  auto out = lowering().lowerPipeline(in);
+  auto out = rayTracingLowering().lowerPipeline(in);
   ASSERT_TRUE(out.ok()) << out.message();
   EXPECT_EQ(out->flags, uint64_t(VK_PIPELINE_CREATE_LIBRARY_BIT_KHR));  // micromap bit out
   EXPECT_TRUE(out->micromapsEnabled);
@@ -243,7 +217,7 @@ TEST(RayTracingLowering, PipelineKeepsGroupsAndSuppliesAnyHit) {
 
   // Without the micromap flag, and skipping triangles: nothing supplied.
   in.flags = VK_PIPELINE_CREATE_RAY_TRACING_SKIP_TRIANGLES_BIT_KHR;
-  auto skip = lowering().lowerPipeline(in);
+  auto skip = rayTracingLowering().lowerPipeline(in);
   ASSERT_TRUE(skip.ok()) << skip.message();
   EXPECT_FALSE(skip->micromapsEnabled);
   EXPECT_EQ(skip->suppliedAnyHits, 0u);
@@ -253,23 +227,23 @@ TEST(RayTracingLowering, PipelineKeepsGroupsAndSuppliesAnyHit) {
 TEST(RayTracingLowering, PipelineTableBinding) {
   RayTracingPipelineInput in = pipeline();
   in.stages[1].spirv = spirv().rmissSet2;
-  auto out = lowering().lowerPipeline(in);
+  auto out = rayTracingLowering().lowerPipeline(in);
   ASSERT_TRUE(out.ok()) << out.message();
   EXPECT_EQ(out->tableSet, 3u);  // one past the highest set of any stage
 
   in.libraries = {{5, 2, true}, {5, 2, true}};
-  auto linked = lowering().lowerPipeline(in);
+  auto linked = rayTracingLowering().lowerPipeline(in);
   ASSERT_TRUE(linked.ok()) << linked.message();
   EXPECT_EQ(linked->tableSet, 5u);
   EXPECT_EQ(linked->tableBinding, 2u);
 
   in.libraries[1].tableSet = 6;
-  auto mismatch = lowering().lowerPipeline(in);
+  auto mismatch = rayTracingLowering().lowerPipeline(in);
   ASSERT_FALSE(mismatch.ok());
   EXPECT_NE(mismatch.message().find("pLibraries[1]"), std::string::npos) << mismatch.message();
 
   in.libraries = {{5, 2, false}};
-  auto flag = lowering().lowerPipeline(in);
+  auto flag = rayTracingLowering().lowerPipeline(in);
   ASSERT_FALSE(flag.ok());
   EXPECT_NE(flag.message().find("OPACITY_MICROMAP"), std::string::npos) << flag.message();
 
@@ -277,7 +251,7 @@ TEST(RayTracingLowering, PipelineTableBinding) {
   in.libraries.clear();
   in.tableSet = 2;
   in.tableBinding = 0;
-  auto clash = lowering().lowerPipeline(in);
+  auto clash = rayTracingLowering().lowerPipeline(in);
   ASSERT_FALSE(clash.ok());
   EXPECT_NE(clash.message().find("stages[1] (miss)"), std::string::npos) << clash.message();
 }
@@ -285,20 +259,20 @@ TEST(RayTracingLowering, PipelineTableBinding) {
 TEST(RayTracingLowering, PipelineRefusals) {
   RayTracingPipelineInput in = pipeline();
   in.flags |= kPipelineCreateRayTracingAllowMotion;
-  auto motion = lowering().lowerPipeline(in);
+  auto motion = rayTracingLowering().lowerPipeline(in);
   ASSERT_FALSE(motion.ok());
   EXPECT_NE(motion.message().find("ALLOW_MOTION"), std::string::npos) << motion.message();
 
   in = pipeline();
   in.groups[2].anyHitShader = 9;
-  auto range = lowering().lowerPipeline(in);
+  auto range = rayTracingLowering().lowerPipeline(in);
   ASSERT_FALSE(range.ok());
   EXPECT_NE(range.message().find("groups[2].anyHitShader = 9"), std::string::npos)
       << range.message();
 
   in = pipeline();
   in.groups[3].closestHitShader = 1;  // the miss shader
-  auto kind = lowering().lowerPipeline(in);
+  auto kind = rayTracingLowering().lowerPipeline(in);
   ASSERT_FALSE(kind.ok());
   EXPECT_NE(kind.message().find("groups[3].closestHitShader names stages[1] (miss)"),
             std::string::npos)
@@ -362,7 +336,7 @@ TEST(RayTracingLowering, InputFromCreateInfo) {
   }
   EXPECT_EQ(in->groups.size(), app.groups.size());
   ASSERT_EQ(in->libraries.size(), 1u);
-  auto out = lowering().lowerPipeline(*in);
+  auto out = rayTracingLowering().lowerPipeline(*in);
   ASSERT_TRUE(out.ok()) << out.message();
   EXPECT_TRUE(out->micromapsEnabled);
 
@@ -380,12 +354,12 @@ TEST(RayTracingLowering, InputFromCreateInfo) {
 // Callable shaders cannot trace and have no incoming flags: lowered only for
 // the ray queries they hold, otherwise left as they are.
 TEST(RayTracingLowering, CallableShadersPassThrough) {
-  auto r = lowering().lowerStage(compile(R"(#version 460
+  auto r = rayTracingLowering().lowerStage(compileStage(R"(#version 460
 #extension GL_EXT_ray_tracing : require
 layout(location = 0) callableDataInEXT uint data;
 void main() { data += 1u; })",
-                                         "rcall"),
-                                 atSet1());
+                                                        "rcall"),
+                                           atSet1());
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_FALSE(r->stats.tableBound);
   EXPECT_EQ(r->stats.traceRaySites + r->stats.incomingFlagReads + r->stats.anyHitPrologues, 0u);
