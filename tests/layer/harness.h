@@ -18,7 +18,8 @@
 #include <string>
 #include <vector>
 
-#include "ommx/core/micromap.h"  // oracle only
+#include "ommx/core/micromap.h"         // oracle only
+#include "ommx/core/vk_maintenance5.h"  // structures newer than the packaged headers
 
 namespace ommx_layer_test {
 
@@ -34,10 +35,51 @@ inline constexpr const char* kValidation = "VK_LAYER_KHRONOS_validation";
 inline std::mutex gMessagesMutex;
 inline std::vector<std::string> gMessages;
 
+// How a test's device is made. The default is the harness's own device.
+struct GpuOptions {
+  // Enable VK_EXT_opacity_micromap and its feature.
+  bool micromap = true;
+  // Shader features modules of real toolchains need: scalarBlockLayout,
+  // shaderInt8/16/64, 8- and 16-bit storage buffer access.
+  bool shaderFeatures = false;
+  // A program written the way common frameworks write one: the device
+  // enables VK_KHR_maintenance5 (its feature struct chained),
+  // maintenance4 and the shader features above; every buffer is created
+  // with VkBufferCreateInfo::usage = 0 and its usage in a chained
+  // VkBufferUsageFlags2CreateInfoKHR, and ray tracing pipelines give their
+  // flags in a chained VkPipelineCreateFlags2CreateInfoKHR.
+  bool framework = false;
+};
+
+// The packaged Khronos validation layer (1.3.239) predates
+// VK_KHR_maintenance5 and reports each of its structures in a chain as
+// "... pNext chain includes a structure with unknown VkStructureType
+// (1000470000)" (VUID-*-pNext-pNext). Only for a framework-style device, and
+// only those messages for the three maintenance5 structures the harness
+// chains, are dropped: every other message still fails the test.
+inline bool isUnknownMaintenance5Structure(const VkDebugUtilsMessengerCallbackDataEXT& data) {
+  const std::string id = data.pMessageIdName ? data.pMessageIdName : "";
+  const std::string message = data.pMessage ? data.pMessage : "";
+  const std::string suffix = "-pNext-pNext";
+  if (id.rfind("VUID-", 0) != 0 || id.size() < suffix.size() ||
+      id.compare(id.size() - suffix.size(), suffix.size(), suffix) != 0)
+    return false;
+  for (VkStructureType t : {ommx::vk5::kStructureTypePhysicalDeviceMaintenance5Features,
+                            ommx::vk5::kStructureTypePipelineCreateFlags2CreateInfo,
+                            ommx::vk5::kStructureTypeBufferUsageFlags2CreateInfo})
+    if (message.find("includes a structure with unknown VkStructureType (" +
+                     std::to_string(int(t)) + ")") != std::string::npos)
+      return true;
+  return false;
+}
+
+// `user`: the GpuOptions of the device the messenger belongs to.
 inline VKAPI_ATTR VkBool32 VKAPI_CALL onMessage(VkDebugUtilsMessageSeverityFlagBitsEXT,
                                                 VkDebugUtilsMessageTypeFlagsEXT,
                                                 const VkDebugUtilsMessengerCallbackDataEXT* data,
-                                                void*) {
+                                                void* user) {
+  const auto* options = static_cast<const GpuOptions*>(user);
+  if (options && options->framework && isUnknownMaintenance5Structure(*data)) return VK_FALSE;
   std::lock_guard lock(gMessagesMutex);
   gMessages.push_back(data->pMessage ? data->pMessage : "(no message)");
   return VK_FALSE;
@@ -56,7 +98,10 @@ struct Buffer {
 class Gpu {
  public:
   // `micromap`: enable VK_EXT_opacity_micromap and its feature.
-  explicit Gpu(bool micromap = true) {
+  explicit Gpu(bool micromap = true) : Gpu(GpuOptions{micromap}) {}
+  explicit Gpu(const GpuOptions& options) : options_(options) {
+    const bool micromap = options.micromap;
+    const bool shaderFeatures = options.shaderFeatures || options.framework;
     // The build tree's layer, unless the environment names another folder
     // (an installed manifest: VK_ADD_LAYER_PATH=PREFIX/share/vulkan/explicit_layer.d).
     setenv("VK_ADD_LAYER_PATH", OMMX_LAYER_DIR, 0);
@@ -78,6 +123,7 @@ class Gpu {
                             VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
                             VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT;
     messenger.pfnUserCallback = onMessage;
+    messenger.pUserData = &options_;
     VkInstanceCreateInfo ii{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO, &messenger};
     ii.pApplicationInfo = &app;
     ii.enabledLayerCount = 2;
@@ -131,13 +177,25 @@ class Gpu {
     f13.synchronization2 = VK_TRUE;
     f13.dynamicRendering = VK_TRUE;
     f13.privateData = VK_TRUE;
+    f13.maintenance4 = options.framework;
+    ommx::vk5::PhysicalDeviceMaintenance5Features m5{
+        ommx::vk5::kStructureTypePhysicalDeviceMaintenance5Features, f13.pNext, VK_TRUE};
+    if (options.framework) f13.pNext = &m5;
     VkPhysicalDeviceVulkan12Features f12{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES,
                                          &f13};
     f12.bufferDeviceAddress = VK_TRUE;
     f12.hostQueryReset = VK_TRUE;
     f12.descriptorIndexing = VK_TRUE;
-    VkPhysicalDeviceFeatures2 f2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2, &f12};
+    f12.scalarBlockLayout = shaderFeatures;
+    f12.shaderInt8 = shaderFeatures;
+    f12.storageBuffer8BitAccess = shaderFeatures;
+    VkPhysicalDeviceVulkan11Features f11{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_1_FEATURES,
+                                         &f12};
+    f11.storageBuffer16BitAccess = shaderFeatures;
+    VkPhysicalDeviceFeatures2 f2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2, &f11};
     f2.features.vertexPipelineStoresAndAtomics = VK_TRUE;  // ray queries in a vertex shader
+    f2.features.shaderInt16 = shaderFeatures;
+    f2.features.shaderInt64 = shaderFeatures;
     std::vector<const char*> deviceExtensions = {VK_KHR_ACCELERATION_STRUCTURE_EXTENSION_NAME,
                                                  VK_KHR_DEFERRED_HOST_OPERATIONS_EXTENSION_NAME,
                                                  VK_KHR_RAY_QUERY_EXTENSION_NAME,
@@ -145,6 +203,8 @@ class Gpu {
                                                  VK_KHR_PIPELINE_LIBRARY_EXTENSION_NAME,
                                                  VK_EXT_GRAPHICS_PIPELINE_LIBRARY_EXTENSION_NAME};
     if (micromap) deviceExtensions.push_back(VK_EXT_OPACITY_MICROMAP_EXTENSION_NAME);
+    if (options.framework)
+      deviceExtensions.push_back("VK_KHR_maintenance5");  // newer than the headers
     const float priority = 1.0f;
     VkDeviceQueueCreateInfo qi{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};
     qi.queueFamilyIndex = 0;
@@ -189,6 +249,9 @@ class Gpu {
 #undef LOAD
   }
 
+  Gpu(const Gpu&) = delete;
+  Gpu& operator=(const Gpu&) = delete;
+
   ~Gpu() {
     for (auto& b : buffers_) {
       vkDestroyBuffer(device, b.buffer, nullptr);
@@ -211,6 +274,13 @@ class Gpu {
     VkBufferCreateInfo bi{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
     bi.size = size;
     bi.usage = usage | VK_BUFFER_USAGE_SHADER_DEVICE_ADDRESS_BIT;
+    // Framework style: the usage only in the maintenance5 structure.
+    const ommx::vk5::BufferUsageFlags2CreateInfo usage2{
+        ommx::vk5::kStructureTypeBufferUsageFlags2CreateInfo, nullptr, bi.usage};
+    if (options_.framework) {
+      bi.pNext = &usage2;
+      bi.usage = 0;
+    }
     vkCreateBuffer(device, &bi, nullptr, &b.buffer);
     VkMemoryRequirements req;
     vkGetBufferMemoryRequirements(device, b.buffer, &req);
@@ -287,6 +357,8 @@ class Gpu {
     micromaps_.clear();
   }
 
+  const GpuOptions& options() const { return options_; }
+
   std::string error;
   VkInstance instance = VK_NULL_HANDLE;
   VkDebugUtilsMessengerEXT debugMessenger = VK_NULL_HANDLE;
@@ -317,6 +389,7 @@ class Gpu {
   PFN_vkCmdTraceRaysKHR CmdTraceRaysKHR = nullptr;
 
  private:
+  GpuOptions options_;  // the messengers' user data: constructed first, never moved
   std::vector<Buffer> buffers_;
   std::vector<VkMicromapEXT> micromaps_;
 };
@@ -329,10 +402,12 @@ class LayerTest : public ::testing::Test {
       std::lock_guard lock(gMessagesMutex);
       gMessages.clear();
     }
-    gpu_ = std::make_unique<Gpu>();
+    gpu_ = std::make_unique<Gpu>(gpuOptions());
     ASSERT_TRUE(gpu_->error.empty()) << gpu_->error;
     ASSERT_NE(gpu_->CmdBuildMicromapsEXT, nullptr) << "the layer did not provide the extension";
   }
+  // The device a test suite's tests run on.
+  virtual GpuOptions gpuOptions() const { return {}; }
   void TearDown() override {
     if (gpu_) gpu_->destroyMicromaps();
     gpu_.reset();
