@@ -73,7 +73,7 @@ const std::vector<uint32_t>& module() {
 void BM_OmmxLowering(benchmark::State& state) {
   const ommx::MicromapLowering lowering;
   ommx::LoweringOptions options;
-  options.validate = state.range(0) != 0;
+  options.validation.validate = state.range(0) != 0;
   if (state.range(1) != 0) options.registryAddress = 0x7f0000010000ull;
   for (auto _ : state) {
     auto r = lowering.run(module(), options);

@@ -21,6 +21,7 @@ add_library(ommx_passes STATIC
   src/module_requirements.cpp
   src/helper_library.cpp
   src/prefilter.cpp
+  src/validation.cpp
   src/lower_opacity_micromap.cpp
   src/ray_tracing_stage.cpp
   src/ray_tracing_pipeline.cpp

@@ -84,7 +84,8 @@ ommx_test(gpu_rt_layer_tests
           ${omm_pipeline_rahit_h} ${omm_pipeline_rint_h}
   LIBS ommx_vkutil ommx_passes)
 
-ommx_test(lowering_tests SOURCES lowering_test.cpp ray_tracing_lowering_test.cpp ray_tracing_layer_mode_test.cpp LIBS ommx_glslc ommx_passes)
+find_package(SPIRV-Tools REQUIRED)  # spirv_compat_test assembles its modules
+ommx_test(lowering_tests SOURCES lowering_test.cpp ray_tracing_lowering_test.cpp ray_tracing_layer_mode_test.cpp spirv_compat_test.cpp LIBS ommx_glslc ommx_passes SPIRV-Tools-static)
 target_compile_definitions(lowering_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                                   OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
 

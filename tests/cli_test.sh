@@ -86,5 +86,40 @@ check "ommx-opt refuses a registry address that is not a number" 1 "$bin/ommx-op
 grep -q "^error: --registry-address: expected an integer" "$tmp/err" || { echo "FAIL: registry address text"; cat "$tmp/err"; failures=$((failures + 1)); }
 check "ommx-opt refuses a misaligned registry address" 1 "$bin/ommx-opt" "$tmp/khr.spv" -o "$tmp/w.spv" --registry-address 0x1004
 grep -q "not 8-byte aligned" "$tmp/err" || { echo "FAIL: alignment text"; cat "$tmp/err"; failures=$((failures + 1)); }
+# Validation rules named like spirv-val's (docs/lowering.md): a uvec3[] of
+# ArrayStride 12 needs --scalar-block-layout; without it the input fails
+# the same rules, so the lowering succeeds with a note on stderr.
+grep -q -- "--scalar-block-layout" <("$bin/ommx-opt" --help) || { echo "FAIL: --help lacks the layout flags"; failures=$((failures + 1)); }
+cat > "$tmp/scalar.spvasm" <<'ASM'
+OpCapability Shader
+OpMemoryModel Logical GLSL450
+OpEntryPoint GLCompute %main "main" %buf
+OpExecutionMode %main LocalSize 1 1 1
+OpDecorate %arr ArrayStride 12
+OpDecorate %block Block
+OpMemberDecorate %block 0 Offset 0
+OpDecorate %buf DescriptorSet 0
+OpDecorate %buf Binding 0
+%void = OpTypeVoid
+%fn = OpTypeFunction %void
+%uint = OpTypeInt 32 0
+%v3uint = OpTypeVector %uint 3
+%arr = OpTypeRuntimeArray %v3uint
+%block = OpTypeStruct %arr
+%ptr = OpTypePointer StorageBuffer %block
+%buf = OpVariable %ptr StorageBuffer
+%main = OpFunction %void None %fn
+%entry = OpLabel
+OpReturn
+OpFunctionEnd
+ASM
+spirv-as --target-env spv1.5 "$tmp/scalar.spvasm" -o "$tmp/scalar.spv"
+check "ommx-opt accepts an input that fails the rules too" 0 "$bin/ommx-opt" "$tmp/scalar.spv" -o "$tmp/s1.spv"
+grep -q "^ommx-opt: note: validation for vulkan1.2 skipped" "$tmp/err" || { echo "FAIL: no note"; cat "$tmp/err"; failures=$((failures + 1)); }
+check "ommx-opt --scalar-block-layout --target-env auto" 0 "$bin/ommx-opt" "$tmp/scalar.spv" -o "$tmp/s2.spv" --scalar-block-layout --target-env auto
+[ ! -s "$tmp/err" ] || { echo "FAIL: a note with --scalar-block-layout"; cat "$tmp/err"; failures=$((failures + 1)); }
+check "ommx-opt --target-env vulkan1.1 --relax-block-layout --allow-localsizeid" 0 "$bin/ommx-opt" "$tmp/scalar.spv" -o "$tmp/s3.spv" --target-env=vulkan1.1 --relax-block-layout --allow-localsizeid --skip-block-layout
+check "ommx-opt refuses an unknown target env" 1 "$bin/ommx-opt" "$tmp/scalar.spv" -o "$tmp/s4.spv" --target-env vulkan1.0
+grep -q "^error: --target-env: unsupported 'vulkan1.0' (expected auto, vulkan1.1, vulkan1.2 or vulkan1.3)" "$tmp/err" || { echo "FAIL: target env text"; cat "$tmp/err"; failures=$((failures + 1)); }
 echo "cli: $failures failures"
 [ "$failures" -eq 0 ]

@@ -385,7 +385,7 @@ TEST_F(GpuLayerMode, SpirvBefore1_5GetsTheExtensionAndConforms) {
     for (TargetEnv env : {TargetEnv::kVulkan1_2, TargetEnv::kVulkan1_3}) {
       LoweringOptions o;
       o.registryAddress = 0x100000;
-      o.targetEnv = env;
+      o.validation.targetEnv = env;
       auto r = lowerOpacityMicromaps(module, o);  // validates
       ASSERT_TRUE(r.ok()) << r.message();
       const auto& w = r->spirv;

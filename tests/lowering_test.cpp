@@ -76,7 +76,7 @@ TEST(Lowering, EveryRayQueryStageLowersAndValidates) {
       SCOPED_TRACE(file);
       const auto input = compileFile(file, env);
       LoweringOptions o;
-      o.targetEnv = env;  // validation is on by default
+      o.validation.targetEnv = env;  // validation is on by default
       auto r = lower(input, o);
       ASSERT_TRUE(r.ok()) << r.message();
       EXPECT_GT(r->stats.proceedSites, 0u);
@@ -119,7 +119,7 @@ TEST(Lowering, HelperCachesGetNullInitializers) {
     SCOPED_TRACE(layer ? "layer mode" : "table mode");
     const auto input = compileFile("omm_shape.comp", TargetEnv::kVulkan1_3);
     LoweringOptions o;
-    o.targetEnv = TargetEnv::kVulkan1_3;  // SPIR-V 1.6: interfaces list Private variables
+    o.validation.targetEnv = TargetEnv::kVulkan1_3;  // SPIR-V 1.6: interfaces list Private variables
     if (layer) o.registryAddress = 0x10000ull;
     auto r = lower(input, o);  // validates, interfaces included
     ASSERT_TRUE(r.ok()) << r.message();
@@ -296,7 +296,14 @@ TEST(Lowering, MalformedModulesGetPreciseErrors) {
       {"missing OpFunctionEnd", [](auto& w) { w.resize(w.size() - 1); }, "has no OpFunctionEnd"},
       {"word count zero", [](auto& w) { w[5] &= 0xFFFFu; },
        "word 5 (OpCapability): word count is 0"},
-      {"unknown opcode", [](auto& w) { w[5] = (w[5] & 0xFFFF0000u) | 0x7FFF; }, "word 5"},
+      // An unknown opcode is carried through unless it may use what the pass
+      // rewrites (tests/spirv_compat_test.cpp): here, the ray query.
+      {"unknown opcode on a ray query",
+       [](auto& w) {
+         const size_t at = find(w, 4473);  // OpRayQueryInitializeKHR
+         w[at] = (w[at] & 0xFFFF0000u) | 0x7FFF;
+       },
+       "(Op<32767>, of a layout"},
       {"id out of bound",
        [](auto& w) {
          const size_t at = find(w, 4473);  // OpRayQueryInitializeKHR
@@ -455,7 +462,7 @@ TEST(LayerMode, EveryRayQueryStageValidatesWithoutADescriptor) {
       SCOPED_TRACE(file);
       const auto input = compileFile(file, env);
       LoweringOptions o;
-      o.targetEnv = env;
+      o.validation.targetEnv = env;
       o.registryAddress = kRegistry;
       auto r = lower(input, o);  // validates
       ASSERT_TRUE(r.ok()) << r.message();
@@ -554,13 +561,13 @@ void main() {
   for (TargetEnv env : {TargetEnv::kVulkan1_2, TargetEnv::kVulkan1_3}) {
     LoweringOptions o;
     o.registryAddress = kRegistry;
-    o.targetEnv = env;
+    o.validation.targetEnv = env;
     auto r = lower(input, o);  // validates
     ASSERT_TRUE(r.ok()) << r.message();
     EXPECT_EQ(summarize(r->spirv).addressing, 5348u);
     EXPECT_EQ(r->stats.fusedProceedSites, 1u);
     EXPECT_EQ(r->stats.customIndexSites, 1u);
-    auto t = lower(input, LoweringOptions{.targetEnv = env});
+    auto t = lower(input, LoweringOptions{.validation = {.targetEnv = env}});
     ASSERT_TRUE(t.ok()) << t.message();
   }
 }

@@ -227,12 +227,16 @@ Result<GlslCompileResult> compileGlsl(const std::string& original,
   const char* name = options.fileName.c_str();
   shader.setStringsWithLengthsAndNames(&text, nullptr, &name, 1);
   shader.setPreamble(preamble.c_str());
+  // kAuto compiles for Vulkan 1.2 (SPIR-V 1.5).
   const bool v13 = options.targetEnv == TargetEnv::kVulkan1_3;
+  const bool v11 = options.targetEnv == TargetEnv::kVulkan1_1;
   shader.setEnvInput(glslang::EShSourceGlsl, *stage, glslang::EShClientVulkan, 100);
-  shader.setEnvClient(glslang::EShClientVulkan,
-                      v13 ? glslang::EShTargetVulkan_1_3 : glslang::EShTargetVulkan_1_2);
-  shader.setEnvTarget(glslang::EShTargetSpv,
-                      v13 ? glslang::EShTargetSpv_1_6 : glslang::EShTargetSpv_1_5);
+  shader.setEnvClient(glslang::EShClientVulkan, v13   ? glslang::EShTargetVulkan_1_3
+                                                : v11 ? glslang::EShTargetVulkan_1_1
+                                                      : glslang::EShTargetVulkan_1_2);
+  shader.setEnvTarget(glslang::EShTargetSpv, v13   ? glslang::EShTargetSpv_1_6
+                                             : v11 ? glslang::EShTargetSpv_1_3
+                                                   : glslang::EShTargetSpv_1_5);
   Includer includer(options.includeDirs);
   const EShMessages messages = EShMessages(EShMsgSpvRules | EShMsgVulkanRules);
   if (!shader.parse(GetDefaultResources(), 460, false, messages, includer))

@@ -80,7 +80,7 @@ int main(int argc, char** argv) {
     } else if (auto r = ommx::cli::parseLoweringOption(arg, take, lowering, printStats, error);
                r != ommx::cli::Parsed::kNotMine) {
       if (r == ommx::cli::Parsed::kError) return fail(error);
-      compile.targetEnv = lowering.targetEnv;
+      compile.targetEnv = lowering.validation.targetEnv;
     } else if (arg.size() > 1 && arg[0] == '-') {
       return fail("unknown option '" + args.raw() + "' (see --help)");
     } else if (input.empty()) {
@@ -101,6 +101,7 @@ int main(int argc, char** argv) {
   if (lower) {
     auto lowered = ommx::lowerOpacityMicromaps(words, lowering);
     if (!lowered) return fail(lowered.message());
+    ommx::cli::printNotes("ommx-glslc", lowered->notes);
     words = lowered->spirv;
     if (printStats) ommx::cli::printLoweringStats("ommx-glslc", lowered->stats);
   }

@@ -16,7 +16,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   (void)ommx::mayNeedMicromapLowering(words);
   ommx::LoweringOptions options;
   // Validation would reject most mutants early; the pass itself is the target.
-  options.validate = (size % 2) == 0;
+  options.validation.validate = (size % 2) == 0;
   // Layer mode takes another library and another import path.
   if (size % 3 == 0) options.registryAddress = 0x10000;
   auto result = lowering.run(words, options);
@@ -25,7 +25,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   static const ommx::RayTracingLowering rayTracing;
   ommx::RayTracingStageOptions rt;
   rt.tableSet = 1;
-  rt.validate = options.validate;
+  rt.validation = options.validation;
   auto stage = rayTracing.lowerStage(words, rt);
   if (!stage.ok() && stage.message().rfind("error: ", 0) != 0) __builtin_trap();
   return 0;

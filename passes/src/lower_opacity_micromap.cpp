@@ -328,6 +328,9 @@ class Pass {
         sites_.push_back({it, function});
         continue;
       }
+      // Reads of the candidate or committed triangle need nothing: the
+      // filter keeps both the driver's.
+      if (spirv::readsRayQueryOnly(op)) continue;
       for (uint16_t i : inst.idOperands)
         if (i != inst.typeIndex && i != inst.resultIndex && shadowOf_.count(inst.words[i]))
           return refuse(inst, "ray query %" + std::to_string(inst.words[i]) +
@@ -984,10 +987,6 @@ class Pass {
   uint32_t enabledVariable_ = 0;
 };
 
-spv_target_env toSpvEnv(TargetEnv env) {
-  return env == TargetEnv::kVulkan1_3 ? SPV_ENV_VULKAN_1_3 : SPV_ENV_VULKAN_1_2;
-}
-
 }  // namespace
 
 const char* toString(MicromapSemantics s) {
@@ -1029,19 +1028,10 @@ Result<LoweringResult> MicromapLowering::run(std::span<const uint32_t> spirv,
   LoweringResult out;
   out.spirv = module->serialize();
   out.stats = *stats;
-  if (options.validate) {
-    spvtools::SpirvTools tools(toSpvEnv(options.targetEnv));
-    std::string messages;
-    tools.SetMessageConsumer(
-        [&](spv_message_level_t, const char*, const spv_position_t& pos, const char* message) {
-          messages += "\n  word " + std::to_string(pos.index) + ": " + message;
-        });
-    if (!tools.Validate(out.spirv))
-      return Status::error(
-          "error: the lowered module does not validate for " +
-          std::string(options.targetEnv == TargetEnv::kVulkan1_3 ? "vulkan1.3" : "vulkan1.2") +
-          ":" + messages);
-  }
+  if (Status s = validateLowering(spirv, out.spirv, options.validation, "the lowered module",
+                                  out.notes);
+      !s)
+    return s;
   return out;
 }
 

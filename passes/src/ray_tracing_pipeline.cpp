@@ -199,12 +199,23 @@ Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
   options.targetEnv = input.targetEnv;
   options.validate = input.validate;
 
-  // 3. Stages.
+  // 3. Stages. An any-hit stage reads the barycentrics from its hit
+  // attribute only if a triangle hit group names it: one that only
+  // procedural groups name gets the intersection shader's attributes, of
+  // any type, and its prologue needs none (nor does one no group names).
+  const bool trianglesSkipped =
+      (input.flags & VK_PIPELINE_CREATE_RAY_TRACING_SKIP_TRIANGLES_BIT_KHR) != 0;
+  std::set<uint32_t> triangleAnyHits;
+  for (const VkRayTracingShaderGroupCreateInfoKHR& g : input.groups)
+    if (g.type == VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR && !trianglesSkipped)
+      triangleAnyHits.insert(g.anyHitShader);
   for (size_t i = 0; i < input.stages.size(); ++i) {
     const RayTracingStageInput& s = input.stages[i];
     if (!stageName(s.stage))
       return Status::error("error: " + at(i, s.stage) + ": VkShaderStageFlagBits 0x" +
                            std::to_string(uint32_t(s.stage)) + " is not a ray-tracing stage");
+    options.triangleHits =
+        s.stage != VK_SHADER_STAGE_ANY_HIT_BIT_KHR || triangleAnyHits.count(uint32_t(i)) != 0;
     auto lowered = lowerStage(s.spirv, options);
     if (!lowered) return Status::error(at(i, s.stage) + ": " + lowered.message());
     out.stages.push_back({s.stage, std::move(lowered->spirv), false});
@@ -225,8 +236,7 @@ Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
                          at(index, input.stages[index].stage) + ", a stage of the wrong kind");
   };
   uint32_t supplied = VK_SHADER_UNUSED_KHR;
-  const bool trianglesSkipped =
-      (input.flags & VK_PIPELINE_CREATE_RAY_TRACING_SKIP_TRIANGLES_BIT_KHR) != 0;
+  options.triangleHits = true;  // the supplied any-hit serves triangle groups
   for (size_t g = 0; g < input.groups.size(); ++g) {
     VkRayTracingShaderGroupCreateInfoKHR group = input.groups[g];
     group.pNext = nullptr;

@@ -545,18 +545,23 @@ class StagePass {
   Status addAnyHitPrologue(const Instruction& ep) {
     const InstIt label = firstLabel(ep.words[2]);
     if (label == m_.functions.end()) return refuse(ep, "the entry point names no function body");
-    const uint32_t bary = hitAttributeBarycentrics();
-    if (!bary) return hitAttributeError_;
+    // The barycentrics only choose a micro-triangle: without micromaps, or
+    // in a stage only procedural groups run, ommxAnyHitOutcome never reads
+    // them (it does for triangle hit kinds only), so the attribute stays
+    // untouched and whatever type it has.
+    const bool readsBarycentrics = options_.micromapsEnabled && options_.triangleHits;
+    const uint32_t bary = readsBarycentrics ? hitAttributeBarycentrics() : 0;
+    if (readsBarycentrics && !bary) return hitAttributeError_;
     Prologue p = beginPrologue(label);
     p.interface = &interfaceOf_[ep.words[2]];
     if (table_) p.interface->push_back(table_);  // layer mode binds none
-    p.interface->push_back(bary);
+    if (bary) p.interface->push_back(bary);
     const uint32_t u = builder_.typeUint();
     std::vector<uint32_t> args = {loadBuiltin(p, SpvBuiltInInstanceCustomIndexKHR, u),
                                   loadBuiltin(p, SpvBuiltInInstanceId, u),
                                   loadBuiltin(p, SpvBuiltInRayGeometryIndexKHR, u),
                                   loadBuiltin(p, SpvBuiltInPrimitiveId, u),
-                                  loadHitAttribute(p, bary),
+                                  bary ? loadHitAttribute(p, bary) : unusedBarycentrics(),
                                   loadBuiltin(p, SpvBuiltInHitKindKHR, u),
                                   loadBuiltin(p, SpvBuiltInIncomingRayFlagsKHR, u),
                                   builder_.constantBool(options_.micromapsEnabled)};
@@ -674,12 +679,25 @@ class StagePass {
   }
 
   // The module's hit attribute variable, or a new vec2 one; 0 with
-  // hitAttributeError_ set when its type does not begin with the triangle
-  // barycentrics. Accepted: a vec2 (GLSL), a struct whose first member is a
-  // vec2 (HLSL's BuiltInTriangleIntersectionAttributes, or a struct shared
-  // with AABB groups) and a struct whose first two members are floats. For
-  // a triangle hit the attribute holds the barycentrics in its first two
-  // floats; for an AABB hit the prologue does not read them.
+  // hitAttributeError_ set when the barycentrics cannot be read from it.
+  //
+  // For a triangle hit the driver fills the attribute's first eight bytes
+  // with the barycentrics, whatever type the shader declares, so the
+  // prologue reads the first two 32-bit scalars of the type
+  // (barycentricScalars): a vector of two or more (vec2, vec3 as the CTS
+  // and many samples declare, vec4, ivec2...), an array of them, a struct or
+  // matrix that begins with one, or a struct whose first two members are
+  // 32-bit scalars (HLSL's BuiltInTriangleIntersectionAttributes, a struct of
+  // two floats); integers are reinterpreted as floats, as the driver's bits
+  // are. A lone 32-bit scalar (float, int, uint) holds only the first: the
+  // variable becomes a vec2 and the application's loads and stores use its
+  // .x, which is what the scalar held natively (the first barycentric for a
+  // triangle, the intersection shader's value for an AABB). That keeps the
+  // application working where refusing would fail a pipeline the driver
+  // accepts. Types whose second scalar's offset depends on a layout the
+  // driver chooses (e.g. struct { float; vec3 }) or that hold no 32-bit
+  // scalar first (bool, 16- and 64-bit types, a struct of one scalar) are
+  // refused, naming the type.
   uint32_t hitAttributeBarycentrics() {
     if (hitAttribute_) return hitAttribute_;
     const uint32_t f =
@@ -687,59 +705,198 @@ class StagePass {
     float_ = f;
     vec2_ =
         builder_.findOrAdd(InstructionBuilder(SpvOpTypeVector).result(0).id(f).literal(2).build());
-    for (const Instruction& g : m_.globals)
-      if (g.opcode() == SpvOpVariable && g.words[3] == SpvStorageClassHitAttributeKHR) {
-        const Instruction* ptr = builder_.global(g.typeId());
-        const Instruction* type =
-            ptr && ptr->opcode() == SpvOpTypePointer ? builder_.global(ptr->words[3]) : nullptr;
-        if (type && type->resultId() == vec2_) {
-          hitAttributeLayout_ = AttributeLayout::kVector;
-        } else if (type && type->opcode() == SpvOpTypeStruct && type->words.size() >= 3 &&
-                   type->words[2] == vec2_) {
-          hitAttributeLayout_ = AttributeLayout::kVectorMember;
-        } else if (type && type->opcode() == SpvOpTypeStruct && type->words.size() >= 4 &&
-                   type->words[2] == f && type->words[3] == f) {
-          hitAttributeLayout_ = AttributeLayout::kFloatMembers;
-        } else {
-          hitAttributeError_ = refuse(
-              g,
-              "the any-hit shader's hit attribute neither is a vec2 nor begins with one (or with "
-              "two floats): ommx reads the triangle barycentrics from it");
+    for (InstIt g = m_.globals.begin(); g != m_.globals.end(); ++g) {
+      if (g->opcode() != SpvOpVariable || g->words[3] != SpvStorageClassHitAttributeKHR) continue;
+      const Instruction* ptr = builder_.global(g->typeId());
+      const uint32_t type = ptr && ptr->opcode() == SpvOpTypePointer ? ptr->words[3] : 0;
+      hitAttributeScalars_.clear();
+      barycentricScalars(type, 2, {}, hitAttributeScalars_);
+      if (hitAttributeScalars_.size() == 1 && hitAttributeScalars_[0].indices.empty()) {
+        if (Status s = widenHitAttribute(g, type); !s) {
+          hitAttributeError_ = s;
           return 0;
         }
-        return hitAttribute_ = g.resultId();
+      } else if (hitAttributeScalars_.size() != 2) {
+        hitAttributeError_ = refuse(
+            *g, "the any-hit shader's hit attribute (type %" + std::to_string(type) +
+                    ") does not begin with two 32-bit scalars, nor is it one: ommx reads the "
+                    "triangle barycentrics from its first eight bytes (declare it as a vec2, a "
+                    "vec3 or a struct that begins with a vec2)");
+        return 0;
       }
+      stats_.barycentricsRead = true;
+      return hitAttribute_ = g->resultId();
+    }
     const uint32_t ptr = builder_.typePointer(SpvStorageClassHitAttributeKHR, vec2_);
     hitAttribute_ = builder_.addUnique(InstructionBuilder(SpvOpVariable)
                                            .type(ptr)
                                            .result(0)
                                            .literal(SpvStorageClassHitAttributeKHR)
                                            .build());
-    hitAttributeLayout_ = AttributeLayout::kVector;
+    hitAttributeScalars_ = {{{0}, f}, {{1}, f}};
+    stats_.barycentricsRead = true;
     return hitAttribute_;
+  }
+
+  // A 32-bit scalar of the attribute: the access chain indices to it and its type.
+  struct AttributeScalar {
+    std::vector<uint32_t> indices;  // literal member/element indices
+    uint32_t type = 0;              // OpTypeFloat 32 or OpTypeInt 32
+  };
+
+  bool isScalar32(const Instruction* t) const {
+    return t && (t->opcode() == SpvOpTypeFloat || t->opcode() == SpvOpTypeInt) && t->words[2] == 32;
+  }
+
+  // Up to `need` leading 32-bit scalars of `type`, the first at offset 0 and
+  // each next one 4 bytes on, under any layout the driver may give the
+  // attribute: a member after the first is taken only when the first is a
+  // single scalar and the member is one too (so nothing can pad between).
+  void barycentricScalars(uint32_t type, size_t need, std::vector<uint32_t> prefix,
+                          std::vector<AttributeScalar>& out) const {
+    const Instruction* t = builder_.global(type);
+    if (!t || need == 0) return;
+    auto at = [&](uint32_t i) {
+      std::vector<uint32_t> p = prefix;
+      p.push_back(i);
+      return p;
+    };
+    switch (t->opcode()) {
+      case SpvOpTypeFloat:
+      case SpvOpTypeInt:
+        if (isScalar32(t)) out.push_back({prefix, type});
+        return;
+      case SpvOpTypeVector:
+        if (isScalar32(builder_.global(t->words[2])))
+          for (uint32_t i = 0; i < t->words[3] && i < need; ++i)
+            out.push_back({at(i), t->words[2]});
+        return;
+      case SpvOpTypeMatrix:
+        barycentricScalars(t->words[2], need, at(0), out);
+        return;
+      case SpvOpTypeArray: {
+        const Instruction* length = builder_.global(t->words[3]);
+        if (!length || length->opcode() != SpvOpConstant) return;  // spec-sized: unknown
+        const uint32_t count = length->words[3];
+        if (isScalar32(builder_.global(t->words[2]))) {
+          for (uint32_t i = 0; i < count && i < need; ++i) out.push_back({at(i), t->words[2]});
+        } else if (count > 0) {
+          barycentricScalars(t->words[2], need, at(0), out);
+        }
+        return;
+      }
+      case SpvOpTypeStruct: {
+        if (t->words.size() < 3) return;
+        const size_t before = out.size();
+        barycentricScalars(t->words[2], need, at(0), out);
+        const size_t got = out.size() - before;
+        if (got == 1 && got < need && t->words.size() >= 4 &&
+            isScalar32(builder_.global(t->words[2])) && isScalar32(builder_.global(t->words[3])))
+          out.push_back({at(1), t->words[3]});
+        return;
+      }
+      default:
+        return;
+    }
+  }
+
+  // A hit attribute of one 32-bit scalar becomes a vec2 whose .x it is:
+  //   %v = OpVariable %ptr_HitAttribute_T HitAttributeKHR     -> ... %ptr_HitAttribute_v2float
+  //   %r = OpLoad %T %v        ->  %c = OpAccessChain %ptr_float %v %uint_0
+  //                                %r = OpLoad %float %c   (int: a float load, then OpBitcast)
+  //   OpStore %v %x            ->  (likewise, the value bitcast to float first for an int)
+  // Any other use of the variable is refused.
+  Status widenHitAttribute(InstIt var, uint32_t type) {
+    const uint32_t id = var->resultId();
+    for (const Instruction& inst : m_.functions)
+      for (uint16_t i : inst.idOperands)
+        if (inst.words[i] == id && !(inst.opcode() == SpvOpLoad && i == 3) &&
+            !(inst.opcode() == SpvOpStore && i == 1))
+          return refuse(inst,
+                        "the any-hit shader's hit attribute is a single 32-bit scalar, which ommx "
+                        "widens to a vec2 for the triangle barycentrics; it can only follow loads "
+                        "and stores of it");
+    const uint32_t floatPtr = builder_.typePointer(SpvStorageClassHitAttributeKHR, float_);
+    const uint32_t vecPtr = builder_.typePointer(SpvStorageClassHitAttributeKHR, vec2_);
+    const uint32_t zero = builder_.constantUint(0);
+    var->words[1] = vecPtr;
+    typeOf_[id] = vecPtr;
+    // The variable now names a type declared after it: move it to the end.
+    m_.globals.splice(m_.globals.end(), m_.globals, var);
+    const bool isFloat = type == float_;
+    for (InstIt it = m_.functions.begin(); it != m_.functions.end(); ++it) {
+      const bool load = it->opcode() == SpvOpLoad && it->words[3] == id;
+      const bool store = it->opcode() == SpvOpStore && it->words[1] == id;
+      if (!load && !store) continue;
+      const uint32_t chain = m_.takeId();
+      m_.functions.insert(it, InstructionBuilder(SpvOpAccessChain)
+                                  .type(floatPtr)
+                                  .result(chain)
+                                  .id(id)
+                                  .id(zero)
+                                  .build());
+      if (load) {
+        it->words[3] = chain;
+        if (isFloat) continue;
+        const uint32_t result = it->resultId(), loaded = m_.takeId();
+        it->words[1] = float_;
+        it->words[2] = loaded;
+        it = m_.functions.insert(
+            std::next(it),
+            InstructionBuilder(SpvOpBitcast).type(type).result(result).id(loaded).build());
+      } else {
+        it->words[1] = chain;
+        if (isFloat) continue;
+        const uint32_t cast = m_.takeId();
+        m_.functions.insert(
+            it,
+            InstructionBuilder(SpvOpBitcast).type(float_).result(cast).id(it->words[2]).build());
+        it->words[2] = cast;
+      }
+    }
+    hitAttributeScalars_ = {{{0}, float_}, {{1}, float_}};
+    stats_.hitAttributeWidened = true;
+    return {};
+  }
+
+  // The constant the prologue passes where the barycentrics are not read.
+  uint32_t unusedBarycentrics() {
+    const uint32_t f =
+        builder_.findOrAdd(InstructionBuilder(SpvOpTypeFloat).result(0).literal(32).build());
+    const uint32_t v2 =
+        builder_.findOrAdd(InstructionBuilder(SpvOpTypeVector).result(0).id(f).literal(2).build());
+    return builder_.findOrAdd(InstructionBuilder(SpvOpConstantNull).type(v2).result(0).build());
   }
 
   // The barycentrics, as a vec2, from the hit attribute variable.
   uint32_t loadHitAttribute(Prologue& p, uint32_t var) {
-    const uint32_t loaded = m_.takeId();
-    if (hitAttributeLayout_ == AttributeLayout::kVector) {
-      emit(p, InstructionBuilder(SpvOpLoad).type(vec2_).result(loaded).id(var));
-      return loaded;
+    std::vector<uint32_t> values;
+    for (const AttributeScalar& s : hitAttributeScalars_) {
+      uint32_t pointer = var;
+      if (!s.indices.empty()) {
+        InstructionBuilder chain(SpvOpAccessChain);
+        pointer = m_.takeId();
+        chain.type(builder_.typePointer(SpvStorageClassHitAttributeKHR, s.type))
+            .result(pointer)
+            .id(var);
+        for (uint32_t i : s.indices) chain.id(builder_.constantUint(i));
+        emit(p, std::move(chain));
+      }
+      uint32_t value = m_.takeId();
+      emit(p, InstructionBuilder(SpvOpLoad).type(s.type).result(value).id(pointer));
+      if (s.type != float_) {
+        const uint32_t cast = m_.takeId();
+        emit(p, InstructionBuilder(SpvOpBitcast).type(float_).result(cast).id(value));
+        value = cast;
+      }
+      values.push_back(value);
     }
-    auto member = [&](uint32_t index, uint32_t type) {
-      const uint32_t ptr = builder_.typePointer(SpvStorageClassHitAttributeKHR, type);
-      const uint32_t chain = m_.takeId(), value = m_.takeId();
-      emit(p, InstructionBuilder(SpvOpAccessChain)
-                  .type(ptr)
-                  .result(chain)
-                  .id(var)
-                  .id(builder_.constantUint(index)));
-      emit(p, InstructionBuilder(SpvOpLoad).type(type).result(value).id(chain));
-      return value;
-    };
-    if (hitAttributeLayout_ == AttributeLayout::kVectorMember) return member(0, vec2_);
-    const uint32_t u = member(0, float_), v = member(1, float_);
-    emit(p, InstructionBuilder(SpvOpCompositeConstruct).type(vec2_).result(loaded).id(u).id(v));
+    const uint32_t loaded = m_.takeId();
+    emit(p, InstructionBuilder(SpvOpCompositeConstruct)
+                .type(vec2_)
+                .result(loaded)
+                .id(values[0])
+                .id(values[1]));
     return loaded;
   }
 
@@ -822,8 +979,7 @@ class StagePass {
   uint32_t appGeometryIndex_ = 0, appPrimitiveIndex_ = 0, traceRayFlags_ = 0, appCustomIndex_ = 0;
   uint32_t hitAttribute_ = 0, vec2_ = 0, float_ = 0;
   // Where the barycentrics are in the hit attribute (hitAttributeBarycentrics).
-  enum class AttributeLayout { kVector, kVectorMember, kFloatMembers };
-  AttributeLayout hitAttributeLayout_ = AttributeLayout::kVector;
+  std::vector<AttributeScalar> hitAttributeScalars_;
   Status hitAttributeError_;
   uint32_t table_ = 0;
   std::map<uint32_t, std::vector<uint32_t>> interfaceOf_;  // entry function -> globals to list

@@ -1,13 +1,18 @@
 // A small, owned SPIR-V IR: just enough structure for the lowering pass to
 // read a module top-down, rewrite instructions in place, add new ones and
 // write it back. Parsing is SPIRV-Tools' spvBinaryParse (so every operand's
-// kind is known and ids can be remapped generically); the instructions
-// SPIRV-Tools 2023.1 cannot parse (capability 6032, execution mode 6031) are
-// taken out beforehand and kept aside.
+// kind is known and ids can be remapped generically). SPIR-V newer than the
+// packaged SPIRV-Tools (2023.1) is carried through: the instructions whose
+// layout ommx knows (kNewInstructions in spirv_module.cpp: opacity micromap,
+// ray tracing position fetch) are taken out before spvBinaryParse and given
+// that layout; any other instruction whose opcode or enum operand the
+// grammar does not know is kept verbatim, in its section and place, marked
+// `opaque`.
 #pragma once
 
 #include <cstdint>
 #include <list>
+#include <set>
 #include <span>
 #include <string>
 #include <vector>
@@ -32,6 +37,11 @@ struct Instruction {
   uint16_t typeIndex = 0;                   // word index of the result type, 0 if none
   uint16_t resultIndex = 0;                 // word index of the result id, 0 if none
   uint32_t sourceOffset = kNoSourceOffset;  // word offset in the input module
+  // The grammar does not know this instruction's opcode or one of its enum
+  // operands: its layout is unknown, so idOperands conservatively lists every
+  // operand word that could be an id (non-zero, below the bound), and it has
+  // no type or result index. Never rewrite one.
+  bool opaque = false;
 
   uint32_t opcode() const { return words[0] & 0xFFFFu; }
   uint32_t typeId() const { return typeIndex ? words[typeIndex] : 0; }
@@ -61,7 +71,22 @@ struct Module {
 };
 
 // Parses `words` with precise errors (word offset, opcode, result id).
+// Ordinary modules are parsed once; each instruction with an enum operand the
+// grammar does not know costs one more parse (unknown opcodes and the
+// instructions of kNewInstructions cost nothing).
 Result<Module> parseModule(std::span<const uint32_t> words);
+
+// Whether `opcode` only reads a ray query and needs no rewriting by the
+// lowering (OpRayQueryGetIntersectionTriangleVertexPositionsKHR: the
+// candidate and committed triangles are the driver's, the same ones).
+bool readsRayQueryOnly(uint32_t opcode);
+
+// The first opaque instruction (Instruction::opaque) of `m` one of whose
+// words is one of `ids`, refused: "error: word N (Op<n>): ... its word K may
+// be %id, <what>". `ids` are what a pass rewrites (ray queries, builtin
+// variables), which an instruction of unknown layout cannot be followed
+// through.
+Status refuseOpaqueUses(const Module& m, const std::set<uint32_t>& ids, const std::string& what);
 
 // "OpFoo" for a known opcode, "Op<n>" otherwise.
 std::string opcodeName(uint32_t opcode);

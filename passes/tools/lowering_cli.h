@@ -6,6 +6,7 @@
 #include <functional>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "ommx/passes/lower_opacity_micromap.h"
@@ -52,9 +53,8 @@ class ArgumentWalker {
 enum class Parsed { kNotMine, kDone, kError };
 
 // Parses `arg` if it is a lowering option (--mode, --ommx-set,
-// --ommx-binding, --registry-address, --target-env, --skip-validation,
-// --print-stats); `take`
-// fetches its value. On kError, `error` says why.
+// --ommx-binding, --registry-address, --target-env, spirv-val's layout
+// flags, --skip-validation, --print-stats); `take` fetches its value. On kError, `error` says why.
 inline Parsed parseLoweringOption(const std::string& arg,
                                   const std::function<bool(std::string&)>& take,
                                   LoweringOptions& options, bool& printStats, std::string& error) {
@@ -94,19 +94,43 @@ inline Parsed parseLoweringOption(const std::string& arg,
     return Parsed::kDone;
   }
   if (arg == "--target-env") {
-    if (!take(v)) return error = "--target-env needs vulkan1.2 or vulkan1.3", Parsed::kError;
-    if (v == "vulkan1.2")
-      options.targetEnv = TargetEnv::kVulkan1_2;
+    if (!take(v))
+      return error = "--target-env needs auto, vulkan1.1, vulkan1.2 or vulkan1.3", Parsed::kError;
+    TargetEnv& env = options.validation.targetEnv;
+    if (v == "auto")
+      env = TargetEnv::kAuto;
+    else if (v == "vulkan1.1")
+      env = TargetEnv::kVulkan1_1;
+    else if (v == "vulkan1.2")
+      env = TargetEnv::kVulkan1_2;
     else if (v == "vulkan1.3")
-      options.targetEnv = TargetEnv::kVulkan1_3;
+      env = TargetEnv::kVulkan1_3;
     else
-      return error = "--target-env: unsupported '" + v + "' (expected vulkan1.2 or vulkan1.3)",
+      return error = "--target-env: unsupported '" + v +
+                     "' (expected auto, vulkan1.1, vulkan1.2 or vulkan1.3)",
              Parsed::kError;
     return Parsed::kDone;
   }
-  if (arg == "--skip-validation") return options.validate = false, Parsed::kDone;
+  // spirv-val's flags, by the same names.
+  static const std::pair<const char*, bool ValidationOptions::*> kValidatorFlags[] = {
+      {"--relax-block-layout", &ValidationOptions::relaxBlockLayout},
+      {"--uniform-buffer-standard-layout", &ValidationOptions::uniformBufferStandardLayout},
+      {"--scalar-block-layout", &ValidationOptions::scalarBlockLayout},
+      {"--workgroup-scalar-block-layout", &ValidationOptions::workgroupScalarBlockLayout},
+      {"--skip-block-layout", &ValidationOptions::skipBlockLayout},
+      {"--allow-localsizeid", &ValidationOptions::allowLocalSizeId},
+      {"--relax-logical-pointer", &ValidationOptions::relaxLogicalPointer},
+  };
+  for (const auto& [name, field] : kValidatorFlags)
+    if (arg == name) return options.validation.*field = true, Parsed::kDone;
+  if (arg == "--skip-validation") return options.validation.validate = false, Parsed::kDone;
   if (arg == "--print-stats") return printStats = true, Parsed::kDone;
   return Parsed::kNotMine;
+}
+
+// Each note of a lowering that succeeded, on stderr.
+inline void printNotes(const char* tool, const std::vector<std::string>& notes) {
+  for (const std::string& note : notes) std::fprintf(stderr, "%s: note: %s\n", tool, note.c_str());
 }
 
 inline void printLoweringStats(const char* tool, const LoweringStats& s) {

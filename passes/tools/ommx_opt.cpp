@@ -30,8 +30,18 @@ Options:
   --ommx-binding <N>         Binding of the table buffer (default: 0).
   --registry-address <A>     Layer mode: read the ommx layer's registry at device
                              address A (0x... for hex) instead of a table buffer.
-  --target-env <env>         vulkan1.2 (default) or vulkan1.3: validation rules.
+  --target-env <env>         auto (default), vulkan1.1, vulkan1.2 or vulkan1.3: the
+                             validation rules (auto: vulkan1.3 for SPIR-V 1.6, else
+                             vulkan1.2).
+  --relax-block-layout, --uniform-buffer-standard-layout, --scalar-block-layout,
+  --workgroup-scalar-block-layout, --skip-block-layout, --allow-localsizeid,
+  --relax-logical-pointer
+                             spirv-val's flags of the same names: what the device's
+                             features allow.
   --skip-validation          Do not run spirv-val on the output.
+                             An output that fails validation is an error only when
+                             the input passes the same rules; otherwise a note on
+                             stderr says validation was skipped and why.
   --print-stats              Print what was rewritten to stderr.
 
 Ray-tracing stages (ray generation, any-hit, closest-hit, miss, intersection,
@@ -41,6 +51,9 @@ they need an explicit --ommx-set, unless --registry-address (layer mode, no
 table) is given.
   --no-pipeline-micromaps    The pipeline is created without
                              VK_PIPELINE_CREATE_RAY_TRACING_OPACITY_MICROMAP_BIT_EXT.
+  --procedural-any-hit       The any-hit stage is named by procedural hit groups only:
+                             its hit attribute (the intersection shader's) is left as
+                             it is and no barycentrics are read.
   --supplied-any-hit         Write (no input) the any-hit shader to give triangle hit
                              groups that have none.
   --help                     Print this help.
@@ -112,7 +125,7 @@ bool writeOutput(const std::string& output, const std::vector<uint32_t>& out, st
 int main(int argc, char** argv) {
   ommx::LoweringOptions options;
   std::string input, output;
-  bool printStats = false, pipelineMicromaps = true, suppliedAnyHit = false;
+  bool printStats = false, pipelineMicromaps = true, suppliedAnyHit = false, triangleHits = true;
   std::string error;
   ommx::cli::ArgumentWalker args(argc, argv);
   while (args.next()) {
@@ -126,6 +139,8 @@ int main(int argc, char** argv) {
       return 0;
     } else if (arg == "--no-pipeline-micromaps") {
       pipelineMicromaps = false;
+    } else if (arg == "--procedural-any-hit") {
+      triangleHits = false;
     } else if (arg == "--supplied-any-hit") {
       suppliedAnyHit = true;
     } else if (arg == "-o") {
@@ -148,10 +163,10 @@ int main(int argc, char** argv) {
   rt.tableSet = options.tableSet;
   rt.tableBinding = options.tableBinding;
   rt.micromapsEnabled = pipelineMicromaps;
+  rt.triangleHits = triangleHits;
   rt.rayQuerySemantics = options.semantics;
   rt.registryAddress = options.registryAddress;
-  rt.targetEnv = options.targetEnv;
-  rt.validate = options.validate;
+  rt.validation = options.validation;
   std::vector<uint32_t> words;
   if (suppliedAnyHit) {
     if (!input.empty()) return fail("--supplied-any-hit takes no input file");
@@ -168,6 +183,7 @@ int main(int argc, char** argv) {
     ommx::RayTracingLowering lowering;
     auto result = suppliedAnyHit ? lowering.suppliedAnyHit(rt) : lowering.lowerStage(words, rt);
     if (!result) return fail(result.message());
+    ommx::cli::printNotes("ommx-opt", result->notes);
     if (printStats) {
       const auto& s = result->stats;
       std::fprintf(stderr,
@@ -187,6 +203,7 @@ int main(int argc, char** argv) {
   }
   auto result = ommx::lowerOpacityMicromaps(words, options);
   if (!result) return fail(result.message());
+  ommx::cli::printNotes("ommx-opt", result->notes);
   if (printStats) ommx::cli::printLoweringStats("ommx-opt", result->stats);
   return writeOutput(output, result->spirv, error) ? 0 : fail(error);
 }

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "ommx/core/status.h"
+#include "ommx/passes/validation.h"
 
 namespace ommx {
 
@@ -29,8 +30,6 @@ enum class MicromapSemantics {
   kExt,   // every ray query sees micromaps
   kKhr,   // only entry points whose OpacityMicromapIdKHR operand is (or is specialised) true
 };
-
-enum class TargetEnv { kVulkan1_2, kVulkan1_3 };
 
 struct LoweringOptions {
   MicromapSemantics semantics = MicromapSemantics::kAuto;
@@ -44,9 +43,9 @@ struct LoweringOptions {
   // index reads return the application's custom index from the registry;
   // tableSet/tableBinding must then be unset.
   std::optional<uint64_t> registryAddress;
-  TargetEnv targetEnv = TargetEnv::kVulkan1_2;
-  // Run spirv-val on the output; a failure is an error.
-  bool validate = true;
+  // The spirv-val rules the output is checked with (ommx/passes/validation.h:
+  // an output that fails them is an error only when the input passes them).
+  ValidationOptions validation;
   // Set by RayTracingLowering (ommx/passes/lower_ray_tracing.h), which lowers
   // any-hit shaders and OpTraceRayKHR itself after this pass: they are then
   // left alone instead of refused.
@@ -71,6 +70,9 @@ struct LoweringStats {
 struct LoweringResult {
   std::vector<uint32_t> spirv;
   LoweringStats stats;
+  // One line each: what the caller should know although the lowering
+  // succeeded (validation skipped, and why).
+  std::vector<std::string> notes;
 };
 
 class MicromapLowering {

@@ -54,6 +54,12 @@ struct RayTracingStageOptions {
   // (VK_PIPELINE_CREATE_RAY_TRACING_OPACITY_MICROMAP_BIT_EXT). Without it
   // micromap geometry is classified by its geometry opacity flag.
   bool micromapsEnabled = true;
+  // Whether a triangle hit group of the pipeline names this any-hit stage
+  // (lowerPipeline decides it from the groups). Only then, and only with
+  // micromapsEnabled, does the prologue read the barycentrics from the hit
+  // attribute; an any-hit that only procedural groups name keeps its
+  // attribute (the intersection shader's, of any type) untouched.
+  bool triangleHits = true;
   // Semantics of ray queries inside the stage (they are lowered too).
   MicromapSemantics rayQuerySemantics = MicromapSemantics::kAuto;
   // Layer mode, as LoweringOptions::registryAddress: the device address of
@@ -75,7 +81,9 @@ struct RayTracingStageStats {
   uint32_t intersectionPrologues = 0;  // intersection entry points given the culling prologue
   uint32_t hitIndexReads = 0;  // gl_GeometryIndexEXT / gl_PrimitiveID reads given the app's values
   uint32_t customIndexReads = 0;  // gl_InstanceCustomIndexEXT reads given the app's (layer mode)
-  bool layerMode = false;         // registryAddress was set
+  bool barycentricsRead = false;  // an any-hit prologue reads the hit attribute
+  bool hitAttributeWidened = false;  // a 32-bit scalar hit attribute became a vec2 (its .x)
+  bool layerMode = false;            // registryAddress was set
   uint32_t tableSet = 0, tableBinding = 0;
   bool tableBound = false;   // false when no prologue needed the table
   LoweringStats rayQueries;  // the ray queries of the stage, if any
