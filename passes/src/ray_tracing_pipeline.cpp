@@ -196,8 +196,7 @@ Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
     options.tableBinding = out.tableBinding;
   }
   options.micromapsEnabled = out.micromapsEnabled;
-  options.targetEnv = input.targetEnv;
-  options.validate = input.validate;
+  options.validation = input.validation;
 
   // 3. Stages. An any-hit stage reads the barycentrics from its hit
   // attribute only if a triangle hit group names it: one that only
@@ -218,6 +217,7 @@ Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
         s.stage != VK_SHADER_STAGE_ANY_HIT_BIT_KHR || triangleAnyHits.count(uint32_t(i)) != 0;
     auto lowered = lowerStage(s.spirv, options);
     if (!lowered) return Status::error(at(i, s.stage) + ": " + lowered.message());
+    for (const std::string& note : lowered->notes) out.notes.push_back(at(i, s.stage) + ": " + note);
     out.stages.push_back({s.stage, std::move(lowered->spirv), false});
   }
 
@@ -262,6 +262,8 @@ Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
       if (supplied == VK_SHADER_UNUSED_KHR) {
         auto anyHit = suppliedAnyHit(options);
         if (!anyHit) return Status::error("the supplied any-hit shader: " + anyHit.message());
+        for (const std::string& note : anyHit->notes)
+          out.notes.push_back("the supplied any-hit shader: " + note);
         supplied = uint32_t(out.stages.size());
         out.stages.push_back({VK_SHADER_STAGE_ANY_HIT_BIT_KHR, std::move(anyHit->spirv), true});
         ++out.suppliedAnyHits;

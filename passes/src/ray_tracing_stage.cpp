@@ -377,6 +377,11 @@ class StagePass {
   Status remapHitIndices() {
     const std::map<uint32_t, uint32_t> variables = hitIndexVariables();
     if (variables.empty()) return {};
+    std::set<uint32_t> ids;
+    for (const auto& [id, builtin] : variables) ids.insert(id);
+    if (Status s = spirv::refuseOpaqueUses(m_, ids, "a hit index variable whose loads ommx rewrites");
+        !s)
+      return s;
     const uint32_t u = builder_.typeUint();
     const uint32_t i32 = builder_.findOrAdd(
         InstructionBuilder(SpvOpTypeInt).result(0).literal(32).literal(1).build());
@@ -985,23 +990,6 @@ class StagePass {
   std::map<uint32_t, std::vector<uint32_t>> interfaceOf_;  // entry function -> globals to list
 };
 
-spv_target_env toSpvEnv(TargetEnv env) {
-  return env == TargetEnv::kVulkan1_3 ? SPV_ENV_VULKAN_1_3 : SPV_ENV_VULKAN_1_2;
-}
-
-Status validate(const std::vector<uint32_t>& spirv, TargetEnv env) {
-  spvtools::SpirvTools tools(toSpvEnv(env));
-  std::string messages;
-  tools.SetMessageConsumer(
-      [&](spv_message_level_t, const char*, const spv_position_t& pos, const char* message) {
-        messages += "\n  word " + std::to_string(pos.index) + ": " + message;
-      });
-  if (tools.Validate(spirv)) return {};
-  return Status::error("error: the lowered ray-tracing stage does not validate for " +
-                       std::string(env == TargetEnv::kVulkan1_3 ? "vulkan1.3" : "vulkan1.2") + ":" +
-                       messages);
-}
-
 // Parses one backend's helper library and finds what the pass calls. The
 // libraries are built with the project: failing here is a build defect.
 BackendHelpers loadBackend(std::span<const uint32_t> spirv, bool registry) {
@@ -1068,8 +1056,8 @@ Result<RayTracingStageResult> RayTracingLowering::lowerStage(
   rq.semantics = options.rayQuerySemantics;
   rq.tableSet = options.tableSet;
   rq.tableBinding = options.tableBinding;
-  rq.targetEnv = options.targetEnv;
-  rq.validate = false;
+  rq.validation = options.validation;
+  rq.validation.validate = false;  // the whole stage is validated below
   rq.rayTracingStage = true;
   auto queries = rayQueries_.run(spirv, rq);
   if (!queries) return queries.status();
@@ -1088,8 +1076,10 @@ Result<RayTracingStageResult> RayTracingLowering::lowerStage(
     out.stats.tableSet = queries->stats.tableSet;
     out.stats.tableBinding = queries->stats.tableBinding;
   }
-  if (options.validate)
-    if (Status s = validate(out.spirv, options.targetEnv); !s) return s;
+  if (Status s = validateLowering(spirv, out.spirv, options.validation,
+                                  "the lowered ray-tracing stage", out.notes);
+      !s)
+    return s;
   return out;
 }
 

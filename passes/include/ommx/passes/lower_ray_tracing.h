@@ -70,8 +70,7 @@ struct RayTracingStageOptions {
   // layer's TLAS slot); geometry and primitive indices are the driver's (the
   // layer does not partition); the module addresses PhysicalStorageBuffer64.
   std::optional<uint64_t> registryAddress;
-  TargetEnv targetEnv = TargetEnv::kVulkan1_2;
-  bool validate = true;
+  ValidationOptions validation;  // as LoweringOptions::validation
 };
 
 struct RayTracingStageStats {
@@ -92,6 +91,7 @@ struct RayTracingStageStats {
 struct RayTracingStageResult {
   std::vector<uint32_t> spirv;
   RayTracingStageStats stats;
+  std::vector<std::string> notes;  // as LoweringResult::notes
 };
 
 // One stage of what the application passes to vkCreateRayTracingPipelinesKHR.
@@ -123,8 +123,7 @@ struct RayTracingPipelineInput {
   // the supplied any-hit: no table binding (tableSet/tableBinding unset),
   // the pipeline layout is the application's as it is.
   std::optional<uint64_t> registryAddress;
-  TargetEnv targetEnv = TargetEnv::kVulkan1_2;
-  bool validate = true;
+  ValidationOptions validation;  // as LoweringOptions::validation
 };
 
 struct RayTracingPipelineOutput {
@@ -148,6 +147,8 @@ struct RayTracingPipelineOutput {
   uint32_t tableSet = 0, tableBinding = 0;
   std::optional<uint64_t> registryAddress;
   uint32_t suppliedAnyHits = 0;
+  // The stages' notes (LoweringResult::notes), each prefixed with its stage.
+  std::vector<std::string> notes;
 };
 
 // Where rayTracingPipelineInput finds what a VkRayTracingPipelineCreateInfoKHR
