@@ -18,6 +18,7 @@
 #include "kOmmShapeSpv.h"
 #include "kOmmShapeStructuredOptimizedSpv.h"
 #include "kOmmShapeStructuredSpv.h"
+#include "kOmmShapeWrapperFunctionSpv.h"
 #include "omm_harness.h"
 #include "ommx/glslc/glsl_frontend.h"
 #include "ommx/passes/lower_opacity_micromap.h"
@@ -348,6 +349,21 @@ TEST_F(GpuLowering, FunctionStorageRayQueryAndSignedFlags) {
                              flagMatrixTargets(micromaps, 16), run));
   // The proceed in the loop header itself, with OpPhis on both sides.
   expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeHeaderConditionSpv),
+                             flagMatrixTargets(micromaps, 16), run));
+}
+
+// The ray query handed to a function by pointer (its loop proceeds there)
+// and by value (stored into the function's own ray-query variable, whose
+// ray flags it reads), as hand-written SPIR-V can and the Vulkan CTS does:
+// every ray conforms, and the copy reports the flags the query was
+// initialized with (0x100 in the result otherwise).
+TEST_F(GpuLowering, RayQueryHandedToAWrapperFunction) {
+  std::mt19937 rng(53);
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 3, kFormat4State),
+                                     randomMicromap(rng, 2, kFormat2State)};
+  OmmRun run;
+  run.rayFlags = rayFlagCombinations();
+  expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeWrapperFunctionSpv),
                              flagMatrixTargets(micromaps, 16), run));
 }
 

@@ -11,6 +11,9 @@
 #include <set>
 #include <thread>
 
+#include <spirv/unified1/spirv.h>
+
+#include "kOmmShapeWrapperFunctionSpv.h"
 #include "ommx/glslc/glsl_frontend.h"
 #include "ommx/passes/lower_opacity_micromap.h"
 
@@ -646,4 +649,51 @@ TEST(MayNeedMicromapLowering, MalformedInputIsNotLoweredAndDoesNotCrash) {
       if (rng() % 8 == 0) x = rng();
     (void)mayNeedMicromapLowering(w);
   }
+}
+
+// A ray query handed to a function as a pointer and as a value (an OpLoad of
+// the query, copied, stored by the callee into a ray-query variable of its
+// own): lowered and valid, the call passing a shadow after each, the by-value
+// one its flags as a uint. gpu_tests' GpuLowering.RayQueryHandedToAWrapperFunction
+// runs it.
+TEST(Lowering, RayQueryHandedToAFunctionByPointerAndByValue) {
+  const std::vector<uint32_t> in(std::begin(kOmmShapeWrapperFunctionSpv),
+                                 std::end(kOmmShapeWrapperFunctionSpv));
+  LoweringOptions o;
+  o.tableSet = 1;
+  auto r = lower(in, o);
+  ASSERT_TRUE(r.ok()) << r.message();
+  const std::vector<uint32_t>& w = r->spirv;
+  // The wrapper: the function with a by-value ray-query parameter.
+  uint32_t uintType = 0, rayQueryType = 0, function = 0, wrapper = 0, uintParameters = 0;
+  for (size_t at = 5; at < w.size(); at += w[at] >> 16) {
+    const uint32_t op = w[at] & 0xFFFF;
+    if (op == SpvOpTypeInt && w[at + 2] == 32 && w[at + 3] == 0) uintType = w[at + 1];
+    if (op == SpvOpTypeRayQueryKHR) rayQueryType = w[at + 1];
+    if (op == SpvOpFunction) function = w[at + 2];
+    if (op == SpvOpFunctionParameter && w[at + 1] == rayQueryType) wrapper = function;
+    if (op == SpvOpFunctionParameter && function == wrapper && w[at + 1] == uintType)
+      ++uintParameters;
+  }
+  ASSERT_NE(wrapper, 0u);
+  EXPECT_EQ(uintParameters, 1u);  // the by-value query's flags, right after it
+  std::vector<uint32_t> callWords;
+  for (size_t at = 5; at < w.size(); at += w[at] >> 16)
+    if ((w[at] & 0xFFFF) == SpvOpFunctionCall && w[at + 3] == wrapper)
+      callWords.push_back(w[at] >> 16);
+  // wrapper(q, q's shadow, value, value's flags, flags): 4 + 5 words
+  EXPECT_EQ(callWords, std::vector<uint32_t>{9u});
+
+  // A ray-query value the pass cannot follow (selected between two) is
+  // refused, naming the instruction and the value.
+  std::vector<uint32_t> select = in;
+  for (size_t at = 5; at < select.size(); at += select[at] >> 16)
+    if ((select[at] & 0xFFFF) == SpvOpCopyObject) {
+      // %copy = OpCopyObject %rq %v  ->  %copy = OpCopyObject %rq %v with an
+      // unknown operand: the value no longer comes from a ray query.
+      select[at + 3] = select[at + 2];  // itself: not a followed value
+    }
+  auto refused = lower(select, o);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.message().find("OpCopyObject"), std::string::npos) << refused.message();
 }

@@ -286,7 +286,17 @@ class Pass {
       }
       if (op == SpvOpFunctionParameter) {
         params.push_back(inst.typeId());
-        if (isRayQueryPointer(inst.typeId())) {
+        if (inst.typeId() == rayQueryType_) {
+          // A ray query passed by value: its flags come as a uint beside it.
+          const uint32_t flags = m_.takeId();
+          it = m_.functions.insert(std::next(it), InstructionBuilder(SpvOpFunctionParameter)
+                                                      .type(builder_.typeUint())
+                                                      .result(flags)
+                                                      .build());
+          flagsOfValue_[inst.resultId()] = flags;
+          params.push_back(builder_.typeUint());
+          signatureChanged = true;
+        } else if (isRayQueryPointer(inst.typeId())) {
           const uint32_t type = shadowPointerType(inst.typeId());
           const uint32_t shadow = m_.takeId();
           it = m_.functions.insert(
@@ -318,6 +328,9 @@ class Pass {
         calls.push_back(it);
         continue;
       }
+      bool followed = false;
+      if (Status s = followRayQueryValue(it, followed); !s) return s;
+      if (followed) continue;
       if (isRayQueryOp(op)) {
         if (function == m_.functions.end())
           return refuse(inst, "ray-query instruction outside a function");
@@ -331,10 +344,16 @@ class Pass {
       // Reads of the candidate or committed triangle need nothing: the
       // filter keeps both the driver's.
       if (spirv::readsRayQueryOnly(op)) continue;
-      for (uint16_t i : inst.idOperands)
-        if (i != inst.typeIndex && i != inst.resultIndex && shadowOf_.count(inst.words[i]))
+      for (uint16_t i : inst.idOperands) {
+        if (i == inst.typeIndex || i == inst.resultIndex) continue;
+        if (shadowOf_.count(inst.words[i]))
           return refuse(inst, "ray query %" + std::to_string(inst.words[i]) +
                                   " is used by an instruction the pass cannot follow");
+        if (flagsOfValue_.count(inst.words[i]))
+          return refuse(inst, "the ray-query value %" + std::to_string(inst.words[i]) +
+                                  " is used by an instruction the pass cannot follow (only "
+                                  "OpStore, OpCopyObject and OpFunctionCall can)");
+      }
     }
 
     // Calls pass each ray-query argument's shadow right after it, matching
@@ -350,10 +369,66 @@ class Pass {
           ids.push_back(uint16_t(words.size()));
           words.push_back(s->second);
         }
+        if (auto f = flagsOfValue_.find(call->words[i]); f != flagsOfValue_.end()) {
+          ids.push_back(uint16_t(words.size()));
+          words.push_back(f->second);
+        }
       }
       call->words = std::move(words);
       call->idOperands = std::move(ids);
       call->setWordCount();
+    }
+    return {};
+  }
+
+  // Ray queries as values (OpTypeRayQueryKHR itself, not a pointer): SPIR-V
+  // can load a query, pass it by value and store it into another ray-query
+  // variable, which then holds a copy of its state. A value's shadow is the
+  // flags it was loaded with, a uint:
+  //   %v = OpLoad %rayQuery %q      ->  ... %vf = OpLoad %uint %q_shadow
+  //   %c = OpCopyObject %rayQuery %v    %c has %vf
+  //   OpStore %q2 %v                ->  ... OpStore %q2_shadow %vf
+  //   OpFunctionCall ... %v         ->  ... %v %vf (and a uint parameter
+  //                                      after each by-value ray-query one)
+  // The ray-query instructions themselves take pointers, so a value only
+  // reaches them through a variable it was stored into, whose shadow then
+  // holds its flags as the variable holds its state. (Were copies aliases of
+  // one query instead, a query initialized again through one copy would
+  // show the others the flags of its first initialization: no shader of ours
+  // or the CTS does that, and SPIR-V does not say copies alias.)
+  Status followRayQueryValue(InstIt& it, bool& followed) {
+    Instruction& inst = *it;
+    const uint32_t op = inst.opcode();
+    followed = true;
+    if (op == SpvOpLoad && inst.typeId() == rayQueryType_) {
+      auto shadow = shadowOf_.find(inst.words[3]);
+      if (shadow == shadowOf_.end())
+        return refuse(inst, "it loads a ray query from %" + std::to_string(inst.words[3]) +
+                                ", which the pass cannot follow");
+      const uint32_t flags = m_.takeId();
+      flagsOfValue_[inst.resultId()] = flags;
+      it = m_.functions.insert(std::next(it), InstructionBuilder(SpvOpLoad)
+                                                  .type(builder_.typeUint())
+                                                  .result(flags)
+                                                  .id(shadow->second)
+                                                  .build());
+    } else if (op == SpvOpCopyObject && inst.typeId() == rayQueryType_) {
+      auto flags = flagsOfValue_.find(inst.words[3]);
+      if (flags == flagsOfValue_.end())
+        return refuse(inst, "it copies a ray query the pass cannot follow");
+      flagsOfValue_[inst.resultId()] = flags->second;
+      return {};
+    } else if (op == SpvOpStore && flagsOfValue_.count(inst.words[2])) {
+      auto shadow = shadowOf_.find(inst.words[1]);
+      if (shadow == shadowOf_.end())
+        return refuse(inst, "it stores a ray query into %" + std::to_string(inst.words[1]) +
+                                ", which the pass cannot follow");
+      it = m_.functions.insert(std::next(it), InstructionBuilder(SpvOpStore)
+                                                  .id(shadow->second)
+                                                  .id(flagsOfValue_.at(inst.words[2]))
+                                                  .build());
+    } else {
+      followed = false;
     }
     return {};
   }
@@ -974,6 +1049,7 @@ class Pass {
   uint32_t rayQueryType_ = 0;
   std::map<uint32_t, uint32_t> shadowTypes_;
   std::map<uint32_t, uint32_t> shadowOf_;  // ray-query pointer -> flags pointer
+  std::map<uint32_t, uint32_t> flagsOfValue_;  // ray-query value -> its flags (a uint)
   std::set<uint32_t> changedFunctions_;
   std::vector<Site> sites_;
   std::vector<uint32_t> newGlobals_;
