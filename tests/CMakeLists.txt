@@ -28,7 +28,6 @@ ommx_embed_shader(omm_shape_h shaders/omm_shape.comp kOmmShapeSpv)
 ommx_embed_shader(hand_lookup_h shaders/hand_lookup.comp kHandLookupSpv)
 ommx_embed_spvasm(omm_shape_fs_h shaders/omm_shape_function_storage.spvasm kOmmShapeFunctionStorageSpv)
 ommx_embed_spvasm(omm_shape_hc_h shaders/omm_shape_header_condition.spvasm kOmmShapeHeaderConditionSpv)
-ommx_embed_spvasm(omm_shape_wf_h shaders/omm_shape_wrapper_function.spvasm kOmmShapeWrapperFunctionSpv)
 ommx_embed_shader(omm_shape_structured_h shaders/omm_shape_structured.comp kOmmShapeStructuredSpv)
 ommx_embed_shader(omm_shape_c1_h shaders/omm_shape.comp kOmmShapeConstOpaque2StateSpv
   DEFINES "OMM_FLAGS=(gl_RayFlagsOpaqueEXT|gl_RayFlagsForceOpacityMicromap2StateEXT)")
@@ -51,7 +50,7 @@ ommx_test(gpu_tests
           gpu_layer_mode_test.cpp registry_harness.cpp
           ${glsl_equivalence_h} ${ray_query_smoke_h} ${omm_shape_h} ${omm_shape_structured_h}
           ${omm_shape_c1_h} ${omm_shape_c2_h} ${hand_lookup_h} ${omm_shape_fs_h} ${omm_shape_hc_h}
-          ${omm_shape_wf_h} ${omm_shape_o_h} ${omm_shape_os_h} ${omm_shape_structured_o_h} ${registry_shape_o_h}
+          ${omm_shape_o_h} ${omm_shape_os_h} ${omm_shape_structured_o_h} ${registry_shape_o_h}
           ${registry_shape_14_h} ${registry_shape_10_h}
   LIBS ommx_vkutil ommx_passes ommx_glslc)
 target_compile_definitions(gpu_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
@@ -76,10 +75,7 @@ ommx_test(gpu_pipeline_tests
   SOURCES gpu_pipeline_test.cpp omm_pipeline_harness.cpp omm_harness.cpp ${omm_pipeline_rgen_h}
           ${omm_pipeline_c1_h} ${omm_pipeline_rmiss_h} ${omm_pipeline_rchit_h} ${omm_pipeline_rchit_rec_h} ${omm_pipeline_rahit_h}
           ${omm_pipeline_rahit_struct_h} ${omm_pipeline_rahit_floats_h} ${omm_pipeline_rint_h}
-  LIBS ommx_vkutil ommx_passes ommx_glslc)
-target_compile_definitions(gpu_pipeline_tests PRIVATE
-                           OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
-                           OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
+  LIBS ommx_vkutil ommx_passes)
 
 # Layer mode for ray tracing pipelines over a registry built by hand.
 ommx_test(gpu_rt_layer_tests
@@ -89,7 +85,7 @@ ommx_test(gpu_rt_layer_tests
   LIBS ommx_vkutil ommx_passes)
 
 find_package(SPIRV-Tools REQUIRED)  # spirv_compat_test assembles its modules
-ommx_test(lowering_tests SOURCES lowering_test.cpp ray_tracing_lowering_test.cpp ray_tracing_layer_mode_test.cpp spirv_compat_test.cpp ${omm_shape_wf_h} LIBS ommx_glslc ommx_passes SPIRV-Tools-static)
+ommx_test(lowering_tests SOURCES lowering_test.cpp ray_tracing_lowering_test.cpp ray_tracing_layer_mode_test.cpp spirv_compat_test.cpp LIBS ommx_glslc ommx_passes SPIRV-Tools-static)
 target_compile_definitions(lowering_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                                   OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
 
@@ -221,8 +217,107 @@ foreach(stage Rgen:rgen Ahit:rahit Chit:rchit Miss:rmiss)
   ommx_embed_shader(h layer/shaders/pipeline.${extension} kPipeline${symbol}Spv OPTIMIZE -O)
   list(APPEND layer_pipeline_h ${h})
 endforeach()
-ommx_test(layer_tests SOURCES layer/layer_test.cpp layer/traversal_test.cpp ${app_push_h}
-          ${layer_trace_h} ${layer_trace_vert_h} ${layer_trace_rgen_h} ${layer_pipeline_h}
+# The layer's trace shaders as real toolchains ship them (the module corpus
+# of layer/corpus_test.cpp). ommx_layer_corpus(<symbol> SOURCES <file[:entry]>...
+# FLAGS <glslangValidator flags>... [SPIRV_OPT <flag>]) compiles each source
+# (an entry point other than main renamed from main), links several with
+# spirv-link into one module, optionally runs spirv-opt, and embeds the
+# result as `const uint32_t <symbol>[]`; the header joins layer_corpus_h.
+set(layer_corpus_h)
+set(layer_shaders ${CMAKE_CURRENT_SOURCE_DIR}/layer/shaders)
+find_program(SPIRV_LINK spirv-link REQUIRED)
+function(ommx_layer_corpus symbol)
+  cmake_parse_arguments(ARG "" "SPIRV_OPT" "SOURCES;FLAGS" ${ARGN})
+  set(dir ${CMAKE_CURRENT_BINARY_DIR}/shaders/corpus)
+  set(steps)
+  set(parts)
+  set(depends)
+  foreach(source IN LISTS ARG_SOURCES)
+    string(REPLACE ":" ";" pair ${source})
+    list(GET pair 0 file)
+    set(entry)
+    list(LENGTH pair n)
+    if(n GREATER 1)
+      list(GET pair 1 name)
+      set(entry -e ${name} --source-entrypoint main)
+    endif()
+    list(LENGTH parts index)
+    set(part ${dir}/${symbol}.${index}.spv)
+    list(APPEND steps COMMAND sh -c "\"$0\" \"$@\" > \"${part}.log\" 2>&1 || (cat \"${part}.log\" && false)"
+         ${GLSLANG_VALIDATOR} -V ${ARG_FLAGS} ${entry} -I${layer_shaders} -I${OMMX_GLSL_DIR} -o ${part}
+         ${layer_shaders}/${file})
+    list(APPEND parts ${part})
+    list(APPEND depends ${layer_shaders}/${file})
+  endforeach()
+  set(module ${dir}/${symbol}.spv)
+  list(LENGTH parts n)
+  if(n GREATER 1)
+    list(APPEND steps COMMAND ${SPIRV_LINK} ${parts} -o ${module}.linked)
+  else()
+    list(APPEND steps COMMAND ${CMAKE_COMMAND} -E copy ${parts} ${module}.linked)
+  endif()
+  if(ARG_SPIRV_OPT)
+    list(APPEND steps COMMAND ${SPIRV_OPT} ${ARG_SPIRV_OPT} ${module}.linked -o ${module})
+  else()
+    list(APPEND steps COMMAND ${CMAKE_COMMAND} -E copy ${module}.linked ${module})
+  endif()
+  set(header ${CMAKE_CURRENT_BINARY_DIR}/shaders/${symbol}.h)
+  file(GLOB includes CONFIGURE_DEPENDS ${layer_shaders}/*.glsl)
+  add_custom_command(
+    OUTPUT ${header}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${dir}
+    ${steps}
+    COMMAND ${CMAKE_COMMAND} -DINPUT=${module} -DOUTPUT=${header} -DSYMBOL=${symbol}
+            -P ${OMMX_CMAKE_DIR}/embed_binary.cmake
+    DEPENDS ${depends} ${includes}
+    COMMENT "corpus ${symbol}: glslangValidator ${ARG_FLAGS} ${ARG_SPIRV_OPT}"
+    VERBATIM)
+  set(layer_corpus_h ${layer_corpus_h} ${header} PARENT_SCOPE)
+endfunction()
+# The compute trace shader: SPIR-V 1.3, 1.5 and 1.6, glslang's -Os, spirv-opt
+# -O of the 1.3 module, debug info (-g) and NonSemantic debug info (-gVS),
+# scalar and std140 layouts, buffer_reference reads, 8/16/64-bit integers,
+# specialization constants, and two entry points (compute and vertex) linked
+# into one module.
+foreach(variant
+    "Spirv13;vulkan1.1" "Spirv15;vulkan1.2" "Spirv16;vulkan1.3" "SizeOptimized;vulkan1.2;-Os"
+    "DebugInfo;vulkan1.2;-g" "NonSemanticDebugInfo;vulkan1.3;-gVS"
+    "Spirv16Scalar;vulkan1.3;-DTRACE_SCALAR" "Std140;vulkan1.2;-DTRACE_LAYOUT=std140"
+    "BufferReference;vulkan1.2;-DTRACE_BUFFER_REFERENCE" "SmallTypes;vulkan1.2;-DTRACE_SMALL_TYPES"
+    "Specialized;vulkan1.2;-DTRACE_SPECIALIZED")
+  list(POP_FRONT variant name env)
+  ommx_layer_corpus(kCorpusTrace${name}Spv SOURCES trace.comp FLAGS --target-env ${env} ${variant})
+endforeach()
+ommx_layer_corpus(kCorpusTraceSpirv13OptimizedSpv SOURCES trace.comp FLAGS --target-env vulkan1.1
+                  SPIRV_OPT -O)
+ommx_layer_corpus(kCorpusTraceTwoEntryPointsSpv SOURCES trace.comp:traceCompute trace.vert:traceVertex
+                  FLAGS --target-env vulkan1.2)
+# The ray tracing pipeline's stages (GL_EXT_ray_tracing needs SPIR-V 1.4:
+# Vulkan 1.1 applications target spirv1.4), the same toolchain shapes, and
+# an any-hit declaring hitAttributeEXT vec3.
+foreach(variant
+    "Spirv14;vulkan1.1;--target-env;spirv1.4" "Spirv15;vulkan1.2" "Spirv16;vulkan1.3"
+    "SizeOptimized;vulkan1.2;-Os" "DebugInfo;vulkan1.2;-g" "NonSemanticDebugInfo;vulkan1.3;-gVS"
+    "HitAttributeVec3;vulkan1.2;-DPIPELINE_HIT_ATTRIBUTE_VEC3")
+  list(POP_FRONT variant name env)
+  foreach(stage Rgen:rgen Miss:rmiss Chit:rchit Ahit:rahit)
+    string(REPLACE ":" ";" parts ${stage})
+    list(GET parts 0 stage_name)
+    list(GET parts 1 extension)
+    ommx_layer_corpus(kCorpusPipeline${name}${stage_name}Spv SOURCES pipeline.${extension}
+                      FLAGS --target-env ${env} ${variant})
+  endforeach()
+endforeach()
+foreach(stage Rgen:rgen Miss:rmiss Chit:rchit Ahit:rahit)
+  string(REPLACE ":" ";" parts ${stage})
+  list(GET parts 0 stage_name)
+  list(GET parts 1 extension)
+  ommx_layer_corpus(kCorpusPipelineSpirv14Optimized${stage_name}Spv SOURCES pipeline.${extension}
+                    FLAGS --target-env vulkan1.1 --target-env spirv1.4 SPIRV_OPT -O)
+endforeach()
+ommx_test(layer_tests SOURCES layer/layer_test.cpp layer/traversal_test.cpp layer/corpus_test.cpp
+          ${app_push_h} ${layer_trace_h} ${layer_trace_vert_h} ${layer_trace_rgen_h}
+          ${layer_pipeline_h} ${layer_corpus_h}
           LIBS ommx::core Vulkan::Vulkan)
 target_compile_definitions(layer_tests PRIVATE OMMX_LAYER_DIR="${PROJECT_BINARY_DIR}/layer")
 add_dependencies(layer_tests VkLayer_ommx_opacity_micromap)

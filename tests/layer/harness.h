@@ -40,11 +40,12 @@ struct GpuOptions {
   // Enable VK_EXT_opacity_micromap and its feature.
   bool micromap = true;
   // Shader features modules of real toolchains need: scalarBlockLayout,
-  // shaderInt8/16/64, 8- and 16-bit storage buffer access.
+  // shaderInt8/16/64, 8- and 16-bit storage buffer access, and maintenance4
+  // (glslang's SPIR-V 1.6 compute shaders declare LocalSizeId).
   bool shaderFeatures = false;
   // A program written the way common frameworks write one: the device
-  // enables VK_KHR_maintenance5 (its feature struct chained),
-  // maintenance4 and the shader features above; every buffer is created
+  // enables VK_KHR_maintenance5 (its feature struct chained) and the
+  // shader features above; every buffer is created
   // with VkBufferCreateInfo::usage = 0 and its usage in a chained
   // VkBufferUsageFlags2CreateInfoKHR, and ray tracing pipelines give their
   // flags in a chained VkPipelineCreateFlags2CreateInfoKHR.
@@ -54,12 +55,18 @@ struct GpuOptions {
 // The packaged Khronos validation layer (1.3.239) predates
 // VK_KHR_maintenance5 and reports each of its structures in a chain as
 // "... pNext chain includes a structure with unknown VkStructureType
-// (1000470000)" (VUID-*-pNext-pNext). Only for a framework-style device, and
-// only those messages for the three maintenance5 structures the harness
-// chains, are dropped: every other message still fails the test.
+// (1000470000)" (VUID-*-pNext-pNext), and the extension itself, once per
+// device, as "Device Extension VK_KHR_maintenance5 is not supported by this
+// layer" (VUID_Undefined). Only for a framework-style device, and only those
+// messages (for the three maintenance5 structures the harness chains) are
+// dropped: every other message still fails the test.
 inline bool isUnknownMaintenance5Structure(const VkDebugUtilsMessengerCallbackDataEXT& data) {
   const std::string id = data.pMessageIdName ? data.pMessageIdName : "";
   const std::string message = data.pMessage ? data.pMessage : "";
+  if (id == "VUID_Undefined" &&
+      message.find("Device Extension VK_KHR_maintenance5 is not supported by this layer.") !=
+          std::string::npos)
+    return true;
   const std::string suffix = "-pNext-pNext";
   if (id.rfind("VUID-", 0) != 0 || id.size() < suffix.size() ||
       id.compare(id.size() - suffix.size(), suffix.size(), suffix) != 0)
@@ -177,7 +184,7 @@ class Gpu {
     f13.synchronization2 = VK_TRUE;
     f13.dynamicRendering = VK_TRUE;
     f13.privateData = VK_TRUE;
-    f13.maintenance4 = options.framework;
+    f13.maintenance4 = shaderFeatures;
     ommx::vk5::PhysicalDeviceMaintenance5Features m5{
         ommx::vk5::kStructureTypePhysicalDeviceMaintenance5Features, f13.pNext, VK_TRUE};
     if (options.framework) f13.pNext = &m5;
