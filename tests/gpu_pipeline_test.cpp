@@ -13,6 +13,7 @@
 #include "omm_pipeline_harness.h"
 #include "ommx/core/micromap.h"
 #include "ommx/core/opacity_rules.h"
+#include "ray_tracing_stage_sources.h"
 #include "test_inputs.h"
 
 using namespace ommx;
@@ -145,6 +146,121 @@ TEST_F(GpuPipeline, HitAttributesThatBeginWithTheBarycentrics) {
     const auto r = runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 16), run);
     expectAllMatch(r);
     EXPECT_GT(r.anyHitCalls, 0u);
+  }
+}
+
+namespace {
+
+// The pipeline shape's any-hit (tests/shaders/rt/omm_pipeline.rahit) with
+// another hit attribute declaration; `intact` is a bool expression of it
+// that must hold, else the call counts 1000 (an any-hit ran 1000x mismatch).
+std::vector<uint32_t> anyHitDeclaring(const std::string& declaration,
+                                      const std::string& intact = "true") {
+  return compileStage(R"(#version 460
+#extension GL_GOOGLE_include_directive : require
+#include "omm_pipeline.glsl"
+layout(location = 0) rayPayloadInEXT uint payload;
+)" + declaration + R"(
+void main() {
+  atomicAdd(records[ommRecord() + 1u], ()" +
+                          intact + R"() ? 1u : 1000u);
+  records[ommRecord() + 2u] = gl_IncomingRayFlagsEXT;
+  if (push.anyHitPolicy == 1u) ignoreIntersectionEXT;
+  if (push.anyHitPolicy == 2u) terminateRayEXT;
+})",
+                      "rahit");
+}
+
+}  // namespace
+
+// vec3, the hit attribute the Vulkan CTS and most samples declare (.xy are
+// a triangle's barycentrics), and a lone float (its first barycentric,
+// which ommx widens to a vec2): the prologue reads the barycentrics from
+// them, so every ray agrees with the rules as with the vec2 any-hit; a
+// wrong read would classify the wrong micro-triangle. The float any-hit
+// also checks that the application still reads the first barycentric.
+TEST_F(GpuPipeline, HitAttributeVec3AndScalar) {
+  std::mt19937 rng(48);
+  std::vector<Micromap> micromaps;
+  for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)})
+    micromaps.push_back(randomMicromap(rng, 5, format));
+  const auto vec3 = anyHitDeclaring("hitAttributeEXT vec3 attribs;",
+                                    "gl_HitKindEXT == 3u || (attribs.x >= 0.0 && attribs.y >= 0.0 "
+                                    "&& attribs.x + attribs.y <= 1.0001)");
+  const auto scalar = anyHitDeclaring("hitAttributeEXT float u;",
+                                      "gl_HitKindEXT == 3u ? u == 0.25 : (u >= 0.0 && u <= 1.0)");
+  for (auto [name, spirv] : {std::pair{"vec3", std::span<const uint32_t>(vec3)},
+                             std::pair{"float", std::span<const uint32_t>(scalar)}}) {
+    SCOPED_TRACE(name);
+    OmmPipelineRun run;
+    run.rayFlags = rayFlagCombinations({0u, 0x4u});
+    run.anyHit = spirv;
+    auto targets = flagMatrixTargets(micromaps, 16);
+    for (auto& t : plainTargets()) targets.push_back(std::move(t));
+    const auto r = runOmmPipeline(ctx(), lowering_, targets, run);
+    expectAllMatch(r);
+    EXPECT_GT(r.anyHitCalls, 0u);
+  }
+}
+
+// A pipeline without the micromap flag reads no barycentrics, so an any-hit
+// whose hit attribute cannot hold them (a float, then a vec3) is accepted,
+// and every ray is classified by its geometry opacity flag.
+TEST_F(GpuPipeline, WithoutMicromapsAnyHitAttributeIsNotRead) {
+  std::mt19937 rng(49);
+  std::vector<Micromap> micromaps;
+  for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)})
+    micromaps.push_back(randomMicromap(rng, 3, format));
+  const auto custom =
+      anyHitDeclaring("struct Hit { float t; vec3 normal; }; hitAttributeEXT Hit hit;");
+  auto targets = flagMatrixTargets(micromaps, 16);
+  for (auto& t : plainTargets()) targets.push_back(std::move(t));
+  OmmPipelineRun run;
+  run.rayFlags = rayFlagCombinations({0u, 0x4u});
+  run.anyHit = custom;
+  run.micromapsEnabled = false;
+  const auto r = runOmmPipeline(ctx(), lowering_, targets, run);
+  expectAllMatch(r, /*expectIgnored=*/false);
+  EXPECT_GT(r.anyHitCalls, 0u);
+}
+
+// A procedural hit group with its own any-hit, reading the intersection
+// shader's struct (which does not begin with two floats, so it could not
+// hold barycentrics): accepted, and the values the intersection shader
+// reported reach the any-hit intact (else it counts 1000 calls); the
+// triangle group keeps the vec2 any-hit and micromaps classify as always.
+TEST_F(GpuPipeline, ProceduralAnyHitReadsTheIntersectionShadersAttributes) {
+  std::mt19937 rng(50);
+  std::vector<Micromap> micromaps = {randomMicromap(rng, 4, kFormat4State)};
+  const std::string hit =
+      "struct Hit { float t; vec3 normal; uint tag; }; hitAttributeEXT Hit hit;";
+  const auto anyHit = anyHitDeclaring(
+      hit, "hit.t == 0.25 && hit.normal == vec3(0.5, 0.75, 1.0) && hit.tag == 0xC0FFEEu");
+  const auto intersection = compileStage(R"(#version 460
+#extension GL_GOOGLE_include_directive : require
+#include "omm_pipeline.glsl"
+)" + hit + R"(
+void main() {
+  atomicAdd(records[ommRecord() + 4u], 1u);
+  records[ommRecord() + 5u] = gl_IncomingRayFlagsEXT;
+  hit = Hit(0.25, vec3(0.5, 0.75, 1.0), 0xC0FFEEu);
+  reportIntersectionEXT(max(gl_RayTminEXT, 0.9), 3u);
+})",
+                                         "rint");
+  auto targets = flagMatrixTargets(micromaps, 16);
+  for (auto& t : plainTargets()) targets.push_back(std::move(t));
+  for (uint32_t policy : {0u, 1u}) {
+    SCOPED_TRACE(policy);
+    OmmPipelineRun run;
+    run.rayFlags = rayFlagCombinations({0u, 0x4u});
+    run.anyHitPolicy = policy;
+    run.proceduralAnyHit = anyHit;
+    run.intersection = intersection;
+    run.checkAabbAttributes = false;  // closest-hit reads them as a vec2
+    const auto r = runOmmPipeline(ctx(), lowering_, targets, run);
+    expectAllMatch(r, policy == 1u);
+    EXPECT_GT(r.anyHitCalls, 0u);
+    EXPECT_GT(r.intersectionCalls, 0u);
   }
 }
 

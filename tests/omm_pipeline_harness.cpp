@@ -71,14 +71,24 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
                                    : std::span<const uint32_t>(kOmmPipelineClosestHitSpv)},
                {VK_SHADER_STAGE_ANY_HIT_BIT_KHR,
                 run.anyHit.empty() ? std::span<const uint32_t>(kOmmPipelineAnyHitSpv) : run.anyHit},
-               {VK_SHADER_STAGE_INTERSECTION_BIT_KHR, kOmmPipelineIntersectionSpv}};
+               {VK_SHADER_STAGE_INTERSECTION_BIT_KHR,
+                run.intersection.empty() ? std::span<const uint32_t>(kOmmPipelineIntersectionSpv)
+                                         : run.intersection}};
   const uint32_t anyHit = run.applicationAnyHit ? 3u : VK_SHADER_UNUSED_KHR;
+  uint32_t proceduralAnyHit = anyHit;
+  if (!run.proceduralAnyHit.empty()) {
+    if (run.asLibraries || !run.applicationAnyHit)
+      return fail("proceduralAnyHit needs applicationAnyHit and no libraries");
+    in.stages.push_back({VK_SHADER_STAGE_ANY_HIT_BIT_KHR, run.proceduralAnyHit});
+    proceduralAnyHit = 5;
+  }
   const uint32_t u = VK_SHADER_UNUSED_KHR;
   in.groups = {
       shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, u, u, u),
       shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, u, u, u),
       shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, u, 2, anyHit, u),
-      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, u, 2, anyHit, 4)};
+      shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_PROCEDURAL_HIT_GROUP_KHR, u, 2, proceduralAnyHit,
+                  4)};
   vk::RayTracingPipelineDesc desc;
   RayTracingPipelineOutput lowered;
   if (!run.asLibraries) {
@@ -275,7 +285,8 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
       if (r[6] != (uint32_t(100 + e.target) | uint32_t(e.target) << 16))
         why << std::hex << " custom index | instance 0x" << r[6];
       if (r[7] != 0) why << std::hex << " primitive | geometry 0x" << r[7];
-      if (std::fabs(a[0] - wantA[0]) > 1e-4f || std::fabs(a[1] - wantA[1]) > 1e-4f)
+      if ((!aabb || run.checkAabbAttributes) &&
+          (std::fabs(a[0] - wantA[0]) > 1e-4f || std::fabs(a[1] - wantA[1]) > 1e-4f))
         why << " attributes (" << a[0] << ", " << a[1] << ")";
       if (aabb ? r[10] != 3u : (r[10] != 0xFEu && r[10] != 0xFFu))
         why << std::hex << " hit kind 0x" << r[10];

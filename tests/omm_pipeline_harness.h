@@ -30,6 +30,15 @@ struct OmmPipelineRun {
   // The application's any-hit module; empty: the one with a vec2 hit
   // attribute (tests/shaders/rt/omm_pipeline.rahit).
   std::span<const uint32_t> anyHit;
+  // The procedural hit group's own any-hit module (empty: the procedural
+  // group shares `anyHit` with the triangle group) and the intersection
+  // module (empty: tests/shaders/rt/omm_pipeline.rint, reporting the
+  // attributes (0.25, 0.5)). With `checkAabbAttributes` false closest-hit's
+  // reading of an AABB hit's attributes as a vec2 is not compared (an
+  // intersection shader reporting another type).
+  std::span<const uint32_t> proceduralAnyHit;
+  std::span<const uint32_t> intersection;
+  bool checkAabbAttributes = true;
   // Take the hit groups from a pipeline library lowered on its own.
   bool asLibraries = false;
   // EmulatedBlasOptions::partitionOpaqueTriangles: fully opaque triangles go

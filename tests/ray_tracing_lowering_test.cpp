@@ -93,27 +93,118 @@ void main() { payload = 1u; })",
   EXPECT_EQ(r->stats.anyHitPrologues, 1u);
 }
 
-// HLSL's BuiltInTriangleIntersectionAttributes (a struct around a float2)
-// and a struct of two floats hold the barycentrics first: lowered (and
-// valid), the prologue reading its first member(s).
-TEST(RayTracingLowering, HitAttributeStructsThatBeginWithTheBarycentrics) {
-  for (const char* declaration : {"struct A { vec2 barycentrics; }; hitAttributeEXT A hit;\n",
-                                  "struct A { float u; float v; }; hitAttributeEXT A hit;\n"}) {
-    auto r = rayTracingLowering().lowerStage(compileStage(std::string(R"(#version 460
+namespace {
+
+// An any-hit shader declaring `declaration` (a hit attribute named `hit`)
+// whose body reads `use` (a float expression of it).
+std::vector<uint32_t> anyHitWith(const std::string& declaration, const std::string& use) {
+  return compileStage(R"(#version 460
 #extension GL_EXT_ray_tracing : require
-layout(location = 0) rayPayloadInEXT uint payload;
-)") + declaration + "void main() { payload = 1u; }",
-                                                          "rahit"),
-                                             atSet1());
-    ASSERT_TRUE(r.ok()) << declaration << r.message();
+layout(location = 0) rayPayloadInEXT float payload;
+)" + declaration +
+                          "\nvoid main() { payload = " + use + "; }",
+                      "rahit");
+}
+
+// The pointee type of the module's HitAttributeKHR variable (0: none), and
+// the opcode and operands of that type.
+std::vector<uint32_t> hitAttributeType(const std::vector<uint32_t>& w) {
+  std::map<uint32_t, std::vector<uint32_t>> defs;
+  uint32_t pointer = 0;
+  for (size_t at = 5; at < w.size(); at += w[at] >> 16) {
+    const uint32_t op = w[at] & 0xFFFF, count = w[at] >> 16;
+    if (op >= SpvOpTypeVoid && op <= SpvOpTypeForwardPointer)
+      defs[w[at + 1]] = std::vector<uint32_t>(w.begin() + at, w.begin() + at + count);
+    if (op == SpvOpVariable && w[at + 3] == SpvStorageClassHitAttributeKHR) pointer = w[at + 1];
+  }
+  if (!pointer) return {};
+  std::vector<uint32_t> t = defs[defs[pointer][3]];
+  t.erase(t.begin() + 1);  // the result id
+  return t;
+}
+
+}  // namespace
+
+// For a triangle hit the attribute's first eight bytes are the barycentrics,
+// whatever its type: every declaration whose first two 32-bit scalars sit
+// there is lowered (and valid), the prologue reading them; the attribute's
+// type is unchanged. vec3 is what the Vulkan CTS and most samples declare.
+TEST(RayTracingLowering, HitAttributesThatBeginWithTheBarycentrics) {
+  for (const char* declaration :
+       {"hitAttributeEXT vec2 hit;", "hitAttributeEXT vec3 hit;", "hitAttributeEXT vec4 hit;",
+        "hitAttributeEXT float hit[2];", "hitAttributeEXT float hit[3];",
+        "hitAttributeEXT ivec2 hit;", "hitAttributeEXT mat2 hit;",
+        "struct A { vec2 barycentrics; }; hitAttributeEXT A hit;",
+        "struct A { float u; float v; }; hitAttributeEXT A hit;",
+        "struct A { vec3 normal; float t; }; hitAttributeEXT A hit;",
+        "struct A { int id; float v; }; hitAttributeEXT A hit;",
+        "struct B { vec2 uv; }; struct A { B b; int id; }; hitAttributeEXT A hit;",
+        "struct A { float uv[2]; }; hitAttributeEXT A hit;"}) {
+    SCOPED_TRACE(declaration);
+    const auto in = anyHitWith(declaration, "1.0");
+    auto r = rayTracingLowering().lowerStage(in, atSet1());
+    ASSERT_TRUE(r.ok()) << r.message();
     EXPECT_EQ(r->stats.anyHitPrologues, 1u);
+    EXPECT_TRUE(r->stats.barycentricsRead);
+    EXPECT_FALSE(r->stats.hitAttributeWidened);
+    EXPECT_EQ(hitAttributeType(r->spirv), hitAttributeType(in));
+  }
+}
+
+// A lone 32-bit scalar holds only the first barycentric: the variable
+// becomes a vec2 and the application's reads its .x (bitcast for an int),
+// which is what the scalar held natively. Valid, and the value the
+// application reads is the first component of the attribute.
+TEST(RayTracingLowering, AScalarHitAttributeIsWidened) {
+  for (auto [declaration, use] : {std::pair{"hitAttributeEXT float hit;", "hit"},
+                                  std::pair{"hitAttributeEXT int hit;", "float(hit)"},
+                                  std::pair{"hitAttributeEXT uint hit;", "uintBitsToFloat(hit)"}}) {
+    SCOPED_TRACE(declaration);
+    auto r = rayTracingLowering().lowerStage(anyHitWith(declaration, use), atSet1());
+    ASSERT_TRUE(r.ok()) << r.message();
+    EXPECT_TRUE(r->stats.hitAttributeWidened);
+    const auto type = hitAttributeType(r->spirv);
+    ASSERT_EQ(type.size(), 3u);  // OpTypeVector %float 2
+    EXPECT_EQ(type[0] & 0xFFFF, uint32_t(SpvOpTypeVector));
+    EXPECT_EQ(type[2], 2u);
+  }
+}
+
+// Types whose second scalar's offset depends on the driver's layout, or
+// that begin with no 32-bit scalar, are refused where the barycentrics are
+// needed, naming the variable; where they are not (a pipeline without
+// micromaps, an any-hit only procedural groups name) the same modules are
+// lowered with the attribute untouched and no read of it.
+TEST(RayTracingLowering, HitAttributesReadOnlyWhereTheBarycentricsAreNeeded) {
+  for (auto [declaration, use] :
+       {std::pair{"struct A { float t; vec3 normal; }; hitAttributeEXT A hit;", "hit.t"},
+        std::pair{"struct A { float t; }; hitAttributeEXT A hit;", "hit.t"},
+        std::pair{"struct A { bool b; vec2 uv; }; hitAttributeEXT A hit;", "hit.uv.x"},
+        std::pair{"hitAttributeEXT bool hit;", "hit ? 1.0 : 0.0"}}) {
+    SCOPED_TRACE(declaration);
+    const auto in = anyHitWith(declaration, use);
+    auto refused = rayTracingLowering().lowerStage(in, atSet1());
+    ASSERT_FALSE(refused.ok());
+    EXPECT_NE(refused.message().find("OpVariable"), std::string::npos) << refused.message();
+    EXPECT_NE(refused.message().find("does not begin with two 32-bit scalars"), std::string::npos)
+        << refused.message();
+    for (bool micromaps : {false, true}) {
+      RayTracingStageOptions o = atSet1();
+      o.micromapsEnabled = micromaps;
+      o.triangleHits = !micromaps;  // micromaps on: only procedural groups name it
+      auto r = rayTracingLowering().lowerStage(in, o);
+      ASSERT_TRUE(r.ok()) << r.message();
+      EXPECT_EQ(r->stats.anyHitPrologues, 1u);
+      EXPECT_FALSE(r->stats.barycentricsRead);
+      EXPECT_EQ(hitAttributeType(r->spirv), hitAttributeType(in));
+    }
   }
 }
 
 TEST(RayTracingLowering, RefusesWhatItCannotLower) {
   auto structAttribute = rayTracingLowering().lowerStage(compileStage(R"(#version 460
 #extension GL_EXT_ray_tracing : require
-struct Sphere { vec3 normal; float t; };
+struct Sphere { float t; vec3 normal; };
 hitAttributeEXT Sphere hit;
 void main() { if (hit.t > 1.0) ignoreIntersectionEXT; })",
                                                                       "rahit"),
@@ -121,7 +212,7 @@ void main() { if (hit.t > 1.0) ignoreIntersectionEXT; })",
   ASSERT_FALSE(structAttribute.ok());
   EXPECT_NE(structAttribute.message().find("OpVariable"), std::string::npos)
       << structAttribute.message();
-  EXPECT_NE(structAttribute.message().find("hit attribute neither is a vec2 nor begins with one"),
+  EXPECT_NE(structAttribute.message().find("does not begin with two 32-bit scalars"),
             std::string::npos)
       << structAttribute.message();
 
@@ -277,6 +368,38 @@ TEST(RayTracingLowering, PipelineRefusals) {
   EXPECT_NE(kind.message().find("groups[3].closestHitShader names stages[1] (miss)"),
             std::string::npos)
       << kind.message();
+}
+
+// lowerPipeline reads the barycentrics only in any-hit stages a triangle
+// group names: an any-hit whose attribute cannot hold them (the
+// intersection shader's struct) is accepted in a procedural group, refused
+// once a triangle group names it too (the same module runs for triangles),
+// and accepted again without the micromap flag or with triangles skipped.
+TEST(RayTracingLowering, PipelineReadsBarycentricsOnlyForTriangleGroups) {
+  const std::vector<uint32_t> custom = anyHitWith(
+      "struct Hit { float t; vec3 normal; }; hitAttributeEXT Hit hit;", "hit.t + hit.normal.y");
+  RayTracingPipelineInput in = pipeline();
+  in.stages.push_back({VK_SHADER_STAGE_ANY_HIT_BIT_KHR, custom});
+  in.groups[5].anyHitShader = 5;  // the procedural group
+  auto procedural = rayTracingLowering().lowerPipeline(in);
+  ASSERT_TRUE(procedural.ok()) << procedural.message();
+  EXPECT_EQ(hitAttributeType(procedural->stages[5].spirv), hitAttributeType(custom));
+
+  in.groups[2].anyHitShader = 5;  // and a triangle group
+  auto both = rayTracingLowering().lowerPipeline(in);
+  ASSERT_FALSE(both.ok());
+  EXPECT_NE(both.message().find("stages[5] (any-hit): error: "), std::string::npos)
+      << both.message();
+  EXPECT_NE(both.message().find("does not begin with two 32-bit scalars"), std::string::npos)
+      << both.message();
+
+  for (uint64_t flags :
+       {uint64_t(0), uint64_t(kPipelineCreateRayTracingOpacityMicromap |
+                              VK_PIPELINE_CREATE_RAY_TRACING_SKIP_TRIANGLES_BIT_KHR)}) {
+    in.flags = flags;
+    auto accepted = rayTracingLowering().lowerPipeline(in);
+    ASSERT_TRUE(accepted.ok()) << flags << ": " << accepted.message();
+  }
 }
 
 // What the application passes to vkCreateRayTracingPipelinesKHR, read as is.
