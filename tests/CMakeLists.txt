@@ -28,6 +28,7 @@ ommx_embed_shader(omm_shape_h shaders/omm_shape.comp kOmmShapeSpv)
 ommx_embed_shader(hand_lookup_h shaders/hand_lookup.comp kHandLookupSpv)
 ommx_embed_spvasm(omm_shape_fs_h shaders/omm_shape_function_storage.spvasm kOmmShapeFunctionStorageSpv)
 ommx_embed_spvasm(omm_shape_hc_h shaders/omm_shape_header_condition.spvasm kOmmShapeHeaderConditionSpv)
+ommx_embed_spvasm(omm_shape_wf_h shaders/omm_shape_wrapper_function.spvasm kOmmShapeWrapperFunctionSpv)
 ommx_embed_shader(omm_shape_structured_h shaders/omm_shape_structured.comp kOmmShapeStructuredSpv)
 ommx_embed_shader(omm_shape_c1_h shaders/omm_shape.comp kOmmShapeConstOpaque2StateSpv
   DEFINES "OMM_FLAGS=(gl_RayFlagsOpaqueEXT|gl_RayFlagsForceOpacityMicromap2StateEXT)")
@@ -50,7 +51,7 @@ ommx_test(gpu_tests
           gpu_layer_mode_test.cpp registry_harness.cpp
           ${glsl_equivalence_h} ${ray_query_smoke_h} ${omm_shape_h} ${omm_shape_structured_h}
           ${omm_shape_c1_h} ${omm_shape_c2_h} ${hand_lookup_h} ${omm_shape_fs_h} ${omm_shape_hc_h}
-          ${omm_shape_o_h} ${omm_shape_os_h} ${omm_shape_structured_o_h} ${registry_shape_o_h}
+          ${omm_shape_wf_h} ${omm_shape_o_h} ${omm_shape_os_h} ${omm_shape_structured_o_h} ${registry_shape_o_h}
           ${registry_shape_14_h} ${registry_shape_10_h}
   LIBS ommx_vkutil ommx_passes ommx_glslc)
 target_compile_definitions(gpu_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
@@ -75,7 +76,10 @@ ommx_test(gpu_pipeline_tests
   SOURCES gpu_pipeline_test.cpp omm_pipeline_harness.cpp omm_harness.cpp ${omm_pipeline_rgen_h}
           ${omm_pipeline_c1_h} ${omm_pipeline_rmiss_h} ${omm_pipeline_rchit_h} ${omm_pipeline_rchit_rec_h} ${omm_pipeline_rahit_h}
           ${omm_pipeline_rahit_struct_h} ${omm_pipeline_rahit_floats_h} ${omm_pipeline_rint_h}
-  LIBS ommx_vkutil ommx_passes)
+  LIBS ommx_vkutil ommx_passes ommx_glslc)
+target_compile_definitions(gpu_pipeline_tests PRIVATE
+                           OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
+                           OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
 
 # Layer mode for ray tracing pipelines over a registry built by hand.
 ommx_test(gpu_rt_layer_tests
@@ -85,7 +89,7 @@ ommx_test(gpu_rt_layer_tests
   LIBS ommx_vkutil ommx_passes)
 
 find_package(SPIRV-Tools REQUIRED)  # spirv_compat_test assembles its modules
-ommx_test(lowering_tests SOURCES lowering_test.cpp ray_tracing_lowering_test.cpp ray_tracing_layer_mode_test.cpp spirv_compat_test.cpp LIBS ommx_glslc ommx_passes SPIRV-Tools-static)
+ommx_test(lowering_tests SOURCES lowering_test.cpp ray_tracing_lowering_test.cpp ray_tracing_layer_mode_test.cpp spirv_compat_test.cpp ${omm_shape_wf_h} LIBS ommx_glslc ommx_passes SPIRV-Tools-static)
 target_compile_definitions(lowering_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                                   OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")
 
