@@ -170,10 +170,10 @@ void recordBlas(DeviceData& d, VkCommandBuffer cb, AccelerationStructure* as, Dr
     if (avail >= size) inside = stride == 0 ? primitives : (avail - size) / stride + 1;
     const uint32_t count = uint32_t(std::min<uint64_t>(inside, primitives));
     if (count < primitives)
-      report("vkCmdBuildAccelerationStructuresKHR: pGeometries[" + std::to_string(j) +
-             "]: the micromap index buffer holds " + std::to_string(count) + " of the " +
-             std::to_string(primitives) +
-             " indices the geometry needs; the rest of its triangles have no micromap");
+      reportFor(d, "vkCmdBuildAccelerationStructuresKHR: pGeometries[" + std::to_string(j) +
+                       "]: the micromap index buffer holds " + std::to_string(count) + " of the " +
+                       std::to_string(primitives) +
+                       " indices the geometry needs; the rest of its triangles have no micromap");
     r[OMMX_REG_G_PRIMITIVE_COUNT / 4] = count;
     if (count == 0) continue;
     copies.push_back({{src, 0, stride, count, size}, bytes, j});
@@ -185,9 +185,9 @@ void recordBlas(DeviceData& d, VkCommandBuffer cb, AccelerationStructure* as, Dr
   if (blasFlags || aabbs) {
     LayerBuffer* buf = recordsBuffer(d, as->blas, bytes);
     if (!buf) {
-      report(
-          "vkCmdBuildAccelerationStructuresKHR: out of memory for the BLAS's micromap "
-          "records; its micromaps are ignored");
+      reportFor(d,
+                "vkCmdBuildAccelerationStructuresKHR: out of memory for the BLAS's micromap "
+                "records; its micromaps are ignored");
     } else {
       for (Copy& c : copies) {
         c.push.dst = buf->address + c.offset;
@@ -224,9 +224,11 @@ void recordTlas(DeviceData& d, VkCommandBuffer cb, AccelerationStructure* as, Dr
   }
   TlasRecords& t = *as->tlas;
   if (t.slot == 0) {
-    report("vkCmdBuildAccelerationStructuresKHR: every one of the layer's " +
-           std::to_string(d.registry.slotCapacity - 1) +
-           " TLAS slots is taken (OMMX_LAYER_MAX_TLAS); this TLAS's instances see no micromaps");
+    reportFor(
+        d,
+        "vkCmdBuildAccelerationStructuresKHR: every one of the layer's " +
+            std::to_string(d.registry.slotCapacity - 1) +
+            " TLAS slots is taken (OMMX_LAYER_MAX_TLAS); this TLAS's instances see no micromaps");
     return;
   }
   if (t.capacity < n || !t.buffer.buffer) {
@@ -236,9 +238,9 @@ void recordTlas(DeviceData& d, VkCommandBuffer cb, AccelerationStructure* as, Dr
     const VkDeviceSize bytes = VkDeviceSize(t.capacity) * (64 + OMMX_REG_INSTANCE_BYTES);
     if (createLayerBuffer(d, bytes, false, t.buffer) != VK_SUCCESS) {
       t.capacity = 0;
-      report(
-          "vkCmdBuildAccelerationStructuresKHR: out of memory for the TLAS's instance "
-          "records; its instances see no micromaps");
+      reportFor(d,
+                "vkCmdBuildAccelerationStructuresKHR: out of memory for the TLAS's instance "
+                "records; its instances see no micromaps");
       return;
     }
   }
@@ -254,9 +256,9 @@ void recordTlas(DeviceData& d, VkCommandBuffer cb, AccelerationStructure* as, Dr
   p.available =
       inst.arrayOfPointers ? n : uint32_t(std::min<uint64_t>(n, d.availableAt(p.src) / 64));
   if (!inst.arrayOfPointers && p.available < n)
-    report("vkCmdBuildAccelerationStructuresKHR: the instance buffer holds " +
-           std::to_string(p.available) + " of the " + std::to_string(n) +
-           " instances the build reads; the rest are built inactive");
+    reportFor(d, "vkCmdBuildAccelerationStructuresKHR: the instance buffer holds " +
+                     std::to_string(p.available) + " of the " + std::to_string(n) +
+                     " instances the build reads; the rest are built inactive");
   dispatch(d, cb, LayerPipeline::kInstancePrep, p, groupsFor(n, 64 * 16));
   g.geometry.instances.arrayOfPointers = VK_FALSE;
   g.geometry.instances.data.deviceAddress = t.buffer.address;
@@ -280,9 +282,10 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateAccelerationStructureKHR(
   if (info->type != VK_ACCELERATION_STRUCTURE_TYPE_TOP_LEVEL_KHR) {
     as.entry = insertBlasEntry(d, as.address);
     if (as.entry == kNoEntry) {
-      report("vkCreateAccelerationStructureKHR: the layer's BLAS registry is full (" +
-             std::to_string(d.registry.blasCapacity) +
-             " entries, OMMX_LAYER_MAX_BLAS); raise it to create more acceleration structures");
+      reportFor(
+          d, "vkCreateAccelerationStructureKHR: the layer's BLAS registry is full (" +
+                 std::to_string(d.registry.blasCapacity) +
+                 " entries, OMMX_LAYER_MAX_BLAS); raise it to create more acceleration structures");
       d.vk.DestroyAccelerationStructureKHR(device, *out, allocator);
       *out = VK_NULL_HANDLE;
       return VK_ERROR_OUT_OF_DEVICE_MEMORY;
@@ -395,34 +398,34 @@ VKAPI_ATTR void VKAPI_CALL CmdCopyAccelerationStructureKHR(
 VKAPI_ATTR void VKAPI_CALL CmdCopyMemoryToAccelerationStructureKHR(
     VkCommandBuffer cb, const VkCopyMemoryToAccelerationStructureInfoKHR* info) {
   DeviceData& d = *deviceData(cb);
-  static std::once_flag told;
-  std::call_once(told, [] {
-    report(
-        "vkCmdCopyMemoryToAccelerationStructureKHR: the ommx layer keeps no micromap records "
-        "in serialized acceleration structures; a deserialized one traverses without "
-        "micromaps");
-  });
+  if (!d.warnedDeserializedAccelerationStructure.exchange(true))
+    reportFor(d,
+              "vkCmdCopyMemoryToAccelerationStructureKHR: the ommx layer keeps no micromap "
+              "records in serialized acceleration structures; a deserialized one traverses "
+              "without micromaps",
+              VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT);
   d.vk.CmdCopyMemoryToAccelerationStructureKHR(cb, info);
 }
 
 // Host and indirect builds cannot run the layer's prep (they are hidden
 // from the features the layer reports).
-VKAPI_ATTR VkResult VKAPI_CALL BuildAccelerationStructuresKHR(
-    VkDevice, VkDeferredOperationKHR, uint32_t, const VkAccelerationStructureBuildGeometryInfoKHR*,
-    const VkAccelerationStructureBuildRangeInfoKHR* const*) {
-  report(
-      "vkBuildAccelerationStructuresKHR: host builds are not available with the ommx layer "
-      "(accelerationStructureHostCommands is reported false)");
+VKAPI_ATTR VkResult VKAPI_CALL
+BuildAccelerationStructuresKHR(VkDevice device, VkDeferredOperationKHR, uint32_t,
+                               const VkAccelerationStructureBuildGeometryInfoKHR*,
+                               const VkAccelerationStructureBuildRangeInfoKHR* const*) {
+  reportFor(*deviceData(device),
+            "vkBuildAccelerationStructuresKHR: host builds are not available with the ommx layer "
+            "(accelerationStructureHostCommands is reported false)");
   return VK_ERROR_FEATURE_NOT_PRESENT;
 }
 
 VKAPI_ATTR void VKAPI_CALL CmdBuildAccelerationStructuresIndirectKHR(
-    VkCommandBuffer, uint32_t, const VkAccelerationStructureBuildGeometryInfoKHR*,
+    VkCommandBuffer cb, uint32_t, const VkAccelerationStructureBuildGeometryInfoKHR*,
     const VkDeviceAddress*, const uint32_t*, const uint32_t* const*) {
-  report(
-      "vkCmdBuildAccelerationStructuresIndirectKHR: indirect builds are not available with "
-      "the ommx layer (accelerationStructureIndirectBuild is reported false); nothing was "
-      "recorded");
+  reportFor(*deviceData(cb),
+            "vkCmdBuildAccelerationStructuresIndirectKHR: indirect builds are not available with "
+            "the ommx layer (accelerationStructureIndirectBuild is reported false); nothing was "
+            "recorded");
 }
 
 const Hook kHooks[] = {

@@ -2,13 +2,16 @@
 
 #include <vulkan/vk_layer.h>
 
+#include "ommx/core/vk_maintenance5.h"
+
 #include <algorithm>
 #include <cstring>
 
 namespace ommx::layer {
 
 size_t structureSize(VkStructureType sType) {
-  switch (sType) {
+  // An int switch: some cases are sTypes newer than the headers' enum.
+  switch (int(sType)) {
 #include "ommx_structure_sizes.inc"
     // The loader's links in instance and device create chains (vk_layer.h):
     // a copy carries the same link for the layers and driver below.
@@ -16,6 +19,15 @@ size_t structureSize(VkStructureType sType) {
       return sizeof(VkLayerInstanceCreateInfo);
     case VK_STRUCTURE_TYPE_LOADER_DEVICE_CREATE_INFO:
       return sizeof(VkLayerDeviceCreateInfo);
+#ifndef VK_KHR_maintenance5
+    // Newer than the headers, edited by the layer (ommx/core/vk_maintenance5.h).
+    case vk5::kStructureTypeBufferUsageFlags2CreateInfo:
+      return sizeof(vk5::BufferUsageFlags2CreateInfo);
+    case vk5::kStructureTypePipelineCreateFlags2CreateInfo:
+      return sizeof(vk5::PipelineCreateFlags2CreateInfo);
+    case vk5::kStructureTypePhysicalDeviceMaintenance5Features:
+      return sizeof(vk5::PhysicalDeviceMaintenance5Features);
+#endif
     default:
       return 0;
   }

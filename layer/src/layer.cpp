@@ -10,6 +10,7 @@
 #include <mutex>
 
 #include "ommx/core/micromap.h"
+#include "ommx/core/vk_maintenance5.h"
 
 namespace ommx::layer {
 namespace {
@@ -114,6 +115,7 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateInstance(const VkInstanceCreateInfo* info,
   OMMX_LOAD(GetPhysicalDeviceFeatures2)
   OMMX_LOAD(GetPhysicalDeviceProperties2)
   OMMX_LOAD(GetPhysicalDeviceMemoryProperties)
+  OMMX_LOAD(GetPhysicalDeviceProperties)
   OMMX_LOAD(CreateDebugUtilsMessengerEXT)
   OMMX_LOAD(DestroyDebugUtilsMessengerEXT)
   OMMX_LOAD(SubmitDebugUtilsMessageEXT)
@@ -264,9 +266,9 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
     // The emulation reads and writes through device addresses, with 64-bit
     // arithmetic and byte access at the ends of buffers.
     if (VK_API_VERSION_MINOR(inst->apiVersion) < 2 && VK_API_VERSION_MAJOR(inst->apiVersion) == 1) {
-      report(
-          "VK_LAYER_OMMX_opacity_micromap: the instance's apiVersion must be at least 1.2 "
-          "(the emulation needs Vulkan 1.2 bufferDeviceAddress and storageBuffer8BitAccess)");
+      reportFor(inst,
+                "VK_LAYER_OMMX_opacity_micromap: the instance's apiVersion must be at least 1.2 "
+                "(the emulation needs Vulkan 1.2 bufferDeviceAddress and storageBuffer8BitAccess)");
       return VK_ERROR_FEATURE_NOT_PRESENT;
     }
     VkPhysicalDeviceVulkan12Features has12{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES};
@@ -277,8 +279,8 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
                           : !has.features.shaderInt64      ? "shaderInt64"
                                                            : nullptr;
     if (missing) {
-      report(std::string("VK_LAYER_OMMX_opacity_micromap: the device lacks ") + missing +
-             ", which the micromap emulation needs");
+      reportFor(inst, std::string("VK_LAYER_OMMX_opacity_micromap: the device lacks ") + missing +
+                          ", which the micromap emulation needs");
       return VK_ERROR_FEATURE_NOT_PRESENT;
     }
     for (uint32_t i = 0; i < info->enabledExtensionCount; ++i)
@@ -303,10 +305,10 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
     } else if (appBda || app8) {
       // Individual structs: Vulkan12Features must not be added next to them.
       if (!appBda || !app8) {
-        report(
-            "VK_LAYER_OMMX_opacity_micromap: enable bufferDeviceAddress and "
-            "storageBuffer8BitAccess (or chain VkPhysicalDeviceVulkan12Features); the "
-            "micromap emulation needs both");
+        reportFor(inst,
+                  "VK_LAYER_OMMX_opacity_micromap: enable bufferDeviceAddress and "
+                  "storageBuffer8BitAccess (or chain VkPhysicalDeviceVulkan12Features); the "
+                  "micromap emulation needs both");
         return VK_ERROR_FEATURE_NOT_PRESENT;
       }
       appBda->bufferDeviceAddress = VK_TRUE;
@@ -337,6 +339,11 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
   data->active = active;
   data->maxLevel = maxSubdivisionLevel();
   data->keepsUnknownRayFlagBits = !active || keepsUnknownRayFlagBits(*inst, pd);
+  {
+    VkPhysicalDeviceProperties props;
+    inst->GetPhysicalDeviceProperties(pd, &props);
+    data->validation = validationRules(*info, std::min(inst->apiVersion, props.apiVersion));
+  }
   inst->GetPhysicalDeviceMemoryProperties(pd, &data->memory);
   auto load = [&](const char* name, const char* alias) {
     PFN_vkVoidFunction f = gdpa(*device, name);
@@ -353,7 +360,7 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateDevice(VkPhysicalDevice pd, const VkDeviceC
       reinterpret_cast<PFN_CreateShadersEXT>(load("vkCreateShadersEXT", nullptr));
   if (active) {
     if (VkResult rr = createRegistry(*data); rr != VK_SUCCESS) {
-      report("VK_LAYER_OMMX_opacity_micromap: the registry buffer could not be created");
+      reportFor(inst, "VK_LAYER_OMMX_opacity_micromap: the registry buffer could not be created");
       data->vk.DestroyDevice(*device, allocator);
       *device = VK_NULL_HANDLE;
       return rr;
@@ -379,34 +386,58 @@ VKAPI_ATTR void VKAPI_CALL DestroyDevice(VkDevice device, const VkAllocationCall
 
 // ------------------------------------------------------------ translation
 
-constexpr VkBufferUsageFlags kMicromapUsage =
-    VK_BUFFER_USAGE_MICROMAP_BUILD_INPUT_READ_ONLY_BIT_EXT |
-    VK_BUFFER_USAGE_MICROMAP_STORAGE_BIT_EXT;
+// Buffer usage, as VkBufferCreateInfo::usage or, when chained, as
+// VkBufferUsageFlags2CreateInfoKHR::usage (maintenance5), which replaces it;
+// the micromap bits are the same in both.
+constexpr vk5::BufferUsageFlags2 kMicromapUsage =
+    vk5::kBufferUsage2MicromapBuildInputReadOnly | vk5::kBufferUsage2MicromapStorage;
 
 // MICROMAP_BUILD_INPUT_READ_ONLY: the build shader reads it at a device
 // address. MICROMAP_STORAGE: the layer's shaders read and write it and
 // vkCmdUpdateBuffer writes headers. TRANSFER_DST: vkCmdCopyQueryPoolResults
 // of a micromap query pool writes it from a shader.
-VkBufferUsageFlags translateUsage(VkBufferUsageFlags usage) {
-  VkBufferUsageFlags out = usage & ~kMicromapUsage;
-  if (usage & VK_BUFFER_USAGE_MICROMAP_BUILD_INPUT_READ_ONLY_BIT_EXT)
-    out |= VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_SHADER_DEVICE_ADDRESS_BIT;
-  if (usage & VK_BUFFER_USAGE_MICROMAP_STORAGE_BIT_EXT)
-    out |= VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_SHADER_DEVICE_ADDRESS_BIT |
-           VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
-  if (usage & VK_BUFFER_USAGE_TRANSFER_DST_BIT)
-    out |= VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_SHADER_DEVICE_ADDRESS_BIT;
+vk5::BufferUsageFlags2 translateUsage(vk5::BufferUsageFlags2 usage) {
+  constexpr vk5::BufferUsageFlags2 kShaderAccess =
+      vk5::kBufferUsage2StorageBuffer | vk5::kBufferUsage2ShaderDeviceAddress;
+  vk5::BufferUsageFlags2 out = usage & ~kMicromapUsage;
+  if (usage & vk5::kBufferUsage2MicromapBuildInputReadOnly) out |= kShaderAccess;
+  if (usage & vk5::kBufferUsage2MicromapStorage)
+    out |= kShaderAccess | vk5::kBufferUsage2TransferSrc | vk5::kBufferUsage2TransferDst;
+  if (usage & vk5::kBufferUsage2TransferDst) out |= kShaderAccess;
   return out;
 }
+
+// A buffer create info as the driver gets it: the usage translated where the
+// application gave it (a copy of its chained usage structure, or of the
+// create info). `usage` is the effective usage the driver sees.
+struct DriverBufferInfo {
+  VkBufferCreateInfo info;
+  ChainEdit edit;
+  vk5::BufferUsageFlags2 usage = 0;
+  explicit DriverBufferInfo(const VkBufferCreateInfo& app)
+      : info(app), edit(app.pNext, {vk5::kStructureTypeBufferUsageFlags2CreateInfo}) {
+    if (auto* flags2 = edit.find<vk5::BufferUsageFlags2CreateInfo>(
+            vk5::kStructureTypeBufferUsageFlags2CreateInfo)) {
+      usage = flags2->usage = translateUsage(flags2->usage);
+      info.pNext = edit.head();
+      // Ignored by the driver once the chained flags are there; tools below
+      // that predate maintenance5 (validation layers of 1.3.2xx headers)
+      // then see the same usage instead of none.
+      info.usage = VkBufferUsageFlags(usage & 0xFFFFFFFFu);
+    } else {
+      usage = translateUsage(app.usage);
+      info.usage = VkBufferUsageFlags(usage);
+    }
+  }
+};
 
 VKAPI_ATTR VkResult VKAPI_CALL CreateBuffer(VkDevice device, const VkBufferCreateInfo* info,
                                             const VkAllocationCallbacks* allocator,
                                             VkBuffer* buffer) {
   DeviceData& d = *deviceData(device);
-  VkBufferCreateInfo modified = *info;
-  modified.usage = translateUsage(info->usage);
-  VkResult r = d.vk.CreateBuffer(device, &modified, allocator, buffer);
-  if (r == VK_SUCCESS && (modified.usage & VK_BUFFER_USAGE_SHADER_DEVICE_ADDRESS_BIT)) {
+  DriverBufferInfo driver(*info);
+  VkResult r = d.vk.CreateBuffer(device, &driver.info, allocator, buffer);
+  if (r == VK_SUCCESS && (driver.usage & vk5::kBufferUsage2ShaderDeviceAddress)) {
     std::lock_guard lock(d.mutex);
     d.bufferSizes[*buffer] = info->size;
   }
@@ -451,10 +482,9 @@ GetBufferDeviceAddress(VkDevice device, const VkBufferDeviceAddressInfo* info) {
 VKAPI_ATTR void VKAPI_CALL GetDeviceBufferMemoryRequirements(
     VkDevice device, const VkDeviceBufferMemoryRequirements* info, VkMemoryRequirements2* reqs) {
   DeviceData& d = *deviceData(device);
-  VkBufferCreateInfo create = *info->pCreateInfo;
-  create.usage = translateUsage(create.usage);
+  DriverBufferInfo create(*info->pCreateInfo);
   VkDeviceBufferMemoryRequirements modified = *info;
-  modified.pCreateInfo = &create;
+  modified.pCreateInfo = &create.info;
   d.vk.GetDeviceBufferMemoryRequirements(device, &modified, reqs);
 }
 
@@ -844,7 +874,11 @@ void report(const std::string& message) { std::fprintf(stderr, "%s\n", message.c
 
 void reportFor(DeviceData& d, const std::string& message,
                VkDebugUtilsMessageSeverityFlagBitsEXT severity) {
-  InstanceData* inst = d.instance;
+  reportFor(d.instance, message, severity);
+}
+
+void reportFor(InstanceData* inst, const std::string& message,
+               VkDebugUtilsMessageSeverityFlagBitsEXT severity) {
   if (!inst || inst->messengers == 0 || !inst->SubmitDebugUtilsMessageEXT) return report(message);
   VkDebugUtilsMessengerCallbackDataEXT data{
       VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CALLBACK_DATA_EXT};

@@ -9,6 +9,7 @@
 #include <vulkan/vk_layer.h>
 #include <vulkan/vulkan.h>
 
+#include "ommx/passes/validation.h"
 #include "shader_object.h"
 
 #include <array>
@@ -84,6 +85,7 @@ struct InstanceData {
   PFN_vkGetPhysicalDeviceFeatures2 GetPhysicalDeviceFeatures2 = nullptr;
   PFN_vkGetPhysicalDeviceProperties2 GetPhysicalDeviceProperties2 = nullptr;
   PFN_vkGetPhysicalDeviceMemoryProperties GetPhysicalDeviceMemoryProperties = nullptr;
+  PFN_vkGetPhysicalDeviceProperties GetPhysicalDeviceProperties = nullptr;
   PFN_vkCreateDebugUtilsMessengerEXT CreateDebugUtilsMessengerEXT = nullptr;
   PFN_vkDestroyDebugUtilsMessengerEXT DestroyDebugUtilsMessengerEXT = nullptr;
   PFN_vkSubmitDebugUtilsMessageEXT SubmitDebugUtilsMessageEXT = nullptr;
@@ -279,7 +281,11 @@ struct DeviceData {
   // OpTraceRayKHR to the stages' IncomingRayFlagsKHR, which carry the
   // traced rays' emulated flags (docs/ray-tracing.md): known for lavapipe.
   bool keepsUnknownRayFlagBits = true;
-  std::atomic<bool> warnedRayFlagBits{false};  // said once per device
+  std::atomic<bool> warnedRayFlagBits{false};                        // said once per device
+  std::atomic<bool> warnedDeserializedAccelerationStructure{false};  // likewise
+  // The rules the driver takes SPIR-V by on this device, which lowered
+  // modules are validated with (shader_modules.cpp).
+  ValidationOptions validation;
 
   std::mutex mutex;                                        // everything below
   std::unordered_map<VkBuffer, VkDeviceSize> bufferSizes;  // buffers with device addresses
@@ -321,6 +327,10 @@ DeviceData* deviceData(const void* dispatchable);
 void reportFor(DeviceData& d, const std::string& message,
                VkDebugUtilsMessageSeverityFlagBitsEXT severity =
                    VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT);
+// The same before a device exists (vkCreateDevice refusing).
+void reportFor(InstanceData* inst, const std::string& message,
+               VkDebugUtilsMessageSeverityFlagBitsEXT severity =
+                   VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT);
 
 // The layer's device hooks by name (layer.cpp and micromaps.cpp), for
 // vkGetDeviceProcAddr on an active device.
@@ -345,6 +355,12 @@ PFN_vkVoidFunction findHook(const Hook (&hooks)[N], const char* name) {
 PFN_vkVoidFunction accelerationStructureHook(const char* name);
 PFN_vkVoidFunction shaderModuleHook(const char* name);
 PFN_vkVoidFunction rayTracingPipelineHook(const char* name);
+
+// The spirv-val rules of a device created with `info` at `apiVersion` (the
+// lower of the instance's and the physical device's): its target
+// environment and the layouts and modes the enabled features allow.
+// shader_modules.cpp.
+ValidationOptions validationRules(const VkDeviceCreateInfo& info, uint32_t apiVersion);
 
 // Whether a module declares RayTracingKHR (a ray-tracing stage, lowered with
 // its pipeline rather than on its own). shader_modules.cpp.

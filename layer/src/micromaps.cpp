@@ -135,7 +135,8 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateMicromapEXT(VkDevice device,
   DeviceData& d = *deviceData(device);
   if (info->deviceAddress != 0 ||
       (info->createFlags & VK_MICROMAP_CREATE_DEVICE_ADDRESS_CAPTURE_REPLAY_BIT_EXT)) {
-    report("vkCreateMicromapEXT: micromapCaptureReplay is not supported (deviceAddress must be 0)");
+    reportFor(
+        d, "vkCreateMicromapEXT: micromapCaptureReplay is not supported (deviceAddress must be 0)");
     return VK_ERROR_INVALID_OPAQUE_CAPTURE_ADDRESS_KHR;
   }
   auto m = std::make_unique<Micromap>();
@@ -169,7 +170,7 @@ VKAPI_ATTR void VKAPI_CALL GetMicromapBuildSizesEXT(VkDevice device,
   if (!plan) {
     // Undefined by the spec; the build of such a histogram writes only an
     // INVALID header, which these sizes hold.
-    report("vkGetMicromapBuildSizesEXT: " + plan.message());
+    reportFor(d, "vkGetMicromapBuildSizesEXT: " + plan.message());
     sizes->micromapSize = OMMX_MM_HEADER_BYTES;
     sizes->buildScratchSize = 4;
     return;
@@ -192,11 +193,12 @@ void recordBuild(DeviceData& d, VkCommandBuffer cb, const VkMicromapBuildInfoEXT
   if (!m) return;
   auto plan = planBuild(d, usageOf(info));
   if (!plan || plan->imageSize > m->size) {
-    report("vkCmdBuildMicromapsEXT: " +
-           (plan ? "the micromap's " + std::to_string(m->size) + " bytes cannot hold the " +
-                       std::to_string(plan->imageSize) + " the histogram needs"
-                 : plan.message()) +
-           "; the micromap is built empty and INVALID");
+    reportFor(d,
+              "vkCmdBuildMicromapsEXT: " +
+                  (plan ? "the micromap's " + std::to_string(m->size) + " bytes cannot hold the " +
+                              std::to_string(plan->imageSize) + " the histogram needs"
+                        : plan.message()) +
+                  "; the micromap is built empty and INVALID");
     if (m->size >= OMMX_MM_HEADER_BYTES) writeWords(d, cb, *m, invalidHeader());
     return;
   }
@@ -235,9 +237,11 @@ void recordBuild(DeviceData& d, VkCommandBuffer cb, const VkMicromapBuildInfoEXT
   p.blockCount = plan->blocks;
   p.dataAligned = p.data % 4 == 0;
   if (p.triangleCount > 0 && (p.scratch % 4 || d.availableAt(p.scratch) < plan->scratchSize)) {
-    report("vkCmdBuildMicromapsEXT: scratchData does not hold the " +
-           std::to_string(plan->scratchSize) +
-           " bytes vkGetMicromapBuildSizesEXT asked for; the micromap is built empty and INVALID");
+    reportFor(
+        d,
+        "vkCmdBuildMicromapsEXT: scratchData does not hold the " +
+            std::to_string(plan->scratchSize) +
+            " bytes vkGetMicromapBuildSizesEXT asked for; the micromap is built empty and INVALID");
     writeWords(d, cb, *m, invalidHeader());
     return;
   }
@@ -341,29 +345,31 @@ VKAPI_ATTR void VKAPI_CALL CmdWriteMicromapsPropertiesEXT(VkCommandBuffer cb, ui
 
 // Host commands: micromapHostCommands is VK_FALSE; calling them is invalid
 // usage, answered with an error rather than a crash.
-VkResult hostCommand(const char* name) {
-  report(std::string(name) + ": micromapHostCommands is not supported by the ommx layer");
+VkResult hostCommand(VkDevice device, const char* name) {
+  reportFor(*deviceData(device),
+            std::string(name) + ": micromapHostCommands is not supported by the ommx layer");
   return VK_ERROR_FEATURE_NOT_PRESENT;
 }
-VKAPI_ATTR VkResult VKAPI_CALL BuildMicromapsEXT(VkDevice, VkDeferredOperationKHR, uint32_t,
+VKAPI_ATTR VkResult VKAPI_CALL BuildMicromapsEXT(VkDevice device, VkDeferredOperationKHR, uint32_t,
                                                  const VkMicromapBuildInfoEXT*) {
-  return hostCommand("vkBuildMicromapsEXT");
+  return hostCommand(device, "vkBuildMicromapsEXT");
 }
-VKAPI_ATTR VkResult VKAPI_CALL CopyMicromapEXT(VkDevice, VkDeferredOperationKHR,
+VKAPI_ATTR VkResult VKAPI_CALL CopyMicromapEXT(VkDevice device, VkDeferredOperationKHR,
                                                const VkCopyMicromapInfoEXT*) {
-  return hostCommand("vkCopyMicromapEXT");
+  return hostCommand(device, "vkCopyMicromapEXT");
 }
-VKAPI_ATTR VkResult VKAPI_CALL CopyMicromapToMemoryEXT(VkDevice, VkDeferredOperationKHR,
+VKAPI_ATTR VkResult VKAPI_CALL CopyMicromapToMemoryEXT(VkDevice device, VkDeferredOperationKHR,
                                                        const VkCopyMicromapToMemoryInfoEXT*) {
-  return hostCommand("vkCopyMicromapToMemoryEXT");
+  return hostCommand(device, "vkCopyMicromapToMemoryEXT");
 }
-VKAPI_ATTR VkResult VKAPI_CALL CopyMemoryToMicromapEXT(VkDevice, VkDeferredOperationKHR,
+VKAPI_ATTR VkResult VKAPI_CALL CopyMemoryToMicromapEXT(VkDevice device, VkDeferredOperationKHR,
                                                        const VkCopyMemoryToMicromapInfoEXT*) {
-  return hostCommand("vkCopyMemoryToMicromapEXT");
+  return hostCommand(device, "vkCopyMemoryToMicromapEXT");
 }
-VKAPI_ATTR VkResult VKAPI_CALL WriteMicromapsPropertiesEXT(VkDevice, uint32_t, const VkMicromapEXT*,
-                                                           VkQueryType, size_t, void*, size_t) {
-  return hostCommand("vkWriteMicromapsPropertiesEXT");
+VKAPI_ATTR VkResult VKAPI_CALL WriteMicromapsPropertiesEXT(VkDevice device, uint32_t,
+                                                           const VkMicromapEXT*, VkQueryType,
+                                                           size_t, void*, size_t) {
+  return hostCommand(device, "vkWriteMicromapsPropertiesEXT");
 }
 
 // ------------------------------------------------------------ query pools

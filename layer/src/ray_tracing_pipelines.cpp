@@ -10,6 +10,7 @@
 
 #include "chain_edit.h"
 #include "layer.h"
+#include "ommx/core/vk_maintenance5.h"
 #include "ommx/passes/lower_ray_tracing.h"
 
 namespace ommx::layer {
@@ -44,7 +45,9 @@ struct DriverPipeline {
   std::vector<VkPipelineShaderStageCreateInfo> stages;
   std::vector<VkRayTracingShaderGroupCreateInfoKHR> groups;
   bool library = false, micromapsEnabled = true;
-  // The stages' chains without their inline modules (chain_edit.h).
+  // The stages' chains without their inline modules, and the create info's
+  // with the micromap bit taken out of a chained
+  // VkPipelineCreateFlags2CreateInfoKHR (chain_edit.h).
   std::vector<std::unique_ptr<ChainEdit>> chains;
 };
 
@@ -71,8 +74,11 @@ Result<DriverPipeline> lowerCreateInfo(DeviceData& d, const VkRayTracingPipeline
   auto input = rayTracingPipelineInput(app, sources);
   if (!input) return Status::error(at + input.message());
   input->registryAddress = d.registry.buffer.address;
+  input->validation = d.validation;
   auto lowered = rtLowering().lowerPipeline(*input);
   if (!lowered) return Status::error(at + lowered.message());
+  for (const std::string& n : lowered->notes)
+    reportFor(d, at + n, VK_DEBUG_UTILS_MESSAGE_SEVERITY_INFO_BIT_EXT);
 
   DriverPipeline out{app, {}, lowered->groups, false, lowered->micromapsEnabled};
   for (size_t s = 0; s < lowered->stages.size(); ++s) {
@@ -100,15 +106,28 @@ Result<DriverPipeline> lowerCreateInfo(DeviceData& d, const VkRayTracingPipeline
     st.module = m;
     out.stages.push_back(st);
   }
-  out.info.flags = VkPipelineCreateFlags(lowered->flags);
-  out.library = (out.info.flags & VK_PIPELINE_CREATE_LIBRARY_BIT_KHR) != 0;
+  // The driver's flags where the application gave them: the chained 64-bit
+  // flags replace the create info's, which then only lose the micromap bit.
+  out.chains.push_back(std::make_unique<ChainEdit>(
+      app.pNext,
+      std::initializer_list<VkStructureType>{vk5::kStructureTypePipelineCreateFlags2CreateInfo}));
+  if (auto* flags2 = out.chains.back()->find<vk5::PipelineCreateFlags2CreateInfo>(
+          vk5::kStructureTypePipelineCreateFlags2CreateInfo)) {
+    flags2->flags = lowered->flags;
+    out.info.pNext = out.chains.back()->head();
+    out.info.flags =
+        app.flags & ~VkPipelineCreateFlags(vk5::kPipelineCreate2RayTracingOpacityMicromap);
+  } else {
+    out.info.flags = VkPipelineCreateFlags(lowered->flags);
+  }
+  out.library = (lowered->flags & VK_PIPELINE_CREATE_LIBRARY_BIT_KHR) != 0;
   return out;
 }
 
-VKAPI_ATTR VkResult VKAPI_CALL
-CreateRayTracingPipelinesKHR(VkDevice device, VkDeferredOperationKHR, VkPipelineCache cache,
-                             uint32_t count, const VkRayTracingPipelineCreateInfoKHR* infos,
-                             const VkAllocationCallbacks* allocator, VkPipeline* pipelines) {
+VKAPI_ATTR VkResult VKAPI_CALL CreateRayTracingPipelinesKHR(
+    VkDevice device, VkDeferredOperationKHR deferred, VkPipelineCache cache, uint32_t count,
+    const VkRayTracingPipelineCreateInfoKHR* infos, const VkAllocationCallbacks* allocator,
+    VkPipeline* pipelines) {
   DeviceData& d = *deviceData(device);
   TemporaryModules temporaries{d, {}};
   std::vector<DriverPipeline> lowered;
@@ -144,11 +163,14 @@ CreateRayTracingPipelinesKHR(VkDevice device, VkDeferredOperationKHR, VkPipeline
   // deferred operation the application asked for completes before return.
   VkResult r = d.vk.CreateRayTracingPipelinesKHR(device, VK_NULL_HANDLE, cache, count,
                                                  driverInfos.data(), allocator, pipelines);
-  std::lock_guard lock(d.mutex);
-  for (uint32_t i = 0; i < count; ++i)
-    if (pipelines[i] && lowered[i].library)
-      d.rayTracingLibraries[pipelines[i]] = lowered[i].micromapsEnabled;
-  return r;
+  {
+    std::lock_guard lock(d.mutex);
+    for (uint32_t i = 0; i < count; ++i)
+      if (pipelines[i] && lowered[i].library)
+        d.rayTracingLibraries[pipelines[i]] = lowered[i].micromapsEnabled;
+  }
+  // With a deferred operation, the answer for work done at once.
+  return deferred != VK_NULL_HANDLE && r == VK_SUCCESS ? VK_OPERATION_NOT_DEFERRED_KHR : r;
 }
 
 VKAPI_ATTR void VKAPI_CALL DestroyPipeline(VkDevice device, VkPipeline pipeline,

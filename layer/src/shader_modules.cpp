@@ -29,6 +29,56 @@ bool declaresRayTracing(std::span<const uint32_t> words) {
   return false;
 }
 
+ValidationOptions validationRules(const VkDeviceCreateInfo& info, uint32_t apiVersion) {
+  ValidationOptions v;
+  const uint32_t minor =
+      VK_API_VERSION_MAJOR(apiVersion) > 1 ? 3 : VK_API_VERSION_MINOR(apiVersion);
+  v.targetEnv = minor >= 3   ? TargetEnv::kVulkan1_3
+                : minor == 2 ? TargetEnv::kVulkan1_2
+                             : TargetEnv::kVulkan1_1;
+  v.relaxBlockLayout = minor >= 1;  // core since 1.1 (VK_KHR_relaxed_block_layout)
+  for (uint32_t i = 0; i < info.enabledExtensionCount; ++i)
+    if (std::strcmp(info.ppEnabledExtensionNames[i], VK_KHR_RELAXED_BLOCK_LAYOUT_EXTENSION_NAME) ==
+        0)
+      v.relaxBlockLayout = true;
+  for (auto* s = static_cast<const VkBaseInStructure*>(info.pNext); s; s = s->pNext) {
+    switch (s->sType) {
+      case VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_2_FEATURES: {
+        auto* f = reinterpret_cast<const VkPhysicalDeviceVulkan12Features*>(s);
+        v.scalarBlockLayout |= f->scalarBlockLayout == VK_TRUE;
+        v.uniformBufferStandardLayout |= f->uniformBufferStandardLayout == VK_TRUE;
+        break;
+      }
+      case VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SCALAR_BLOCK_LAYOUT_FEATURES:
+        v.scalarBlockLayout |= reinterpret_cast<const VkPhysicalDeviceScalarBlockLayoutFeatures*>(s)
+                                   ->scalarBlockLayout == VK_TRUE;
+        break;
+      case VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_UNIFORM_BUFFER_STANDARD_LAYOUT_FEATURES:
+        v.uniformBufferStandardLayout |=
+            reinterpret_cast<const VkPhysicalDeviceUniformBufferStandardLayoutFeatures*>(s)
+                ->uniformBufferStandardLayout == VK_TRUE;
+        break;
+      case VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_VULKAN_1_3_FEATURES:
+        v.allowLocalSizeId |=
+            reinterpret_cast<const VkPhysicalDeviceVulkan13Features*>(s)->maintenance4 == VK_TRUE;
+        break;
+      case VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_4_FEATURES:
+        v.allowLocalSizeId |=
+            reinterpret_cast<const VkPhysicalDeviceMaintenance4Features*>(s)->maintenance4 ==
+            VK_TRUE;
+        break;
+      case VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_WORKGROUP_MEMORY_EXPLICIT_LAYOUT_FEATURES_KHR:
+        v.workgroupScalarBlockLayout |=
+            reinterpret_cast<const VkPhysicalDeviceWorkgroupMemoryExplicitLayoutFeaturesKHR*>(s)
+                ->workgroupMemoryExplicitLayoutScalarBlockLayout == VK_TRUE;
+        break;
+      default:
+        break;
+    }
+  }
+  return v;
+}
+
 namespace {
 
 const MicromapLowering& lowering() {
@@ -42,6 +92,7 @@ struct Lowered {
   std::vector<uint32_t> words;
   bool changed = false;
   std::string error;
+  std::vector<std::string> notes;  // LoweringResult::notes
 };
 
 Lowered lower(DeviceData& d, const uint32_t* code, size_t bytes) {
@@ -54,14 +105,23 @@ Lowered lower(DeviceData& d, const uint32_t* code, size_t bytes) {
   // gets: the module says what it was written for.
   options.semantics = MicromapSemantics::kAuto;
   options.registryAddress = d.registry.buffer.address;
+  options.validation = d.validation;
   auto r = lowering().run(words, options);
   if (!r) {
     out.error = r.message();
     return out;
   }
   out.words = std::move(r->spirv);
+  out.notes = std::move(r->notes);
   out.changed = true;
   return out;
+}
+
+// What the application should know of a lowering that succeeded (its
+// validation skipped, and why): information, never a failure.
+void reportNotes(DeviceData& d, const std::string& where, const std::vector<std::string>& notes) {
+  for (const std::string& n : notes)
+    reportFor(d, where + ": " + n, VK_DEBUG_UTILS_MESSAGE_SEVERITY_INFO_BIT_EXT);
 }
 
 // A placeholder for the driver, where the module the application gave must
@@ -92,6 +152,7 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateShaderModule(VkDevice device,
     return r;
   }
   Lowered l = lower(d, info->pCode, info->codeSize);
+  reportNotes(d, "vkCreateShaderModule", l.notes);
   if (!l.error.empty()) {
     // A valid handle the application may destroy; pipelines made from it
     // fail (StageLowering). The driver gets a placeholder, not the module it
@@ -178,6 +239,7 @@ class StageLowering {
 
   bool lowerCode(const void*& code, size_t& size, const std::string& where) {
     Lowered l = lower(d_, static_cast<const uint32_t*>(code), size);
+    reportNotes(d_, where, l.notes);
     if (!l.error.empty()) {
       fail(where + ": " + l.error);
       return false;

@@ -3,20 +3,12 @@
 // to what their lowering returned.
 #include <string>
 
+#include "ommx/core/vk_maintenance5.h"
 #include "ommx/passes/lower_ray_tracing.h"
 
 namespace ommx {
 
 namespace {
-
-// VkPipelineCreateFlags2CreateInfoKHR (VK_KHR_maintenance5), which the
-// packaged Vulkan headers predate; the layout is the registry's.
-constexpr VkStructureType kPipelineCreateFlags2CreateInfo = VkStructureType(1000470005);
-struct PipelineCreateFlags2CreateInfo {
-  VkStructureType sType;
-  const void* pNext;
-  uint64_t flags;
-};
 
 // The first structure of `type` in a pNext chain, or null.
 const VkBaseInStructure* find(const void* chain, VkStructureType type) {
@@ -31,8 +23,8 @@ Result<RayTracingPipelineInput> rayTracingPipelineInput(
     const VkRayTracingPipelineCreateInfoKHR& info, const RayTracingCreateInfoSources& sources) {
   RayTracingPipelineInput in;
   in.flags = info.flags;
-  if (auto* f2 = find(info.pNext, kPipelineCreateFlags2CreateInfo))
-    in.flags = reinterpret_cast<const PipelineCreateFlags2CreateInfo*>(f2)->flags;
+  if (auto* f2 = find(info.pNext, vk5::kStructureTypePipelineCreateFlags2CreateInfo))
+    in.flags = reinterpret_cast<const vk5::PipelineCreateFlags2CreateInfo*>(f2)->flags;
   if (info.stageCount && !info.pStages) return Status::error("error: pStages is null");
   for (uint32_t i = 0; i < info.stageCount; ++i) {
     const VkPipelineShaderStageCreateInfo& st = info.pStages[i];

@@ -21,6 +21,7 @@
 #include "ommx/core/micromap.h"  // oracle only
 
 #include "harness.h"
+#include "messages.h"
 
 namespace {
 using namespace ommx_layer_test;
@@ -62,6 +63,7 @@ TEST_F(LayerTest, ReportsExtensionFeaturesAndProperties) {
 
   // Host commands are not offered: the entry point fails instead of crashing.
   EXPECT_NE(gpu().BuildMicromapsEXT(gpu().device, VK_NULL_HANDLE, 0, nullptr), VK_SUCCESS);
+  expectMessage("vkBuildMicromapsEXT: micromapHostCommands is not supported");
 }
 
 TEST_F(LayerTest, BuildSizesMatchTheHostImage) {
@@ -505,6 +507,9 @@ TEST_F(LayerTest, BadInputsStayInBounds) {
   Gpu::Mm refused = gpu().micromap(4096);
   b3.dstMicromap = refused.handle;
   gpu().CmdBuildMicromapsEXT(cb, 1, &b3);
+  expectMessage(
+      "vkCmdBuildMicromapsEXT: usageCounts[0]: subdivisionLevel 13 exceeds "
+      "maxOpacity2StateSubdivisionLevel 12; the micromap is built empty and INVALID");
   barrier2(cb, VK_PIPELINE_STAGE_2_MICROMAP_BUILD_BIT_EXT, VK_ACCESS_2_MICROMAP_WRITE_BIT_EXT,
            VK_PIPELINE_STAGE_2_HOST_BIT, VK_ACCESS_2_HOST_READ_BIT);
   gpu().submit(cb);

@@ -19,6 +19,7 @@
 
 #include "harness.h"
 #include "kLayerTraceSpv.h"
+#include "messages.h"
 #include "ommx/core/opacity_rules.h"  // oracle only
 #include "traversal.h"
 
@@ -139,6 +140,8 @@ TEST_F(LayerTraversal, UpdatesMixedInstancesAndShortIndexBuffers) {
   AccelerationStructure shortBlas =
       scene.blas(4, mmFirst.handle, shortIndices,
                  VK_BUILD_ACCELERATION_STRUCTURE_ALLOW_DISABLE_OPACITY_MICROMAPS_EXT);
+  expectMessage(
+      "pGeometries[0]: the micromap index buffer holds 2 of the 4 indices the geometry needs");
   std::vector<VkDeviceAddress> blasOf;
   std::vector<InstanceTruth> truth;
   for (uint32_t i = 0; i < kInstances; ++i) {
