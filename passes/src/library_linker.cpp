@@ -111,7 +111,23 @@ uint32_t LibraryLinker::importGlobal(const Instruction& inst, IdMap& ids) {
     return id;
   }
   Instruction copy = remap(inst, ids, false);
-  const bool merge = ModuleBuilder::isDedupable(inst.opcode()) && !decorations_.count(libId);
+  // A spec-constant composite of constants an override replaced by plain
+  // ones (the registry address words baked in layer mode) is a plain
+  // constant: declared so, it gives drivers and tools nothing to specialize
+  // (spirv-opt's spec-constant freezing, which the validation layer runs,
+  // misplaces debug instructions when it folds one in a module with
+  // NonSemantic debug info).
+  if (copy.opcode() == SpvOpSpecConstantComposite) {
+    bool constant = true;
+    for (size_t w = 3; w < copy.words.size(); ++w) {
+      const Instruction* c = target_.global(copy.words[w]);
+      const uint32_t op = c ? c->opcode() : 0;
+      constant &= op == SpvOpConstant || op == SpvOpConstantComposite || op == SpvOpConstantTrue ||
+                  op == SpvOpConstantFalse || op == SpvOpConstantNull;
+    }
+    if (constant) copy.words[0] = (copy.words[0] & 0xFFFF0000u) | SpvOpConstantComposite;
+  }
+  const bool merge = ModuleBuilder::isDedupable(copy.opcode()) && !decorations_.count(libId);
   const uint32_t id =
       merge ? target_.findOrAdd(std::move(copy)) : target_.addUnique(std::move(copy));
   if (!merge) copyDecorations(libId, id, ids);
