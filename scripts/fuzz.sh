@@ -42,6 +42,8 @@ case $target in
     for f in "$src"/tests/shaders/*.comp "$src"/tests/shaders/stages/omm_stage.*; do
       "$build/bin/ommx-glslc" -I"$src/glsl" -o "$corpus/$(basename "$f").spv" "$f"
     done
+    # Inputs that once crashed it, replayed first under the sanitizers.
+    cp "$src"/tests/data/fuzz/lower/* "$corpus/"
     ;;
   gltf) cp "$src"/tests/data/gltf/*.gltf "$src"/tests/data/gltf/*.glb "$corpus/" ;;
   scene) cp "$src"/tests/scenes/*.json "$src"/tests/data/scenes/*.json "$corpus/" ;;

@@ -315,3 +315,21 @@ TEST(SpirvCompat, AnOutputFailureOnAValidInputIsAnOmmxDefect) {
 }
 
 }  // namespace
+
+// Found by the lowering fuzzer: capabilities the grammar does not know,
+// one of them an OpCapability cut to its opcode word, reached the
+// declaration clean-up, which read the missing operand. Either answer is
+// fine; reading past an instruction is not (the same input is in the fuzz
+// corpus, tests/data/fuzz/lower, replayed under AddressSanitizer).
+TEST(SpirvCompat, ShortUnknownInstructionsAreNeverReadPast) {
+  const std::vector<uint32_t> words = {0x07230203, 0x00010500, 0x0008000b, 0x00000075,
+                                       0x00000000, 0x00020011, 0x07230203, 0x00010500,
+                                       0x0008000b, 0x0000009b, 0x00000000, 0x00020011,
+                                       0x00000001, 0x00000111, 0x02001100, 0x00117800};
+  ommx::LoweringOptions options;
+  options.validation.validate = false;
+  auto r = ommx::lowerOpacityMicromaps(words, options);
+  if (!r) {
+    EXPECT_EQ(r.message().rfind("error: ", 0), 0u) << r.message();
+  }
+}

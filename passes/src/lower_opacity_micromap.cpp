@@ -186,15 +186,17 @@ class Pass {
   void removeExtensionDeclarations() {
     const uint32_t removedAside = uint32_t(m_.opacityMicromapModeInstructions.size());
     const size_t before = m_.capabilities.size() + m_.extensions.size() + m_.debug.size();
+    // Opaque instructions (ones the grammar does not know) may be short.
     m_.capabilities.remove_if([](const Instruction& i) {
-      return i.words[1] == spirv::kCapabilityRayTracingOpacityMicromap;
+      return i.words.size() >= 2 && i.words[1] == spirv::kCapabilityRayTracingOpacityMicromap;
     });
     m_.extensions.remove_if([](const Instruction& i) {
+      if (i.words.size() < 2) return false;
       const std::string name = i.literalString(1);
       return name == "SPV_EXT_opacity_micromap" || name == "SPV_KHR_opacity_micromap";
     });
     m_.debug.remove_if([](const Instruction& i) {
-      return i.opcode() == SpvOpSourceExtension &&
+      return i.opcode() == SpvOpSourceExtension && i.words.size() >= 2 &&
              i.literalString(1).rfind("GL_EXT_opacity_micromap", 0) == 0;
     });
     const size_t after = m_.capabilities.size() + m_.extensions.size() + m_.debug.size();
@@ -1048,7 +1050,7 @@ class Pass {
   std::map<uint32_t, uint32_t> typeOf_;
   uint32_t rayQueryType_ = 0;
   std::map<uint32_t, uint32_t> shadowTypes_;
-  std::map<uint32_t, uint32_t> shadowOf_;  // ray-query pointer -> flags pointer
+  std::map<uint32_t, uint32_t> shadowOf_;      // ray-query pointer -> flags pointer
   std::map<uint32_t, uint32_t> flagsOfValue_;  // ray-query value -> its flags (a uint)
   std::set<uint32_t> changedFunctions_;
   std::vector<Site> sites_;
@@ -1104,8 +1106,8 @@ Result<LoweringResult> MicromapLowering::run(std::span<const uint32_t> spirv,
   LoweringResult out;
   out.spirv = module->serialize();
   out.stats = *stats;
-  if (Status s = validateLowering(spirv, out.spirv, options.validation, "the lowered module",
-                                  out.notes);
+  if (Status s =
+          validateLowering(spirv, out.spirv, options.validation, "the lowered module", out.notes);
       !s)
     return s;
   return out;
