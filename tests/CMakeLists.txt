@@ -328,7 +328,7 @@ add_dependencies(layer_tests VkLayer_ommx_opacity_micromap)
 # The layer's chain editing on its own (the layer is a module; its source is
 # compiled in, with the structure sizes generated for it).
 ommx_test(chain_edit_tests SOURCES layer/chain_edit_test.cpp
-          ${PROJECT_SOURCE_DIR}/layer/src/chain_edit.cpp LIBS Vulkan::Headers)
+          ${PROJECT_SOURCE_DIR}/layer/src/chain_edit.cpp LIBS ommx::core)
 target_include_directories(chain_edit_tests PRIVATE ${PROJECT_SOURCE_DIR}/layer/src
                                                     ${PROJECT_BINARY_DIR}/layer)
 

@@ -82,7 +82,21 @@ TEST_F(LayerTest, BuildSizesMatchTheHostImage) {
   EXPECT_EQ(sizes.discardable, VK_FALSE);
 }
 
-TEST_F(LayerTest, GpuBuildMatchesHostImageOnRandomInputs) {
+// The micromap commands on a plain device and on one set up the way
+// frameworks set theirs up (maintenance5: every buffer's usage in a chained
+// VkBufferUsageFlags2CreateInfoKHR, VkBufferCreateInfo::usage 0), where the
+// layer must find the usage, and so the extents, of every buffer it reads
+// and writes at a device address.
+class LayerCommands : public LayerTest, public ::testing::WithParamInterface<bool> {
+ protected:
+  GpuOptions gpuOptions() const override { return {.framework = GetParam()}; }
+};
+INSTANTIATE_TEST_SUITE_P(Devices, LayerCommands, ::testing::Bool(),
+                         [](const ::testing::TestParamInfo<bool>& i) {
+                           return i.param ? "Framework" : "Plain";
+                         });
+
+TEST_P(LayerCommands, GpuBuildMatchesHostImageOnRandomInputs) {
   std::mt19937 rng(1234);
   for (int round = 0; round < 6; ++round) {
     std::vector<std::pair<uint32_t, uint32_t>> tris;
@@ -95,7 +109,7 @@ TEST_F(LayerTest, GpuBuildMatchesHostImageOnRandomInputs) {
   }
 }
 
-TEST_F(LayerTest, StridesAreHonoured) {
+TEST_P(LayerCommands, StridesAreHonoured) {
   std::mt19937 rng(77);
   for (uint32_t stride : {8u, 12u, 20u, 64u}) {
     std::vector<std::pair<uint32_t, uint32_t>> tris;
@@ -139,7 +153,7 @@ TEST_F(LayerTest, EveryFormatAndLevelUpToTheMaximum) {
       microTriangles / hostS);
 }
 
-TEST_F(LayerTest, CloneAndCompactCopyTheImage) {
+TEST_P(LayerCommands, CloneAndCompactCopyTheImage) {
   std::mt19937 rng(9);
   std::vector<std::pair<uint32_t, uint32_t>> tris;
   for (int i = 0; i < 300; ++i) tris.push_back({rng() % 5, 1 + rng() % 2});
@@ -180,7 +194,7 @@ TEST_F(LayerTest, CloneAndCompactCopyTheImage) {
   expectImage(compact, host);
 }
 
-TEST_F(LayerTest, SerializeDeserializeRoundTrip) {
+TEST_P(LayerCommands, SerializeDeserializeRoundTrip) {
   std::mt19937 rng(31);
   std::vector<std::pair<uint32_t, uint32_t>> tris;
   for (int i = 0; i < 97; ++i) tris.push_back({rng() % 6, 1 + rng() % 2});
@@ -229,7 +243,7 @@ TEST_F(LayerTest, IncompatibleSerializedDataIsRefused) {
   for (uint32_t i = 48; i < 4096; ++i) ASSERT_EQ(back.storage.mapped[i], 0xA5) << i;
 }
 
-TEST_F(LayerTest, QueryResultsGetCopyAndReset) {
+TEST_P(LayerCommands, QueryResultsGetCopyAndReset) {
   std::mt19937 rng(3);
   Inputs a = makeInputs(rng, {{2, 1}, {5, 2}, {0, 2}});
   Inputs b = makeInputs(rng, {{7, 2}});
@@ -320,7 +334,7 @@ TEST_F(LayerTest, QueryResultsGetCopyAndReset) {
   vkDestroyQueryPool(gpu().device, compact, nullptr);
 }
 
-TEST_F(LayerTest, CommandBufferResubmittedWithNewInputs) {
+TEST_P(LayerCommands, CommandBufferResubmittedWithNewInputs) {
   std::mt19937 rng(21);
   std::vector<std::pair<uint32_t, uint32_t>> tris;
   for (int i = 0; i < 40; ++i) tris.push_back({rng() % 4, 1 + rng() % 2});
