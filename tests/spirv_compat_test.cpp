@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_tracing.h"
 #include "ommx/passes/validation.h"
 
 using namespace ommx;
@@ -332,4 +333,23 @@ TEST(SpirvCompat, ShortUnknownInstructionsAreNeverReadPast) {
   if (!r) {
     EXPECT_EQ(r.message().rfind("error: ", 0), 0u) << r.message();
   }
+}
+
+// Found by the lowering fuzzer: an unknown opcode before any other
+// instruction landed among the capabilities, whose operand the ray-tracing
+// lowering reads; such an instruction now opens the debug section, the first
+// that may hold new instructions.
+TEST(SpirvCompat, AnUnknownOpcodeBeforeTheDebugSectionOpensIt) {
+  const std::vector<uint32_t> words = {0x07230203, 0x00010500, 0x0000000b,
+                                       0x00080000, 0x00000000, 0x00010205};
+  RayTracingStageOptions options;
+  options.tableSet = 1;
+  options.validation.validate = false;
+  auto r = RayTracingLowering().lowerStage(words, options);
+  if (!r) {
+    EXPECT_EQ(r.message().rfind("error: ", 0), 0u) << r.message();
+  }
+  auto q = lowerOpacityMicromaps(words, {.validation = {.validate = false}});
+  ASSERT_TRUE(q.ok()) << q.message();
+  EXPECT_EQ(q->spirv, words) << "a module with nothing to lower comes back as it was";
 }

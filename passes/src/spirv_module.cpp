@@ -227,9 +227,17 @@ void place(ParseState& s, Instruction inst) {
     if (opcode == SpvOpFunctionEnd) s.inFunction = false;
   } else {
     // An unknown opcode stays where it is: in its function, or after the
-    // instruction before it.
-    section = s.inFunction ? &s.module->functions
-                           : (s.lastSection ? s.lastSection : &s.module->capabilities);
+    // instruction before it. The sections before the debug one hold only
+    // their fixed opcodes (OpCapability ... OpExecutionMode), which the
+    // passes read by position: an unknown opcode there starts the debug
+    // section, the first that may hold new instructions (in a valid module
+    // nothing of the fixed sections follows it, so the order is the same).
+    Module& m = *s.module;
+    const bool fixed = !s.lastSection || s.lastSection == &m.capabilities ||
+                       s.lastSection == &m.extensions || s.lastSection == &m.extInstImports ||
+                       s.lastSection == &m.memoryModel || s.lastSection == &m.entryPoints ||
+                       s.lastSection == &m.executionModes;
+    section = s.inFunction ? &m.functions : fixed ? &m.debug : s.lastSection;
   }
   section->push_back(std::move(inst));
   s.lastSection = section;
