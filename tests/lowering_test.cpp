@@ -122,7 +122,8 @@ TEST(Lowering, HelperCachesGetNullInitializers) {
     SCOPED_TRACE(layer ? "layer mode" : "table mode");
     const auto input = compileFile("omm_shape.comp", TargetEnv::kVulkan1_3);
     LoweringOptions o;
-    o.validation.targetEnv = TargetEnv::kVulkan1_3;  // SPIR-V 1.6: interfaces list Private variables
+    o.validation.targetEnv =
+        TargetEnv::kVulkan1_3;  // SPIR-V 1.6: interfaces list Private variables
     if (layer) o.registryAddress = 0x10000ull;
     auto r = lower(input, o);  // validates, interfaces included
     ASSERT_TRUE(r.ok()) << r.message();

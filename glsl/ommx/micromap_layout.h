@@ -38,11 +38,11 @@
 #define OMMX_MM_W_VERSION 1u
 #define OMMX_MM_W_FLAGS 2u
 #define OMMX_MM_W_TRIANGLE_COUNT 3u
-#define OMMX_MM_W_RECORDS_OFFSET 4u /* bytes from the image start */
-#define OMMX_MM_W_DATA_OFFSET 5u    /* bytes from the image start, 8-aligned */
-#define OMMX_MM_W_DATA_SIZE 6u      /* packed state bytes (no padding) */
-#define OMMX_MM_W_USAGE_COUNT 7u    /* histogram bins that follow the header */
-#define OMMX_MM_W_IMAGE_SIZE 8u     /* whole image, padding included: the compacted size */
+#define OMMX_MM_W_RECORDS_OFFSET 4u     /* bytes from the image start */
+#define OMMX_MM_W_DATA_OFFSET 5u        /* bytes from the image start, 8-aligned */
+#define OMMX_MM_W_DATA_SIZE 6u          /* packed state bytes (no padding) */
+#define OMMX_MM_W_USAGE_COUNT 7u        /* histogram bins that follow the header */
+#define OMMX_MM_W_IMAGE_SIZE 8u         /* whole image, padding included: the compacted size */
 #define OMMX_MM_W_SERIALIZED_SIZE_LO 9u /* vkCmdCopyMicromapToMemoryEXT bytes */
 #define OMMX_MM_W_SERIALIZED_SIZE_HI 10u
 #define OMMX_MM_W_RESERVED 11u

@@ -68,15 +68,15 @@
 /* BLAS entry: the key is written by the host when the BLAS is created and
  * cleared when it is destroyed; the rest by each build, on the GPU timeline. */
 #define OMMX_REG_BLAS_BYTES 32u
-#define OMMX_REG_B_KEY 0u            /* u64: BLAS device address */
-#define OMMX_REG_B_GEOMETRIES 8u     /* u64: address of the geometry records */
+#define OMMX_REG_B_KEY 0u             /* u64: BLAS device address */
+#define OMMX_REG_B_GEOMETRIES 8u      /* u64: address of the geometry records */
 #define OMMX_REG_B_GEOMETRY_COUNT 16u /* u32 */
-#define OMMX_REG_B_FLAGS 20u         /* u32: OMMX_REG_BLAS_* */
+#define OMMX_REG_B_FLAGS 20u          /* u32: OMMX_REG_BLAS_* */
 #define OMMX_REG_KEY_EMPTY 0u
 #define OMMX_REG_KEY_DELETED 1u /* no BLAS address is odd (they are 256-aligned) */
 #define OMMX_REG_BLAS_HAS_MICROMAPS 0x1u
 /* The hash of a BLAS address's two words (lo, hi): addresses are 256-aligned. */
-#define OMMX_REG_BLAS_HASH(lo, hi) ((((lo) >> 8u) ^ ((hi) * 0x9E3779B1u)) * 0x85EBCA6Bu)
+#define OMMX_REG_BLAS_HASH(lo, hi) ((((lo) >> 8u) ^ ((hi)*0x9E3779B1u)) * 0x85EBCA6Bu)
 
 /* Geometry record, indexed by the geometry index. */
 #define OMMX_REG_GEOMETRY_BYTES 32u

@@ -37,7 +37,7 @@
 
 /* Instance record, indexed by rayQueryGetIntersectionInstanceIdEXT. */
 #define OMMX_INSTANCE_WORDS 4u
-#define OMMX_INSTANCE_FLAGS 0u /* the application's VkGeometryInstanceFlagsKHR (low 8 bits) */
+#define OMMX_INSTANCE_FLAGS 0u      /* the application's VkGeometryInstanceFlagsKHR (low 8 bits) */
 #define OMMX_INSTANCE_GEOMETRIES 1u /* word offset of its BLAS's first geometry record */
 #define OMMX_INSTANCE_GEOMETRY_COUNT 2u /* geometries in its BLAS (bounds every lookup) */
 /* Set in OMMX_INSTANCE_FLAGS when the instance's BLAS has micromap geometry
@@ -53,22 +53,23 @@
  * (rayQueryGetIntersectionGeometryIndexEXT before remapping). */
 #define OMMX_GEOMETRY_WORDS 7u
 #define OMMX_GEOMETRY_FLAGS 0u
-#define OMMX_GEOMETRY_INDEX_DATA 1u    /* byte offset of the index data (INDEX_TYPE != NONE) */
-#define OMMX_GEOMETRY_BASE_TRIANGLE 2u /* baseTriangle */
-#define OMMX_GEOMETRY_MICROMAP 3u      /* word offset of the micromap's triangle records */
+#define OMMX_GEOMETRY_INDEX_DATA 1u      /* byte offset of the index data (INDEX_TYPE != NONE) */
+#define OMMX_GEOMETRY_BASE_TRIANGLE 2u   /* baseTriangle */
+#define OMMX_GEOMETRY_MICROMAP 3u        /* word offset of the micromap's triangle records */
 #define OMMX_GEOMETRY_PRIMITIVE_COUNT 4u /* primitives (bounds the index read) */
-#define OMMX_GEOMETRY_APP_GEOMETRY 5u  /* the application's geometry index */
+#define OMMX_GEOMETRY_APP_GEOMETRY 5u    /* the application's geometry index */
 /* Partitions: word offset of the primitive map, its length (the driver
  * geometry's primitive count) followed by the application primitive of each
  * driver primitive. PRIMITIVE_COUNT, the micromap fields and APP_GEOMETRY
  * are the application geometry's. */
 #define OMMX_GEOMETRY_PRIMITIVE_MAP 6u
 
-#define OMMX_GEOMETRY_OPAQUE 0x1u        /* the application's VK_GEOMETRY_OPAQUE_BIT_KHR */
-#define OMMX_GEOMETRY_HAS_MICROMAP 0x2u  /* an opacity micromap binding is attached */
+#define OMMX_GEOMETRY_OPAQUE 0x1u       /* the application's VK_GEOMETRY_OPAQUE_BIT_KHR */
+#define OMMX_GEOMETRY_HAS_MICROMAP 0x2u /* an opacity micromap binding is attached */
 #define OMMX_GEOMETRY_IS_AABBS 0x4u
-#define OMMX_GEOMETRY_IS_PARTITION 0x8u  /* driver geometry holding some of an application geometry's triangles */
-#define OMMX_GEOMETRY_INDEX_SHIFT 4u     /* bits 4..5: index type code */
+#define OMMX_GEOMETRY_IS_PARTITION \
+  0x8u /* driver geometry holding some of an application geometry's triangles */
+#define OMMX_GEOMETRY_INDEX_SHIFT 4u /* bits 4..5: index type code */
 #define OMMX_GEOMETRY_INDEX_MASK 0x30u
 #define OMMX_INDEX_CODE_NONE 0u
 #define OMMX_INDEX_CODE_UINT8 1u

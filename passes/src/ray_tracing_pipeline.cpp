@@ -217,7 +217,8 @@ Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
         s.stage != VK_SHADER_STAGE_ANY_HIT_BIT_KHR || triangleAnyHits.count(uint32_t(i)) != 0;
     auto lowered = lowerStage(s.spirv, options);
     if (!lowered) return Status::error(at(i, s.stage) + ": " + lowered.message());
-    for (const std::string& note : lowered->notes) out.notes.push_back(at(i, s.stage) + ": " + note);
+    for (const std::string& note : lowered->notes)
+      out.notes.push_back(at(i, s.stage) + ": " + note);
     out.stages.push_back({s.stage, std::move(lowered->spirv), false});
   }
 

@@ -379,7 +379,8 @@ class StagePass {
     if (variables.empty()) return {};
     std::set<uint32_t> ids;
     for (const auto& [id, builtin] : variables) ids.insert(id);
-    if (Status s = spirv::refuseOpaqueUses(m_, ids, "a hit index variable whose loads ommx rewrites");
+    if (Status s =
+            spirv::refuseOpaqueUses(m_, ids, "a hit index variable whose loads ommx rewrites");
         !s)
       return s;
     const uint32_t u = builder_.typeUint();

@@ -15,8 +15,8 @@
 #include <utility>
 #include <vector>
 
-#include "ommx/passes/lower_opacity_micromap.h"
 #include "ommx/core/status.h"
+#include "ommx/passes/lower_opacity_micromap.h"
 
 namespace ommx {
 

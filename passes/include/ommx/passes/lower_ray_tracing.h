@@ -79,8 +79,8 @@ struct RayTracingStageStats {
   uint32_t anyHitPrologues = 0;        // any-hit entry points given the classification prologue
   uint32_t intersectionPrologues = 0;  // intersection entry points given the culling prologue
   uint32_t hitIndexReads = 0;  // gl_GeometryIndexEXT / gl_PrimitiveID reads given the app's values
-  uint32_t customIndexReads = 0;  // gl_InstanceCustomIndexEXT reads given the app's (layer mode)
-  bool barycentricsRead = false;  // an any-hit prologue reads the hit attribute
+  uint32_t customIndexReads = 0;     // gl_InstanceCustomIndexEXT reads given the app's (layer mode)
+  bool barycentricsRead = false;     // an any-hit prologue reads the hit attribute
   bool hitAttributeWidened = false;  // a 32-bit scalar hit attribute became a vec2 (its .x)
   bool layerMode = false;            // registryAddress was set
   uint32_t tableSet = 0, tableBinding = 0;
