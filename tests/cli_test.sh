@@ -21,8 +21,12 @@ check "ommx-glslc compiles the KHR mode" 0 "$bin/ommx-glslc" -I"$glsl" -o "$tmp/
 check "ommx-opt lowers it (space form)" 0 "$bin/ommx-opt" "$tmp/khr.spv" -o "$tmp/low.spv" --ommx-set 1 --print-stats
 grep -q "semantics khr" "$tmp/err" || { echo "FAIL: --print-stats did not report khr"; failures=$((failures + 1)); }
 check "ommx-opt (= form, stdin to stdout)" 0 sh -c "'$bin/ommx-opt' - -o - --ommx-set=1 --target-env=vulkan1.3 < '$tmp/khr.spv' > '$tmp/low2.spv'"
-cmp -s "$tmp/low.spv" "$tmp/low2.spv" || true  # target env may differ; both must validate
+# The target env only chooses the validation rules: the module through
+# stdin/stdout with vulkan1.3 is byte for byte the one written to a file,
+# and it validates under vulkan1.3 as the first does under vulkan1.2.
+cmp -s "$tmp/low.spv" "$tmp/low2.spv" || { echo "FAIL: stdin/stdout with --target-env=vulkan1.3 differs from the file output"; failures=$((failures + 1)); }
 spirv-val --target-env vulkan1.2 "$tmp/low.spv" || { echo "FAIL: spirv-val rejects the output"; failures=$((failures + 1)); }
+spirv-val --target-env vulkan1.3 "$tmp/low2.spv" || { echo "FAIL: spirv-val (vulkan1.3) rejects the stdout output"; failures=$((failures + 1)); }
 check "ommx-opt refuses an unknown option" 1 "$bin/ommx-opt" "$tmp/khr.spv" -o "$tmp/x.spv" --frobnicate
 grep -q "^error: unknown option '--frobnicate'" "$tmp/err" || { echo "FAIL: error text"; failures=$((failures + 1)); }
 printf 'garbage!garbage!garbage!garbage!' > "$tmp/bad.spv"
@@ -42,7 +46,13 @@ spirv-val --target-env vulkan1.2 "$tmp/ahit.low.spv" || { echo "FAIL: spirv-val 
 check "ommx-opt lowers the any-hit shader in layer mode" 0 "$bin/ommx-opt" "$tmp/ahit.spv" -o "$tmp/ahit.layer.spv" --registry-address 0x7f0000001000 --print-stats
 grep -q "1 any-hit and 0 intersection prologues; layer mode" "$tmp/err" || { echo "FAIL: layer any-hit stats"; cat "$tmp/err"; failures=$((failures + 1)); }
 spirv-val --target-env vulkan1.2 "$tmp/ahit.layer.spv" || { echo "FAIL: spirv-val rejects the layer-mode any-hit"; failures=$((failures + 1)); }
-[ "$(spirv-dis "$tmp/ahit.layer.spv" | grep -c DescriptorSet)" = "$(spirv-dis "$tmp/ahit.spv" | grep -c DescriptorSet)" ] || { echo "FAIL: the layer-mode any-hit binds a descriptor"; failures=$((failures + 1)); }
+# As many descriptor bindings as the input: the layer mode adds none. (Both
+# disassemblies must succeed, or 0 = 0 would pass on missing files.)
+if spirv-dis "$tmp/ahit.layer.spv" -o "$tmp/ahit.layer.txt" && spirv-dis "$tmp/ahit.spv" -o "$tmp/ahit.txt"; then
+  [ "$(grep -c DescriptorSet "$tmp/ahit.layer.txt")" = "$(grep -c DescriptorSet "$tmp/ahit.txt")" ] || { echo "FAIL: the layer-mode any-hit binds a descriptor"; failures=$((failures + 1)); }
+else
+  echo "FAIL: spirv-dis of the any-hit modules"; failures=$((failures + 1))
+fi
 check "ommx-opt refuses a set with a registry address for a ray-tracing stage" 1 "$bin/ommx-opt" "$tmp/ahit.spv" -o "$tmp/w.spv" --registry-address 0x7f0000001000 --ommx-set 1
 grep -q "tableSet/tableBinding" "$tmp/err" || { echo "FAIL: layer set text"; cat "$tmp/err"; failures=$((failures + 1)); }
 check "ommx-opt writes the supplied any-hit" 0 "$bin/ommx-opt" --supplied-any-hit --ommx-set 2 -o "$tmp/supplied.spv"
@@ -52,7 +62,7 @@ check "ommx-bake --help" 0 "$bin/ommx-bake" --help
 echo '{"blases": [{"geometries": [{"type": "triangles", "vertices": [[0,0,0],[1,0,0]]}]}], "instances": [], "rays": []}' > "$tmp/bad.json"
 check "ommx-trace refuses a malformed scene" 1 "$bin/ommx-trace" "$tmp/bad.json" --reference
 grep -q "blases\[0\].geometries\[0\].vertices" "$tmp/err" || { echo "FAIL: scene path"; cat "$tmp/err"; failures=$((failures + 1)); }
-# Malformed input and options: exit 1 and one line naming what and where (issue 14).
+# Malformed input and options: exit 1 and one line naming what and where.
 printf '{"blases": [], "instances": [], "rays": [{"origin": [0, 0, 1e999], "direction": [0, 0, -1]}]}' > "$tmp/overflow.json"
 check "ommx-trace refuses a number that overflows a double" 1 "$bin/ommx-trace" "$tmp/overflow.json" --reference
 grep -q "rays\[0\].origin\[2\]: invalid JSON at line 1, column .*number overflow" "$tmp/err" || { echo "FAIL: overflow text"; cat "$tmp/err"; failures=$((failures + 1)); }
@@ -113,11 +123,12 @@ OpDecorate %buf Binding 0
 OpReturn
 OpFunctionEnd
 ASM
-spirv-as --target-env spv1.5 "$tmp/scalar.spvasm" -o "$tmp/scalar.spv"
+spirv-as --target-env spv1.5 "$tmp/scalar.spvasm" -o "$tmp/scalar.spv" || { echo "FAIL: spirv-as of the scalar-layout input"; failures=$((failures + 1)); }
 check "ommx-opt accepts an input that fails the rules too" 0 "$bin/ommx-opt" "$tmp/scalar.spv" -o "$tmp/s1.spv"
 grep -q "^ommx-opt: note: validation for vulkan1.2 skipped" "$tmp/err" || { echo "FAIL: no note"; cat "$tmp/err"; failures=$((failures + 1)); }
 check "ommx-opt --scalar-block-layout --target-env auto" 0 "$bin/ommx-opt" "$tmp/scalar.spv" -o "$tmp/s2.spv" --scalar-block-layout --target-env auto
 [ ! -s "$tmp/err" ] || { echo "FAIL: a note with --scalar-block-layout"; cat "$tmp/err"; failures=$((failures + 1)); }
+spirv-val --target-env vulkan1.2 --scalar-block-layout "$tmp/s2.spv" || { echo "FAIL: spirv-val --scalar-block-layout rejects the output"; failures=$((failures + 1)); }
 check "ommx-opt --target-env vulkan1.1 --relax-block-layout --allow-localsizeid" 0 "$bin/ommx-opt" "$tmp/scalar.spv" -o "$tmp/s3.spv" --target-env=vulkan1.1 --relax-block-layout --allow-localsizeid --skip-block-layout
 check "ommx-opt refuses an unknown target env" 1 "$bin/ommx-opt" "$tmp/scalar.spv" -o "$tmp/s4.spv" --target-env vulkan1.0
 grep -q "^error: --target-env: unsupported 'vulkan1.0' (expected auto, vulkan1.1, vulkan1.2 or vulkan1.3)" "$tmp/err" || { echo "FAIL: target env text"; cat "$tmp/err"; failures=$((failures + 1)); }
