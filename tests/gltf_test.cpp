@@ -282,7 +282,7 @@ TEST(Gltf, MalformedExtensionsNameThePath) {
       "missing \"micromapIndices\"");
 }
 
-// ---- Malformed assets (issue 14): each is refused with its JSON path, none
+// ---- Malformed assets: each is refused with its JSON path, none
 // crashes, hangs or runs out of memory.
 
 namespace {

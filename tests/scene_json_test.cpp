@@ -1,4 +1,4 @@
-// Scene files (issue 14): every parser error and out-of-range value is a
+// Scene files: every parser error and out-of-range value is a
 // one-line Status naming the JSON path; no exception escapes; scenes whose
 // reference trace would run for hours are refused up front.
 #include <gtest/gtest.h>
