@@ -20,7 +20,7 @@ PACKAGES=(
   libvulkan-dev vulkan-validationlayers
   libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libtinygltf-dev libstb-dev
-  clang-14 libclang-rt-14-dev
+  clang-14 libclang-rt-14-dev clang-format
 )
 BACKPORTS_PACKAGES=(mesa-vulkan-drivers)
 # Mesa 25 is the first lavapipe with ray queries that we measured; 22 has none.

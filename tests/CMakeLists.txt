@@ -8,13 +8,23 @@ set(OMMX_TESTDATA_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data)
 # skip) when it is missing or has no ray queries.
 set(OMMX_TEST_ENV VK_DRIVER_FILES=${OMMX_LAVAPIPE_ICD} VK_ICD_FILENAMES=${OMMX_LAVAPIPE_ICD})
 
+# The unit tests that need no GPU carry the label "host": scripts/sanitize.sh
+# builds them alone with AddressSanitizer and UBSan (build/asan) and runs
+# them there with `ctest -L host`.
+set(OMMX_HOST_TESTS core_tests lowering_tests gltf_tests scene_json_tests chain_edit_tests)
+
 function(ommx_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/shaders ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE OMMX_TESTDATA_DIR="${OMMX_TESTDATA_DIR}")
-  gtest_discover_tests(${name} PROPERTIES ENVIRONMENT "${OMMX_TEST_ENV}" DISCOVERY_TIMEOUT 60)
+  set(labels)
+  if(name IN_LIST OMMX_HOST_TESTS)
+    set(labels LABELS host)
+  endif()
+  # (The labels come first: gtest_discover_tests splits the ENVIRONMENT list.)
+  gtest_discover_tests(${name} PROPERTIES ${labels} ENVIRONMENT "${OMMX_TEST_ENV}" DISCOVERY_TIMEOUT 60)
 endfunction()
 
 ommx_test(core_tests
@@ -198,6 +208,8 @@ add_test(NAME Package.AddSubdirectory
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package/package_test.sh subdirectory ${PROJECT_SOURCE_DIR}
                  ${PROJECT_BINARY_DIR}/package-test/add_subdirectory)
 set_tests_properties(Package.FindPackage Package.AddSubdirectory PROPERTIES TIMEOUT 900)
+# The C++ sources in the repository's clang-format style (.clang-format).
+add_test(NAME Format.ClangFormat COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/format_check.sh ${PROJECT_SOURCE_DIR})
 add_test(NAME Setup.BackportsSource COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/setup_sources_test.sh
                                             ${PROJECT_SOURCE_DIR}/scripts/setup.sh)
 # GCC 12 warns that the std::string inside Result<int>'s inactive Status may
