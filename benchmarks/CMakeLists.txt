@@ -25,3 +25,17 @@ add_dependencies(ommx-bench-layer VkLayer_ommx_opacity_micromap)
 add_custom_target(bench-layer
   COMMAND ${CMAKE_COMMAND} -E env VK_DRIVER_FILES=${OMMX_LAVAPIPE_ICD} $<TARGET_FILE:ommx-bench-layer>
   DEPENDS ommx-bench-layer USES_TERMINAL)
+
+# Layer mode (the registry read through device addresses) against table mode
+# on the same targets, built on the tests' harnesses (tests/omm_harness.h,
+# tests/registry_harness.h); not part of the test suite.
+find_package(GTest REQUIRED)  # tests/test_inputs.h reports a bad input micromap through gtest
+set(OMMX_TESTS_DIR ${PROJECT_SOURCE_DIR}/tests)
+ommx_embed_shader(bench_omm_shape_h ${OMMX_TESTS_DIR}/shaders/omm_shape.comp kBenchOmmShapeSpv)
+add_executable(ommx-bench-layer-mode layer_mode_benchmark.cpp ${OMMX_TESTS_DIR}/omm_harness.cpp
+                                     ${OMMX_TESTS_DIR}/registry_harness.cpp ${bench_omm_shape_h})
+target_include_directories(ommx-bench-layer-mode PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/shaders ${OMMX_TESTS_DIR})
+target_link_libraries(ommx-bench-layer-mode PRIVATE ommx_vkutil ommx_passes GTest::gtest)
+add_custom_target(bench-layer-mode
+  COMMAND ${CMAKE_COMMAND} -E env VK_DRIVER_FILES=${OMMX_LAVAPIPE_ICD} $<TARGET_FILE:ommx-bench-layer-mode>
+  DEPENDS ommx-bench-layer-mode USES_TERMINAL)

@@ -3,7 +3,6 @@
 // the oracle of the lookup before the layer builds registries itself. Every
 // ray's outcome and custom index must be what the C++ rules say of the
 // records, and what docs/lowering.md says where the records are undefined.
-#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -303,16 +302,16 @@ TEST_F(GpuLayerMode, OptimizedModulesKeepTheFastFormAndConform) {
   }
 }
 
-// What reaching the records through device addresses costs: the same
-// targets (every instance flag combination over opaque and non-opaque
-// geometry, 2- and 4-state micromaps at level 5) traced by omm_shape.comp
-// lowered in table mode and in layer mode. Both must conform; the fastest of
-// three dispatches of each is printed.
-TEST_F(GpuLayerMode, CostAgainstTableMode) {
+// omm_shape.comp as compiled, unoptimized, in layer mode, against table mode
+// on the same targets (every instance flag combination over opaque and
+// non-opaque geometry, 2- and 4-state micromaps): both conform, ray for ray
+// as many. (What layer mode costs against table mode on these targets at
+// level 5: ommx-bench-layer-mode.)
+TEST_F(GpuLayerMode, UnoptimizedShapeConformsAsTableModeDoes) {
   std::mt19937 rng(75);
-  const Micromap m4 = randomMicromap(rng, 5, kFormat4State, 1);
-  const Micromap m2 = randomMicromap(rng, 5, kFormat2State, 1);
-  const auto points = microTriangleCentroids(5);
+  const Micromap m4 = randomMicromap(rng, 3, kFormat4State, 1);
+  const Micromap m2 = randomMicromap(rng, 3, kFormat2State, 1);
+  const auto points = microTriangleCentroids(3);
   std::vector<OmmTarget> targets;
   RegScene scene;
   for (const Micromap* m : {&m4, &m2})
@@ -346,17 +345,12 @@ TEST_F(GpuLayerMode, CostAgainstTableMode) {
   ASSERT_TRUE(tableShader.ok()) << tableShader.message();
   OmmRun run;
   run.rayFlags = rayFlagCombinations();
-  run.timedDispatches = 3;
   OmmReport table = runOmmShape(ctx(), tableShader->spirv, targets, run);
   ASSERT_TRUE(table.error.empty()) << table.error;
   EXPECT_EQ(table.mismatches, 0u);
-  RegReport layer = runRegistryScene(ctx(), scene, run.rayFlags, layerLowering(kOmmShapeSpv), 1,
-                                     true, run.timedDispatches);
+  RegReport layer = runRegistryScene(ctx(), scene, run.rayFlags, layerLowering(kOmmShapeSpv), 1);
   expectConforms(layer);
-  ASSERT_EQ(layer.rays, table.rays);
-  std::printf("%llu rays: table mode %.1f ms, layer mode %.1f ms (layer/table %.2fx)\n",
-              static_cast<unsigned long long>(layer.rays), table.dispatchMs, layer.dispatchMs,
-              layer.dispatchMs / table.dispatchMs);
+  EXPECT_EQ(layer.rays, table.rays);
 }
 
 // Modules older than SPIR-V 1.5 (Vulkan 1.1 applications with
