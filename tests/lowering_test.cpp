@@ -7,17 +7,24 @@
 #include <functional>
 #include <iterator>
 #include <map>
+#include <optional>
 #include <random>
 #include <set>
+#include <sstream>
 #include <thread>
 
 #include <spirv/unified1/spirv.h>
 
 #include "kOmmShapeWrapperFunctionSpv.h"
+#include "ommx/constants.h"
 #include "ommx/glslc/glsl_frontend.h"
 #include "ommx/passes/lower_opacity_micromap.h"
+#include "support/spirv_check.h"
 
 using namespace ommx;
+using ommx::test::disassemble;
+using ommx::test::instructionsOf;
+using ommx::test::spirvMatches;
 
 namespace {
 
@@ -36,31 +43,31 @@ std::vector<uint32_t> compileFile(const std::string& relative,
   return r.ok() ? r->spirv : std::vector<uint32_t>{};
 }
 
-// Everything of the extension the output must not contain.
+// A 32-bit integer constant's value, from its disassembled operand.
+std::optional<uint64_t> integerValue(const std::string& token) {
+  if (token.empty() || token.find_first_not_of("-0123456789") != std::string::npos)
+    return std::nullopt;
+  return uint64_t(std::stoll(token));
+}
+
+// Everything of the extension the output must not contain. (Capability
+// 6032 and OpacityMicromapIdKHR, which the packaged disassembler does not
+// know, fail the disassembly.)
 void expectNoTraceOfTheExtension(const std::vector<uint32_t>& w) {
-  ASSERT_GE(w.size(), 5u);
-  std::set<uint32_t> uintConstantsWith0x400;
-  for (size_t at = 5; at < w.size();) {
-    const uint32_t count = w[at] >> 16, op = w[at] & 0xFFFF;
-    ASSERT_GT(count, 0u);
-    if (op == 17 /*OpCapability*/) {
-      EXPECT_NE(w[at + 1], 5381u) << "capability RayTracingOpacityMicromapEXT survived";
-      EXPECT_NE(w[at + 1], 6032u) << "capability 6032 survived";
-    }
-    if (op == 10 /*OpExtension*/ || op == 4 /*OpSourceExtension*/) {
-      const std::string s(reinterpret_cast<const char*>(&w[at + 1]));
-      EXPECT_EQ(s.find("opacity_micromap"), std::string::npos) << s;
-    }
-    if (op == 331 /*OpExecutionModeId*/) {
-      EXPECT_NE(w[at + 2], 6031u) << "OpacityMicromapIdKHR survived";
-    }
-    if (op == 43 /*OpConstant*/ && count == 4 && (w[at + 3] & 0x400u))
-      uintConstantsWith0x400.insert(w[at + 2]);
-    if (op == 4473 /*OpRayQueryInitializeKHR*/) {
-      EXPECT_FALSE(uintConstantsWith0x400.count(w[at + 3]))
-          << "flag 0x400 reaches OpRayQueryInitializeKHR";
-    }
-    at += count;
+  EXPECT_TRUE(spirvMatches(w, R"(
+; CHECK-NOT: OpCapability RayTracingOpacityMicromapEXT
+; CHECK-NOT: opacity_micromap
+; CHECK-NOT: OpacityMicromap
+)"));
+  const std::string text = disassemble(w);
+  std::set<std::string> constantsWith0x400;
+  for (const auto& c : instructionsOf(text, "OpConstant"))
+    if (auto v = c.size() == 5 ? integerValue(c[4]) : std::nullopt; v && (*v & 0x400u))
+      constantsWith0x400.insert(c[0]);
+  for (const auto& init : instructionsOf(text, "OpRayQueryInitializeKHR")) {
+    ASSERT_GE(init.size(), 4u);
+    EXPECT_FALSE(constantsWith0x400.count(init[3]))
+        << "flag 0x400 reaches OpRayQueryInitializeKHR: " << init[3];
   }
 }
 
@@ -98,23 +105,24 @@ TEST(Lowering, EveryRayQueryStageLowersAndValidates) {
 // rayQueryInitializeEXT before any read), in both backends.
 TEST(Lowering, HelperCachesGetNullInitializers) {
   struct Privates {
-    std::set<uint32_t> all, nullInitialized;
+    std::set<std::string> all, nullInitialized;
     size_t rayQueries = 0;
   };
+  // By id number (no friendly names), so the input's and the output's compare.
   auto privates = [](const std::vector<uint32_t>& w) {
     Privates p;
-    std::set<uint32_t> nulls, rayQueryTypes, rayQueryPointers;
-    for (size_t at = 5; at < w.size(); at += w[at] >> 16) {
-      const uint32_t count = w[at] >> 16, op = w[at] & 0xFFFF;
-      if (op == 46 /*OpConstantNull*/) nulls.insert(w[at + 2]);
-      if (op == 4472 /*OpTypeRayQueryKHR*/) rayQueryTypes.insert(w[at + 1]);
-      if (op == 32 /*OpTypePointer*/ && rayQueryTypes.count(w[at + 3]))
-        rayQueryPointers.insert(w[at + 1]);
-      if (op == 59 /*OpVariable*/ && w[at + 3] == 6 /*Private*/) {
-        p.all.insert(w[at + 2]);
-        p.rayQueries += rayQueryPointers.count(w[at + 1]);
-        if (count == 5 && nulls.count(w[at + 4])) p.nullInitialized.insert(w[at + 2]);
-      }
+    const std::string text = disassemble(w, false);
+    std::set<std::string> nulls, rayQueryTypes, rayQueryPointers;
+    for (const auto& n : instructionsOf(text, "OpConstantNull")) nulls.insert(n[0]);
+    for (const auto& t : instructionsOf(text, "OpTypeRayQueryKHR")) rayQueryTypes.insert(t[0]);
+    for (const auto& t : instructionsOf(text, "OpTypePointer"))
+      if (rayQueryTypes.count(t[4])) rayQueryPointers.insert(t[0]);
+    // %v = OpVariable %type Private [%initializer]
+    for (const auto& v : instructionsOf(text, "OpVariable")) {
+      if (v[4] != "Private") continue;
+      p.all.insert(v[0]);
+      p.rayQueries += rayQueryPointers.count(v[3]);
+      if (v.size() == 6 && nulls.count(v[5])) p.nullInitialized.insert(v[0]);
     }
     return p;
   };
@@ -130,7 +138,7 @@ TEST(Lowering, HelperCachesGetNullInitializers) {
     const Privates in = privates(input), out = privates(r->spirv);
     ASSERT_GT(in.rayQueries, 0u);
     size_t added = 0, nullInitialized = 0;
-    for (uint32_t v : out.all)
+    for (const std::string& v : out.all)
       if (!in.all.count(v)) ++added, nullInitialized += out.nullInitialized.count(v);
     EXPECT_GT(nullInitialized, 0u) << "no helper cache with a null initializer";
     EXPECT_EQ(added - nullInitialized, in.rayQueries)
@@ -142,12 +150,8 @@ TEST(Lowering, KhrSpecConstantKeepsItsSpecId) {
   auto r = lower(compileFile("omm_shape_khr_spec.comp"));
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_EQ(r->stats.semantics, MicromapSemantics::kKhr);
-  bool found = false;
-  const auto& w = r->spirv;
-  for (size_t at = 5; at < w.size(); at += w[at] >> 16)
-    if ((w[at] & 0xFFFF) == 71 /*OpDecorate*/ && w[at + 2] == 1 /*SpecId*/ && w[at + 3] == 7)
-      found = true;
-  EXPECT_TRUE(found) << "SpecId 7 of gl_EnableOpacityMicromapEXT is gone";
+  // gl_EnableOpacityMicromapEXT keeps its SpecId 7.
+  EXPECT_TRUE(spirvMatches(r->spirv, R"(; CHECK: OpDecorate {{%\w+}} SpecId 7)"));
 }
 
 // Which proceeds the pass filters in the application's own loop: exactly
@@ -409,40 +413,60 @@ namespace {
 
 constexpr uint64_t kRegistry = 0x0000123487654300ull;  // both words non-zero, 8-aligned
 
+// What the layer-mode tests compare, from the disassembly by id number.
 struct Summary {
-  uint32_t addressing = 0;
-  std::set<uint32_t> capabilities;
+  std::string addressing;
+  std::set<std::string> capabilities;
   std::set<std::string> extensions;
-  uint32_t descriptorSets = 0;             // OpDecorate ... DescriptorSet
-  std::set<uint32_t> specIds;              // OpDecorate ... SpecId n
-  std::set<uint32_t> uintConstants;        // values of 32-bit OpConstants
-  std::map<uint32_t, uint32_t> definedBy;  // result id -> opcode
+  uint32_t descriptorSets = 0;                   // OpDecorate ... DescriptorSet
+  std::set<std::string> specIds;                 // OpDecorate ... SpecId n
+  std::set<uint64_t> uintConstants;              // values of 32-bit integer OpConstants
+  std::map<std::string, std::string> definedBy;  // result id -> opcode
 };
 
-Summary summarize(const std::vector<uint32_t>& w) {
-  Summary s;
-  for (size_t at = 5; at < w.size(); at += w[at] >> 16) {
-    const uint32_t op = w[at] & 0xFFFF, count = w[at] >> 16;
-    if (op == 17) s.capabilities.insert(w[at + 1]);
-    if (op == 10) s.extensions.insert(reinterpret_cast<const char*>(&w[at + 1]));
-    if (op == 14) s.addressing = w[at + 1];
-    if (op == 71 && w[at + 2] == 34 /*DescriptorSet*/) ++s.descriptorSets;
-    if (op == 71 && w[at + 2] == 1 /*SpecId*/) s.specIds.insert(w[at + 3]);
-    if (op == 43 && count == 4) s.uintConstants.insert(w[at + 3]);
-    // Instructions with a result type and result id: the id is word 2.
-    if (op == 57 /*OpFunctionCall*/ || op == 124 /*OpBitcast*/ || (op >= 6016 && op <= 6032))
-      s.definedBy[w[at + 2]] = op;
+// `w` without the KHR opacity micromap declarations the packaged
+// disassembler does not know (capability 6032, OpacityMicromapIdKHR): an
+// input's summary.
+std::vector<uint32_t> withoutUnknownDeclarations(const std::vector<uint32_t>& w) {
+  std::vector<uint32_t> out(w.begin(), w.begin() + std::min<size_t>(w.size(), 5));
+  for (size_t at = 5; at < w.size() && (w[at] >> 16); at += w[at] >> 16) {
+    const uint32_t op = w[at] & 0xFFFFu, count = w[at] >> 16;
+    if (op == SpvOpCapability && w[at + 1] == OMMX_SPV_CAPABILITY_OPACITY_MICROMAP_EXECUTION_MODE)
+      continue;
+    if (op == SpvOpExecutionModeId && count > 2 &&
+        w[at + 2] == OMMX_SPV_EXECUTION_MODE_OPACITY_MICROMAP_ID)
+      continue;
+    out.insert(out.end(), w.begin() + at, w.begin() + at + count);
   }
+  return out;
+}
+
+Summary summarize(const std::vector<uint32_t>& module) {
+  Summary s;
+  const std::string text = disassemble(withoutUnknownDeclarations(module), false);
+  EXPECT_EQ(text.rfind("<disassembly failed", 0), std::string::npos) << text;
+  for (const auto& c : instructionsOf(text, "OpCapability")) s.capabilities.insert(c[1]);
+  for (const auto& e : instructionsOf(text, "OpExtension")) s.extensions.insert(e[1]);
+  for (const auto& m : instructionsOf(text, "OpMemoryModel")) s.addressing = m[1];
+  for (const auto& d : instructionsOf(text, "OpDecorate")) {
+    if (d[2] == "DescriptorSet") ++s.descriptorSets;
+    if (d[2] == "SpecId") s.specIds.insert(d[3]);
+  }
+  for (const auto& c : instructionsOf(text, "OpConstant"))
+    if (auto v = c.size() == 5 ? integerValue(c[4]) : std::nullopt) s.uintConstants.insert(*v);
+  for (const char* op :
+       {"OpFunctionCall", "OpBitcast", "OpRayQueryGetIntersectionInstanceCustomIndexKHR",
+        "OpRayQueryGetIntersectionGeometryIndexKHR"})
+    for (const auto& inst : instructionsOf(text, op)) s.definedBy[inst[0]] = op;
   return s;
 }
 
-constexpr uint32_t kOpCustomIndex = 6019;    // OpRayQueryGetIntersectionInstanceCustomIndexKHR
-constexpr uint32_t kOpGeometryIndex = 6022;  // OpRayQueryGetIntersectionGeometryIndexKHR
+constexpr const char* kOpCustomIndex = "OpRayQueryGetIntersectionInstanceCustomIndexKHR";
+constexpr const char* kOpGeometryIndex = "OpRayQueryGetIntersectionGeometryIndexKHR";
 
-std::vector<uint32_t> resultsOf(const std::vector<uint32_t>& w, uint32_t opcode) {
-  std::vector<uint32_t> out;
-  for (size_t at = 5; at < w.size(); at += w[at] >> 16)
-    if ((w[at] & 0xFFFF) == opcode) out.push_back(w[at + 2]);
+std::vector<std::string> resultsOf(const std::vector<uint32_t>& w, const char* opcode) {
+  std::vector<std::string> out;
+  for (const auto& inst : instructionsOf(disassemble(w, false), opcode)) out.push_back(inst[0]);
   return out;
 }
 
@@ -475,9 +499,9 @@ TEST(LayerMode, EveryRayQueryStageValidatesWithoutADescriptor) {
       expectNoTraceOfTheExtension(r->spirv);
       const Summary in = summarize(input), out = summarize(r->spirv);
       EXPECT_EQ(out.descriptorSets, in.descriptorSets) << "a descriptor was added";
-      EXPECT_EQ(out.addressing, 5348u) << "not PhysicalStorageBuffer64";
-      EXPECT_TRUE(out.capabilities.count(5347)) << "no PhysicalStorageBufferAddresses";
-      EXPECT_FALSE(out.capabilities.count(11)) << "Int64 is not needed";
+      EXPECT_EQ(out.addressing, "PhysicalStorageBuffer64");
+      EXPECT_TRUE(out.capabilities.count("PhysicalStorageBufferAddresses"));
+      EXPECT_FALSE(out.capabilities.count("Int64")) << "Int64 is not needed";
       // The address is baked in as constants, not left to specialization.
       EXPECT_TRUE(out.uintConstants.count(uint32_t(kRegistry)));
       EXPECT_TRUE(out.uintConstants.count(uint32_t(kRegistry >> 32)));
@@ -488,7 +512,7 @@ TEST(LayerMode, EveryRayQueryStageValidatesWithoutADescriptor) {
 
 TEST(LayerMode, CustomIndexReadsAreTheApplicationsOnlyInLayerMode) {
   const auto input = compileFile("registry_shape.comp");
-  const std::vector<uint32_t> reads = resultsOf(input, kOpCustomIndex);
+  const std::vector<std::string> reads = resultsOf(input, kOpCustomIndex);
   ASSERT_EQ(reads.size(), 2u);  // candidate and committed
   LoweringOptions layer;
   layer.registryAddress = kRegistry;
@@ -496,16 +520,16 @@ TEST(LayerMode, CustomIndexReadsAreTheApplicationsOnlyInLayerMode) {
   ASSERT_TRUE(l.ok()) << l.message();
   EXPECT_EQ(l->stats.customIndexSites, 2u);
   const Summary ls = summarize(l->spirv);
-  for (uint32_t id : reads) {
-    ASSERT_TRUE(ls.definedBy.count(id)) << "%" << id;
-    EXPECT_TRUE(ls.definedBy.at(id) == 57 || ls.definedBy.at(id) == 124)
-        << "%" << id << " is still the driver's read (opcode " << ls.definedBy.at(id) << ")";
+  for (const std::string& id : reads) {
+    ASSERT_TRUE(ls.definedBy.count(id)) << id;
+    EXPECT_TRUE(ls.definedBy.at(id) == "OpFunctionCall" || ls.definedBy.at(id) == "OpBitcast")
+        << id << " is still the driver's read (" << ls.definedBy.at(id) << ")";
   }
   auto t = lower(input);
   ASSERT_TRUE(t.ok()) << t.message();
   EXPECT_EQ(t->stats.customIndexSites, 0u);
   const Summary ts = summarize(t->spirv);
-  for (uint32_t id : reads) EXPECT_EQ(ts.definedBy.at(id), kOpCustomIndex) << "%" << id;
+  for (const std::string& id : reads) EXPECT_EQ(ts.definedBy.at(id), kOpCustomIndex) << id;
 }
 
 // Partitions are the runtime's (table mode): the layer hands the driver the
@@ -532,11 +556,11 @@ void main() {
   auto l = lower(input, layer);
   ASSERT_TRUE(l.ok()) << l.message();
   const Summary ls = summarize(l->spirv);
-  for (uint32_t id : reads) EXPECT_EQ(ls.definedBy.at(id), kOpGeometryIndex) << "%" << id;
+  for (const std::string& id : reads) EXPECT_EQ(ls.definedBy.at(id), kOpGeometryIndex) << id;
   auto t = lower(input);
   ASSERT_TRUE(t.ok()) << t.message();
   const Summary ts = summarize(t->spirv);
-  for (uint32_t id : reads) EXPECT_EQ(ts.definedBy.at(id), 57u) << "%" << id;
+  for (const std::string& id : reads) EXPECT_EQ(ts.definedBy.at(id), "OpFunctionCall") << id;
 }
 
 // An application that already uses buffer references: its addressing model
@@ -561,14 +585,14 @@ void main() {
 }
 )",
                                    "device_addresses.comp");
-  ASSERT_EQ(summarize(input).addressing, 5348u);
+  ASSERT_EQ(summarize(input).addressing, "PhysicalStorageBuffer64");
   for (TargetEnv env : {TargetEnv::kVulkan1_2, TargetEnv::kVulkan1_3}) {
     LoweringOptions o;
     o.registryAddress = kRegistry;
     o.validation.targetEnv = env;
     auto r = lower(input, o);  // validates
     ASSERT_TRUE(r.ok()) << r.message();
-    EXPECT_EQ(summarize(r->spirv).addressing, 5348u);
+    EXPECT_EQ(summarize(r->spirv).addressing, "PhysicalStorageBuffer64");
     EXPECT_EQ(r->stats.fusedProceedSites, 1u);
     EXPECT_EQ(r->stats.customIndexSites, 1u);
     auto t = lower(input, LoweringOptions{.validation = {.targetEnv = env}});
@@ -664,36 +688,42 @@ TEST(Lowering, RayQueryHandedToAFunctionByPointerAndByValue) {
   o.tableSet = 1;
   auto r = lower(in, o);
   ASSERT_TRUE(r.ok()) << r.message();
-  const std::vector<uint32_t>& w = r->spirv;
+  const std::string text = disassemble(r->spirv, false);
   // The wrapper: the function with a by-value ray-query parameter.
-  uint32_t uintType = 0, rayQueryType = 0, function = 0, wrapper = 0, uintParameters = 0;
-  for (size_t at = 5; at < w.size(); at += w[at] >> 16) {
-    const uint32_t op = w[at] & 0xFFFF;
-    if (op == SpvOpTypeInt && w[at + 2] == 32 && w[at + 3] == 0) uintType = w[at + 1];
-    if (op == SpvOpTypeRayQueryKHR) rayQueryType = w[at + 1];
-    if (op == SpvOpFunction) function = w[at + 2];
-    if (op == SpvOpFunctionParameter && w[at + 1] == rayQueryType) wrapper = function;
-    if (op == SpvOpFunctionParameter && function == wrapper && w[at + 1] == uintType)
-      ++uintParameters;
+  std::string uintType, rayQueryType, function, wrapper;
+  uint32_t uintParameters = 0;
+  for (const auto& t : instructionsOf(text, "OpTypeInt"))
+    if (t[3] == "32" && t[4] == "0") uintType = t[0];
+  for (const auto& t : instructionsOf(text, "OpTypeRayQueryKHR")) rayQueryType = t[0];
+  std::istringstream lines(text);
+  for (std::string line; std::getline(lines, line);) {
+    const auto inst = instructionsOf(line, "OpFunction");
+    if (!inst.empty()) function = inst[0][0];
+    for (const auto& p : instructionsOf(line, "OpFunctionParameter")) {
+      if (p[3] == rayQueryType) wrapper = function;
+      if (function == wrapper && p[3] == uintType) ++uintParameters;
+    }
   }
-  ASSERT_NE(wrapper, 0u);
-  EXPECT_EQ(uintParameters, 1u);  // the by-value query's flags, right after it
-  std::vector<uint32_t> callWords;
-  for (size_t at = 5; at < w.size(); at += w[at] >> 16)
-    if ((w[at] & 0xFFFF) == SpvOpFunctionCall && w[at + 3] == wrapper)
-      callWords.push_back(w[at] >> 16);
-  // wrapper(q, q's shadow, value, value's flags, flags): 4 + 5 words
-  EXPECT_EQ(callWords, std::vector<uint32_t>{9u});
+  ASSERT_FALSE(wrapper.empty());
+  EXPECT_EQ(uintParameters, 1u);      // the by-value query's flags, right after it
+  std::vector<size_t> callArguments;  // %r = OpFunctionCall %type %function <arguments>
+  for (const auto& call : instructionsOf(text, "OpFunctionCall"))
+    if (call[4] == wrapper) callArguments.push_back(call.size() - 5);
+  // wrapper(q, q's shadow, value, value's flags, flags)
+  EXPECT_EQ(callArguments, std::vector<size_t>{5u});
 
   // A ray-query value the pass cannot follow (selected between two) is
-  // refused, naming the instruction and the value.
-  std::vector<uint32_t> select = in;
-  for (size_t at = 5; at < select.size(); at += select[at] >> 16)
-    if ((select[at] & 0xFFFF) == SpvOpCopyObject) {
-      // %copy = OpCopyObject %rq %v  ->  %copy = OpCopyObject %rq %v with an
-      // unknown operand: the value no longer comes from a ray query.
-      select[at + 3] = select[at + 2];  // itself: not a followed value
-    }
+  // refused, naming the instruction and the value:
+  //   %copy = OpCopyObject %rq %v  ->  %copy = OpCopyObject %rq %copy
+  // (itself: the value no longer comes from a ray query).
+  std::string inText = disassemble(in, false), edited;
+  std::istringstream inLines(inText);
+  for (std::string line; std::getline(inLines, line);) {
+    const auto copy = instructionsOf(line, "OpCopyObject");
+    if (!copy.empty()) line = copy[0][0] + " = OpCopyObject " + copy[0][3] + " " + copy[0][0];
+    edited += line + "\n";
+  }
+  const std::vector<uint32_t> select = ommx::test::assemble(edited, in[1]);
   auto refused = lower(select, o);
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.message().find("OpCopyObject"), std::string::npos) << refused.message();
