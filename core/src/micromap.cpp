@@ -237,8 +237,7 @@ MicromapCompatibility micromapCompatibility(const uint8_t versionData[kMicromapV
 }
 
 uint64_t Micromap::serializedSize() const {
-  return kSerialHeader + usage_.size() * sizeof(MicromapUsageKHR) + triangles_.size() * 8 +
-         data_.size();
+  return micromapImageLayout(usage_.size(), triangles_.size(), data_.size()).serializedSize;
 }
 
 std::vector<uint8_t> Micromap::serialize() const {
@@ -306,30 +305,47 @@ Result<Micromap> Micromap::deserialize(std::span<const uint8_t> bytes,
   return m;
 }
 
-namespace {
+static_assert(kMicromapImageHeaderWords == OMMX_MM_HEADER_WORDS &&
+              sizeof(MicromapUsageKHR) == OMMX_MM_USAGE_BYTES &&
+              sizeof(MicromapTriangleKHR) == OMMX_MM_RECORD_BYTES);
 
-constexpr uint64_t alignUp8(uint64_t v) { return (v + 7u) & ~uint64_t(7); }
-
-// Offsets of the device image's parts for a histogram of `usageCount` bins,
-// `triangles` records and `dataBytes` packed states.
-struct ImageLayout {
-  uint64_t records, data, size;
-};
-ImageLayout imageLayout(uint64_t usageCount, uint64_t triangles, uint64_t dataBytes) {
-  ImageLayout l;
-  l.records = alignUp8(OMMX_MM_HEADER_BYTES + usageCount * OMMX_MM_USAGE_BYTES);
-  l.data = l.records + triangles * OMMX_MM_RECORD_BYTES;
-  l.size = alignUp8(l.data + dataBytes);
+MicromapImageLayout micromapImageLayout(uint64_t usageCount, uint64_t triangles,
+                                        uint64_t dataBytes) {
+  MicromapImageLayout l;
+  l.usageCount = usageCount;
+  l.triangles = triangles;
+  l.dataBytes = dataBytes;
+  l.records = OMMX_MM_RECORDS_OFFSET(usageCount);
+  l.data = OMMX_MM_DATA_OFFSET(l.records, triangles);
+  l.size = OMMX_MM_IMAGE_SIZE(l.data, dataBytes);
+  l.serializedSize = OMMX_MM_SERIALIZED_SIZE(usageCount, triangles, dataBytes);
   return l;
 }
 
-}  // namespace
+std::array<uint32_t, kMicromapImageHeaderWords> micromapImageHeader(const MicromapImageLayout& l,
+                                                                    bool invalid) {
+  std::array<uint32_t, kMicromapImageHeaderWords> h{};
+  h[OMMX_MM_W_MAGIC] = OMMX_MM_MAGIC;
+  h[OMMX_MM_W_VERSION] = OMMX_MM_VERSION;
+  h[OMMX_MM_W_FLAGS] = invalid ? OMMX_MM_FLAG_INVALID : 0u;
+  h[OMMX_MM_W_TRIANGLE_COUNT] = uint32_t(l.triangles);
+  h[OMMX_MM_W_RECORDS_OFFSET] = uint32_t(l.records);
+  h[OMMX_MM_W_DATA_OFFSET] = uint32_t(l.data);
+  h[OMMX_MM_W_DATA_SIZE] = uint32_t(l.dataBytes);
+  h[OMMX_MM_W_USAGE_COUNT] = uint32_t(l.usageCount);
+  h[OMMX_MM_W_IMAGE_SIZE] = uint32_t(l.size);
+  h[OMMX_MM_W_SERIALIZED_SIZE_LO] = uint32_t(l.serializedSize);
+  h[OMMX_MM_W_SERIALIZED_SIZE_HI] = uint32_t(l.serializedSize >> 32);
+  h[OMMX_MM_W_RESERVED] = 0;
+  return h;
+}
 
 Result<uint64_t> micromapDeviceImageSize(std::span<const MicromapUsageKHR> usageCounts,
                                          const PhysicalDeviceOpacityMicromapPropertiesKHR& limits) {
   Result<HistogramTotals> totals = sumHistogram(usageCounts, false, limits);
   if (!totals) return totals.status();
-  const ImageLayout l = imageLayout(usageCounts.size(), totals->triangles, totals->dataBytes);
+  const MicromapImageLayout l =
+      micromapImageLayout(usageCounts.size(), totals->triangles, totals->dataBytes);
   // Records hold 32-bit offsets from the image start, and the header a 32-bit size.
   if (l.size > UINT32_MAX)
     return Status::error("usageCounts: the micromap image would take " + std::to_string(l.size) +
@@ -338,21 +354,11 @@ Result<uint64_t> micromapDeviceImageSize(std::span<const MicromapUsageKHR> usage
 }
 
 std::vector<uint8_t> Micromap::deviceImage() const {
-  const ImageLayout l = imageLayout(usage_.size(), triangles_.size(), data_.size());
+  const MicromapImageLayout l = micromapImageLayout(usage_.size(), triangles_.size(), data_.size());
   std::vector<uint8_t> image(l.size, 0);
   auto word = [&](uint64_t at, uint32_t v) { std::memcpy(image.data() + at, &v, 4); };
-  const uint64_t serialized = serializedSize();
-  word(4 * OMMX_MM_W_MAGIC, OMMX_MM_MAGIC);
-  word(4 * OMMX_MM_W_VERSION, OMMX_MM_VERSION);
-  word(4 * OMMX_MM_W_FLAGS, 0);
-  word(4 * OMMX_MM_W_TRIANGLE_COUNT, uint32_t(triangles_.size()));
-  word(4 * OMMX_MM_W_RECORDS_OFFSET, uint32_t(l.records));
-  word(4 * OMMX_MM_W_DATA_OFFSET, uint32_t(l.data));
-  word(4 * OMMX_MM_W_DATA_SIZE, uint32_t(data_.size()));
-  word(4 * OMMX_MM_W_USAGE_COUNT, uint32_t(usage_.size()));
-  word(4 * OMMX_MM_W_IMAGE_SIZE, uint32_t(l.size));
-  word(4 * OMMX_MM_W_SERIALIZED_SIZE_LO, uint32_t(serialized));
-  word(4 * OMMX_MM_W_SERIALIZED_SIZE_HI, uint32_t(serialized >> 32));
+  const auto header = micromapImageHeader(l);
+  std::memcpy(image.data(), header.data(), sizeof(header));
   std::memcpy(image.data() + OMMX_MM_HEADER_BYTES, usage_.data(),
               usage_.size() * sizeof(MicromapUsageKHR));
   for (size_t i = 0; i < triangles_.size(); ++i) {

@@ -2,9 +2,11 @@
  * VkMicromapEXT's storage (its buffer range) when it builds, copies or
  * deserializes it, and that lowered shaders read through the micromap's
  * device address. This file is the single definition, included by the host
- * builder (runtime/src/micromap.cpp, Micromap::deviceImage), the layer's
+ * builder (core/src/micromap.cpp: micromapImageLayout, micromapImageHeader,
+ * Micromap::deviceImage; the layer writes its headers with them), the layer's
  * compute shaders (layer/shaders) and, later, the lowered lookup; so it may
- * use nothing but #define of integer constants. docs/layer.md explains it.
+ * use nothing but #define of integer constants and of the expressions
+ * below. docs/layer.md explains it.
  *
  * All fields are little-endian 32-bit words; offsets are in bytes from the
  * start of the image (the micromap's device address, 256-byte aligned).
@@ -46,6 +48,23 @@
 #define OMMX_MM_W_SERIALIZED_SIZE_LO 9u /* vkCmdCopyMicromapToMemoryEXT bytes */
 #define OMMX_MM_W_SERIALIZED_SIZE_HI 10u
 #define OMMX_MM_W_RESERVED 11u
+
+/* Where the parts lie, from the histogram's bin count, the triangle count
+ * and the packed state bytes; arguments are 64-bit (uint64_t in C and GLSL),
+ * so that no sum wraps. Header word RECORDS_OFFSET is
+ * OMMX_MM_RECORDS_OFFSET(usageCount), DATA_OFFSET is
+ * OMMX_MM_DATA_OFFSET(records, triangles), IMAGE_SIZE is
+ * OMMX_MM_IMAGE_SIZE(data, dataBytes) and the serialized size is
+ * OMMX_MM_SERIALIZED_SIZE(usageCount, triangles, dataBytes). An image with
+ * no bins and no triangles (the INVALID one) is the header alone. */
+#define OMMX_MM_ALIGN8(v) (((v) + 7u) / 8u * 8u)
+#define OMMX_MM_RECORDS_OFFSET(usageCount) \
+  OMMX_MM_ALIGN8(OMMX_MM_HEADER_BYTES + (usageCount) * OMMX_MM_USAGE_BYTES)
+#define OMMX_MM_DATA_OFFSET(records, triangles) ((records) + (triangles) * OMMX_MM_RECORD_BYTES)
+#define OMMX_MM_IMAGE_SIZE(data, dataBytes) OMMX_MM_ALIGN8((data) + (dataBytes))
+#define OMMX_MM_SERIALIZED_SIZE(usageCount, triangles, dataBytes)                   \
+  (OMMX_MM_SERIAL_HEADER_BYTES + (usageCount) * OMMX_MM_USAGE_BYTES + \
+   (triangles) * OMMX_MM_RECORD_BYTES + (dataBytes))
 
 /* OMMX_MM_W_FLAGS: the build (or deserialization) had inputs the layer
  * refuses as a whole (unknown histogram format or level, too many triangles,

@@ -16,13 +16,7 @@
 layout(local_size_x = 64) in;
 
 #if PASS == 0
-layout(push_constant) uniform Push {
-  uint64_t src;     // the first index
-  uint64_t dst;     // u32 per primitive
-  uint64_t stride;  // bytes between indices
-  uint count;       // indices inside the application's buffer
-  uint size;        // bytes per index: 1, 2 or 4
-} pc;
+OMMX_PUSH_BLOCK(OMMX_PUSH_INDEX_COPY);
 
 void main() {
   for (uint i = invocationIndex(); i < pc.count; i += invocationCount()) {
@@ -39,16 +33,7 @@ void main() {
 }
 
 #elif PASS == 1
-layout(push_constant) uniform Push {
-  uint64_t src;              // instances, or pointers to them
-  uint64_t driverInstances;  // 64 bytes each, what the driver builds from
-  uint64_t records;          // OMMX_REG_INSTANCE_BYTES each
-  uint64_t registry;
-  uint count;                // the build's primitiveCount
-  uint arrayOfPointers;
-  uint slot;
-  uint available;            // instances of an array inside the application's buffer
-} pc;
+OMMX_PUSH_BLOCK(OMMX_PUSH_INSTANCE_PREP);
 
 // Instances, instance records and registry entries are 16-aligned (the
 // spec's alignment for instance data; the layer's own layouts): moved as

@@ -19,25 +19,7 @@
 
 layout(local_size_x = 256) in;
 
-layout(push_constant) uniform Push {
-  uint64_t triangles;
-  uint64_t data;
-  uint64_t image;
-  uint64_t scratch;
-  uint64_t trianglesAvail;
-  uint64_t dataAvail;
-  uint64_t stride;
-  uint triangleCount;
-  uint recordsStart;
-  uint dataStart;
-  uint dataBytes;
-  uint imageSize;
-  uint max2;
-  uint max4;
-  uint blockCount;
-  uint dataAligned;  // data is 4-byte aligned: whole words may be read
-  uint pad;
-} pc;
+OMMX_PUSH_BLOCK(OMMX_PUSH_BUILD);
 
 const uint kValid = 0x80000000u;
 

@@ -7,6 +7,7 @@
 #extension GL_EXT_shader_explicit_arithmetic_types_int8 : require
 #extension GL_EXT_shader_8bit_storage : require
 
+#include "ommx/layer_push_layout.h"
 #include "ommx/micromap_layout.h"
 
 layout(buffer_reference, std430, buffer_reference_align = 4) buffer Words { uint w[]; };
@@ -44,8 +45,6 @@ uint64_t triangleDataSize(uint level, uint format) {
   return ((uint64_t(1) << (2u * level)) * uint64_t(format) + 7ul) / 8ul;
 }
 
-uint64_t alignUp8(uint64_t v) { return (v + 7ul) & ~7ul; }
-
 // Workgroups may be laid out in two dimensions (more than 65535 blocks).
 uint blockIndex() { return gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x; }
 uint invocationIndex() { return blockIndex() * gl_WorkGroupSize.x + gl_LocalInvocationID.x; }
@@ -74,27 +73,42 @@ bool readImageHeader(uint64_t image, uint64_t capacity, out ImageHeader h) {
   r.dataSize = loadWord(image + 4u * OMMX_MM_W_DATA_SIZE);
   r.usageCount = loadWord(image + 4u * OMMX_MM_W_USAGE_COUNT);
   r.imageSize = loadWord(image + 4u * OMMX_MM_W_IMAGE_SIZE);
-  const uint64_t records = alignUp8(OMMX_MM_HEADER_BYTES + uint64_t(r.usageCount) * OMMX_MM_USAGE_BYTES);
-  const uint64_t dataStart = records + uint64_t(r.triangles) * OMMX_MM_RECORD_BYTES;
-  const uint64_t size = alignUp8(dataStart + r.dataSize);
+  const uint64_t records = OMMX_MM_RECORDS_OFFSET(uint64_t(r.usageCount));
+  const uint64_t dataStart = OMMX_MM_DATA_OFFSET(records, uint64_t(r.triangles));
+  const uint64_t size = OMMX_MM_IMAGE_SIZE(dataStart, uint64_t(r.dataSize));
   if (records != r.records || dataStart != r.dataStart || size != r.imageSize || size > capacity)
     return false;
   h = r;
   return true;
 }
 
-void writeInvalidHeader(uint64_t image) {
-  for (uint w = 0u; w < OMMX_MM_HEADER_WORDS; ++w) storeWord(image + 4u * w, 0u);
-  storeWord(image + 4u * OMMX_MM_W_MAGIC, OMMX_MM_MAGIC);
-  storeWord(image + 4u * OMMX_MM_W_VERSION, OMMX_MM_VERSION);
-  storeWord(image + 4u * OMMX_MM_W_FLAGS, OMMX_MM_FLAG_INVALID);
-  storeWord(image + 4u * OMMX_MM_W_RECORDS_OFFSET, OMMX_MM_HEADER_BYTES);
-  storeWord(image + 4u * OMMX_MM_W_DATA_OFFSET, OMMX_MM_HEADER_BYTES);
-  storeWord(image + 4u * OMMX_MM_W_IMAGE_SIZE, OMMX_MM_HEADER_BYTES);
-  storeWord(image + 4u * OMMX_MM_W_SERIALIZED_SIZE_LO, OMMX_MM_SERIAL_HEADER_BYTES);
+uint64_t serializedSizeOf(ImageHeader h) {
+  return OMMX_MM_SERIALIZED_SIZE(uint64_t(h.usageCount), uint64_t(h.triangles),
+                                 uint64_t(h.dataSize));
 }
 
-uint64_t serializedSizeOf(ImageHeader h) {
-  return uint64_t(OMMX_MM_SERIAL_HEADER_BYTES) + uint64_t(h.usageCount) * OMMX_MM_USAGE_BYTES +
-         uint64_t(h.triangles) * OMMX_MM_RECORD_BYTES + h.dataSize;
+// Writes the header of `h` (word for word what ommx::micromapImageHeader
+// gives on the host) with `flags`.
+void writeImageHeader(uint64_t image, ImageHeader h, uint flags) {
+  const uint64_t serialized = serializedSizeOf(h);
+  storeWord(image + 4u * OMMX_MM_W_MAGIC, OMMX_MM_MAGIC);
+  storeWord(image + 4u * OMMX_MM_W_VERSION, OMMX_MM_VERSION);
+  storeWord(image + 4u * OMMX_MM_W_FLAGS, flags);
+  storeWord(image + 4u * OMMX_MM_W_TRIANGLE_COUNT, h.triangles);
+  storeWord(image + 4u * OMMX_MM_W_RECORDS_OFFSET, h.records);
+  storeWord(image + 4u * OMMX_MM_W_DATA_OFFSET, h.dataStart);
+  storeWord(image + 4u * OMMX_MM_W_DATA_SIZE, h.dataSize);
+  storeWord(image + 4u * OMMX_MM_W_USAGE_COUNT, h.usageCount);
+  storeWord(image + 4u * OMMX_MM_W_IMAGE_SIZE, h.imageSize);
+  storeWord(image + 4u * OMMX_MM_W_SERIALIZED_SIZE_LO, uint(serialized));
+  storeWord(image + 4u * OMMX_MM_W_SERIALIZED_SIZE_HI, uint(serialized >> 32u));
+  storeWord(image + 4u * OMMX_MM_W_RESERVED, 0u);
+}
+
+// The header of an image with no triangles, flagged INVALID.
+void writeInvalidHeader(uint64_t image) {
+  writeImageHeader(image,
+                   ImageHeader(0u, OMMX_MM_HEADER_BYTES, OMMX_MM_HEADER_BYTES, 0u, 0u,
+                               OMMX_MM_HEADER_BYTES),
+                   OMMX_MM_FLAG_INVALID);
 }

@@ -13,12 +13,7 @@
 layout(local_size_x = 256) in;
 
 #if PASS == 0
-layout(push_constant) uniform Push {
-  uint64_t src;
-  uint64_t dst;
-  uint64_t srcCapacity;
-  uint64_t dstCapacity;
-} pc;
+OMMX_PUSH_BLOCK(OMMX_PUSH_CLONE);
 
 void main() {
   ImageHeader h;
@@ -31,12 +26,7 @@ void main() {
 }
 
 #elif PASS == 1
-layout(push_constant) uniform Push {
-  uint64_t src;
-  uint64_t dst;
-  uint64_t srcCapacity;
-  uint version[8];
-} pc;
+OMMX_PUSH_BLOCK(OMMX_PUSH_SERIALIZE);
 
 void main() {
   ImageHeader h;
@@ -79,17 +69,7 @@ void main() {
 }
 
 #else
-layout(push_constant) uniform Push {
-  uint64_t src;
-  uint64_t dst;
-  uint64_t srcAvail;
-  uint64_t dstCapacity;
-  uint version[8];
-  uint max2;
-  uint max4;
-  uint maxTriangles;
-  uint pad;
-} pc;
+OMMX_PUSH_BLOCK(OMMX_PUSH_DESERIALIZE);
 
 uint srcWord(uint64_t at) {
   return at + 4ul <= pc.srcAvail ? loadWord(pc.src + at)
@@ -123,9 +103,9 @@ bool checkSerialized(out ImageHeader h) {
   if (stated != total || total > pc.srcAvail || h.triangles > pc.maxTriangles ||
       deserialized != uint64_t(h.triangles) * OMMX_MM_RECORD_BYTES + h.dataSize)
     return false;
-  const uint64_t records = alignUp8(OMMX_MM_HEADER_BYTES + uint64_t(h.usageCount) * OMMX_MM_USAGE_BYTES);
-  const uint64_t dataStart = records + uint64_t(h.triangles) * OMMX_MM_RECORD_BYTES;
-  const uint64_t size = alignUp8(dataStart + h.dataSize);
+  const uint64_t records = OMMX_MM_RECORDS_OFFSET(uint64_t(h.usageCount));
+  const uint64_t dataStart = OMMX_MM_DATA_OFFSET(records, uint64_t(h.triangles));
+  const uint64_t size = OMMX_MM_IMAGE_SIZE(dataStart, uint64_t(h.dataSize));
   if (size > pc.dstCapacity || size > 0xFFFFFFF8ul) return false;
   // The histogram must be valid and count the records, as for a build.
   uint64_t counted = 0ul;
@@ -149,19 +129,7 @@ void main() {
     if (pc.dstCapacity >= OMMX_MM_HEADER_BYTES) writeInvalidHeader(pc.dst);
     return;
   }
-  const uint64_t serialized = serializedSizeOf(h);
-  storeWord(pc.dst + 4u * OMMX_MM_W_MAGIC, OMMX_MM_MAGIC);
-  storeWord(pc.dst + 4u * OMMX_MM_W_VERSION, OMMX_MM_VERSION);
-  storeWord(pc.dst + 4u * OMMX_MM_W_FLAGS, 0u);
-  storeWord(pc.dst + 4u * OMMX_MM_W_TRIANGLE_COUNT, h.triangles);
-  storeWord(pc.dst + 4u * OMMX_MM_W_RECORDS_OFFSET, h.records);
-  storeWord(pc.dst + 4u * OMMX_MM_W_DATA_OFFSET, h.dataStart);
-  storeWord(pc.dst + 4u * OMMX_MM_W_DATA_SIZE, h.dataSize);
-  storeWord(pc.dst + 4u * OMMX_MM_W_USAGE_COUNT, h.usageCount);
-  storeWord(pc.dst + 4u * OMMX_MM_W_IMAGE_SIZE, h.imageSize);
-  storeWord(pc.dst + 4u * OMMX_MM_W_SERIALIZED_SIZE_LO, uint(serialized));
-  storeWord(pc.dst + 4u * OMMX_MM_W_SERIALIZED_SIZE_HI, uint(serialized >> 32u));
-  storeWord(pc.dst + 4u * OMMX_MM_W_RESERVED, 0u);
+  writeImageHeader(pc.dst, h, 0u);
 }
 
 #else  // PASS 3

@@ -9,13 +9,7 @@
 layout(local_size_x = 64) in;
 
 #if PASS == 0
-layout(push_constant) uniform Push {
-  uint64_t micromap;
-  uint64_t slot;
-  uint64_t capacity;
-  uint serialization;  // 1: MICROMAP_SERIALIZATION_SIZE, 0: MICROMAP_COMPACTED_SIZE
-  uint pad;
-} pc;
+OMMX_PUSH_BLOCK(OMMX_PUSH_QUERY_WRITE);
 
 void main() {
   if (invocationIndex() != 0u) return;
@@ -29,15 +23,7 @@ void main() {
 }
 
 #else
-layout(push_constant) uniform Push {
-  uint64_t pool;
-  uint64_t dst;
-  uint64_t stride;
-  uint first;
-  uint count;
-  uint flags;  // VkQueryResultFlags
-  uint pad;
-} pc;
+OMMX_PUSH_BLOCK(OMMX_PUSH_QUERY_COPY);
 
 void main() {
   const uint i = invocationIndex();

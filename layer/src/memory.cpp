@@ -1,8 +1,10 @@
 // The layer's own buffers: registry, query results, acceleration-structure
 // records. Each is one buffer with its own allocation; they are few and
 // long-lived (per device, per query pool, per acceleration structure).
+#include <algorithm>
 #include <cstring>
 
+#include "buffer_update.h"
 #include "layer.h"
 
 namespace ommx::layer {
@@ -57,6 +59,15 @@ void destroyLayerBuffer(DeviceData& d, LayerBuffer& b) {
   if (b.buffer) d.vk.DestroyBuffer(d.device, b.buffer, nullptr);
   if (b.memory) d.vk.FreeMemory(d.device, b.memory, nullptr);
   b = {};
+}
+
+// vkCmdUpdateBuffer takes at most 65536 bytes a call.
+void updateBuffer(DeviceData& d, VkCommandBuffer cb, VkBuffer buffer, VkDeviceSize offset,
+                  const void* data, VkDeviceSize bytes) {
+  constexpr VkDeviceSize kChunk = 65536;
+  for (VkDeviceSize at = 0; at < bytes; at += kChunk)
+    d.vk.CmdUpdateBuffer(cb, buffer, offset + at, std::min(kChunk, bytes - at),
+                         static_cast<const uint8_t*>(data) + at);
 }
 
 }  // namespace ommx::layer

@@ -6,8 +6,10 @@
 #include <cstring>
 #include <thread>
 
+#include "buffer_update.h"
 #include "layer.h"
 #include "ommx/core/micromap.h"
+#include "ommx/layer_push_layout.h"
 #include "ommx/micromap_layout.h"
 #include "shaders/kBuildDataSpv.h"
 #include "shaders/kBuildRecordsSpv.h"
@@ -25,35 +27,14 @@
 namespace ommx::layer {
 namespace {
 
-// Push constants, mirrored from layer/shaders/*.comp.
-struct BuildPush {
-  uint64_t triangles, data, image, scratch, trianglesAvail, dataAvail, stride;
-  uint32_t triangleCount, recordsStart, dataStart, dataBytes, imageSize, max2, max4, blockCount;
-  uint32_t dataAligned, pad;
-};
-struct ClonePush {
-  uint64_t src, dst, srcCapacity, dstCapacity;
-};
-struct SerializePush {
-  uint64_t src, dst, srcCapacity;
-  uint32_t version[8];
-};
-struct DeserializePush {
-  uint64_t src, dst, srcAvail, dstCapacity;
-  uint32_t version[8];
-  uint32_t max2, max4, maxTriangles, pad;
-};
-struct QueryWritePush {
-  uint64_t micromap, slot, capacity;
-  uint32_t serialization, pad;
-};
-struct QueryCopyPush {
-  uint64_t pool, dst, stride;
-  uint32_t first, count, flags, pad;
-};
-static_assert(sizeof(BuildPush) == 96 && sizeof(SerializePush) == 56 &&
-              sizeof(DeserializePush) == 80 && sizeof(QueryCopyPush) == 40);
-static_assert(sizeof(DeserializePush) <= kPushBytes);
+// Push constants of layer/shaders/build.comp, copy.comp and query.comp.
+OMMX_PUSH_STRUCT(BuildPush, OMMX_PUSH_BUILD);
+OMMX_PUSH_STRUCT(ClonePush, OMMX_PUSH_CLONE);
+OMMX_PUSH_STRUCT(SerializePush, OMMX_PUSH_SERIALIZE);
+OMMX_PUSH_STRUCT(DeserializePush, OMMX_PUSH_DESERIALIZE);
+OMMX_PUSH_STRUCT(QueryWritePush, OMMX_PUSH_QUERY_WRITE);
+OMMX_PUSH_STRUCT(QueryCopyPush, OMMX_PUSH_QUERY_COPY);
+static_assert(kPushBytes == OMMX_PUSH_MAX_BYTES);
 
 uint64_t handleOf(const void* p) { return reinterpret_cast<uint64_t>(p); }
 
@@ -81,50 +62,37 @@ std::vector<MicromapUsageKHR> usageOf(const VkMicromapBuildInfoEXT& info) {
 }
 
 struct BuildPlan {
-  uint64_t triangles = 0, dataBytes = 0, imageSize = 0, serializedSize = 0;
-  uint64_t recordsStart = 0, dataStart = 0;
+  MicromapImageLayout image;  // offsets, sizes
   uint32_t blocks = 0;
   uint64_t scratchSize = 0;
 };
 
 // What a build of this histogram writes, or the reason it is refused.
 Result<BuildPlan> planBuild(const DeviceData& d, const std::vector<MicromapUsageKHR>& usage) {
-  auto image = micromapDeviceImageSize(usage, limitsOf(d));
-  if (!image) return image.status();
-  BuildPlan p;
+  auto size = micromapDeviceImageSize(usage, limitsOf(d));
+  if (!size) return size.status();
+  uint64_t triangles = 0, dataBytes = 0;
   for (const auto& u : usage) {
-    p.triangles += u.count;
-    p.dataBytes += uint64_t(u.count) * triangleDataSize(u.subdivisionLevel, u.format);
+    triangles += u.count;
+    dataBytes += uint64_t(u.count) * triangleDataSize(u.subdivisionLevel, u.format);
   }
-  p.imageSize = *image;
-  p.recordsStart = (OMMX_MM_HEADER_BYTES + usage.size() * OMMX_MM_USAGE_BYTES + 7) & ~uint64_t(7);
-  p.dataStart = p.recordsStart + p.triangles * OMMX_MM_RECORD_BYTES;
-  p.serializedSize = OMMX_MM_SERIAL_HEADER_BYTES + usage.size() * OMMX_MM_USAGE_BYTES +
-                     p.triangles * OMMX_MM_RECORD_BYTES + p.dataBytes;
-  p.blocks = uint32_t((p.triangles + 255) / 256);
+  BuildPlan p;
+  p.image = micromapImageLayout(usage.size(), triangles, dataBytes);
+  p.blocks = uint32_t((triangles + 255) / 256);
   // Per triangle {start, size, source offset}, then one sum per block.
-  p.scratchSize = std::max<uint64_t>(4, p.triangles * 12 + uint64_t(p.blocks) * 4);
+  p.scratchSize = std::max<uint64_t>(4, triangles * 12 + uint64_t(p.blocks) * 4);
   return p;
 }
 
-void writeWords(DeviceData& d, VkCommandBuffer cb, const Micromap& m,
-                const std::vector<uint32_t>& words) {
-  const VkDeviceSize bytes = words.size() * 4;
-  for (VkDeviceSize at = 0; at < bytes; at += 65536)
-    d.vk.CmdUpdateBuffer(cb, m.buffer, m.offset + at, std::min<VkDeviceSize>(65536, bytes - at),
-                         reinterpret_cast<const uint8_t*>(words.data()) + at);
+void writeWords(DeviceData& d, VkCommandBuffer cb, const Micromap& m, const uint32_t* words,
+                size_t count) {
+  updateBuffer(d, cb, m.buffer, m.offset, words, VkDeviceSize(count) * 4);
 }
 
-std::vector<uint32_t> invalidHeader() {
-  std::vector<uint32_t> h(OMMX_MM_HEADER_WORDS, 0);
-  h[OMMX_MM_W_MAGIC] = OMMX_MM_MAGIC;
-  h[OMMX_MM_W_VERSION] = OMMX_MM_VERSION;
-  h[OMMX_MM_W_FLAGS] = OMMX_MM_FLAG_INVALID;
-  h[OMMX_MM_W_RECORDS_OFFSET] = OMMX_MM_HEADER_BYTES;
-  h[OMMX_MM_W_DATA_OFFSET] = OMMX_MM_HEADER_BYTES;
-  h[OMMX_MM_W_IMAGE_SIZE] = OMMX_MM_HEADER_BYTES;
-  h[OMMX_MM_W_SERIALIZED_SIZE_LO] = OMMX_MM_SERIAL_HEADER_BYTES;
-  return h;
+// An image with no triangles, flagged INVALID: what a refused build leaves.
+void writeInvalidImage(DeviceData& d, VkCommandBuffer cb, const Micromap& m) {
+  const auto h = micromapImageHeader(micromapImageLayout(0, 0, 0), true);
+  writeWords(d, cb, m, h.data(), h.size());
 }
 
 // ---------------------------------------------------------------- objects
@@ -175,7 +143,7 @@ VKAPI_ATTR void VKAPI_CALL GetMicromapBuildSizesEXT(VkDevice device,
     sizes->buildScratchSize = 4;
     return;
   }
-  sizes->micromapSize = plan->imageSize;
+  sizes->micromapSize = plan->image.size;
   sizes->buildScratchSize = plan->scratchSize;
 }
 
@@ -192,29 +160,23 @@ void recordBuild(DeviceData& d, VkCommandBuffer cb, const VkMicromapBuildInfoEXT
   Micromap* m = d.micromap(info.dstMicromap);
   if (!m) return;
   auto plan = planBuild(d, usageOf(info));
-  if (!plan || plan->imageSize > m->size) {
+  if (!plan || plan->image.size > m->size) {
     reportFor(d,
               "vkCmdBuildMicromapsEXT: " +
                   (plan ? "the micromap's " + std::to_string(m->size) + " bytes cannot hold the " +
-                              std::to_string(plan->imageSize) + " the histogram needs"
+                              std::to_string(plan->image.size) + " the histogram needs"
                         : plan.message()) +
                   "; the micromap is built empty and INVALID");
-    if (m->size >= OMMX_MM_HEADER_BYTES) writeWords(d, cb, *m, invalidHeader());
+    if (m->size >= OMMX_MM_HEADER_BYTES) writeInvalidImage(d, cb, *m);
     return;
   }
   const std::vector<MicromapUsageKHR> usage = usageOf(info);
-  std::vector<uint32_t> head(plan->recordsStart / 4, 0);
-  head[OMMX_MM_W_MAGIC] = OMMX_MM_MAGIC;
-  head[OMMX_MM_W_VERSION] = OMMX_MM_VERSION;
-  head[OMMX_MM_W_TRIANGLE_COUNT] = uint32_t(plan->triangles);
-  head[OMMX_MM_W_RECORDS_OFFSET] = uint32_t(plan->recordsStart);
-  head[OMMX_MM_W_DATA_OFFSET] = uint32_t(plan->dataStart);
-  head[OMMX_MM_W_DATA_SIZE] = uint32_t(plan->dataBytes);
-  head[OMMX_MM_W_USAGE_COUNT] = uint32_t(usage.size());
-  head[OMMX_MM_W_IMAGE_SIZE] = uint32_t(plan->imageSize);
-  head[OMMX_MM_W_SERIALIZED_SIZE_LO] = uint32_t(plan->serializedSize);
-  head[OMMX_MM_W_SERIALIZED_SIZE_HI] = uint32_t(plan->serializedSize >> 32);
-  std::memcpy(head.data() + OMMX_MM_HEADER_WORDS, usage.data(), usage.size() * 12);
+  const MicromapImageLayout& image = plan->image;
+  // The header and the histogram, up to the records.
+  std::vector<uint32_t> head(image.records / 4, 0);
+  const auto header = micromapImageHeader(image);
+  std::copy(header.begin(), header.end(), head.begin());
+  std::memcpy(head.data() + OMMX_MM_HEADER_WORDS, usage.data(), usage.size() * OMMX_MM_USAGE_BYTES);
 
   BuildPush p{};
   p.triangles = info.triangleArray.deviceAddress;
@@ -228,11 +190,11 @@ void recordBuild(DeviceData& d, VkCommandBuffer cb, const VkMicromapBuildInfoEXT
   p.trianglesAvail = aligned ? d.availableAt(p.triangles) : 0;
   p.dataAvail = d.availableAt(p.data);
   p.stride = info.triangleArrayStride;
-  p.triangleCount = uint32_t(plan->triangles);
-  p.recordsStart = uint32_t(plan->recordsStart);
-  p.dataStart = uint32_t(plan->dataStart);
-  p.dataBytes = uint32_t(plan->dataBytes);
-  p.imageSize = uint32_t(plan->imageSize);
+  p.triangleCount = uint32_t(image.triangles);
+  p.recordsStart = uint32_t(image.records);
+  p.dataStart = uint32_t(image.data);
+  p.dataBytes = uint32_t(image.dataBytes);
+  p.imageSize = uint32_t(image.size);
   p.max2 = p.max4 = d.maxLevel;
   p.blockCount = plan->blocks;
   p.dataAligned = p.data % 4 == 0;
@@ -242,11 +204,11 @@ void recordBuild(DeviceData& d, VkCommandBuffer cb, const VkMicromapBuildInfoEXT
         "vkCmdBuildMicromapsEXT: scratchData does not hold the " +
             std::to_string(plan->scratchSize) +
             " bytes vkGetMicromapBuildSizesEXT asked for; the micromap is built empty and INVALID");
-    writeWords(d, cb, *m, invalidHeader());
+    writeInvalidImage(d, cb, *m);
     return;
   }
-  writeWords(d, cb, *m, head);
-  if (plan->triangles == 0 && plan->imageSize == plan->dataStart) return;
+  writeWords(d, cb, *m, head.data(), head.size());
+  if (image.triangles == 0 && image.size == image.data) return;
   barrier(d, cb, false);
   if (p.triangleCount > 0) {
     dispatch(d, cb, LayerPipeline::kBuildSizes, p, p.blockCount);
@@ -257,7 +219,7 @@ void recordBuild(DeviceData& d, VkCommandBuffer cb, const VkMicromapBuildInfoEXT
     barrier(d, cb, false);
   }
   dispatch(d, cb, LayerPipeline::kBuildData, p,
-           groupsFor((plan->imageSize - plan->dataStart) / 4, 256 * 64));  // 64 words each
+           groupsFor((image.size - image.data) / 4, 256 * 64));  // 64 words each
 }
 
 VKAPI_ATTR void VKAPI_CALL CmdBuildMicromapsEXT(VkCommandBuffer cb, uint32_t count,

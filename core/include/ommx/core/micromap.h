@@ -5,6 +5,7 @@
 // histogram, as the extension's size query promises.
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -64,6 +65,25 @@ void emulationVersionData(uint8_t versionData[kMicromapVersionDataSize]);
 Result<uint64_t> micromapDeviceImageSize(
     std::span<const MicromapUsageKHR> usageCounts,
     const PhysicalDeviceOpacityMicromapPropertiesKHR& limits = emulatedMicromapProperties());
+
+// Where the parts of a device image (glsl/ommx/micromap_layout.h) lie for a
+// histogram of `usageCount` bins, `triangles` records and `dataBytes` packed
+// states; all offsets in bytes from the image start.
+struct MicromapImageLayout {
+  uint64_t usageCount = 0, triangles = 0, dataBytes = 0;
+  uint64_t records = 0, data = 0, size = 0;
+  uint64_t serializedSize = 0;  // what vkCmdCopyMicromapToMemoryEXT writes
+};
+MicromapImageLayout micromapImageLayout(uint64_t usageCount, uint64_t triangles,
+                                        uint64_t dataBytes);
+
+// The header words of an image of this layout (OMMX_MM_HEADER_WORDS), with
+// the INVALID flag when `invalid` (then the layout is micromapImageLayout(0,
+// 0, 0): an image with no triangles). The one producer of header words on
+// the host: Micromap::deviceImage and the ommx layer's builds use it.
+inline constexpr size_t kMicromapImageHeaderWords = 12;
+std::array<uint32_t, kMicromapImageHeaderWords> micromapImageHeader(const MicromapImageLayout& l,
+                                                                    bool invalid = false);
 
 class Micromap {
  public:
