@@ -42,44 +42,36 @@ OMMX_PUSH_STRUCT(InstancePrepPush, OMMX_PUSH_INSTANCE_PREP);
 static_assert(OMMX_REG_W_BLAS_CAPACITY == 3 && OMMX_REG_W_SLOTS_OFFSET == 4 &&
               OMMX_REG_W_BLAS_OFFSET == 5 && OMMX_REG_W_MAX_PROBE == 6);
 static_assert(OMMX_REG_S_INSTANCES == 0 && OMMX_REG_S_INSTANCE_COUNT == 8);
-static_assert(OMMX_REG_INSTANCE_BYTES == 16 &&
-              OMMX_REG_I_CUSTOM_INDEX_FLAGS == 0 &&
-              OMMX_REG_I_LAYER_FLAGS == 4 && OMMX_REG_I_BLAS == 8 &&
-              OMMX_REG_B_KEY == 0);
+static_assert(OMMX_REG_INSTANCE_BYTES == 16 && OMMX_REG_I_CUSTOM_INDEX_FLAGS == 0 &&
+              OMMX_REG_I_LAYER_FLAGS == 4 && OMMX_REG_I_BLAS == 8 && OMMX_REG_B_KEY == 0);
 
-AccelerationStructure *find(DeviceData &d, VkAccelerationStructureKHR handle) {
+AccelerationStructure* find(DeviceData& d, VkAccelerationStructureKHR handle) {
   auto it = d.accelerationStructures.find(handle);
   return it == d.accelerationStructures.end() ? nullptr : &it->second;
 }
 
-bool isTopLevel(const VkAccelerationStructureBuildGeometryInfoKHR &info) {
-  if (info.type == VK_ACCELERATION_STRUCTURE_TYPE_TOP_LEVEL_KHR)
-    return true;
-  if (info.type != VK_ACCELERATION_STRUCTURE_TYPE_GENERIC_KHR ||
-      info.geometryCount == 0)
+bool isTopLevel(const VkAccelerationStructureBuildGeometryInfoKHR& info) {
+  if (info.type == VK_ACCELERATION_STRUCTURE_TYPE_TOP_LEVEL_KHR) return true;
+  if (info.type != VK_ACCELERATION_STRUCTURE_TYPE_GENERIC_KHR || info.geometryCount == 0)
     return false;
-  const auto &g =
-      info.pGeometries ? info.pGeometries[0] : *info.ppGeometries[0];
+  const auto& g = info.pGeometries ? info.pGeometries[0] : *info.ppGeometries[0];
   return g.geometryType == VK_GEOMETRY_TYPE_INSTANCES_KHR;
 }
 
 // A buffer of at least `bytes` for this build's records: the current one
 // unless it is too small or shared with a copy (which must keep reading
 // what the source had when it was copied).
-LayerBuffer *recordsBuffer(DeviceData &d, std::shared_ptr<BlasRecords> &records,
+LayerBuffer* recordsBuffer(DeviceData& d, std::shared_ptr<BlasRecords>& records,
                            VkDeviceSize bytes) {
   if (!records || records.use_count() > 1) {
     records = std::make_shared<BlasRecords>();
     records->device = &d;
   }
   if (records->buffer.size < bytes) {
-    const VkDeviceSize size =
-        std::max<VkDeviceSize>(bytes, 2 * records->buffer.size);
-    if (records->buffer.buffer)
-      records->retired.push_back(records->buffer);
+    const VkDeviceSize size = std::max<VkDeviceSize>(bytes, 2 * records->buffer.size);
+    if (records->buffer.buffer) records->retired.push_back(records->buffer);
     records->buffer = {};
-    if (createLayerBuffer(d, size, false, records->buffer) != VK_SUCCESS)
-      return nullptr;
+    if (createLayerBuffer(d, size, false, records->buffer) != VK_SUCCESS) return nullptr;
   }
   return &records->buffer;
 }
@@ -97,27 +89,25 @@ struct DriverBuild {
 // without the micromap structure, which the driver does not know. The chain
 // is copied, never changed (chain_edit.h); `edits` keeps the copies alive
 // for the driver's call.
-void stripMicromap(VkAccelerationStructureGeometryKHR &g,
-                   std::vector<std::unique_ptr<ChainEdit>> &edits) {
+void stripMicromap(VkAccelerationStructureGeometryKHR& g,
+                   std::vector<std::unique_ptr<ChainEdit>>& edits) {
   edits.push_back(std::make_unique<ChainEdit>(
       g.geometry.triangles.pNext,
       std::initializer_list<VkStructureType>{
           VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_TRIANGLES_OPACITY_MICROMAP_EXT}));
-  edits.back()->remove(
-      VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_TRIANGLES_OPACITY_MICROMAP_EXT);
+  edits.back()->remove(VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_TRIANGLES_OPACITY_MICROMAP_EXT);
   g.geometry.triangles.pNext = edits.back()->head();
 }
 
 // Records a BLAS build's geometry records and index copies, and takes the
 // micromap structures out of the driver's geometry.
-void recordBlas(DeviceData &d, VkCommandBuffer cb, AccelerationStructure *as,
-                DriverBuild &b,
-                std::vector<std::unique_ptr<ChainEdit>> &unlinks) {
+void recordBlas(DeviceData& d, VkCommandBuffer cb, AccelerationStructure* as, DriverBuild& b,
+                std::vector<std::unique_ptr<ChainEdit>>& unlinks) {
   const uint32_t n = b.info.geometryCount;
   std::vector<uint32_t> rec(size_t(n) * OMMX_REG_GEOMETRY_BYTES / 4, 0);
   struct Copy {
     IndexCopyPush push;
-    VkDeviceSize offset; // in the records buffer
+    VkDeviceSize offset;  // in the records buffer
     uint32_t geometry;
   };
   std::vector<Copy> copies;
@@ -128,24 +118,20 @@ void recordBlas(DeviceData &d, VkCommandBuffer cb, AccelerationStructure *as,
   // longer applies once the ray's CullNoOpaque is taken from it.
   bool aabbs = false;
   for (uint32_t j = 0; j < n; ++j) {
-    VkAccelerationStructureGeometryKHR &g = b.geometries[j];
-    uint32_t *r = &rec[size_t(j) * OMMX_REG_GEOMETRY_BYTES / 4];
+    VkAccelerationStructureGeometryKHR& g = b.geometries[j];
+    uint32_t* r = &rec[size_t(j) * OMMX_REG_GEOMETRY_BYTES / 4];
     const bool opaque = g.flags & VK_GEOMETRY_OPAQUE_BIT_KHR;
     if (g.geometryType == VK_GEOMETRY_TYPE_AABBS_KHR) {
       aabbs = true;
-      r[OMMX_REG_G_FLAGS / 4] =
-          OMMX_GEOMETRY_IS_AABBS | (opaque ? OMMX_GEOMETRY_OPAQUE : 0u);
+      r[OMMX_REG_G_FLAGS / 4] = OMMX_GEOMETRY_IS_AABBS | (opaque ? OMMX_GEOMETRY_OPAQUE : 0u);
       continue;
     }
-    if (g.geometryType != VK_GEOMETRY_TYPE_TRIANGLES_KHR)
-      continue;
-    const auto *omm = findInChain<
-        VkAccelerationStructureTrianglesOpacityMicromapEXT>(
+    if (g.geometryType != VK_GEOMETRY_TYPE_TRIANGLES_KHR) continue;
+    const auto* omm = findInChain<VkAccelerationStructureTrianglesOpacityMicromapEXT>(
         g.geometry.triangles.pNext,
         VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_TRIANGLES_OPACITY_MICROMAP_EXT);
     r[OMMX_REG_G_FLAGS / 4] = opaque ? OMMX_GEOMETRY_OPAQUE : 0u;
-    if (!omm)
-      continue;
+    if (!omm) continue;
     stripMicromap(g, unlinks);
     // Every candidate must reach the lookup, which applies the opaque flag
     // itself where the micromap does not decide.
@@ -153,9 +139,8 @@ void recordBlas(DeviceData &d, VkCommandBuffer cb, AccelerationStructure *as,
     blasFlags |= OMMX_REG_BLAS_HAS_MICROMAPS;
     const uint32_t code = indexTypeCode(omm->indexType);
     const uint32_t primitives = b.ranges[j].primitiveCount;
-    const Micromap *m = omm->micromap ? d.micromap(omm->micromap) : nullptr;
-    r[OMMX_REG_G_FLAGS / 4] |=
-        OMMX_GEOMETRY_HAS_MICROMAP | (code << OMMX_GEOMETRY_INDEX_SHIFT);
+    const Micromap* m = omm->micromap ? d.micromap(omm->micromap) : nullptr;
+    r[OMMX_REG_G_FLAGS / 4] |= OMMX_GEOMETRY_HAS_MICROMAP | (code << OMMX_GEOMETRY_INDEX_SHIFT);
     r[OMMX_REG_G_BASE_TRIANGLE / 4] = omm->baseTriangle;
     const uint64_t image = m ? m->address : 0;
     std::memcpy(&r[OMMX_REG_G_MICROMAP / 4], &image, 8);
@@ -170,64 +155,52 @@ void recordBlas(DeviceData &d, VkCommandBuffer cb, AccelerationStructure *as,
     const VkDeviceSize avail = src ? d.availableAt(src) : 0;
     const VkDeviceSize stride = omm->indexStride;
     uint64_t inside = 0;
-    if (avail >= size)
-      inside = stride == 0 ? primitives : (avail - size) / stride + 1;
+    if (avail >= size) inside = stride == 0 ? primitives : (avail - size) / stride + 1;
     const uint32_t count = uint32_t(std::min<uint64_t>(inside, primitives));
     if (count < primitives)
-      reportFor(d, "vkCmdBuildAccelerationStructuresKHR: pGeometries[" +
-                       std::to_string(j) +
-                       "]: the micromap index buffer holds " +
-                       std::to_string(count) + " of the " +
+      reportFor(d, "vkCmdBuildAccelerationStructuresKHR: pGeometries[" + std::to_string(j) +
+                       "]: the micromap index buffer holds " + std::to_string(count) + " of the " +
                        std::to_string(primitives) +
-                       " indices the geometry needs; the rest of its triangles "
-                       "have no micromap");
+                       " indices the geometry needs; the rest of its triangles have no micromap");
     r[OMMX_REG_G_PRIMITIVE_COUNT / 4] = count;
-    if (count == 0)
-      continue;
+    if (count == 0) continue;
     copies.push_back({{src, 0, stride, count, size}, bytes, j});
     bytes += (VkDeviceSize(count) * 4 + 7) & ~VkDeviceSize(7);
   }
-  if (!as || as->entry == kNoEntry)
-    return;
+  if (!as || as->entry == kNoEntry) return;
 
-  uint64_t entry[2] = {0, 0}; // geometries address; count | flags << 32
+  uint64_t entry[2] = {0, 0};  // geometries address; count | flags << 32
   if (blasFlags || aabbs) {
-    LayerBuffer *buf = recordsBuffer(d, as->blas, bytes);
+    LayerBuffer* buf = recordsBuffer(d, as->blas, bytes);
     if (!buf) {
-      reportFor(d, "vkCmdBuildAccelerationStructuresKHR: out of memory for the "
-                   "BLAS's micromap "
-                   "records; its micromaps are ignored");
+      reportFor(d,
+                "vkCmdBuildAccelerationStructuresKHR: out of memory for the BLAS's micromap "
+                "records; its micromaps are ignored");
     } else {
-      for (Copy &c : copies) {
+      for (Copy& c : copies) {
         c.push.dst = buf->address + c.offset;
-        std::memcpy(&rec[size_t(c.geometry) * OMMX_REG_GEOMETRY_BYTES / 4 +
-                         OMMX_REG_G_INDICES / 4],
+        std::memcpy(&rec[size_t(c.geometry) * OMMX_REG_GEOMETRY_BYTES / 4 + OMMX_REG_G_INDICES / 4],
                     &c.push.dst, 8);
       }
       updateBuffer(d, cb, buf->buffer, 0, rec.data(), rec.size() * 4);
-      for (const Copy &c : copies)
-        dispatch(d, cb, LayerPipeline::kIndexCopy, c.push,
-                 groupsFor(c.push.count, 64 * 16));
+      for (const Copy& c : copies)
+        dispatch(d, cb, LayerPipeline::kIndexCopy, c.push, groupsFor(c.push.count, 64 * 16));
       entry[0] = buf->address;
       entry[1] = uint64_t(n) | (uint64_t(blasFlags) << 32);
     }
   } else {
-    as->blas.reset(); // nothing to keep; copies keep their own reference
+    as->blas.reset();  // nothing to keep; copies keep their own reference
   }
-  const VkDeviceSize at =
-      d.registry.blasEntryAddress(as->entry) - d.registry.buffer.address;
-  updateBuffer(d, cb, d.registry.buffer.buffer, at + OMMX_REG_B_GEOMETRIES,
-               entry, sizeof(entry));
+  const VkDeviceSize at = d.registry.blasEntryAddress(as->entry) - d.registry.buffer.address;
+  updateBuffer(d, cb, d.registry.buffer.buffer, at + OMMX_REG_B_GEOMETRIES, entry, sizeof(entry));
 }
 
 // ------------------------------------------------------------------ TLAS
 
-void recordTlas(DeviceData &d, VkCommandBuffer cb, AccelerationStructure *as,
-                DriverBuild &b) {
-  if (!as || b.info.geometryCount == 0)
-    return;
-  VkAccelerationStructureGeometryKHR &g = b.geometries[0];
-  VkAccelerationStructureBuildRangeInfoKHR &range = b.ranges[0];
+void recordTlas(DeviceData& d, VkCommandBuffer cb, AccelerationStructure* as, DriverBuild& b) {
+  if (!as || b.info.geometryCount == 0) return;
+  VkAccelerationStructureGeometryKHR& g = b.geometries[0];
+  VkAccelerationStructureBuildRangeInfoKHR& range = b.ranges[0];
   const uint32_t n = range.primitiveCount;
   // A copy names this TLAS's slot in its driver instances: a rebuild gets
   // a slot of its own so the copy keeps its records.
@@ -237,32 +210,29 @@ void recordTlas(DeviceData &d, VkCommandBuffer cb, AccelerationStructure *as,
     fresh->slot = allocateSlot(d);
     as->tlas = fresh;
   }
-  TlasRecords &t = *as->tlas;
+  TlasRecords& t = *as->tlas;
   if (t.slot == 0) {
-    reportFor(d,
-              "vkCmdBuildAccelerationStructuresKHR: every one of the layer's " +
-                  std::to_string(d.registry.slotCapacity - 1) +
-                  " TLAS slots is taken (OMMX_LAYER_MAX_TLAS); this TLAS's "
-                  "instances see no micromaps");
+    reportFor(
+        d,
+        "vkCmdBuildAccelerationStructuresKHR: every one of the layer's " +
+            std::to_string(d.registry.slotCapacity - 1) +
+            " TLAS slots is taken (OMMX_LAYER_MAX_TLAS); this TLAS's instances see no micromaps");
     return;
   }
   if (t.capacity < n || !t.buffer.buffer) {
-    if (t.buffer.buffer)
-      t.retired.push_back(t.buffer);
+    if (t.buffer.buffer) t.retired.push_back(t.buffer);
     t.buffer = {};
     t.capacity = std::max<uint32_t>(std::max<uint32_t>(n, 1), 2 * t.capacity);
-    const VkDeviceSize bytes =
-        VkDeviceSize(t.capacity) * (64 + OMMX_REG_INSTANCE_BYTES);
+    const VkDeviceSize bytes = VkDeviceSize(t.capacity) * (64 + OMMX_REG_INSTANCE_BYTES);
     if (createLayerBuffer(d, bytes, false, t.buffer) != VK_SUCCESS) {
       t.capacity = 0;
-      reportFor(d, "vkCmdBuildAccelerationStructuresKHR: out of memory for the "
-                   "TLAS's instance "
-                   "records; its instances see no micromaps");
+      reportFor(d,
+                "vkCmdBuildAccelerationStructuresKHR: out of memory for the TLAS's instance "
+                "records; its instances see no micromaps");
       return;
     }
   }
-  const VkAccelerationStructureGeometryInstancesDataKHR &inst =
-      g.geometry.instances;
+  const VkAccelerationStructureGeometryInstancesDataKHR& inst = g.geometry.instances;
   InstancePrepPush p{};
   p.src = inst.data.deviceAddress + range.primitiveOffset;
   p.driverInstances = t.buffer.address;
@@ -272,14 +242,11 @@ void recordTlas(DeviceData &d, VkCommandBuffer cb, AccelerationStructure *as,
   p.arrayOfPointers = inst.arrayOfPointers;
   p.slot = t.slot;
   p.available =
-      inst.arrayOfPointers
-          ? n
-          : uint32_t(std::min<uint64_t>(n, d.availableAt(p.src) / 64));
+      inst.arrayOfPointers ? n : uint32_t(std::min<uint64_t>(n, d.availableAt(p.src) / 64));
   if (!inst.arrayOfPointers && p.available < n)
-    reportFor(
-        d, "vkCmdBuildAccelerationStructuresKHR: the instance buffer holds " +
-               std::to_string(p.available) + " of the " + std::to_string(n) +
-               " instances the build reads; the rest are built inactive");
+    reportFor(d, "vkCmdBuildAccelerationStructuresKHR: the instance buffer holds " +
+                     std::to_string(p.available) + " of the " + std::to_string(n) +
+                     " instances the build reads; the rest are built inactive");
   dispatch(d, cb, LayerPipeline::kInstancePrep, p, groupsFor(n, 64 * 16));
   g.geometry.instances.arrayOfPointers = VK_FALSE;
   g.geometry.instances.data.deviceAddress = t.buffer.address;
@@ -289,16 +256,13 @@ void recordTlas(DeviceData &d, VkCommandBuffer cb, AccelerationStructure *as,
 // ------------------------------------------------------------ entry points
 
 VKAPI_ATTR VkResult VKAPI_CALL CreateAccelerationStructureKHR(
-    VkDevice device, const VkAccelerationStructureCreateInfoKHR *info,
-    const VkAllocationCallbacks *allocator, VkAccelerationStructureKHR *out) {
-  DeviceData &d = *deviceData(device);
-  VkResult r =
-      d.vk.CreateAccelerationStructureKHR(device, info, allocator, out);
-  if (r != VK_SUCCESS)
-    return r;
+    VkDevice device, const VkAccelerationStructureCreateInfoKHR* info,
+    const VkAllocationCallbacks* allocator, VkAccelerationStructureKHR* out) {
+  DeviceData& d = *deviceData(device);
+  VkResult r = d.vk.CreateAccelerationStructureKHR(device, info, allocator, out);
+  if (r != VK_SUCCESS) return r;
   VkAccelerationStructureDeviceAddressInfoKHR ai{
-      VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_DEVICE_ADDRESS_INFO_KHR, nullptr,
-      *out};
+      VK_STRUCTURE_TYPE_ACCELERATION_STRUCTURE_DEVICE_ADDRESS_INFO_KHR, nullptr, *out};
   AccelerationStructure as;
   as.type = info->type;
   as.address = d.vk.GetAccelerationStructureDeviceAddressKHR(device, &ai);
@@ -306,11 +270,10 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateAccelerationStructureKHR(
   if (info->type != VK_ACCELERATION_STRUCTURE_TYPE_TOP_LEVEL_KHR) {
     as.entry = insertBlasEntry(d, as.address);
     if (as.entry == kNoEntry) {
-      reportFor(d, "vkCreateAccelerationStructureKHR: the layer's BLAS "
-                   "registry is full (" +
-                       std::to_string(d.registry.blasCapacity) +
-                       " entries, OMMX_LAYER_MAX_BLAS); raise it to create "
-                       "more acceleration structures");
+      reportFor(
+          d, "vkCreateAccelerationStructureKHR: the layer's BLAS registry is full (" +
+                 std::to_string(d.registry.blasCapacity) +
+                 " entries, OMMX_LAYER_MAX_BLAS); raise it to create more acceleration structures");
       d.vk.DestroyAccelerationStructureKHR(device, *out, allocator);
       *out = VK_NULL_HANDLE;
       return VK_ERROR_OUT_OF_DEVICE_MEMORY;
@@ -320,15 +283,14 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateAccelerationStructureKHR(
   return VK_SUCCESS;
 }
 
-VKAPI_ATTR void VKAPI_CALL DestroyAccelerationStructureKHR(
-    VkDevice device, VkAccelerationStructureKHR handle,
-    const VkAllocationCallbacks *allocator) {
-  DeviceData &d = *deviceData(device);
+VKAPI_ATTR void VKAPI_CALL DestroyAccelerationStructureKHR(VkDevice device,
+                                                           VkAccelerationStructureKHR handle,
+                                                           const VkAllocationCallbacks* allocator) {
+  DeviceData& d = *deviceData(device);
   {
     std::lock_guard lock(d.mutex);
-    if (AccelerationStructure *as = find(d, handle)) {
-      if (as->entry != kNoEntry)
-        eraseBlasEntry(d, as->entry);
+    if (AccelerationStructure* as = find(d, handle)) {
+      if (as->entry != kNoEntry) eraseBlasEntry(d, as->entry);
       d.accelerationStructures.erase(handle);
     }
   }
@@ -337,40 +299,34 @@ VKAPI_ATTR void VKAPI_CALL DestroyAccelerationStructureKHR(
 
 // The driver's copies: geometry arrays flattened, build flags and micromap
 // structures it does not know taken out (recordBlas).
-DriverBuild driverCopy(const VkAccelerationStructureBuildGeometryInfoKHR &info,
-                       const VkAccelerationStructureBuildRangeInfoKHR *ranges) {
+DriverBuild driverCopy(const VkAccelerationStructureBuildGeometryInfoKHR& info,
+                       const VkAccelerationStructureBuildRangeInfoKHR* ranges) {
   DriverBuild b{info, {}, {}};
   b.info.flags &= ~kExtensionBuildFlags;
   for (uint32_t j = 0; j < info.geometryCount; ++j)
-    b.geometries.push_back(info.pGeometries ? info.pGeometries[j]
-                                            : *info.ppGeometries[j]);
+    b.geometries.push_back(info.pGeometries ? info.pGeometries[j] : *info.ppGeometries[j]);
   b.info.pGeometries = b.geometries.data();
   b.info.ppGeometries = nullptr;
-  if (ranges)
-    b.ranges.assign(ranges, ranges + info.geometryCount);
+  if (ranges) b.ranges.assign(ranges, ranges + info.geometryCount);
   return b;
 }
 
 VKAPI_ATTR void VKAPI_CALL GetAccelerationStructureBuildSizesKHR(
     VkDevice device, VkAccelerationStructureBuildTypeKHR type,
-    const VkAccelerationStructureBuildGeometryInfoKHR *info,
-    const uint32_t *maxPrimitiveCounts,
-    VkAccelerationStructureBuildSizesInfoKHR *sizes) {
-  DeviceData &d = *deviceData(device);
+    const VkAccelerationStructureBuildGeometryInfoKHR* info, const uint32_t* maxPrimitiveCounts,
+    VkAccelerationStructureBuildSizesInfoKHR* sizes) {
+  DeviceData& d = *deviceData(device);
   DriverBuild b = driverCopy(*info, nullptr);
   std::vector<std::unique_ptr<ChainEdit>> unlinks;
-  for (auto &g : b.geometries)
-    if (g.geometryType == VK_GEOMETRY_TYPE_TRIANGLES_KHR)
-      stripMicromap(g, unlinks);
-  d.vk.GetAccelerationStructureBuildSizesKHR(device, type, &b.info,
-                                             maxPrimitiveCounts, sizes);
+  for (auto& g : b.geometries)
+    if (g.geometryType == VK_GEOMETRY_TYPE_TRIANGLES_KHR) stripMicromap(g, unlinks);
+  d.vk.GetAccelerationStructureBuildSizesKHR(device, type, &b.info, maxPrimitiveCounts, sizes);
 }
 
 VKAPI_ATTR void VKAPI_CALL CmdBuildAccelerationStructuresKHR(
-    VkCommandBuffer cb, uint32_t count,
-    const VkAccelerationStructureBuildGeometryInfoKHR *infos,
-    const VkAccelerationStructureBuildRangeInfoKHR *const *ranges) {
-  DeviceData &d = *deviceData(cb);
+    VkCommandBuffer cb, uint32_t count, const VkAccelerationStructureBuildGeometryInfoKHR* infos,
+    const VkAccelerationStructureBuildRangeInfoKHR* const* ranges) {
+  DeviceData& d = *deviceData(cb);
   std::vector<DriverBuild> builds;
   builds.reserve(count);
   std::vector<std::unique_ptr<ChainEdit>> unlinks;
@@ -380,7 +336,7 @@ VKAPI_ATTR void VKAPI_CALL CmdBuildAccelerationStructuresKHR(
     barrier(d, cb, false);
     for (uint32_t i = 0; i < count; ++i) {
       builds.push_back(driverCopy(infos[i], ranges[i]));
-      AccelerationStructure *as = find(d, infos[i].dstAccelerationStructure);
+      AccelerationStructure* as = find(d, infos[i].dstAccelerationStructure);
       if (isTopLevel(infos[i]))
         recordTlas(d, cb, as, builds.back());
       else
@@ -390,23 +346,22 @@ VKAPI_ATTR void VKAPI_CALL CmdBuildAccelerationStructuresKHR(
     restoreState(d, cb);
   }
   std::vector<VkAccelerationStructureBuildGeometryInfoKHR> driverInfos;
-  std::vector<const VkAccelerationStructureBuildRangeInfoKHR *> driverRanges;
-  for (DriverBuild &b : builds) {
+  std::vector<const VkAccelerationStructureBuildRangeInfoKHR*> driverRanges;
+  for (DriverBuild& b : builds) {
     b.info.pGeometries = b.geometries.data();
     driverInfos.push_back(b.info);
     driverRanges.push_back(b.ranges.data());
   }
-  d.vk.CmdBuildAccelerationStructuresKHR(cb, count, driverInfos.data(),
-                                         driverRanges.data());
+  d.vk.CmdBuildAccelerationStructuresKHR(cb, count, driverInfos.data(), driverRanges.data());
 }
 
 VKAPI_ATTR void VKAPI_CALL CmdCopyAccelerationStructureKHR(
-    VkCommandBuffer cb, const VkCopyAccelerationStructureInfoKHR *info) {
-  DeviceData &d = *deviceData(cb);
+    VkCommandBuffer cb, const VkCopyAccelerationStructureInfoKHR* info) {
+  DeviceData& d = *deviceData(cb);
   {
     std::lock_guard lock(d.mutex);
-    AccelerationStructure *src = find(d, info->src);
-    AccelerationStructure *dst = find(d, info->dst);
+    AccelerationStructure* src = find(d, info->src);
+    AccelerationStructure* dst = find(d, info->dst);
     if (src && dst) {
       dst->tlas = src->tlas;
       dst->blas = src->blas;
@@ -414,14 +369,11 @@ VKAPI_ATTR void VKAPI_CALL CmdCopyAccelerationStructureKHR(
         // The copy's entry reads the source's records, as they are when the
         // copy executes.
         const VkDeviceSize base = d.registry.buffer.address;
-        VkBufferCopy region{d.registry.blasEntryAddress(src->entry) - base +
-                                OMMX_REG_B_GEOMETRIES,
-                            d.registry.blasEntryAddress(dst->entry) - base +
-                                OMMX_REG_B_GEOMETRIES,
+        VkBufferCopy region{d.registry.blasEntryAddress(src->entry) - base + OMMX_REG_B_GEOMETRIES,
+                            d.registry.blasEntryAddress(dst->entry) - base + OMMX_REG_B_GEOMETRIES,
                             OMMX_REG_BLAS_BYTES - OMMX_REG_B_GEOMETRIES};
         barrier(d, cb, false);
-        d.vk.CmdCopyBuffer(cb, d.registry.buffer.buffer,
-                           d.registry.buffer.buffer, 1, &region);
+        d.vk.CmdCopyBuffer(cb, d.registry.buffer.buffer, d.registry.buffer.buffer, 1, &region);
         barrier(d, cb, false);
       }
     }
@@ -432,15 +384,12 @@ VKAPI_ATTR void VKAPI_CALL CmdCopyAccelerationStructureKHR(
 // Serialized acceleration structures carry no layer records: a
 // deserialized one sees no micromaps. Said once per device.
 VKAPI_ATTR void VKAPI_CALL CmdCopyMemoryToAccelerationStructureKHR(
-    VkCommandBuffer cb,
-    const VkCopyMemoryToAccelerationStructureInfoKHR *info) {
-  DeviceData &d = *deviceData(cb);
+    VkCommandBuffer cb, const VkCopyMemoryToAccelerationStructureInfoKHR* info) {
+  DeviceData& d = *deviceData(cb);
   if (!d.warnedDeserializedAccelerationStructure.exchange(true))
     reportFor(d,
-              "vkCmdCopyMemoryToAccelerationStructureKHR: the ommx layer keeps "
-              "no micromap "
-              "records in serialized acceleration structures; a deserialized "
-              "one traverses "
+              "vkCmdCopyMemoryToAccelerationStructureKHR: the ommx layer keeps no micromap "
+              "records in serialized acceleration structures; a deserialized one traverses "
               "without micromaps",
               VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT);
   d.vk.CmdCopyMemoryToAccelerationStructureKHR(cb, info);
@@ -448,69 +397,52 @@ VKAPI_ATTR void VKAPI_CALL CmdCopyMemoryToAccelerationStructureKHR(
 
 // Host and indirect builds cannot run the layer's prep (they are hidden
 // from the features the layer reports).
-VKAPI_ATTR VkResult VKAPI_CALL BuildAccelerationStructuresKHR(
-    VkDevice device, VkDeferredOperationKHR, uint32_t,
-    const VkAccelerationStructureBuildGeometryInfoKHR *,
-    const VkAccelerationStructureBuildRangeInfoKHR *const *) {
+VKAPI_ATTR VkResult VKAPI_CALL
+BuildAccelerationStructuresKHR(VkDevice device, VkDeferredOperationKHR, uint32_t,
+                               const VkAccelerationStructureBuildGeometryInfoKHR*,
+                               const VkAccelerationStructureBuildRangeInfoKHR* const*) {
   reportFor(*deviceData(device),
-            "vkBuildAccelerationStructuresKHR: host builds are not available "
-            "with the ommx layer "
+            "vkBuildAccelerationStructuresKHR: host builds are not available with the ommx layer "
             "(accelerationStructureHostCommands is reported false)");
   return VK_ERROR_FEATURE_NOT_PRESENT;
 }
 
 VKAPI_ATTR void VKAPI_CALL CmdBuildAccelerationStructuresIndirectKHR(
-    VkCommandBuffer cb, uint32_t,
-    const VkAccelerationStructureBuildGeometryInfoKHR *,
-    const VkDeviceAddress *, const uint32_t *, const uint32_t *const *) {
+    VkCommandBuffer cb, uint32_t, const VkAccelerationStructureBuildGeometryInfoKHR*,
+    const VkDeviceAddress*, const uint32_t*, const uint32_t* const*) {
   reportFor(*deviceData(cb),
-            "vkCmdBuildAccelerationStructuresIndirectKHR: indirect builds are "
-            "not available with "
-            "the ommx layer (accelerationStructureIndirectBuild is reported "
-            "false); nothing was "
+            "vkCmdBuildAccelerationStructuresIndirectKHR: indirect builds are not available with "
+            "the ommx layer (accelerationStructureIndirectBuild is reported false); nothing was "
             "recorded");
 }
 
 const Hook kHooks[] = {
-    OMMX_HOOK("vkCreateAccelerationStructureKHR",
-              CreateAccelerationStructureKHR),
-    OMMX_HOOK("vkDestroyAccelerationStructureKHR",
-              DestroyAccelerationStructureKHR),
-    OMMX_HOOK("vkGetAccelerationStructureBuildSizesKHR",
-              GetAccelerationStructureBuildSizesKHR),
-    OMMX_HOOK("vkCmdBuildAccelerationStructuresKHR",
-              CmdBuildAccelerationStructuresKHR),
-    OMMX_HOOK("vkCmdCopyAccelerationStructureKHR",
-              CmdCopyAccelerationStructureKHR),
-    OMMX_HOOK("vkCmdCopyMemoryToAccelerationStructureKHR",
-              CmdCopyMemoryToAccelerationStructureKHR),
-    OMMX_HOOK("vkBuildAccelerationStructuresKHR",
-              BuildAccelerationStructuresKHR),
+    OMMX_HOOK("vkCreateAccelerationStructureKHR", CreateAccelerationStructureKHR),
+    OMMX_HOOK("vkDestroyAccelerationStructureKHR", DestroyAccelerationStructureKHR),
+    OMMX_HOOK("vkGetAccelerationStructureBuildSizesKHR", GetAccelerationStructureBuildSizesKHR),
+    OMMX_HOOK("vkCmdBuildAccelerationStructuresKHR", CmdBuildAccelerationStructuresKHR),
+    OMMX_HOOK("vkCmdCopyAccelerationStructureKHR", CmdCopyAccelerationStructureKHR),
+    OMMX_HOOK("vkCmdCopyMemoryToAccelerationStructureKHR", CmdCopyMemoryToAccelerationStructureKHR),
+    OMMX_HOOK("vkBuildAccelerationStructuresKHR", BuildAccelerationStructuresKHR),
     OMMX_HOOK("vkCmdBuildAccelerationStructuresIndirectKHR",
               CmdBuildAccelerationStructuresIndirectKHR),
 };
 
-} // namespace
+}  // namespace
 
 TlasRecords::~TlasRecords() {
-  if (!device)
-    return;
+  if (!device) return;
   freeSlot(*device, slot);
   destroyLayerBuffer(*device, buffer);
-  for (LayerBuffer &b : retired)
-    destroyLayerBuffer(*device, b);
+  for (LayerBuffer& b : retired) destroyLayerBuffer(*device, b);
 }
 
 BlasRecords::~BlasRecords() {
-  if (!device)
-    return;
+  if (!device) return;
   destroyLayerBuffer(*device, buffer);
-  for (LayerBuffer &b : retired)
-    destroyLayerBuffer(*device, b);
+  for (LayerBuffer& b : retired) destroyLayerBuffer(*device, b);
 }
 
-PFN_vkVoidFunction accelerationStructureHook(const char *name) {
-  return findHook(kHooks, name);
-}
+PFN_vkVoidFunction accelerationStructureHook(const char* name) { return findHook(kHooks, name); }
 
-} // namespace ommx::layer
+}  // namespace ommx::layer
