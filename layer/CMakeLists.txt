@@ -30,8 +30,16 @@ list(APPEND layer_shaders ${h})
 include(${PROJECT_SOURCE_DIR}/cmake/structure_sizes.cmake)
 ommx_structure_sizes(${CMAKE_CURRENT_BINARY_DIR}/ommx_structure_sizes.inc)
 
+# One file a concern; src/entry_points.h lists every entry point and the file
+# its hook lives in.
 add_library(VkLayer_ommx_opacity_micromap MODULE
-  src/layer.cpp
+  src/loader.cpp
+  src/entry_points.cpp
+  src/device.cpp
+  src/translation.cpp
+  src/command_buffers.cpp
+  src/handles.cpp
+  src/layer_work.cpp
   src/chain_edit.cpp
   src/micromaps.cpp
   src/memory.cpp

@@ -21,6 +21,7 @@
 #include "buffer_update.h"
 #include "chain_edit.h"
 #include "layer.h"
+#include "layer_work.h"
 #include "ommx/core/micromap_state.h"
 #include "ommx/layer_push_layout.h"
 #include "ommx/registry_layout.h"
@@ -253,6 +254,8 @@ void recordTlas(DeviceData& d, VkCommandBuffer cb, AccelerationStructure* as, Dr
   range.primitiveOffset = 0;
 }
 
+}  // namespace
+
 // ------------------------------------------------------------ entry points
 
 VKAPI_ATTR VkResult VKAPI_CALL CreateAccelerationStructureKHR(
@@ -297,6 +300,8 @@ VKAPI_ATTR void VKAPI_CALL DestroyAccelerationStructureKHR(VkDevice device,
   d.vk.DestroyAccelerationStructureKHR(device, handle, allocator);
 }
 
+namespace {
+
 // The driver's copies: geometry arrays flattened, build flags and micromap
 // structures it does not know taken out (recordBlas).
 DriverBuild driverCopy(const VkAccelerationStructureBuildGeometryInfoKHR& info,
@@ -310,6 +315,8 @@ DriverBuild driverCopy(const VkAccelerationStructureBuildGeometryInfoKHR& info,
   if (ranges) b.ranges.assign(ranges, ranges + info.geometryCount);
   return b;
 }
+
+}  // namespace
 
 VKAPI_ATTR void VKAPI_CALL GetAccelerationStructureBuildSizesKHR(
     VkDevice device, VkAccelerationStructureBuildTypeKHR type,
@@ -416,20 +423,6 @@ VKAPI_ATTR void VKAPI_CALL CmdBuildAccelerationStructuresIndirectKHR(
             "recorded");
 }
 
-const Hook kHooks[] = {
-    OMMX_HOOK("vkCreateAccelerationStructureKHR", CreateAccelerationStructureKHR),
-    OMMX_HOOK("vkDestroyAccelerationStructureKHR", DestroyAccelerationStructureKHR),
-    OMMX_HOOK("vkGetAccelerationStructureBuildSizesKHR", GetAccelerationStructureBuildSizesKHR),
-    OMMX_HOOK("vkCmdBuildAccelerationStructuresKHR", CmdBuildAccelerationStructuresKHR),
-    OMMX_HOOK("vkCmdCopyAccelerationStructureKHR", CmdCopyAccelerationStructureKHR),
-    OMMX_HOOK("vkCmdCopyMemoryToAccelerationStructureKHR", CmdCopyMemoryToAccelerationStructureKHR),
-    OMMX_HOOK("vkBuildAccelerationStructuresKHR", BuildAccelerationStructuresKHR),
-    OMMX_HOOK("vkCmdBuildAccelerationStructuresIndirectKHR",
-              CmdBuildAccelerationStructuresIndirectKHR),
-};
-
-}  // namespace
-
 TlasRecords::~TlasRecords() {
   if (!device) return;
   freeSlot(*device, slot);
@@ -442,7 +435,5 @@ BlasRecords::~BlasRecords() {
   destroyLayerBuffer(*device, buffer);
   for (LayerBuffer& b : retired) destroyLayerBuffer(*device, b);
 }
-
-PFN_vkVoidFunction accelerationStructureHook(const char* name) { return findHook(kHooks, name); }
 
 }  // namespace ommx::layer

@@ -1,4 +1,6 @@
-// VK_LAYER_OMMX_opacity_micromap: state shared by the layer's entry points.
+// VK_LAYER_OMMX_opacity_micromap: state shared by the layer's entry points
+// (which entry points there are, and the file of each hook:
+// entry_points.h).
 // Per-instance and per-device state is keyed by the dispatch key (the
 // loader's table pointer at the start of every dispatchable handle), as in
 // the Vulkan-ExtensionLayer layers. No handle is wrapped except the layer's
@@ -9,8 +11,8 @@
 #include <vulkan/vk_layer.h>
 #include <vulkan/vulkan.h>
 
+#include "entry_points.h"
 #include "ommx/passes/validation.h"
-#include "shader_object.h"
 
 #include <array>
 #include <atomic>
@@ -76,88 +78,12 @@ struct ChainUnlink {
 // undefined inputs it recorded around).
 void report(const std::string& message);
 
-struct InstanceData {
+// The next layer's instance functions are its base (entry_points.h).
+struct InstanceData : InstanceDispatch {
   VkInstance instance = VK_NULL_HANDLE;
   uint32_t apiVersion = VK_API_VERSION_1_0;
   PFN_vkGetInstanceProcAddr nextGipa = nullptr;
-  PFN_vkDestroyInstance DestroyInstance = nullptr;
-  PFN_vkEnumerateDeviceExtensionProperties EnumerateDeviceExtensionProperties = nullptr;
-  PFN_vkGetPhysicalDeviceFeatures2 GetPhysicalDeviceFeatures2 = nullptr;
-  PFN_vkGetPhysicalDeviceProperties2 GetPhysicalDeviceProperties2 = nullptr;
-  PFN_vkGetPhysicalDeviceMemoryProperties GetPhysicalDeviceMemoryProperties = nullptr;
-  PFN_vkGetPhysicalDeviceProperties GetPhysicalDeviceProperties = nullptr;
-  PFN_vkCreateDebugUtilsMessengerEXT CreateDebugUtilsMessengerEXT = nullptr;
-  PFN_vkDestroyDebugUtilsMessengerEXT DestroyDebugUtilsMessengerEXT = nullptr;
-  PFN_vkSubmitDebugUtilsMessageEXT SubmitDebugUtilsMessageEXT = nullptr;
   std::atomic<uint32_t> messengers{0};  // the application's live debug-utils messengers
-};
-
-// The device-level functions the layer calls down to.
-// One function a line (clang-format cannot settle on a macro list).
-// clang-format off
-#define OMMX_LAYER_DEVICE_FUNCTIONS(X) \
-  X(DestroyDevice) \
-  X(CreateBuffer) \
-  X(DestroyBuffer) \
-  X(GetBufferDeviceAddress) \
-  X(GetBufferMemoryRequirements) \
-  X(GetDeviceBufferMemoryRequirements) \
-  X(AllocateMemory) \
-  X(FreeMemory) \
-  X(BindBufferMemory) \
-  X(MapMemory) \
-  X(UnmapMemory) \
-  X(CreateShaderModule) \
-  X(DestroyShaderModule) \
-  X(CreatePipelineLayout) \
-  X(DestroyPipelineLayout) \
-  X(CreateComputePipelines) \
-  X(DestroyPipeline) \
-  X(CmdBindPipeline) \
-  X(CmdPushConstants) \
-  X(CmdDispatch) \
-  X(CmdPipelineBarrier) \
-  X(CmdPipelineBarrier2) \
-  X(CmdSetEvent2) \
-  X(CmdWaitEvents2) \
-  X(CmdWriteTimestamp2) \
-  X(QueueSubmit2) \
-  X(CmdUpdateBuffer) \
-  X(CmdFillBuffer) \
-  X(CreateQueryPool) \
-  X(DestroyQueryPool) \
-  X(GetQueryPoolResults) \
-  X(CmdResetQueryPool) \
-  X(ResetQueryPool) \
-  X(CmdCopyQueryPoolResults) \
-  X(BeginCommandBuffer) \
-  X(AllocateCommandBuffers) \
-  X(FreeCommandBuffers) \
-  X(DestroyCommandPool) \
-  X(ResetCommandPool) \
-  X(SetDebugUtilsObjectNameEXT) \
-  X(SetDebugUtilsObjectTagEXT) \
-  X(SetPrivateData) \
-  X(GetPrivateData) \
-  X(CmdCopyBuffer) \
-  X(CreateAccelerationStructureKHR) \
-  X(DestroyAccelerationStructureKHR) \
-  X(GetAccelerationStructureDeviceAddressKHR) \
-  X(GetAccelerationStructureBuildSizesKHR) \
-  X(CmdBuildAccelerationStructuresKHR) \
-  X(CmdCopyAccelerationStructureKHR) \
-  X(CmdCopyAccelerationStructureToMemoryKHR) \
-  X(CmdCopyMemoryToAccelerationStructureKHR) \
-  X(CreateGraphicsPipelines) \
-  X(CreateRayTracingPipelinesKHR) \
-  X(CreateRenderPass2)
-// clang-format on
-
-struct DeviceDispatch {
-#define OMMX_DECLARE(name) PFN_vk##name name = nullptr;
-  OMMX_LAYER_DEVICE_FUNCTIONS(OMMX_DECLARE)
-#undef OMMX_DECLARE
-  PFN_CreateShadersEXT CreateShadersEXT = nullptr;  // shader_object.h
 };
 
 // A VkMicromapEXT: a range of the application's buffer holding the device
@@ -294,8 +220,9 @@ struct DeviceData {
   std::unordered_map<uint64_t, std::unique_ptr<Micromap>> micromaps;
   std::unordered_map<uint64_t, std::unique_ptr<QueryPool>> queryPools;
   std::unordered_map<VkCommandBuffer, CommandBufferState> commandBuffers;
-  std::map<std::pair<uint64_t, uint64_t>, uint64_t> privateData;  // (slot, handle) -> value
-  std::unordered_map<uint64_t, std::string> objectNames;          // layer handles only
+  // Private data of the layer's own handles (handles.cpp): (slot, handle)
+  // -> value, erased with the handle.
+  std::map<std::pair<uint64_t, uint64_t>, uint64_t> privateData;
   std::unordered_map<VkAccelerationStructureKHR, AccelerationStructure> accelerationStructures;
   Registry registry;
   // Shader modules the pass could not lower: pipelines using them fail.
@@ -320,7 +247,18 @@ struct DeviceData {
   VkPipeline pipeline(LayerPipeline which);
 };
 
+// The state of a dispatchable handle's instance or device (loader.cpp);
+// null for one the layer did not create.
+InstanceData* instanceData(const void* dispatchable);
 DeviceData* deviceData(const void* dispatchable);
+// A created device's state enters the map; taken out when it is destroyed.
+void addDevice(std::unique_ptr<DeviceData> data);
+std::unique_ptr<DeviceData> takeDevice(VkDevice device);
+
+// What the layer keeps of one of its own handles besides the object
+// (private data), dropped when the handle is destroyed, before the handle
+// value can come back for a new object (handles.cpp). Caller holds `mutex`.
+void forgetLayerHandle(DeviceData& d, uint64_t handle);
 
 // An error the application should see: through its debug-utils messengers
 // when it has one (as a validation error from this layer), else on stderr.
@@ -331,30 +269,6 @@ void reportFor(DeviceData& d, const std::string& message,
 void reportFor(InstanceData* inst, const std::string& message,
                VkDebugUtilsMessageSeverityFlagBitsEXT severity =
                    VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT);
-
-// The layer's device hooks by name (layer.cpp and micromaps.cpp), for
-// vkGetDeviceProcAddr on an active device.
-PFN_vkVoidFunction micromapHook(const char* name);
-
-// A hooked entry point by name. Each file keeps its own table.
-struct Hook {
-  const char* name;
-  PFN_vkVoidFunction fn;
-};
-#define OMMX_HOOK(name, fn) \
-  { name, reinterpret_cast<PFN_vkVoidFunction>(fn) }
-template <size_t N>
-PFN_vkVoidFunction findHook(const Hook (&hooks)[N], const char* name) {
-  for (const Hook& h : hooks)
-    if (std::strcmp(h.name, name) == 0) return h.fn;
-  return nullptr;
-}
-
-// Hooks of acceleration_structures.cpp, shader_modules.cpp and
-// ray_tracing_pipelines.cpp.
-PFN_vkVoidFunction accelerationStructureHook(const char* name);
-PFN_vkVoidFunction shaderModuleHook(const char* name);
-PFN_vkVoidFunction rayTracingPipelineHook(const char* name);
 
 // The spirv-val rules of a device created with `info` at `apiVersion` (the
 // lower of the instance's and the physical device's): its target
@@ -379,28 +293,5 @@ uint32_t insertBlasEntry(DeviceData& d, VkDeviceAddress address);
 void eraseBlasEntry(DeviceData& d, uint32_t entry);
 uint32_t allocateSlot(DeviceData& d);  // 0 when every slot is taken
 void freeSlot(DeviceData& d, uint32_t slot);
-
-// Command recording helpers (micromaps.cpp).
-// A full memory barrier between the layer's work and whatever comes before
-// and after it (the layer does not know how the application synchronised).
-void barrier(DeviceData& d, VkCommandBuffer cb, bool host);
-inline constexpr uint32_t kMaxGroups = 65535;  // maxComputeWorkGroupCount[0] minimum
-inline constexpr uint32_t kPushBytes = 128;    // the layer pipelines' push-constant range
-// Binds a layer pipeline and dispatches `groups` workgroups; blocks past
-// 65535 go to the second dimension and the shaders skip the excess. The
-// caller restores the application's state afterwards (restoreState).
-template <class P>
-void dispatch(DeviceData& d, VkCommandBuffer cb, LayerPipeline which, const P& push,
-              uint32_t groups) {
-  static_assert(sizeof(P) <= kPushBytes);
-  if (groups == 0) return;
-  d.vk.CmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, d.pipeline(which));
-  d.vk.CmdPushConstants(cb, d.pipelineLayout, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(P), &push);
-  const uint32_t x = groups < kMaxGroups ? groups : kMaxGroups;
-  d.vk.CmdDispatch(cb, x, (groups + x - 1) / x, 1);
-}
-uint32_t groupsFor(uint64_t items, uint32_t perGroup);
-void restoreState(DeviceData& d, VkCommandBuffer cb);  // caller holds mutex
-void destroyLayerObjects(DeviceData& d);
 
 }  // namespace ommx::layer

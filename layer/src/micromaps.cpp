@@ -8,21 +8,10 @@
 
 #include "buffer_update.h"
 #include "layer.h"
+#include "layer_work.h"
 #include "ommx/core/micromap.h"
 #include "ommx/layer_push_layout.h"
 #include "ommx/micromap_layout.h"
-#include "shaders/kBuildDataSpv.h"
-#include "shaders/kBuildRecordsSpv.h"
-#include "shaders/kBuildScanSpv.h"
-#include "shaders/kBuildSizesSpv.h"
-#include "shaders/kCloneSpv.h"
-#include "shaders/kDeserializeBodySpv.h"
-#include "shaders/kDeserializeHeaderSpv.h"
-#include "shaders/kIndexCopySpv.h"
-#include "shaders/kInstancePrepSpv.h"
-#include "shaders/kQueryCopySpv.h"
-#include "shaders/kQueryWriteSpv.h"
-#include "shaders/kSerializeSpv.h"
 
 namespace ommx::layer {
 namespace {
@@ -95,6 +84,8 @@ void writeInvalidImage(DeviceData& d, VkCommandBuffer cb, const Micromap& m) {
   writeWords(d, cb, m, h.data(), h.size());
 }
 
+}  // namespace
+
 // ---------------------------------------------------------------- objects
 
 VKAPI_ATTR VkResult VKAPI_CALL CreateMicromapEXT(VkDevice device,
@@ -125,7 +116,7 @@ VKAPI_ATTR void VKAPI_CALL DestroyMicromapEXT(VkDevice device, VkMicromapEXT mic
   DeviceData& d = *deviceData(device);
   std::lock_guard lock(d.mutex);
   d.micromaps.erase(uint64_t(micromap));
-  d.objectNames.erase(uint64_t(micromap));
+  forgetLayerHandle(d, uint64_t(micromap));
 }
 
 VKAPI_ATTR void VKAPI_CALL GetMicromapBuildSizesEXT(VkDevice device,
@@ -155,6 +146,8 @@ VKAPI_ATTR void VKAPI_CALL GetDeviceMicromapCompatibilityEXT(
 }
 
 // --------------------------------------------------------------- commands
+
+namespace {
 
 void recordBuild(DeviceData& d, VkCommandBuffer cb, const VkMicromapBuildInfoEXT& info) {
   Micromap* m = d.micromap(info.dstMicromap);
@@ -221,6 +214,8 @@ void recordBuild(DeviceData& d, VkCommandBuffer cb, const VkMicromapBuildInfoEXT
   dispatch(d, cb, LayerPipeline::kBuildData, p,
            groupsFor((image.size - image.data) / 4, 256 * 64));  // 64 words each
 }
+
+}  // namespace
 
 VKAPI_ATTR void VKAPI_CALL CmdBuildMicromapsEXT(VkCommandBuffer cb, uint32_t count,
                                                 const VkMicromapBuildInfoEXT* infos) {
@@ -305,6 +300,8 @@ VKAPI_ATTR void VKAPI_CALL CmdWriteMicromapsPropertiesEXT(VkCommandBuffer cb, ui
   restoreState(d, cb);
 }
 
+namespace {
+
 // Host commands: micromapHostCommands is VK_FALSE; calling them is invalid
 // usage, answered with an error rather than a crash.
 VkResult hostCommand(VkDevice device, const char* name) {
@@ -312,6 +309,9 @@ VkResult hostCommand(VkDevice device, const char* name) {
             std::string(name) + ": micromapHostCommands is not supported by the ommx layer");
   return VK_ERROR_FEATURE_NOT_PRESENT;
 }
+
+}  // namespace
+
 VKAPI_ATTR VkResult VKAPI_CALL BuildMicromapsEXT(VkDevice device, VkDeferredOperationKHR, uint32_t,
                                                  const VkMicromapBuildInfoEXT*) {
   return hostCommand(device, "vkBuildMicromapsEXT");
@@ -336,10 +336,14 @@ VKAPI_ATTR VkResult VKAPI_CALL WriteMicromapsPropertiesEXT(VkDevice device, uint
 
 // ------------------------------------------------------------ query pools
 
+namespace {
+
 bool isMicromapQuery(VkQueryType t) {
   return t == VK_QUERY_TYPE_MICROMAP_SERIALIZATION_SIZE_EXT ||
          t == VK_QUERY_TYPE_MICROMAP_COMPACTED_SIZE_EXT;
 }
+
+}  // namespace
 
 VKAPI_ATTR VkResult VKAPI_CALL CreateQueryPool(VkDevice device, const VkQueryPoolCreateInfo* info,
                                                const VkAllocationCallbacks* allocator,
@@ -358,7 +362,11 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateQueryPool(VkDevice device, const VkQueryPoo
   return VK_SUCCESS;
 }
 
+namespace {
+
 void destroyPool(DeviceData& d, QueryPool& q) { destroyLayerBuffer(d, q.storage); }
+
+}  // namespace
 
 VKAPI_ATTR void VKAPI_CALL DestroyQueryPool(VkDevice device, VkQueryPool pool,
                                             const VkAllocationCallbacks* allocator) {
@@ -370,7 +378,7 @@ VKAPI_ATTR void VKAPI_CALL DestroyQueryPool(VkDevice device, VkQueryPool pool,
     if (it != d.queryPools.end()) {
       q = std::move(it->second);
       d.queryPools.erase(it);
-      d.objectNames.erase(uint64_t(pool));
+      forgetLayerHandle(d, uint64_t(pool));
     }
   }
   if (q) return destroyPool(d, *q);
@@ -484,56 +492,6 @@ VKAPI_ATTR void VKAPI_CALL CmdCopyQueryPoolResults(VkCommandBuffer cb, VkQueryPo
   restoreState(d, cb);
 }
 
-const Hook kHooks[] = {
-    OMMX_HOOK("vkCreateMicromapEXT", CreateMicromapEXT),
-    OMMX_HOOK("vkDestroyMicromapEXT", DestroyMicromapEXT),
-    OMMX_HOOK("vkGetMicromapBuildSizesEXT", GetMicromapBuildSizesEXT),
-    OMMX_HOOK("vkGetDeviceMicromapCompatibilityEXT", GetDeviceMicromapCompatibilityEXT),
-    OMMX_HOOK("vkCmdBuildMicromapsEXT", CmdBuildMicromapsEXT),
-    OMMX_HOOK("vkCmdCopyMicromapEXT", CmdCopyMicromapEXT),
-    OMMX_HOOK("vkCmdCopyMicromapToMemoryEXT", CmdCopyMicromapToMemoryEXT),
-    OMMX_HOOK("vkCmdCopyMemoryToMicromapEXT", CmdCopyMemoryToMicromapEXT),
-    OMMX_HOOK("vkCmdWriteMicromapsPropertiesEXT", CmdWriteMicromapsPropertiesEXT),
-    OMMX_HOOK("vkBuildMicromapsEXT", BuildMicromapsEXT),
-    OMMX_HOOK("vkCopyMicromapEXT", CopyMicromapEXT),
-    OMMX_HOOK("vkCopyMicromapToMemoryEXT", CopyMicromapToMemoryEXT),
-    OMMX_HOOK("vkCopyMemoryToMicromapEXT", CopyMemoryToMicromapEXT),
-    OMMX_HOOK("vkWriteMicromapsPropertiesEXT", WriteMicromapsPropertiesEXT),
-    OMMX_HOOK("vkCreateQueryPool", CreateQueryPool),
-    OMMX_HOOK("vkDestroyQueryPool", DestroyQueryPool),
-    OMMX_HOOK("vkGetQueryPoolResults", GetQueryPoolResults),
-    OMMX_HOOK("vkCmdResetQueryPool", CmdResetQueryPool),
-    OMMX_HOOK("vkResetQueryPool", ResetQueryPool),
-    OMMX_HOOK("vkResetQueryPoolEXT", ResetQueryPool),
-    OMMX_HOOK("vkCmdCopyQueryPoolResults", CmdCopyQueryPoolResults),
-};
-
-}  // namespace
-
-// ----------------------------------------------------------- dispatching
-
-// The layer does not know how the application synchronised its inputs
-// against the layer's compute and transfer work, nor how it will consume
-// the outputs; a full memory barrier on each side (and between passes)
-// orders them all. HOST_READ: query results are read by vkGetQueryPoolResults.
-void barrier(DeviceData& d, VkCommandBuffer cb, bool host) {
-  VkMemoryBarrier b{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_MEMORY_WRITE_BIT,
-                    VK_ACCESS_MEMORY_READ_BIT | VK_ACCESS_MEMORY_WRITE_BIT};
-  VkPipelineStageFlags dst = VK_PIPELINE_STAGE_ALL_COMMANDS_BIT;
-  if (host) {
-    b.dstAccessMask |= VK_ACCESS_HOST_READ_BIT;
-    dst |= VK_PIPELINE_STAGE_HOST_BIT;
-  }
-  d.vk.CmdPipelineBarrier(cb, VK_PIPELINE_STAGE_ALL_COMMANDS_BIT, dst, 0, 1, &b, 0, nullptr, 0,
-                          nullptr);
-}
-
-uint32_t groupsFor(uint64_t items, uint32_t perGroup) {
-  return uint32_t(std::min<uint64_t>((items + perGroup - 1) / perGroup, kMaxGroups));
-}
-
-PFN_vkVoidFunction micromapHook(const char* name) { return findHook(kHooks, name); }
-
 Micromap* DeviceData::micromap(VkMicromapEXT handle) {
   auto it = micromaps.find(uint64_t(handle));
   return it == micromaps.end() ? nullptr : it->second.get();
@@ -542,73 +500,6 @@ Micromap* DeviceData::micromap(VkMicromapEXT handle) {
 QueryPool* DeviceData::queryPool(VkQueryPool handle) {
   auto it = queryPools.find(uint64_t(handle));
   return it == queryPools.end() ? nullptr : it->second.get();
-}
-
-VkPipeline DeviceData::pipeline(LayerPipeline which) {
-  VkPipeline& p = pipelines[size_t(which)];
-  if (p) return p;
-  if (!pipelineLayout) {
-    VkPushConstantRange range{VK_SHADER_STAGE_COMPUTE_BIT, 0, kPushBytes};
-    VkPipelineLayoutCreateInfo li{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
-    li.pushConstantRangeCount = 1;
-    li.pPushConstantRanges = &range;
-    vk.CreatePipelineLayout(device, &li, nullptr, &pipelineLayout);
-  }
-  struct Code {
-    const uint32_t* words;
-    size_t bytes;
-  };
-  static const Code kCode[] = {
-      {kBuildSizesSpv, sizeof(kBuildSizesSpv)},
-      {kBuildScanSpv, sizeof(kBuildScanSpv)},
-      {kBuildRecordsSpv, sizeof(kBuildRecordsSpv)},
-      {kBuildDataSpv, sizeof(kBuildDataSpv)},
-      {kCloneSpv, sizeof(kCloneSpv)},
-      {kSerializeSpv, sizeof(kSerializeSpv)},
-      {kDeserializeHeaderSpv, sizeof(kDeserializeHeaderSpv)},
-      {kDeserializeBodySpv, sizeof(kDeserializeBodySpv)},
-      {kQueryWriteSpv, sizeof(kQueryWriteSpv)},
-      {kQueryCopySpv, sizeof(kQueryCopySpv)},
-      {kIndexCopySpv, sizeof(kIndexCopySpv)},
-      {kInstancePrepSpv, sizeof(kInstancePrepSpv)},
-  };
-  static_assert(std::size(kCode) == size_t(LayerPipeline::kCount));
-  VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
-  mi.codeSize = kCode[size_t(which)].bytes;
-  mi.pCode = kCode[size_t(which)].words;
-  VkShaderModule module = VK_NULL_HANDLE;
-  vk.CreateShaderModule(device, &mi, nullptr, &module);
-  VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
-  ci.stage = {VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO};
-  ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
-  ci.stage.module = module;
-  ci.stage.pName = "main";
-  ci.layout = pipelineLayout;
-  vk.CreateComputePipelines(device, VK_NULL_HANDLE, 1, &ci, nullptr, &p);
-  vk.DestroyShaderModule(device, module, nullptr);
-  return p;
-}
-
-void restoreState(DeviceData& d, VkCommandBuffer cb) {
-  auto it = d.commandBuffers.find(cb);
-  if (it == d.commandBuffers.end()) return;
-  const CommandBufferState& s = it->second;
-  if (s.computePipeline)
-    d.vk.CmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, s.computePipeline);
-  // The layer's push-constant layout disturbed the application's values.
-  for (const auto& p : s.pushes)
-    d.vk.CmdPushConstants(cb, p.layout, p.stages, p.offset, p.size, s.pushBytes.data() + p.offset);
-}
-
-void destroyLayerObjects(DeviceData& d) {
-  for (VkPipeline p : d.pipelines)
-    if (p) d.vk.DestroyPipeline(d.device, p, nullptr);
-  if (d.pipelineLayout) d.vk.DestroyPipelineLayout(d.device, d.pipelineLayout, nullptr);
-  for (auto& [h, q] : d.queryPools) destroyPool(d, *q);
-  d.queryPools.clear();
-  d.micromaps.clear();
-  d.accelerationStructures.clear();  // their records' buffers, slots and entries
-  destroyRegistry(d);
 }
 
 }  // namespace ommx::layer

@@ -124,6 +124,8 @@ Result<DriverPipeline> lowerCreateInfo(DeviceData& d, const VkRayTracingPipeline
   return out;
 }
 
+}  // namespace
+
 VKAPI_ATTR VkResult VKAPI_CALL CreateRayTracingPipelinesKHR(
     VkDevice device, VkDeferredOperationKHR deferred, VkPipelineCache cache, uint32_t count,
     const VkRayTracingPipelineCreateInfoKHR* infos, const VkAllocationCallbacks* allocator,
@@ -182,14 +184,5 @@ VKAPI_ATTR void VKAPI_CALL DestroyPipeline(VkDevice device, VkPipeline pipeline,
   }
   d.vk.DestroyPipeline(device, pipeline, allocator);
 }
-
-const Hook kHooks[] = {
-    OMMX_HOOK("vkCreateRayTracingPipelinesKHR", CreateRayTracingPipelinesKHR),
-    OMMX_HOOK("vkDestroyPipeline", DestroyPipeline),
-};
-
-}  // namespace
-
-PFN_vkVoidFunction rayTracingPipelineHook(const char* name) { return findHook(kHooks, name); }
 
 }  // namespace ommx::layer

@@ -134,6 +134,8 @@ VkResult createPlaceholder(DeviceData& d, const VkShaderModuleCreateInfo* info,
   return d.vk.CreateShaderModule(d.device, &placeholder, allocator, module);
 }
 
+}  // namespace
+
 VKAPI_ATTR VkResult VKAPI_CALL CreateShaderModule(VkDevice device,
                                                   const VkShaderModuleCreateInfo* info,
                                                   const VkAllocationCallbacks* allocator,
@@ -181,6 +183,8 @@ VKAPI_ATTR void VKAPI_CALL DestroyShaderModule(VkDevice device, VkShaderModule m
   }
   d.vk.DestroyShaderModule(device, module, allocator);
 }
+
+namespace {
 
 // A pipeline's stages, lowered where they carry their module inline: the
 // driver gets copies of the stages whose chain holds a copy of the
@@ -269,6 +273,8 @@ VkResult refusePipelines(uint32_t count, VkPipeline* pipelines) {
   return VK_ERROR_UNKNOWN;
 }
 
+}  // namespace
+
 VKAPI_ATTR VkResult VKAPI_CALL CreateComputePipelines(VkDevice device, VkPipelineCache cache,
                                                       uint32_t count,
                                                       const VkComputePipelineCreateInfo* infos,
@@ -319,17 +325,5 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateShadersEXT(VkDevice device, uint32_t count,
   }
   return d.vk.CreateShadersEXT(device, count, driverInfos.data(), allocator, shaders);
 }
-
-const Hook kHooks[] = {
-    OMMX_HOOK("vkCreateShaderModule", CreateShaderModule),
-    OMMX_HOOK("vkDestroyShaderModule", DestroyShaderModule),
-    OMMX_HOOK("vkCreateComputePipelines", CreateComputePipelines),
-    OMMX_HOOK("vkCreateGraphicsPipelines", CreateGraphicsPipelines),
-    OMMX_HOOK("vkCreateShadersEXT", CreateShadersEXT),
-};
-
-}  // namespace
-
-PFN_vkVoidFunction shaderModuleHook(const char* name) { return findHook(kHooks, name); }
 
 }  // namespace ommx::layer

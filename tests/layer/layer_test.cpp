@@ -578,6 +578,55 @@ TEST_F(LayerTest, MicromapDebugNamesStayInTheLayer) {
   vkDestroyPrivateDataSlot(gpu().device, slot, nullptr);
 }
 
+// A layer handle's private data goes with it: a micromap (or micromap query
+// pool) created later at the same handle value reads 0, as a new object does.
+TEST_F(LayerTest, PrivateDataDoesNotOutliveLayerHandles) {
+  VkPrivateDataSlotCreateInfo si{VK_STRUCTURE_TYPE_PRIVATE_DATA_SLOT_CREATE_INFO};
+  VkPrivateDataSlot slot;
+  VK_CHECK(vkCreatePrivateDataSlot(gpu().device, &si, nullptr, &slot));
+  Gpu::Mm storage = gpu().micromap(256);
+  VkMicromapCreateInfoEXT ci{VK_STRUCTURE_TYPE_MICROMAP_CREATE_INFO_EXT};
+  ci.buffer = storage.storage.buffer;
+  ci.size = 256;
+  ci.type = VK_MICROMAP_TYPE_OPACITY_MICROMAP_EXT;
+  int reused = 0;
+  for (int attempt = 0; attempt < 8; ++attempt) {
+    VkMicromapEXT first = VK_NULL_HANDLE, second = VK_NULL_HANDLE;
+    VK_CHECK(gpu().CreateMicromapEXT(gpu().device, &ci, nullptr, &first));
+    VK_CHECK(vkSetPrivateData(gpu().device, VK_OBJECT_TYPE_MICROMAP_EXT, uint64_t(first), slot,
+                              7 + attempt));
+    gpu().DestroyMicromapEXT(gpu().device, first, nullptr);
+    VK_CHECK(gpu().CreateMicromapEXT(gpu().device, &ci, nullptr, &second));
+    uint64_t v = 1;
+    vkGetPrivateData(gpu().device, VK_OBJECT_TYPE_MICROMAP_EXT, uint64_t(second), slot, &v);
+    EXPECT_EQ(v, 0u) << "a new micromap reads the private data of a destroyed one";
+    reused += second == first;
+    gpu().DestroyMicromapEXT(gpu().device, second, nullptr);
+  }
+
+  VkQueryPoolCreateInfo qi{VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO};
+  qi.queryType = VK_QUERY_TYPE_MICROMAP_COMPACTED_SIZE_EXT;
+  qi.queryCount = 1;
+  for (int attempt = 0; attempt < 8; ++attempt) {
+    VkQueryPool first = VK_NULL_HANDLE, second = VK_NULL_HANDLE;
+    VK_CHECK(vkCreateQueryPool(gpu().device, &qi, nullptr, &first));
+    VK_CHECK(vkSetPrivateData(gpu().device, VK_OBJECT_TYPE_QUERY_POOL, uint64_t(first), slot,
+                              7 + attempt));
+    vkDestroyQueryPool(gpu().device, first, nullptr);
+    VK_CHECK(vkCreateQueryPool(gpu().device, &qi, nullptr, &second));
+    uint64_t v = 1;
+    vkGetPrivateData(gpu().device, VK_OBJECT_TYPE_QUERY_POOL, uint64_t(second), slot, &v);
+    EXPECT_EQ(v, 0u) << "a new query pool reads the private data of a destroyed one";
+    reused += second == first;
+    vkDestroyQueryPool(gpu().device, second, nullptr);
+  }
+  vkDestroyPrivateDataSlot(gpu().device, slot, nullptr);
+  // Handles are the layer's heap addresses, which the allocator hands out
+  // again; one that never does (a sanitizer's quarantine) leaves nothing to
+  // check.
+  if (reused == 0) GTEST_SKIP() << "no handle value came back";
+}
+
 }  // namespace
 
 namespace {
