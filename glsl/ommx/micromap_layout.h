@@ -59,12 +59,12 @@
  * no bins and no triangles (the INVALID one) is the header alone. */
 #define OMMX_MM_ALIGN8(v) (((v) + 7u) / 8u * 8u)
 #define OMMX_MM_RECORDS_OFFSET(usageCount) \
-  OMMX_MM_ALIGN8(OMMX_MM_HEADER_BYTES + (usageCount) * OMMX_MM_USAGE_BYTES)
-#define OMMX_MM_DATA_OFFSET(records, triangles) ((records) + (triangles) * OMMX_MM_RECORD_BYTES)
+  OMMX_MM_ALIGN8(OMMX_MM_HEADER_BYTES + (usageCount)*OMMX_MM_USAGE_BYTES)
+#define OMMX_MM_DATA_OFFSET(records, triangles) ((records) + (triangles)*OMMX_MM_RECORD_BYTES)
 #define OMMX_MM_IMAGE_SIZE(data, dataBytes) OMMX_MM_ALIGN8((data) + (dataBytes))
-#define OMMX_MM_SERIALIZED_SIZE(usageCount, triangles, dataBytes)                   \
-  (OMMX_MM_SERIAL_HEADER_BYTES + (usageCount) * OMMX_MM_USAGE_BYTES + \
-   (triangles) * OMMX_MM_RECORD_BYTES + (dataBytes))
+#define OMMX_MM_SERIALIZED_SIZE(usageCount, triangles, dataBytes)   \
+  (OMMX_MM_SERIAL_HEADER_BYTES + (usageCount)*OMMX_MM_USAGE_BYTES + \
+   (triangles)*OMMX_MM_RECORD_BYTES + (dataBytes))
 
 /* OMMX_MM_W_FLAGS: the build (or deserialization) had inputs the layer
  * refuses as a whole (unknown histogram format or level, too many triangles,
