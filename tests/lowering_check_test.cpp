@@ -1,12 +1,16 @@
 // The lowered modules' instructions, pinned: SPIR-V assembly in, the
 // lowering's output disassembled and matched against `; CHECK:` lines
-// (tests/support/spirv_check.h).
+// (tests/support/spirv_check.h). And the passes' helper-library loader: a
+// library that does not load (a build defect) is an error naming the
+// library and everything it lacks, which MicromapLowering::run and
+// RayTracingLowering::lowerStage return instead of ending the process.
 #include <gtest/gtest.h>
 
 #include <set>
 #include <string>
 #include <vector>
 
+#include "helper_library.h"
 #include "ommx/passes/lower_opacity_micromap.h"
 #include "ommx/passes/lower_ray_tracing.h"
 #include "support/spirv_check.h"
@@ -355,4 +359,67 @@ TEST(LoweringCheck, IntersectionPrologue) {
 ; CHECK-NEXT: OpFunctionEnd
 )"));
   expectEveryGlobalInTheInterface(r->spirv);
+}
+
+// ---- The helper-library loader ----------------------------------------------
+
+TEST(HelperLibrary, ALibraryLackingHelpersNamesItAndWhatIsMissing) {
+  const auto words = test::assemble(R"(OpCapability Shader
+OpMemoryModel Logical GLSL450
+OpEntryPoint GLCompute %main "main"
+OpExecutionMode %main LocalSize 1 1 1
+OpName %main "main("
+%void = OpTypeVoid
+%fn = OpTypeFunction %void
+%main = OpFunction %void None %fn
+%entry = OpLabel
+OpReturn
+OpFunctionEnd
+)");
+  auto tables = spirv::loadHelperLibrary(words, spirv::Backend::kTables, "kBroken");
+  ASSERT_FALSE(tables.ok());
+  EXPECT_EQ(tables.message().rfind("error: the helper library kBroken lacks ommxRayQueryProceed, "
+                                   "ommxFilterCandidate, ",
+                                   0),
+            0u)
+      << tables.message();
+  for (const char* what : {"ommxCommittedCustomIndex", "a ray-query parameter",
+                           "the OmmxTables variable", "an ommx build defect"})
+    EXPECT_NE(tables.message().find(what), std::string::npos) << tables.message();
+
+  spirv::LibraryRequest request;
+  request.name = "kBrokenRegistry";
+  request.backend = spirv::Backend::kRegistry;
+  request.functions = {"main", "ommxAnyHitOutcome"};
+  auto registry = spirv::loadLibrary(words, request);
+  ASSERT_FALSE(registry.ok());
+  EXPECT_EQ(
+      registry.message(),
+      "error: the helper library kBrokenRegistry lacks ommxAnyHitOutcome, the spec constant "
+      "ommxRegistryAddressLo, the spec constant ommxRegistryAddressHi (an ommx build defect)");
+}
+
+TEST(HelperLibrary, ALibraryThatDoesNotParseNamesIt) {
+  const std::vector<uint32_t> garbage = {0x07230203u, 0x00010500u, 0, 10, 0, 0xFFFF0001u};
+  auto r = spirv::loadHelperLibrary(garbage, spirv::Backend::kTables, "kGarbage");
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.message().rfind("error: the helper library kGarbage does not parse", 0), 0u)
+      << r.message();
+}
+
+// The embedded libraries load: the passes run.
+TEST(HelperLibrary, TheEmbeddedLibrariesLoad) {
+  const auto words = test::assemble(R"(OpCapability Shader
+OpMemoryModel Logical GLSL450
+OpEntryPoint GLCompute %main "main"
+OpExecutionMode %main LocalSize 1 1 1
+%void = OpTypeVoid
+%fn = OpTypeFunction %void
+%main = OpFunction %void None %fn
+%entry = OpLabel
+OpReturn
+OpFunctionEnd
+)");
+  auto r = MicromapLowering().run(words);
+  EXPECT_TRUE(r.ok()) << r.message();
 }

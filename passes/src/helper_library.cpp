@@ -7,10 +7,13 @@
 
 namespace ommx::spirv {
 
-Result<HelperLibrary> loadHelperLibrary(std::span<const uint32_t> spirv, Backend backend) {
+Result<LoadedLibrary> loadLibrary(std::span<const uint32_t> spirv, const LibraryRequest& request) {
+  const std::string library = std::string("the helper library ") + request.name;
   Result<Module> parsed = parseModule(spirv);
-  if (!parsed) return parsed.status();
-  HelperLibrary lib;
+  if (!parsed)
+    return Status::error("error: " + library +
+                         " does not parse (an ommx build defect): " + parsed.message());
+  LoadedLibrary lib;
   lib.module = std::move(*parsed);
   const Module& m = lib.module;
 
@@ -21,70 +24,98 @@ Result<HelperLibrary> loadHelperLibrary(std::span<const uint32_t> spirv, Backend
   for (const Instruction& inst : m.globals)
     if (inst.resultId()) globals[inst.resultId()] = &inst;
 
+  std::string missing;
+  auto need = [&](uint32_t id, const std::string& what) {
+    if (!id) missing += (missing.empty() ? "" : ", ") + what;
+    return id;
+  };
+
   // glslang names a function "name(" followed by its mangled parameters.
-  auto function = [&](const std::string& name) -> uint32_t {
+  for (const std::string& name : request.functions) {
+    uint32_t id = 0;
     for (const Instruction& inst : m.functions)
       if (inst.opcode() == SpvOpFunction) {
         auto n = names.find(inst.resultId());
-        if (n != names.end() && n->second.rfind(name + "(", 0) == 0) return inst.resultId();
+        if (n != names.end() && n->second.rfind(name + "(", 0) == 0) {
+          id = inst.resultId();
+          break;
+        }
       }
-    return 0;
-  };
-  std::string missing;
-  auto need = [&](uint32_t& field, uint32_t id, const std::string& what) {
-    field = id;
-    if (!id) missing += (missing.empty() ? "" : ", ") + what;
-  };
-  need(lib.proceed, function("ommxRayQueryProceed"), "ommxRayQueryProceed");
-  need(lib.filter, function("ommxFilterCandidate"), "ommxFilterCandidate");
-  need(lib.aabbOpaque, function("ommxCandidateAabbOpaque"), "ommxCandidateAabbOpaque");
-  need(lib.driverRayFlags, function("ommxDriverRayFlags"), "ommxDriverRayFlags");
-  const char* kinds[2] = {"Candidate", "Committed"};
-  for (int c = 0; c < 2; ++c) {
-    for (auto [field, attribute] : {std::pair{&lib.geometryIndex[c], "GeometryIndex"},
-                                    std::pair{&lib.primitiveIndex[c], "PrimitiveIndex"},
-                                    std::pair{&lib.customIndex[c], "CustomIndex"}}) {
-      const std::string name = std::string("ommx") + kinds[c] + attribute;
-      need(*field, function(name), name);
-    }
+    lib.functions[name] = need(id, name);
   }
 
-  for (const Instruction& inst : m.functions)
-    if (inst.opcode() == SpvOpFunctionParameter) {
-      auto t = globals.find(inst.typeId());
-      if (t == globals.end() || t->second->opcode() != SpvOpTypePointer) continue;
-      auto pointee = globals.find(t->second->words[3]);
-      if (pointee != globals.end() && pointee->second->opcode() == SpvOpTypeRayQueryKHR)
-        lib.rayQueryPointerType = inst.typeId();
-    }
-  need(lib.rayQueryPointerType, lib.rayQueryPointerType, "a ray-query parameter");
+  if (request.rayQueryParameter) {
+    for (const Instruction& inst : m.functions)
+      if (inst.opcode() == SpvOpFunctionParameter) {
+        auto t = globals.find(inst.typeId());
+        if (t == globals.end() || t->second->opcode() != SpvOpTypePointer) continue;
+        auto pointee = globals.find(t->second->words[3]);
+        if (pointee != globals.end() && pointee->second->opcode() == SpvOpTypeRayQueryKHR)
+          lib.rayQueryPointerType = inst.typeId();
+      }
+    need(lib.rayQueryPointerType, "a ray-query parameter");
+  }
 
-  if (backend == Backend::kTables) {
+  if (request.backend == Backend::kTables) {
     // glslang names an anonymous block's instance ""; find the variable of
     // the OmmxTables block type.
     uint32_t block = 0;
     for (const auto& [id, name] : names)
       if (name == "OmmxTables") block = id;
-    uint32_t variable = 0;
     for (const Instruction& inst : m.globals)
       if (inst.opcode() == SpvOpVariable) {
         auto t = globals.find(inst.typeId());
-        if (block && t != globals.end() && t->second->words[3] == block) variable = inst.resultId();
+        if (block && t != globals.end() && t->second->words[3] == block)
+          lib.tableVariable = inst.resultId();
       }
-    need(lib.tableVariable, variable, "the OmmxTables variable");
+    need(lib.tableVariable, "the OmmxTables variable");
   } else {
     const char* words[2] = {"ommxRegistryAddressLo", "ommxRegistryAddressHi"};
     for (int w = 0; w < 2; ++w) {
-      uint32_t id = 0;
       for (const auto& [named, name] : names) {
         auto g = globals.find(named);
         if (name == words[w] && g != globals.end() && g->second->opcode() == SpvOpSpecConstant)
-          id = named;
+          lib.registryAddress[w] = named;
       }
-      need(lib.registryAddress[w], id, std::string("the spec constant ") + words[w]);
+      need(lib.registryAddress[w], std::string("the spec constant ") + words[w]);
     }
   }
-  if (!missing.empty()) return Status::error("error: the helper library lacks " + missing);
+  if (!missing.empty())
+    return Status::error("error: " + library + " lacks " + missing + " (an ommx build defect)");
+  return lib;
+}
+
+Result<HelperLibrary> loadHelperLibrary(std::span<const uint32_t> spirv, Backend backend,
+                                        const char* name) {
+  LibraryRequest request;
+  request.name = name;
+  request.backend = backend;
+  request.rayQueryParameter = true;
+  request.functions = {"ommxRayQueryProceed", "ommxFilterCandidate", "ommxCandidateAabbOpaque",
+                       "ommxDriverRayFlags"};
+  const char* kinds[2] = {"Candidate", "Committed"};
+  for (const char* kind : kinds)
+    for (const char* attribute : {"GeometryIndex", "PrimitiveIndex", "CustomIndex"})
+      request.functions.push_back(std::string("ommx") + kind + attribute);
+  Result<LoadedLibrary> loaded = loadLibrary(spirv, request);
+  if (!loaded) return loaded.status();
+  HelperLibrary lib;
+  lib.module = std::move(loaded->module);
+  auto& f = loaded->functions;
+  lib.proceed = f["ommxRayQueryProceed"];
+  lib.filter = f["ommxFilterCandidate"];
+  lib.aabbOpaque = f["ommxCandidateAabbOpaque"];
+  lib.driverRayFlags = f["ommxDriverRayFlags"];
+  for (int c = 0; c < 2; ++c) {
+    const std::string prefix = std::string("ommx") + kinds[c];
+    lib.geometryIndex[c] = f[prefix + "GeometryIndex"];
+    lib.primitiveIndex[c] = f[prefix + "PrimitiveIndex"];
+    lib.customIndex[c] = f[prefix + "CustomIndex"];
+  }
+  lib.rayQueryPointerType = loaded->rayQueryPointerType;
+  lib.tableVariable = loaded->tableVariable;
+  lib.registryAddress[0] = loaded->registryAddress[0];
+  lib.registryAddress[1] = loaded->registryAddress[1];
   return lib;
 }
 

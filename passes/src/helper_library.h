@@ -1,10 +1,14 @@
-// The helpers the pass links into shaders: glsl/ommx/ray_query.glsl compiled
-// at build time, once per backend (passes/library/lowering_library.comp),
-// parsed once and indexed by the names of the functions and globals the
-// pass needs.
+// The helpers the passes link into shaders: GLSL compiled at build time,
+// once per backend (passes/library/*.comp), parsed once and indexed by the
+// names of the functions and globals a pass needs. One loader for both
+// passes: the ray-query helpers (glsl/ommx/ray_query.glsl) and the
+// ray-tracing ones (glsl/ommx/ray_tracing.glsl).
 #pragma once
 
+#include <map>
 #include <span>
+#include <string>
+#include <vector>
 
 #include "ommx/core/status.h"
 #include "spirv_module.h"
@@ -17,6 +21,32 @@ enum class Backend {
   kRegistry,  // the layer's registry, through device addresses (ommx/registry.glsl)
 };
 
+// What loadLibrary finds in a helper library.
+struct LibraryRequest {
+  const char* name = "";  // for errors: "the helper library <name> lacks ..."
+  Backend backend = Backend::kTables;
+  // Functions by the name glslang gives them before "(".
+  std::vector<std::string> functions;
+  bool rayQueryParameter = false;  // find the helpers' ray-query parameter type
+};
+
+struct LoadedLibrary {
+  Module module;
+  std::map<std::string, uint32_t> functions;  // each requested name -> its function
+  uint32_t rayQueryPointerType = 0;           // the helpers' ray-query parameter type
+  // kTables: the OmmxTables block's variable, which the passes bind.
+  uint32_t tableVariable = 0;
+  // kRegistry: the spec constants ommxRegistryAddressLo/Hi, which the passes
+  // replace by the address's words.
+  uint32_t registryAddress[2] = {0, 0};
+};
+
+// Parses `spirv` and finds what `request` names. The libraries are compiled
+// with the project, so an error is a build defect; it names the library and
+// everything missing.
+Result<LoadedLibrary> loadLibrary(std::span<const uint32_t> spirv, const LibraryRequest& request);
+
+// The ray-query pass's helpers (glsl/ommx/ray_query.glsl).
 struct HelperLibrary {
   Module module;
   uint32_t proceed = 0;         // ommxRayQueryProceed(rayQueryEXT, uint, bool)
@@ -28,15 +58,12 @@ struct HelperLibrary {
   uint32_t primitiveIndex[2] = {0, 0};  // ommx{Candidate,Committed}PrimitiveIndex
   uint32_t customIndex[2] = {0, 0};     // ommx{Candidate,Committed}CustomIndex
   uint32_t rayQueryPointerType = 0;     // the helpers' ray-query parameter type (Private)
-  // kTables: the OmmxTables block's variable, which the pass binds.
-  uint32_t tableVariable = 0;
-  // kRegistry: the spec constants ommxRegistryAddressLo/Hi, which the pass
-  // replaces by the address's words.
+  uint32_t tableVariable = 0;           // as LoadedLibrary's
   uint32_t registryAddress[2] = {0, 0};
 };
 
-// Parses `spirv` and finds everything the pass uses; an error names what is
-// missing (a build defect: the library is compiled with the project).
-Result<HelperLibrary> loadHelperLibrary(std::span<const uint32_t> spirv, Backend backend);
+// loadLibrary for the ray-query helpers; `name` names the library in errors.
+Result<HelperLibrary> loadHelperLibrary(std::span<const uint32_t> spirv, Backend backend,
+                                        const char* name);
 
 }  // namespace ommx::spirv

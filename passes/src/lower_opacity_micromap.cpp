@@ -64,7 +64,10 @@ using spirv::Module;
 using spirv::ModuleBuilder;
 
 // The linked-in helpers of both backends, parsed once per MicromapLowering.
+// A library that fails to load (a build defect) leaves `status` an error,
+// which every run() returns.
 struct MicromapLowering::Library {
+  Status status;
   spirv::HelperLibrary tables;    // table mode
   spirv::HelperLibrary registry;  // layer mode
 };
@@ -1081,16 +1084,19 @@ const char* toString(MicromapSemantics s) {
 
 MicromapLowering::MicromapLowering() {
   auto lib = std::make_unique<Library>();
-  auto tables = spirv::loadHelperLibrary(kOmmxLoweringLibrary, spirv::Backend::kTables);
-  auto registry = spirv::loadHelperLibrary(kOmmxLoweringLibraryRegistry, spirv::Backend::kRegistry);
-  // The libraries are built with the project; failing to load one is a build defect.
-  for (const Status& s : {tables.status(), registry.status()})
-    if (!s) {
-      std::fprintf(stderr, "ommx: %s\n", s.message().c_str());
-      std::abort();
-    }
-  lib->tables = std::move(*tables);
-  lib->registry = std::move(*registry);
+  auto tables = spirv::loadHelperLibrary(kOmmxLoweringLibrary, spirv::Backend::kTables,
+                                         "kOmmxLoweringLibrary (ray queries, table mode)");
+  auto registry =
+      spirv::loadHelperLibrary(kOmmxLoweringLibraryRegistry, spirv::Backend::kRegistry,
+                               "kOmmxLoweringLibraryRegistry (ray queries, layer mode)");
+  if (!tables)
+    lib->status = tables.status();
+  else if (!registry)
+    lib->status = registry.status();
+  else {
+    lib->tables = std::move(*tables);
+    lib->registry = std::move(*registry);
+  }
   library_ = std::move(lib);
 }
 
@@ -1098,6 +1104,7 @@ MicromapLowering::~MicromapLowering() = default;
 
 Result<LoweringResult> MicromapLowering::run(std::span<const uint32_t> spirv,
                                              const LoweringOptions& options) const {
+  if (!library_->status) return library_->status;
   Result<Module> module = spirv::parseModule(spirv);
   if (!module) return module.status();
   Pass pass(*module, *library_, options);

@@ -34,6 +34,7 @@
 #include <set>
 #include <tuple>
 
+#include "helper_library.h"
 #include "kOmmxRayTracingLibrary.h"
 #include "kOmmxRayTracingLibraryRegistry.h"
 #include "kOmmxSuppliedAnyHit.h"
@@ -74,7 +75,10 @@ struct BackendHelpers {
 
 }  // namespace
 
+// A library that fails to load (a build defect) leaves `status` an error,
+// which every lowerStage() (and so lowerPipeline) returns.
 struct RayTracingLowering::Library {
+  Status status;
   BackendHelpers tables;    // table mode
   BackendHelpers registry;  // layer mode
 };
@@ -991,46 +995,28 @@ class StagePass {
   std::map<uint32_t, std::vector<uint32_t>> interfaceOf_;  // entry function -> globals to list
 };
 
-// Parses one backend's helper library and finds what the pass calls. The
-// libraries are built with the project: failing here is a build defect.
-BackendHelpers loadBackend(std::span<const uint32_t> spirv, bool registry) {
+// One backend's helper library, indexed (spirv::loadLibrary).
+Result<BackendHelpers> loadBackend(std::span<const uint32_t> spirv, spirv::Backend backend,
+                                   const char* name) {
+  spirv::LibraryRequest request;
+  request.name = name;
+  request.backend = backend;
+  request.functions = {"ommxAnyHitOutcome",     "ommxIntersectionOutcome", "ommxAppGeometryIndex",
+                       "ommxAppPrimitiveIndex", "ommxTraceRayFlags",       "ommxAppCustomIndexOf"};
+  Result<spirv::LoadedLibrary> loaded = spirv::loadLibrary(spirv, request);
+  if (!loaded) return loaded.status();
   BackendHelpers lib;
-  auto parsed = spirv::parseModule(spirv);
-  if (!parsed) std::abort();
-  lib.module = std::move(*parsed);
-  spirv::ModuleBuilder b(lib.module);
-  spirv::LibraryLinker index(b, lib.module);
-  lib.anyHitOutcome = index.findFunction("ommxAnyHitOutcome");
-  lib.intersectionOutcome = index.findFunction("ommxIntersectionOutcome");
-  lib.appGeometryIndex = index.findFunction("ommxAppGeometryIndex");
-  lib.appPrimitiveIndex = index.findFunction("ommxAppPrimitiveIndex");
-  lib.traceRayFlags = index.findFunction("ommxTraceRayFlags");
-  lib.appCustomIndex = index.findFunction("ommxAppCustomIndexOf");
-  uint32_t blockType = 0;
-  std::map<std::string, uint32_t> named;
-  for (const Instruction& inst : lib.module.debug)
-    if (inst.opcode() == SpvOpName) {
-      if (inst.literalString(2) == "OmmxTables") blockType = inst.words[1];
-      named[inst.literalString(2)] = inst.words[1];
-    }
-  for (const Instruction& inst : lib.module.globals)
-    if (inst.opcode() == SpvOpVariable) {
-      const Instruction* t = b.global(inst.typeId());
-      if (t && blockType && t->words[3] == blockType) lib.tableVariable = inst.resultId();
-    }
-  bool complete = lib.anyHitOutcome && lib.intersectionOutcome && lib.appGeometryIndex &&
-                  lib.appPrimitiveIndex && lib.traceRayFlags && lib.appCustomIndex;
-  if (registry) {
-    const char* words[2] = {"ommxRegistryAddressLo", "ommxRegistryAddressHi"};
-    for (int w = 0; w < 2; ++w) {
-      const Instruction* c = named.count(words[w]) ? b.global(named[words[w]]) : nullptr;
-      if (c && c->opcode() == SpvOpSpecConstant) lib.registryAddress[w] = c->resultId();
-      complete &= lib.registryAddress[w] != 0;
-    }
-  } else {
-    complete &= lib.tableVariable != 0;
-  }
-  if (!complete) std::abort();
+  lib.module = std::move(loaded->module);
+  auto& f = loaded->functions;
+  lib.anyHitOutcome = f["ommxAnyHitOutcome"];
+  lib.intersectionOutcome = f["ommxIntersectionOutcome"];
+  lib.appGeometryIndex = f["ommxAppGeometryIndex"];
+  lib.appPrimitiveIndex = f["ommxAppPrimitiveIndex"];
+  lib.traceRayFlags = f["ommxTraceRayFlags"];
+  lib.appCustomIndex = f["ommxAppCustomIndexOf"];
+  lib.tableVariable = loaded->tableVariable;
+  lib.registryAddress[0] = loaded->registryAddress[0];
+  lib.registryAddress[1] = loaded->registryAddress[1];
   return lib;
 }
 
@@ -1038,8 +1024,18 @@ BackendHelpers loadBackend(std::span<const uint32_t> spirv, bool registry) {
 
 RayTracingLowering::RayTracingLowering() {
   auto lib = std::make_unique<Library>();
-  lib->tables = loadBackend(kOmmxRayTracingLibrary, false);
-  lib->registry = loadBackend(kOmmxRayTracingLibraryRegistry, true);
+  auto tables = loadBackend(kOmmxRayTracingLibrary, spirv::Backend::kTables,
+                            "kOmmxRayTracingLibrary (ray tracing, table mode)");
+  auto registry = loadBackend(kOmmxRayTracingLibraryRegistry, spirv::Backend::kRegistry,
+                              "kOmmxRayTracingLibraryRegistry (ray tracing, layer mode)");
+  if (!tables)
+    lib->status = tables.status();
+  else if (!registry)
+    lib->status = registry.status();
+  else {
+    lib->tables = std::move(*tables);
+    lib->registry = std::move(*registry);
+  }
   library_ = std::move(lib);
 }
 
@@ -1047,6 +1043,7 @@ RayTracingLowering::~RayTracingLowering() = default;
 
 Result<RayTracingStageResult> RayTracingLowering::lowerStage(
     std::span<const uint32_t> spirv, const RayTracingStageOptions& options) const {
+  if (!library_->status) return library_->status;
   if (Status s = spirv::checkRegistryAddress("RayTracingStageOptions", options.registryAddress,
                                              options.tableSet || options.tableBinding);
       !s)
