@@ -100,7 +100,7 @@ ommx_test(gpu_rt_layer_tests
 
 find_package(SPIRV-Tools REQUIRED)  # spirv_compat_test assembles its modules
 ommx_test(lowering_tests SOURCES lowering_test.cpp lowering_check_test.cpp ray_tracing_lowering_test.cpp ray_tracing_layer_mode_test.cpp spirv_compat_test.cpp support/spirv_check.cpp support/spirv_check_test.cpp ${omm_shape_wf_h} LIBS ommx_glslc ommx_passes SPIRV-Tools-static)
-# loads helper libraries through the passes' own loader.
+# lowering_check_test.cpp tests the passes' helper-library loader (passes/src).
 target_include_directories(lowering_tests PRIVATE ${PROJECT_SOURCE_DIR}/passes/src)
 target_compile_definitions(lowering_tests PRIVATE OMMX_TEST_SHADER_DIR="${CMAKE_CURRENT_SOURCE_DIR}/shaders"
                                                   OMMX_GLSL_DIR="${OMMX_GLSL_DIR}")

@@ -653,6 +653,29 @@ TEST(MayNeedMicromapLowering, FindsRayQueriesFromTheCapabilitiesAlone) {
   EXPECT_FALSE(mayNeedMicromapLowering(miss));
 }
 
+// What the layer and the pass read from the capability section.
+TEST(MayNeedMicromapLowering, ScanCapabilitiesTellsRayQueriesMicromapsAndRayTracing) {
+  const CapabilityScan query = scanCapabilities(compileFile("omm_shape.comp"));
+  EXPECT_TRUE(query.rayQuery);
+  EXPECT_TRUE(query.opacityMicromap);
+  EXPECT_FALSE(query.rayTracing);
+  const auto miss = compileSource(
+      "#version 460\n#extension GL_EXT_ray_tracing : require\n"
+      "layout(location = 0) rayPayloadInEXT vec3 c;\nvoid main() { c = vec3(0); }\n",
+      "miss.rmiss");
+  const CapabilityScan stage = scanCapabilities(miss);
+  EXPECT_TRUE(stage.rayTracing);
+  EXPECT_FALSE(stage.rayQuery);
+  EXPECT_FALSE(stage.opacityMicromap);
+  // A section cut short ends the scan: what follows is not read.
+  auto cut = miss;
+  cut[5] = (1u << 16) | SpvOpCapability;  // a 1-word OpCapability first
+  EXPECT_FALSE(scanCapabilities(cut).rayTracing);
+  auto notSpirv = miss;
+  notSpirv[0] = 0;
+  EXPECT_FALSE(scanCapabilities(notSpirv).rayTracing);
+}
+
 TEST(MayNeedMicromapLowering, MalformedInputIsNotLoweredAndDoesNotCrash) {
   const auto valid = compileFile("omm_shape.comp");
   EXPECT_FALSE(mayNeedMicromapLowering({}));

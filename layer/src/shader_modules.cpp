@@ -17,16 +17,9 @@ namespace ommx::layer {
 namespace {}  // namespace
 
 bool declaresRayTracing(std::span<const uint32_t> words) {
-  // The capabilities open every module (after the 5-word header); a
-  // malformed one is not ray tracing, and the pass will say what is wrong.
-  constexpr uint32_t kOpCapability = 17, kCapabilityRayTracingKHR = 4479;
-  for (size_t at = 5; at < words.size();) {
-    const uint32_t count = words[at] >> 16, op = words[at] & 0xFFFFu;
-    if (op != kOpCapability || count < 2 || at + count > words.size()) return false;
-    if (words[at + 1] == kCapabilityRayTracingKHR) return true;
-    at += count;
-  }
-  return false;
+  // A malformed capability section is not ray tracing, and the pass will
+  // say what is wrong.
+  return scanCapabilities(words).rayTracing;
 }
 
 ValidationOptions validationRules(const VkDeviceCreateInfo& info, uint32_t apiVersion) {

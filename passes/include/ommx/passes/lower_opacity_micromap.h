@@ -93,12 +93,22 @@ class MicromapLowering {
   std::unique_ptr<const Library> library_;
 };
 
+// What a module's capability section declares, read from the header and
+// the capabilities that open every module (no parse, no allocation), for the
+// layer to call at vkCreateShaderModule. The scan ends at the first other
+// instruction; on anything that is not SPIR-V it finds nothing, and a
+// section cut short (an instruction of fewer than 2 words or past the end)
+// ends it there: such a module goes to the driver as the application gave
+// it.
+struct CapabilityScan {
+  bool rayQuery = false;         // RayQueryKHR or RayQueryProvisionalKHR
+  bool opacityMicromap = false;  // RayTracingOpacityMicromapEXT or its execution-mode capability
+  bool rayTracing = false;       // RayTracingKHR: a ray-tracing pipeline stage
+};
+CapabilityScan scanCapabilities(std::span<const uint32_t> spirv);
+
 // Whether `spirv` may need the pass: it declares a ray-query or opacity
-// micromap capability. Reads only the header and the capabilities that
-// open every module (no parse, no allocation), for the layer to call at
-// vkCreateShaderModule. False for anything that is not SPIR-V or whose
-// capability section is cut short: such a module goes to the driver as the
-// application gave it.
+// micromap capability (scanCapabilities).
 bool mayNeedMicromapLowering(std::span<const uint32_t> spirv);
 
 // One-shot convenience; parses the embedded library each call.
