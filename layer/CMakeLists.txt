@@ -44,6 +44,7 @@ add_library(VkLayer_ommx_opacity_micromap MODULE
   src/micromaps.cpp
   src/memory.cpp
   src/registry.cpp
+  src/settings.cpp
   src/acceleration_structures.cpp
   src/shader_modules.cpp
   src/ray_tracing_pipelines.cpp

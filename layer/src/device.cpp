@@ -14,40 +14,18 @@
 namespace ommx::layer {
 namespace {
 
-bool forceEnabled() {
-  const char* v = std::getenv("OMMX_LAYER_FORCE_ENABLE");
-  return v && std::strcmp(v, "1") == 0;
-}
-
 // Whether the driver keeps ray-flag bits it does not know from
 // OpTraceRayKHR to IncomingRayFlagsKHR (DeviceData::keepsUnknownRayFlagBits).
 // lavapipe stores OpTraceRayKHR's flags word whole and answers
 // IncomingRayFlagsKHR with it; other drivers are not known to (RADV masks
-// it). OMMX_LAYER_DRIVER_KEEPS_RAY_FLAG_BITS=0/1 overrides, for testing.
+// it). The driver_keeps_ray_flag_bits setting overrides, for testing.
 bool keepsUnknownRayFlagBits(InstanceData& inst, VkPhysicalDevice pd) {
-  if (const char* v = std::getenv("OMMX_LAYER_DRIVER_KEEPS_RAY_FLAG_BITS"); v && *v)
-    return std::strcmp(v, "0") != 0;
+  if (inst.settings.driverKeepsRayFlagBits) return *inst.settings.driverKeepsRayFlagBits;
   if (!inst.GetPhysicalDeviceProperties2) return false;
   VkPhysicalDeviceDriverProperties driver{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_DRIVER_PROPERTIES};
   VkPhysicalDeviceProperties2 props{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2, &driver};
   inst.GetPhysicalDeviceProperties2(pd, &props);
   return driver.driverID == VK_DRIVER_ID_MESA_LLVMPIPE;
-}
-
-// The reported maximum subdivision level: 12 unless OMMX_LAYER_MAX_SUBDIVISION_LEVEL
-// asks for another one in [3, 15] (3 is the extension's minimum, 15 the
-// emulation's maximum).
-uint32_t maxSubdivisionLevel() {
-  const char* v = std::getenv("OMMX_LAYER_MAX_SUBDIVISION_LEVEL");
-  if (!v || !*v) return 12;
-  char* end = nullptr;
-  const long level = std::strtol(v, &end, 10);
-  if (*end != '\0' || level < 3 || level > 15) {
-    report(std::string("OMMX_LAYER_MAX_SUBDIVISION_LEVEL=") + v +
-           " is not an integer in [3, 15]; using 12");
-    return 12;
-  }
-  return uint32_t(level);
 }
 
 bool driverHasExtension(InstanceData& inst, VkPhysicalDevice pd) {
@@ -73,7 +51,7 @@ bool driverHasAccelerationStructures(InstanceData& inst, VkPhysicalDevice pd) {
 
 // Whether the layer emulates the extension on this physical device.
 bool emulates(InstanceData& inst, VkPhysicalDevice pd) {
-  return forceEnabled() ||
+  return inst.settings.forceEnable ||
          (!driverHasExtension(inst, pd) && driverHasAccelerationStructures(inst, pd));
 }
 
@@ -159,8 +137,8 @@ VKAPI_ATTR void VKAPI_CALL GetPhysicalDeviceProperties2(VkPhysicalDevice pd,
   if (auto* p = const_cast<VkPhysicalDeviceOpacityMicromapPropertiesEXT*>(
           findInChain<VkPhysicalDeviceOpacityMicromapPropertiesEXT>(
               props->pNext, VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_OPACITY_MICROMAP_PROPERTIES_EXT))) {
-    p->maxOpacity2StateSubdivisionLevel = maxSubdivisionLevel();
-    p->maxOpacity4StateSubdivisionLevel = maxSubdivisionLevel();
+    p->maxOpacity2StateSubdivisionLevel = inst->settings.maxSubdivisionLevel;
+    p->maxOpacity4StateSubdivisionLevel = inst->settings.maxSubdivisionLevel;
   }
 }
 
@@ -284,7 +262,7 @@ std::unique_ptr<DeviceData> makeDeviceData(InstanceData* inst, VkPhysicalDevice 
   data->instance = inst;
   data->nextGdpa = gdpa;
   data->active = active;
-  data->maxLevel = maxSubdivisionLevel();
+  data->maxLevel = inst->settings.maxSubdivisionLevel;
   data->keepsUnknownRayFlagBits = !active || keepsUnknownRayFlagBits(*inst, pd);
   VkPhysicalDeviceProperties props;
   inst->GetPhysicalDeviceProperties(pd, &props);

@@ -13,6 +13,7 @@
 
 #include "entry_points.h"
 #include "ommx/passes/validation.h"
+#include "settings.h"
 
 #include <array>
 #include <atomic>
@@ -83,6 +84,7 @@ struct InstanceData : InstanceDispatch {
   VkInstance instance = VK_NULL_HANDLE;
   uint32_t apiVersion = VK_API_VERSION_1_0;
   PFN_vkGetInstanceProcAddr nextGipa = nullptr;
+  Settings settings;                    // read at vkCreateInstance (settings.h)
   std::atomic<uint32_t> messengers{0};  // the application's live debug-utils messengers
 };
 

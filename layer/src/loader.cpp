@@ -8,6 +8,7 @@
 #include <cstring>
 
 #include "layer.h"
+#include "settings.h"
 
 namespace ommx::layer {
 namespace {
@@ -58,6 +59,10 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateInstance(const VkInstanceCreateInfo* info,
   if (!link) return VK_ERROR_INITIALIZATION_FAILED;
   PFN_vkGetInstanceProcAddr gipa = link->u.pLayerInfo->pfnNextGetInstanceProcAddr;
   link->u.pLayerInfo = link->u.pLayerInfo->pNext;  // the next layer finds its own link
+  // Settings are read once, for the instance's lifetime (settings.h).
+  std::vector<std::string> settingMessages;
+  Settings settings = readSettings(*info, settingMessages);
+  reportInstanceMessages(*info, settingMessages);
   auto create = reinterpret_cast<PFN_vkCreateInstance>(gipa(VK_NULL_HANDLE, "vkCreateInstance"));
   VkResult r = create(info, allocator, instance);
   if (r != VK_SUCCESS) return r;
@@ -68,6 +73,7 @@ VKAPI_ATTR VkResult VKAPI_CALL CreateInstance(const VkInstanceCreateInfo* info,
                          ? info->pApplicationInfo->apiVersion
                          : VK_API_VERSION_1_0;
   data->nextGipa = gipa;
+  data->settings = settings;
   loadInstanceDispatch(*data, *instance, gipa);
   std::unique_lock lock(gMapsMutex);
   gInstances[dispatchKey(*instance)] = std::move(data);

@@ -12,21 +12,6 @@
 namespace ommx::layer {
 namespace {
 
-// A capacity from the environment: a whole number in [minimum, maximum], or
-// the default.
-uint32_t capacityFromEnv(const char* name, uint32_t fallback, uint32_t minimum, uint32_t maximum) {
-  const char* v = std::getenv(name);
-  if (!v || !*v) return fallback;
-  char* end = nullptr;
-  const unsigned long n = std::strtoul(v, &end, 10);
-  if (*end != '\0' || n < minimum || n > maximum) {
-    report(std::string(name) + "=" + v + " is not an integer in [" + std::to_string(minimum) +
-           ", " + std::to_string(maximum) + "]; using " + std::to_string(fallback));
-    return fallback;
-  }
-  return uint32_t(n);
-}
-
 uint32_t roundUpToPowerOfTwo(uint32_t n) {
   uint32_t p = 1;
   while (p < n) p <<= 1;
@@ -58,10 +43,8 @@ VkDeviceAddress Registry::blasEntryAddress(uint32_t entry) const {
 
 VkResult createRegistry(DeviceData& d) {
   Registry& r = d.registry;
-  r.slotCapacity =
-      capacityFromEnv("OMMX_LAYER_MAX_TLAS", OMMX_REG_DEFAULT_SLOTS, 2, OMMX_REG_MAX_SLOTS);
-  r.blasCapacity = roundUpToPowerOfTwo(
-      capacityFromEnv("OMMX_LAYER_MAX_BLAS", OMMX_REG_DEFAULT_BLAS, 2, 1u << 24));
+  r.slotCapacity = d.instance->settings.maxTlas;
+  r.blasCapacity = roundUpToPowerOfTwo(d.instance->settings.maxBlas);
   const uint64_t slotsOffset = OMMX_REG_HEADER_BYTES;
   const uint64_t blasOffset = slotsOffset + uint64_t(r.slotCapacity) * OMMX_REG_SLOT_BYTES;
   const uint64_t size = blasOffset + uint64_t(r.blasCapacity) * OMMX_REG_BLAS_BYTES;

@@ -55,15 +55,130 @@ TEST_F(LayerTest, ReportsExtensionFeaturesAndProperties) {
   vkGetPhysicalDeviceProperties2(gpu().physical, &p2);
   EXPECT_EQ(p.maxOpacity2StateSubdivisionLevel, 12u);
   EXPECT_EQ(p.maxOpacity4StateSubdivisionLevel, 12u);
-  setenv("OMMX_LAYER_MAX_SUBDIVISION_LEVEL", "15", 1);
-  vkGetPhysicalDeviceProperties2(gpu().physical, &p2);
-  unsetenv("OMMX_LAYER_MAX_SUBDIVISION_LEVEL");
-  EXPECT_EQ(p.maxOpacity2StateSubdivisionLevel, 15u);
-  EXPECT_EQ(p.maxOpacity4StateSubdivisionLevel, 15u);
 
   // Host commands are not offered: the entry point fails instead of crashing.
   EXPECT_NE(gpu().BuildMicromapsEXT(gpu().device, VK_NULL_HANDLE, 0, nullptr), VK_SUCCESS);
   expectMessage("vkBuildMicromapsEXT: micromapHostCommands is not supported");
+}
+
+// VK_EXT_layer_settings as registry/vk.xml defines it (the 1.3.239 headers
+// lack it): what an application chains to VkInstanceCreateInfo.
+constexpr VkStructureType kLayerSettingsCreateInfo = VkStructureType(1000496000);
+enum LayerSettingType : int32_t { kSettingBool32 = 0, kSettingUint32 = 3, kSettingString = 7 };
+struct LayerSetting {
+  const char* pLayerName;
+  const char* pSettingName;
+  LayerSettingType type;
+  uint32_t valueCount;
+  const void* pValues;
+};
+struct LayerSettingsCreateInfo {
+  VkStructureType sType;
+  const void* pNext;
+  uint32_t settingCount;
+  const LayerSetting* pSettings;
+};
+
+// The subdivision level reported on an instance of its own (settings are
+// read when an instance is created) with `settings` chained, if any. Its
+// messenger is chained too, so messages during vkCreateInstance are heard.
+uint32_t reportedLevel(const std::vector<LayerSetting>& settings = {}) {
+  VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
+  app.apiVersion = VK_API_VERSION_1_3;
+  const char* layers[] = {kOmmLayer, kValidation};
+  const char* extensions[] = {VK_EXT_DEBUG_UTILS_EXTENSION_NAME};
+  LayerSettingsCreateInfo s{kLayerSettingsCreateInfo, nullptr, uint32_t(settings.size()),
+                            settings.data()};
+  VkDebugUtilsMessengerCreateInfoEXT messenger{
+      VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT, settings.empty() ? nullptr : &s};
+  messenger.messageSeverity = VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT |
+                              VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
+  messenger.messageType =
+      VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT;
+  messenger.pfnUserCallback = onMessage;
+  VkInstanceCreateInfo ii{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO, &messenger};
+  ii.pApplicationInfo = &app;
+  ii.enabledLayerCount = 2;
+  ii.ppEnabledLayerNames = layers;
+  ii.enabledExtensionCount = 1;
+  ii.ppEnabledExtensionNames = extensions;
+  VkInstance instance = VK_NULL_HANDLE;
+  if (vkCreateInstance(&ii, nullptr, &instance) != VK_SUCCESS) {
+    ADD_FAILURE() << "vkCreateInstance failed";
+    return 0;
+  }
+  uint32_t n = 1;
+  VkPhysicalDevice physical = VK_NULL_HANDLE;
+  vkEnumeratePhysicalDevices(instance, &n, &physical);
+  VkPhysicalDeviceOpacityMicromapPropertiesEXT p{
+      VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_OPACITY_MICROMAP_PROPERTIES_EXT};
+  VkPhysicalDeviceProperties2 p2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2, &p};
+  vkGetPhysicalDeviceProperties2(physical, &p2);
+  vkDestroyInstance(instance, nullptr);
+  // The validation layer of the 1.3.239 SDK predates VK_EXT_layer_settings
+  // and calls the structure unknown. The layer passes it down as given: it
+  // may carry settings of layers below, which are not the layer's to take
+  // away. Only that message is dropped (newer validation layers know the
+  // structure and say nothing).
+  {
+    std::lock_guard lock(gMessagesMutex);
+    gMessages.erase(std::remove_if(gMessages.begin(), gMessages.end(),
+                                   [](const std::string& m) {
+                                     return m.find("VUID-VkInstanceCreateInfo-pNext-pNext") !=
+                                                std::string::npos &&
+                                            m.find("unknown VkStructureType (1000496000)") !=
+                                                std::string::npos;
+                                   }),
+                    gMessages.end());
+  }
+  EXPECT_EQ(p.maxOpacity2StateSubdivisionLevel, p.maxOpacity4StateSubdivisionLevel);
+  return p.maxOpacity2StateSubdivisionLevel;
+}
+
+TEST_F(LayerTest, SettingsFromLayerSettingsCreateInfo) {
+  const uint32_t level = 15;
+  const char* text = "14";
+  EXPECT_EQ(reportedLevel({{kOmmLayer, "max_subdivision_level", kSettingUint32, 1, &level}}), 15u);
+  EXPECT_EQ(reportedLevel({{kOmmLayer, "max_subdivision_level", kSettingString, 1, &text}}), 14u);
+  // Another layer's setting of the same name is not ours.
+  EXPECT_EQ(reportedLevel({{kValidation, "max_subdivision_level", kSettingUint32, 1, &level}}),
+            12u);
+  EXPECT_EQ(reportedLevel(), 12u);
+}
+
+TEST_F(LayerTest, SettingsFromTheEnvironment) {
+  const uint32_t level = 15;
+  setenv("VK_OMMX_OPACITY_MICROMAP_MAX_SUBDIVISION_LEVEL", "13", 1);
+  EXPECT_EQ(reportedLevel(), 13u);
+  // The environment wins over the application's settings.
+  EXPECT_EQ(reportedLevel({{kOmmLayer, "max_subdivision_level", kSettingUint32, 1, &level}}), 13u);
+  unsetenv("VK_OMMX_OPACITY_MICROMAP_MAX_SUBDIVISION_LEVEL");
+  setenv("OMMX_LAYER_MAX_SUBDIVISION_LEVEL", "14", 1);  // the older name
+  EXPECT_EQ(reportedLevel(), 14u);
+  unsetenv("OMMX_LAYER_MAX_SUBDIVISION_LEVEL");
+}
+
+TEST_F(LayerTest, SettingsWithBadValuesSaySoAndUseTheDefault) {
+  const uint32_t low = 2;
+  EXPECT_EQ(reportedLevel({{kOmmLayer, "max_subdivision_level", kSettingUint32, 1, &low}}), 12u);
+  expectMessage(
+      "VkLayerSettingEXT VK_LAYER_OMMX_opacity_micromap max_subdivision_level = 2 is "
+      "not an integer in [3, 15]; using 12");
+  const VkBool32 yes = VK_TRUE;
+  const char* maybe = "maybe";
+  reportedLevel({{kOmmLayer, "force_enable", kSettingBool32, 1, &yes},
+                 {kOmmLayer, "driver_keeps_ray_flag_bits", kSettingString, 1, &maybe}});
+  expectMessage("driver_keeps_ray_flag_bits = maybe is not 0, 1, true or false");
+  setenv("VK_OMMX_OPACITY_MICROMAP_MAX_SUBDIVISION_LEVEL", "twelve", 1);
+  EXPECT_EQ(reportedLevel(), 12u);
+  unsetenv("VK_OMMX_OPACITY_MICROMAP_MAX_SUBDIVISION_LEVEL");
+  expectMessage(
+      "VK_OMMX_OPACITY_MICROMAP_MAX_SUBDIVISION_LEVEL=twelve is not an integer in [3, "
+      "15]; using 12");
+  setenv("OMMX_LAYER_MAX_TLAS", "1", 1);
+  reportedLevel();
+  unsetenv("OMMX_LAYER_MAX_TLAS");
+  expectMessage("OMMX_LAYER_MAX_TLAS=1 is not an integer in [2, 16777215]; using 16384");
 }
 
 TEST_F(LayerTest, BuildSizesMatchTheHostImage) {
