@@ -29,7 +29,7 @@
 #include "layer_frame_scene.h"
 #include "library_frame.h"
 #include "ommx/core/reference.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 #include "ommx/trace/layer_trace.h"
 #include "rawvk/acceleration.h"
 #include "rawvk/compute.h"

@@ -20,7 +20,7 @@
 
 #include "kBenchOmmShapeSpv.h"
 #include "omm_harness.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 #include "registry_harness.h"
 #include "test_inputs.h"
 

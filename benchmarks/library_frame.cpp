@@ -4,7 +4,7 @@
 #include <cstring>
 #include <stdexcept>
 
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 #include "ommx/runtime/scene_tables.h"
 #include "ommx/runtime/table_buffer.h"
 #include "ommx/trace/trace_io.h"

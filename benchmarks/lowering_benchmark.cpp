@@ -10,7 +10,7 @@
 #include <string>
 
 #include "ommx/glslc/glsl_frontend.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 
 namespace {
 
@@ -71,7 +71,7 @@ const std::vector<uint32_t>& module() {
 // layer:1 lowers in layer mode (the registry backend), as the ommx layer
 // does at vkCreateShaderModule.
 void BM_OmmxLowering(benchmark::State& state) {
-  const ommx::MicromapLowering lowering;
+  const ommx::RayQueryLowering lowering;
   ommx::LoweringOptions options;
   options.validation.validate = state.range(0) != 0;
   if (state.range(1) != 0) options.registryAddress = 0x7f0000010000ull;

@@ -1,4 +1,4 @@
-# ommx::passes — the SPIR-V lowering pass (MicromapLowering) and ommx-opt.
+# ommx::passes — the SPIR-V lowering pass (RayQueryLowering) and ommx-opt.
 find_package(SPIRV-Tools REQUIRED)
 
 # The GLSL helpers the pass links into shaders, compiled once at build time
@@ -22,7 +22,7 @@ add_library(ommx_passes STATIC
   src/helper_library.cpp
   src/prefilter.cpp
   src/validation.cpp
-  src/lower_opacity_micromap.cpp
+  src/lower_ray_queries.cpp
   src/ray_tracing_stage.cpp
   src/ray_tracing_pipeline.cpp
   src/ray_tracing_create_info.cpp

@@ -36,7 +36,7 @@
 #include "kFoliageRaygenSpv.h"
 #include "kFoliageSpv.h"
 #include "ommx/assets/bake.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 #include "ommx/passes/lower_ray_tracing.h"
 #include "ommx/runtime/scene_tables.h"
 #include "ommx/runtime/table_buffer.h"
@@ -391,7 +391,7 @@ Status buildRayTracingPipelines(vk::Context& ctx, Renderer& r) {
   return {};
 }
 
-Result<RowResult> runScene(vk::Context& ctx, const MicromapLowering& lowering, const Config& c,
+Result<RowResult> runScene(vk::Context& ctx, const RayQueryLowering& lowering, const Config& c,
                            bool write) {
   std::mt19937 rng(20261212);
   const AlphaImage leaf = leafTexture(c.alphaSize);
@@ -694,7 +694,7 @@ int main(int argc, char** argv) {
   auto ctx = vk::Context::create();
   if (!ctx) return fail(ctx.message());
   std::printf("device: %s (%s)\n", (*ctx)->deviceName().c_str(), (*ctx)->driverInfo().c_str());
-  const MicromapLowering lowering;
+  const RayQueryLowering lowering;
   if (!c.benchmark) {
     auto row = runScene(**ctx, lowering, c, true);
     if (!row) return fail(row.message());

@@ -19,7 +19,7 @@
 #include "omm_harness.h"
 #include "ommx/glslc/glsl_frontend.h"
 #include "ommx/micromap_layout.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 #include "registry_harness.h"
 #include "test_inputs.h"
 

@@ -21,7 +21,7 @@
 #include "kOmmShapeWrapperFunctionSpv.h"
 #include "omm_harness.h"
 #include "ommx/glslc/glsl_frontend.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 #include "test_inputs.h"
 
 using namespace ommx;

@@ -2,7 +2,7 @@
 // lowering's output disassembled and matched against `; CHECK:` lines
 // (tests/support/spirv_check.h). And the passes' helper-library loader: a
 // library that does not load (a build defect) is an error naming the
-// library and everything it lacks, which MicromapLowering::run and
+// library and everything it lacks, which RayQueryLowering::run and
 // RayTracingLowering::lowerStage return instead of ending the process.
 #include <gtest/gtest.h>
 
@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "helper_library.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 #include "ommx/passes/lower_ray_tracing.h"
 #include "support/spirv_check.h"
 
@@ -172,7 +172,7 @@ void expectEveryGlobalInTheInterface(const std::vector<uint32_t>& words) {
 // shadow keeps the application's, the driver gets them without Opaque and
 // 0x400.
 TEST(LoweringCheck, ProceedAsTheLoopConditionIsFusedWithTheLoop) {
-  auto r = MicromapLowering().run(assemble(rayQueryShader(true)), tableAt(2, 5));
+  auto r = RayQueryLowering().run(assemble(rayQueryShader(true)), tableAt(2, 5));
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_EQ(r->stats.fusedProceedSites, 1u);
   EXPECT_TRUE(spirvMatches(r->spirv, R"(
@@ -205,7 +205,7 @@ TEST(LoweringCheck, ProceedAsTheLoopConditionIsFusedWithTheLoop) {
 // 1.4 it and the helpers' caches join the interface; below 1.4 the
 // interface stays the application's.
 TEST(LoweringCheck, TableBindingDecorationsAndInterfaces) {
-  auto r = MicromapLowering().run(assemble(rayQueryShader(true)), tableAt(2, 5));
+  auto r = RayQueryLowering().run(assemble(rayQueryShader(true)), tableAt(2, 5));
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_TRUE(r->stats.tableBound);
   const std::string text = ommx::test::disassemble(r->spirv);
@@ -229,7 +229,7 @@ TEST(LoweringCheck, TableBindingDecorationsAndInterfaces) {
                     table + " = OpVariable {{%\\w+}} StorageBuffer\n"));
   expectEveryGlobalInTheInterface(r->spirv);
 
-  auto old = MicromapLowering().run(assemble(rayQueryShader(false), 0x00010300u), tableAt(2, 5));
+  auto old = RayQueryLowering().run(assemble(rayQueryShader(false), 0x00010300u), tableAt(2, 5));
   ASSERT_TRUE(old.ok()) << old.message();
   EXPECT_TRUE(spirvMatches(old->spirv, R"(
 ; CHECK: OpEntryPoint GLCompute %main "main"{{$}}
@@ -243,7 +243,7 @@ TEST(LoweringCheck, TableBindingDecorationsAndInterfaces) {
 TEST(LoweringCheck, LayerModeBakesTheRegistryAddress) {
   LoweringOptions o;
   o.registryAddress = 0x0000123487654300ull;
-  auto r = MicromapLowering().run(assemble(rayQueryShader(true)), o);
+  auto r = RayQueryLowering().run(assemble(rayQueryShader(true)), o);
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_EQ(r->stats.customIndexSites, 1u);
   EXPECT_EQ(r->stats.fusedProceedSites, 1u);
@@ -420,6 +420,6 @@ OpExecutionMode %main LocalSize 1 1 1
 OpReturn
 OpFunctionEnd
 )");
-  auto r = MicromapLowering().run(words);
+  auto r = RayQueryLowering().run(words);
   EXPECT_TRUE(r.ok()) << r.message();
 }

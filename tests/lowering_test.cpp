@@ -18,7 +18,7 @@
 #include "kOmmShapeWrapperFunctionSpv.h"
 #include "ommx/constants.h"
 #include "ommx/glslc/glsl_frontend.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 #include "support/spirv_check.h"
 
 using namespace ommx;
@@ -255,7 +255,7 @@ TEST(Lowering, ModuleWithoutRayQueriesOrExtensionIsUnchanged) {
 
 TEST(Lowering, IsThreadSafe) {
   const auto input = compileFile("omm_shape_structured.comp");
-  MicromapLowering lowering;
+  RayQueryLowering lowering;
   auto reference = lowering.run(input);
   ASSERT_TRUE(reference.ok()) << reference.message();
   std::vector<std::thread> threads;
@@ -349,7 +349,7 @@ TEST(Lowering, MalformedModulesGetPreciseErrors) {
 TEST(Lowering, SurvivesRandomCorruption) {
   const auto valid = compileFile("omm_shape_structured.comp");
   const auto khr = compileFile("omm_shape_khr_spec.comp");
-  MicromapLowering lowering;
+  RayQueryLowering lowering;
   std::mt19937 rng(99);
   int errors = 0, lowered = 0;
   for (int i = 0; i < 3000; ++i) {
@@ -387,7 +387,7 @@ TEST(Lowering, SurvivesRandomCorruption) {
 
 TEST(Lowering, LayerModeSurvivesRandomCorruption) {
   const auto valid = compileFile("omm_shape_structured.comp");
-  MicromapLowering lowering;
+  RayQueryLowering lowering;
   LoweringOptions o;
   o.registryAddress = 0x123400000100ull;
   std::mt19937 rng(7);

@@ -13,7 +13,7 @@
 #include <string>
 #include <vector>
 
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 #include "ommx/passes/lower_ray_tracing.h"
 #include "ommx/passes/validation.h"
 

@@ -9,7 +9,7 @@
 
 #include "lowering_cli.h"
 #include "ommx/glslc/glsl_frontend.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 
 namespace {
 

@@ -10,7 +10,7 @@
 
 #include "chain_edit.h"
 #include "layer.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 #include "shaders/kPlaceholderSpv.h"
 
 namespace ommx::layer {
@@ -74,8 +74,8 @@ ValidationOptions validationRules(const VkDeviceCreateInfo& info, uint32_t apiVe
 
 namespace {
 
-const MicromapLowering& lowering() {
-  static const MicromapLowering pass;  // parses the helper library once
+const RayQueryLowering& lowering() {
+  static const RayQueryLowering pass;  // parses the helper library once
   return pass;
 }
 

@@ -5,11 +5,11 @@
 #include <cstring>
 #include <vector>
 
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 #include "ommx/passes/lower_ray_tracing.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  static const ommx::MicromapLowering lowering;
+  static const ommx::RayQueryLowering lowering;
   std::vector<uint32_t> words(size / 4);
   if (!words.empty()) std::memcpy(words.data(), data, words.size() * 4);
   // The layer's cheap test runs on every module it sees.

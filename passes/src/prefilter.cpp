@@ -3,7 +3,7 @@
 #include <spirv/unified1/spirv.h>
 
 #include "ommx/constants.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 
 namespace ommx {
 

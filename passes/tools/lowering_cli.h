@@ -9,7 +9,7 @@
 #include <utility>
 #include <vector>
 
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 
 namespace ommx::cli {
 

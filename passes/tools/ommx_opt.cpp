@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "lowering_cli.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 #include "ommx/passes/lower_ray_tracing.h"
 
 namespace {

@@ -10,7 +10,7 @@ rm -rf "$work" && mkdir -p "$work"
 case "$mode" in
   install)
     cmake --install "$from" --prefix "$work/prefix" > "$work/install.log"
-    for f in include/ommx/core/micromap.h include/ommx/passes/lower_opacity_micromap.h \
+    for f in include/ommx/core/micromap.h include/ommx/passes/lower_ray_queries.h \
              include/ommx/runtime/scene_tables.h include/ommx/assets/bake.h \
              include/ommx/micromap.glsl include/ommx/constants.h \
              lib/cmake/ommx/ommxConfig.cmake lib/cmake/ommx/ommxConfigVersion.cmake \

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cstring>
 
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 #include "ommx/trace/trace_io.h"
 
 namespace ommx::vk {

@@ -8,7 +8,7 @@
 
 #include "ommx/constants.h"
 #include "ommx/core/micromap.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 
 int main() {
   // One level-1 4-state triangle: micro-triangles 0..3 = transparent, opaque,
@@ -27,7 +27,7 @@ int main() {
       return 1;
     }
   }
-  ommx::MicromapLowering lowering;
+  ommx::RayQueryLowering lowering;
   const std::vector<uint32_t> notSpirv{0x12345678u, 0, 0, 0, 0};
   auto lowered = lowering.run(notSpirv, {});
   if (lowered.ok() || lowered.message().empty()) {

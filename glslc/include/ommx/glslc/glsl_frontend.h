@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "ommx/core/status.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 
 namespace ommx {
 

@@ -20,7 +20,7 @@
 #include <vector>
 
 #include "ommx/core/status.h"
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 
 namespace ommx {
 
@@ -191,7 +191,7 @@ class RayTracingLowering {
 
  private:
   std::unique_ptr<const Library> library_;
-  MicromapLowering rayQueries_;
+  RayQueryLowering rayQueries_;
 };
 
 }  // namespace ommx

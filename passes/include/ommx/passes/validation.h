@@ -2,7 +2,7 @@
 //
 // A device's features decide what its driver accepts beyond the core rules
 // (scalar block layout, LocalSizeId, ...); only the caller knows them, so
-// every lowering (MicromapLowering, RayTracingLowering) takes one
+// every lowering (RayQueryLowering, RayTracingLowering) takes one
 // ValidationOptions and checks its output with exactly these rules.
 //
 // When the output does not validate, the input is validated with the same

@@ -30,7 +30,7 @@
 //        InstanceCustomIndex ommx{Candidate,Committed}CustomIndex(q): the
 //                          application's, from the registry (layer mode)
 //   7. list the new globals in the entry points' interfaces and validate.
-#include "ommx/passes/lower_opacity_micromap.h"
+#include "ommx/passes/lower_ray_queries.h"
 
 #include <spirv/unified1/spirv.h>
 #include <spirv-tools/libspirv.hpp>
@@ -63,10 +63,10 @@ using spirv::InstructionBuilder;
 using spirv::Module;
 using spirv::ModuleBuilder;
 
-// The linked-in helpers of both backends, parsed once per MicromapLowering.
+// The linked-in helpers of both backends, parsed once per RayQueryLowering.
 // A library that fails to load (a build defect) leaves `status` an error,
 // which every run() returns.
-struct MicromapLowering::Library {
+struct RayQueryLowering::Library {
   Status status;
   spirv::HelperLibrary tables;    // table mode
   spirv::HelperLibrary registry;  // layer mode
@@ -100,7 +100,7 @@ uint32_t rayQueryOperandIndex(const Instruction& inst) { return inst.resultIndex
 
 class Pass {
  public:
-  Pass(Module& module, const MicromapLowering::Library& library, const LoweringOptions& options)
+  Pass(Module& module, const RayQueryLowering::Library& library, const LoweringOptions& options)
       : m_(module),
         builder_(module),
         layerMode_(options.registryAddress.has_value()),
@@ -1082,7 +1082,7 @@ const char* toString(MicromapSemantics s) {
   return "?";
 }
 
-MicromapLowering::MicromapLowering() {
+RayQueryLowering::RayQueryLowering() {
   auto lib = std::make_unique<Library>();
   auto tables = spirv::loadHelperLibrary(kOmmxLoweringLibrary, spirv::Backend::kTables,
                                          "kOmmxLoweringLibrary (ray queries, table mode)");
@@ -1100,9 +1100,9 @@ MicromapLowering::MicromapLowering() {
   library_ = std::move(lib);
 }
 
-MicromapLowering::~MicromapLowering() = default;
+RayQueryLowering::~RayQueryLowering() = default;
 
-Result<LoweringResult> MicromapLowering::run(std::span<const uint32_t> spirv,
+Result<LoweringResult> RayQueryLowering::run(std::span<const uint32_t> spirv,
                                              const LoweringOptions& options) const {
   if (!library_->status) return library_->status;
   Result<Module> module = spirv::parseModule(spirv);
@@ -1122,7 +1122,7 @@ Result<LoweringResult> MicromapLowering::run(std::span<const uint32_t> spirv,
 
 Result<LoweringResult> lowerOpacityMicromaps(std::span<const uint32_t> spirv,
                                              const LoweringOptions& options) {
-  return MicromapLowering().run(spirv, options);
+  return RayQueryLowering().run(spirv, options);
 }
 
 }  // namespace ommx

@@ -8,7 +8,7 @@
 // layer mode, from the ommx layer's registry through device addresses
 // (glsl/ommx/registry_layout.h; docs/lowering.md, "Layer mode").
 //
-// Thread-safe: a MicromapLowering holds only immutable state; run() may be
+// Thread-safe: a RayQueryLowering holds only immutable state; run() may be
 // called from many threads at once.
 #pragma once
 
@@ -75,12 +75,12 @@ struct LoweringResult {
   std::vector<std::string> notes;
 };
 
-class MicromapLowering {
+class RayQueryLowering {
  public:
-  MicromapLowering();
-  ~MicromapLowering();
-  MicromapLowering(const MicromapLowering&) = delete;
-  MicromapLowering& operator=(const MicromapLowering&) = delete;
+  RayQueryLowering();
+  ~RayQueryLowering();
+  RayQueryLowering(const RayQueryLowering&) = delete;
+  RayQueryLowering& operator=(const RayQueryLowering&) = delete;
 
   // Errors read "error: word <offset> (Op<name> %<id>): <what>" for the
   // instruction that was refused.
