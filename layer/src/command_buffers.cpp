@@ -8,15 +8,27 @@
 
 namespace ommx::layer {
 
+CommandBufferState& DeviceData::commandBufferState(VkCommandBuffer cb) {
+  {
+    std::shared_lock lock(commandBufferMutex);
+    if (auto it = commandBuffers.find(cb); it != commandBuffers.end()) return *it->second;
+  }
+  std::unique_lock lock(commandBufferMutex);
+  auto& s = commandBuffers[cb];
+  if (!s) s = std::make_unique<CommandBufferState>();
+  return *s;
+}
+
 VKAPI_ATTR VkResult VKAPI_CALL AllocateCommandBuffers(VkDevice device,
                                                       const VkCommandBufferAllocateInfo* info,
                                                       VkCommandBuffer* cbs) {
   DeviceData& d = *deviceData(device);
   VkResult r = d.vk.AllocateCommandBuffers(device, info, cbs);
   if (r != VK_SUCCESS) return r;
-  std::lock_guard lock(d.mutex);
+  std::unique_lock lock(d.commandBufferMutex);
   for (uint32_t i = 0; i < info->commandBufferCount; ++i)
-    d.commandBuffers[cbs[i]] = CommandBufferState{info->commandPool};
+    d.commandBuffers[cbs[i]] =
+        std::make_unique<CommandBufferState>(CommandBufferState{info->commandPool});
   return r;
 }
 
@@ -24,7 +36,7 @@ VKAPI_ATTR void VKAPI_CALL FreeCommandBuffers(VkDevice device, VkCommandPool poo
                                               const VkCommandBuffer* cbs) {
   DeviceData& d = *deviceData(device);
   {
-    std::lock_guard lock(d.mutex);
+    std::unique_lock lock(d.commandBufferMutex);
     for (uint32_t i = 0; i < count; ++i) d.commandBuffers.erase(cbs[i]);
   }
   d.vk.FreeCommandBuffers(device, pool, count, cbs);
@@ -34,9 +46,9 @@ VKAPI_ATTR void VKAPI_CALL DestroyCommandPool(VkDevice device, VkCommandPool poo
                                               const VkAllocationCallbacks* allocator) {
   DeviceData& d = *deviceData(device);
   {
-    std::lock_guard lock(d.mutex);
+    std::unique_lock lock(d.commandBufferMutex);
     for (auto it = d.commandBuffers.begin(); it != d.commandBuffers.end();)
-      it = it->second.pool == pool ? d.commandBuffers.erase(it) : std::next(it);
+      it = it->second->pool == pool ? d.commandBuffers.erase(it) : std::next(it);
   }
   d.vk.DestroyCommandPool(device, pool, allocator);
 }
@@ -44,23 +56,18 @@ VKAPI_ATTR void VKAPI_CALL DestroyCommandPool(VkDevice device, VkCommandPool poo
 VKAPI_ATTR VkResult VKAPI_CALL BeginCommandBuffer(VkCommandBuffer cb,
                                                   const VkCommandBufferBeginInfo* info) {
   DeviceData& d = *deviceData(cb);
-  {
-    std::lock_guard lock(d.mutex);
-    CommandBufferState& s = d.commandBuffers[cb];
-    s.computePipeline = VK_NULL_HANDLE;
-    s.pushes.clear();
-    s.pushBytes.clear();
-  }
+  CommandBufferState& s = d.commandBufferState(cb);
+  s.computePipeline = VK_NULL_HANDLE;
+  s.pushes.clear();
+  s.pushBytes.clear();
   return d.vk.BeginCommandBuffer(cb, info);
 }
 
 VKAPI_ATTR void VKAPI_CALL CmdBindPipeline(VkCommandBuffer cb, VkPipelineBindPoint bindPoint,
                                            VkPipeline pipeline) {
   DeviceData& d = *deviceData(cb);
-  if (bindPoint == VK_PIPELINE_BIND_POINT_COMPUTE) {
-    std::lock_guard lock(d.mutex);
-    d.commandBuffers[cb].computePipeline = pipeline;
-  }
+  if (bindPoint == VK_PIPELINE_BIND_POINT_COMPUTE)
+    d.commandBufferState(cb).computePipeline = pipeline;
   d.vk.CmdBindPipeline(cb, bindPoint, pipeline);
 }
 
@@ -68,16 +75,13 @@ VKAPI_ATTR void VKAPI_CALL CmdPushConstants(VkCommandBuffer cb, VkPipelineLayout
                                             VkShaderStageFlags stages, uint32_t offset,
                                             uint32_t size, const void* values) {
   DeviceData& d = *deviceData(cb);
-  {
-    std::lock_guard lock(d.mutex);
-    CommandBufferState& s = d.commandBuffers[cb];
-    if (s.pushBytes.size() < offset + size) s.pushBytes.resize(offset + size);
-    std::memcpy(s.pushBytes.data() + offset, values, size);
-    bool seen = false;
-    for (const auto& p : s.pushes)
-      seen |= p.layout == layout && p.stages == stages && p.offset == offset && p.size == size;
-    if (!seen) s.pushes.push_back({layout, stages, offset, size});
-  }
+  CommandBufferState& s = d.commandBufferState(cb);
+  if (s.pushBytes.size() < offset + size) s.pushBytes.resize(offset + size);
+  std::memcpy(s.pushBytes.data() + offset, values, size);
+  bool seen = false;
+  for (const auto& p : s.pushes)
+    seen |= p.layout == layout && p.stages == stages && p.offset == offset && p.size == size;
+  if (!seen) s.pushes.push_back({layout, stages, offset, size});
   d.vk.CmdPushConstants(cb, layout, stages, offset, size, values);
 }
 

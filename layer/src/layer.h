@@ -215,13 +215,23 @@ struct DeviceData {
   // modules are validated with (shader_modules.cpp).
   ValidationOptions validation;
 
+  // Command buffers' state (command_buffers.cpp), under a lock of its own:
+  // the map changes only when command buffers are allocated or freed, and
+  // each state is the application's to synchronize as its command buffer is
+  // (recording into one from two threads at once is invalid usage), so
+  // threads recording different command buffers only share the lock.
+  std::shared_mutex commandBufferMutex;
+  std::unordered_map<VkCommandBuffer, std::unique_ptr<CommandBufferState>> commandBuffers;
+  // The state of `cb`, made on first sight of a command buffer the layer did
+  // not see allocated.
+  CommandBufferState& commandBufferState(VkCommandBuffer cb);
+
   std::mutex mutex;                                        // everything below
   std::unordered_map<VkBuffer, VkDeviceSize> bufferSizes;  // buffers with device addresses
   std::multimap<VkDeviceAddress, std::pair<VkDeviceAddress, VkBuffer>> addressRanges;
   std::unordered_map<VkBuffer, VkDeviceAddress> bufferAddresses;
   std::unordered_map<uint64_t, std::unique_ptr<Micromap>> micromaps;
   std::unordered_map<uint64_t, std::unique_ptr<QueryPool>> queryPools;
-  std::unordered_map<VkCommandBuffer, CommandBufferState> commandBuffers;
   // Private data of the layer's own handles (handles.cpp): (slot, handle)
   // -> value, erased with the handle.
   std::map<std::pair<uint64_t, uint64_t>, uint64_t> privateData;

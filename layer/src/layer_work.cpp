@@ -87,9 +87,7 @@ VkPipeline DeviceData::pipeline(LayerPipeline which) {
 }
 
 void restoreState(DeviceData& d, VkCommandBuffer cb) {
-  auto it = d.commandBuffers.find(cb);
-  if (it == d.commandBuffers.end()) return;
-  const CommandBufferState& s = it->second;
+  const CommandBufferState& s = d.commandBufferState(cb);
   if (s.computePipeline)
     d.vk.CmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, s.computePipeline);
   // The layer's push-constant layout disturbed the application's values.

@@ -29,8 +29,7 @@ void dispatch(DeviceData& d, VkCommandBuffer cb, LayerPipeline which, const P& p
 // Workgroups of `perGroup` items for `items`, at most kMaxGroups.
 uint32_t groupsFor(uint64_t items, uint32_t perGroup);
 // Rebinds the application's compute pipeline and push constants the layer's
-// dispatches disturbed (command_buffers.cpp tracks them). Caller holds
-// `mutex`.
+// dispatches disturbed (command_buffers.cpp tracks them).
 void restoreState(DeviceData& d, VkCommandBuffer cb);
 // The layer's pipelines, query pools, micromaps, acceleration-structure
 // records and registry, with the device.
