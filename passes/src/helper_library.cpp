@@ -100,7 +100,6 @@ Result<HelperLibrary> loadHelperLibrary(std::span<const uint32_t> spirv, Backend
   Result<LoadedLibrary> loaded = loadLibrary(spirv, request);
   if (!loaded) return loaded.status();
   HelperLibrary lib;
-  lib.module = std::move(loaded->module);
   auto& f = loaded->functions;
   lib.proceed = f["ommxRayQueryProceed"];
   lib.filter = f["ommxFilterCandidate"];
@@ -113,9 +112,7 @@ Result<HelperLibrary> loadHelperLibrary(std::span<const uint32_t> spirv, Backend
     lib.customIndex[c] = f[prefix + "CustomIndex"];
   }
   lib.rayQueryPointerType = loaded->rayQueryPointerType;
-  lib.tableVariable = loaded->tableVariable;
-  lib.registryAddress[0] = loaded->registryAddress[0];
-  lib.registryAddress[1] = loaded->registryAddress[1];
+  static_cast<LibraryGlobals&>(lib) = std::move(static_cast<LibraryGlobals&>(*loaded));
   return lib;
 }
 

@@ -8,6 +8,7 @@
 #include <map>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "ommx/core/status.h"
@@ -30,15 +31,20 @@ struct LibraryRequest {
   bool rayQueryParameter = false;  // find the helpers' ray-query parameter type
 };
 
-struct LoadedLibrary {
+// What every helper library has, whichever pass links it: the module and
+// the globals that tie it to its backend.
+struct LibraryGlobals {
   Module module;
-  std::map<std::string, uint32_t> functions;  // each requested name -> its function
-  uint32_t rayQueryPointerType = 0;           // the helpers' ray-query parameter type
   // kTables: the OmmxTables block's variable, which the passes bind.
   uint32_t tableVariable = 0;
   // kRegistry: the spec constants ommxRegistryAddressLo/Hi, which the passes
   // replace by the address's words.
   uint32_t registryAddress[2] = {0, 0};
+};
+
+struct LoadedLibrary : LibraryGlobals {
+  std::map<std::string, uint32_t> functions;  // each requested name -> its function
+  uint32_t rayQueryPointerType = 0;           // the helpers' ray-query parameter type
 };
 
 // Parses `spirv` and finds what `request` names. The libraries are compiled
@@ -47,8 +53,7 @@ struct LoadedLibrary {
 Result<LoadedLibrary> loadLibrary(std::span<const uint32_t> spirv, const LibraryRequest& request);
 
 // The ray-query pass's helpers (glsl/ommx/ray_query.glsl).
-struct HelperLibrary {
-  Module module;
+struct HelperLibrary : LibraryGlobals {
   uint32_t proceed = 0;         // ommxRayQueryProceed(rayQueryEXT, uint, bool)
   uint32_t filter = 0;          // ommxFilterCandidate(rayQueryEXT, uint, bool)
   uint32_t aabbOpaque = 0;      // ommxCandidateAabbOpaque(rayQueryEXT, uint)
@@ -58,12 +63,41 @@ struct HelperLibrary {
   uint32_t primitiveIndex[2] = {0, 0};  // ommx{Candidate,Committed}PrimitiveIndex
   uint32_t customIndex[2] = {0, 0};     // ommx{Candidate,Committed}CustomIndex
   uint32_t rayQueryPointerType = 0;     // the helpers' ray-query parameter type (Private)
-  uint32_t tableVariable = 0;           // as LoadedLibrary's
-  uint32_t registryAddress[2] = {0, 0};
 };
 
 // loadLibrary for the ray-query helpers; `name` names the library in errors.
 Result<HelperLibrary> loadHelperLibrary(std::span<const uint32_t> spirv, Backend backend,
                                         const char* name);
+
+// A pass's helpers compiled over both backends, loaded once per lowering. A
+// library that fails to load (a build defect) leaves `status` an error, which
+// every run of the pass returns.
+template <class Helpers>
+struct BackendLibraries {
+  Status status;
+  Helpers tables;    // table mode
+  Helpers registry;  // layer mode
+};
+
+// Loads both backends' helpers with `load` (loadHelperLibrary or a pass's
+// own); `*Name` names each library in errors.
+template <class Helpers>
+BackendLibraries<Helpers> loadBackendLibraries(
+    Result<Helpers> (*load)(std::span<const uint32_t>, Backend, const char*),
+    std::span<const uint32_t> tables, const char* tablesName, std::span<const uint32_t> registry,
+    const char* registryName) {
+  BackendLibraries<Helpers> out;
+  Result<Helpers> t = load(tables, Backend::kTables, tablesName);
+  Result<Helpers> r = load(registry, Backend::kRegistry, registryName);
+  if (!t)
+    out.status = t.status();
+  else if (!r)
+    out.status = r.status();
+  else {
+    out.tables = std::move(*t);
+    out.registry = std::move(*r);
+  }
+  return out;
+}
 
 }  // namespace ommx::spirv

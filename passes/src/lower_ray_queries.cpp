@@ -66,11 +66,7 @@ using spirv::ModuleBuilder;
 // The linked-in helpers of both backends, parsed once per RayQueryLowering.
 // A library that fails to load (a build defect) leaves `status` an error,
 // which every run() returns.
-struct RayQueryLowering::Library {
-  Status status;
-  spirv::HelperLibrary tables;    // table mode
-  spirv::HelperLibrary registry;  // layer mode
-};
+struct RayQueryLowering::Library : spirv::BackendLibraries<spirv::HelperLibrary> {};
 
 namespace {
 
@@ -1082,23 +1078,11 @@ const char* toString(MicromapSemantics s) {
   return "?";
 }
 
-RayQueryLowering::RayQueryLowering() {
-  auto lib = std::make_unique<Library>();
-  auto tables = spirv::loadHelperLibrary(kOmmxLoweringLibrary, spirv::Backend::kTables,
-                                         "kOmmxLoweringLibrary (ray queries, table mode)");
-  auto registry =
-      spirv::loadHelperLibrary(kOmmxLoweringLibraryRegistry, spirv::Backend::kRegistry,
-                               "kOmmxLoweringLibraryRegistry (ray queries, layer mode)");
-  if (!tables)
-    lib->status = tables.status();
-  else if (!registry)
-    lib->status = registry.status();
-  else {
-    lib->tables = std::move(*tables);
-    lib->registry = std::move(*registry);
-  }
-  library_ = std::move(lib);
-}
+RayQueryLowering::RayQueryLowering()
+    : library_(std::make_unique<Library>(Library{spirv::loadBackendLibraries(
+          &spirv::loadHelperLibrary, kOmmxLoweringLibrary,
+          "kOmmxLoweringLibrary (ray queries, table mode)", kOmmxLoweringLibraryRegistry,
+          "kOmmxLoweringLibraryRegistry (ray queries, layer mode)")})) {}
 
 RayQueryLowering::~RayQueryLowering() = default;
 

@@ -59,8 +59,7 @@ using spirv::ModuleBuilder;
 namespace {
 
 // glsl/ommx/ray_tracing.glsl compiled over one backend, parsed and indexed.
-struct BackendHelpers {
-  Module module;
+struct BackendHelpers : spirv::LibraryGlobals {
   uint32_t anyHitOutcome = 0;        // ommxAnyHitOutcome(8 values)
   uint32_t intersectionOutcome = 0;  // ommxIntersectionOutcome(4 values)
   uint32_t appGeometryIndex = 0;     // ommxAppGeometryIndex(uint instance, int geometry)
@@ -68,20 +67,13 @@ struct BackendHelpers {
   uint32_t appPrimitiveIndex = 0;
   uint32_t traceRayFlags = 0;   // ommxTraceRayFlags(uint flags, bool micromapsEnabled)
   uint32_t appCustomIndex = 0;  // ommxAppCustomIndexOf(uint driverCustomIndex, uint instance)
-  uint32_t tableVariable = 0;   // table backend: the OmmxTables variable
-  // registry backend: the spec constants ommxRegistryAddressLo/Hi
-  uint32_t registryAddress[2] = {0, 0};
 };
 
 }  // namespace
 
 // A library that fails to load (a build defect) leaves `status` an error,
 // which every lowerStage() (and so lowerPipeline) returns.
-struct RayTracingLowering::Library {
-  Status status;
-  BackendHelpers tables;    // table mode
-  BackendHelpers registry;  // layer mode
-};
+struct RayTracingLowering::Library : spirv::BackendLibraries<BackendHelpers> {};
 
 namespace {
 
@@ -1006,7 +998,6 @@ Result<BackendHelpers> loadBackend(std::span<const uint32_t> spirv, spirv::Backe
   Result<spirv::LoadedLibrary> loaded = spirv::loadLibrary(spirv, request);
   if (!loaded) return loaded.status();
   BackendHelpers lib;
-  lib.module = std::move(loaded->module);
   auto& f = loaded->functions;
   lib.anyHitOutcome = f["ommxAnyHitOutcome"];
   lib.intersectionOutcome = f["ommxIntersectionOutcome"];
@@ -1014,30 +1005,18 @@ Result<BackendHelpers> loadBackend(std::span<const uint32_t> spirv, spirv::Backe
   lib.appPrimitiveIndex = f["ommxAppPrimitiveIndex"];
   lib.traceRayFlags = f["ommxTraceRayFlags"];
   lib.appCustomIndex = f["ommxAppCustomIndexOf"];
-  lib.tableVariable = loaded->tableVariable;
-  lib.registryAddress[0] = loaded->registryAddress[0];
-  lib.registryAddress[1] = loaded->registryAddress[1];
+  static_cast<spirv::LibraryGlobals&>(lib) =
+      std::move(static_cast<spirv::LibraryGlobals&>(*loaded));
   return lib;
 }
 
 }  // namespace
 
-RayTracingLowering::RayTracingLowering() {
-  auto lib = std::make_unique<Library>();
-  auto tables = loadBackend(kOmmxRayTracingLibrary, spirv::Backend::kTables,
-                            "kOmmxRayTracingLibrary (ray tracing, table mode)");
-  auto registry = loadBackend(kOmmxRayTracingLibraryRegistry, spirv::Backend::kRegistry,
-                              "kOmmxRayTracingLibraryRegistry (ray tracing, layer mode)");
-  if (!tables)
-    lib->status = tables.status();
-  else if (!registry)
-    lib->status = registry.status();
-  else {
-    lib->tables = std::move(*tables);
-    lib->registry = std::move(*registry);
-  }
-  library_ = std::move(lib);
-}
+RayTracingLowering::RayTracingLowering()
+    : library_(std::make_unique<Library>(Library{spirv::loadBackendLibraries(
+          &loadBackend, kOmmxRayTracingLibrary, "kOmmxRayTracingLibrary (ray tracing, table mode)",
+          kOmmxRayTracingLibraryRegistry,
+          "kOmmxRayTracingLibraryRegistry (ray tracing, layer mode)")})) {}
 
 RayTracingLowering::~RayTracingLowering() = default;
 
