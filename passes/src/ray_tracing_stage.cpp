@@ -491,24 +491,32 @@ class StagePass {
     return convert(s, loaded, ptr->words[3], type);
   }
 
-  uint32_t callAt(Site& s, uint32_t helper, uint32_t resultType,
-                  const std::vector<uint32_t>& args) {
+  // A call of an imported helper before `at`, with value arguments staged in
+  // Function variables (declared after `entry`, the entry block's OpLabel), as
+  // glslang's calling convention wants.
+  uint32_t stagedCall(InstIt at, InstIt entry, uint32_t helper, uint32_t resultType,
+                      const std::vector<uint32_t>& args) {
     const std::vector<uint32_t>& params = parameterTypes_.at(helper);
     InstructionBuilder c(SpvOpFunctionCall);
     const uint32_t result = m_.takeId();
     c.type(resultType).result(result).id(helper);
     for (size_t i = 0; i < args.size(); ++i) {
       const uint32_t var = m_.takeId();
-      m_.functions.insert(std::next(s.entry), InstructionBuilder(SpvOpVariable)
-                                                  .type(params[i])
-                                                  .result(var)
-                                                  .literal(SpvStorageClassFunction)
-                                                  .build());
-      m_.functions.insert(s.at, InstructionBuilder(SpvOpStore).id(var).id(args[i]).build());
+      m_.functions.insert(std::next(entry), InstructionBuilder(SpvOpVariable)
+                                                .type(params[i])
+                                                .result(var)
+                                                .literal(SpvStorageClassFunction)
+                                                .build());
+      m_.functions.insert(at, InstructionBuilder(SpvOpStore).id(var).id(args[i]).build());
       c.id(var);
     }
-    m_.functions.insert(s.at, c.build());
+    m_.functions.insert(at, c.build());
     return result;
+  }
+
+  uint32_t callAt(Site& s, uint32_t helper, uint32_t resultType,
+                  const std::vector<uint32_t>& args) {
+    return stagedCall(s.at, s.entry, helper, resultType, args);
   }
 
   // The module's variable of `builtin`, or a new Input variable of `type`.
@@ -902,25 +910,9 @@ class StagePass {
     return loaded;
   }
 
-  // A call of an imported helper with value arguments staged in Function
-  // variables, as glslang's calling convention wants.
+  // A call of an imported helper returning a uint, in the prologue.
   uint32_t call(Prologue& p, uint32_t helper, const std::vector<uint32_t>& args) {
-    const std::vector<uint32_t>& params = parameterTypes_.at(helper);
-    InstructionBuilder c(SpvOpFunctionCall);
-    const uint32_t result = m_.takeId();
-    c.type(builder_.typeUint()).result(result).id(helper);
-    for (size_t i = 0; i < args.size(); ++i) {
-      const uint32_t var = m_.takeId();
-      m_.functions.insert(std::next(p.entry), InstructionBuilder(SpvOpVariable)
-                                                  .type(params[i])
-                                                  .result(var)
-                                                  .literal(SpvStorageClassFunction)
-                                                  .build());
-      emit(p, InstructionBuilder(SpvOpStore).id(var).id(args[i]));
-      c.id(var);
-    }
-    emit(p, std::move(c));
-    return result;
+    return stagedCall(p.at, p.entry, helper, builder_.typeUint(), args);
   }
 
   // ---- Small instruction helpers -----------------------------------------------
