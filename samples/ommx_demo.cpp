@@ -344,21 +344,10 @@ Status buildRayTracingPipelines(vk::Context& ctx, Renderer& r) {
                {VK_SHADER_STAGE_MISS_BIT_KHR, kFoliageMissSpv},
                {VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR, kFoliageClosestHitSpv},
                {VK_SHADER_STAGE_ANY_HIT_BIT_KHR, kFoliageAnyHitSpv}};
-  auto group = [](VkRayTracingShaderGroupTypeKHR type, uint32_t general, uint32_t closest,
-                  uint32_t any) {
-    VkRayTracingShaderGroupCreateInfoKHR g{
-        VK_STRUCTURE_TYPE_RAY_TRACING_SHADER_GROUP_CREATE_INFO_KHR};
-    g.type = type;
-    g.generalShader = general;
-    g.closestHitShader = closest;
-    g.anyHitShader = any;
-    g.intersectionShader = VK_SHADER_UNUSED_KHR;
-    return g;
-  };
   const uint32_t u = VK_SHADER_UNUSED_KHR;
-  in.groups = {group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, u, u),
-               group(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, u, u),
-               group(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, u, 2, 3)};
+  in.groups = {shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 0, u, u, u),
+               shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_GENERAL_KHR, 1, u, u, u),
+               shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, u, 2, 3, u)};
   const RayTracingLowering lowering;
   auto lowered = lowering.lowerPipeline(in);
   if (!lowered) return lowered.status();
