@@ -155,6 +155,19 @@ class Validator {
     if (!v) fail(path.empty() ? "glTF" : path, std::string("missing \"") + key + "\"");
     return *v;
   }
+  // The array `key` of `o`, which `path` needs, each element an object:
+  // f(element, its path) is called on each in order, after its check.
+  template <class F>
+  static const json& objects(const json& o, const char* key, const std::string& path, F f) {
+    const json& a = need(o, key, path);
+    if (!a.is_array()) fail(at(path, key), "expected an array");
+    for (size_t i = 0; i < a.size(); ++i) {
+      const std::string ep = at(at(path, key), i);
+      if (!a[i].is_object()) fail(ep, "expected an object");
+      f(a[i], ep);
+    }
+    return a;
+  }
   size_t count(const char* list) const {
     const json* a = find(doc_, list);
     return a ? a->size() : 0;
@@ -492,28 +505,20 @@ class Validator {
   }
 
   void animation(const json& o, const std::string& p) const {
-    const json& samplers = need(o, "samplers", p);
-    if (!samplers.is_array()) fail(at(p, "samplers"), "expected an array");
-    for (size_t i = 0; i < samplers.size(); ++i) {
-      const std::string sp = at(at(p, "samplers"), i);
-      if (!samplers[i].is_object()) fail(sp, "expected an object");
-      index(need(samplers[i], "input", sp), at(sp, "input"), "accessors");
-      index(need(samplers[i], "output", sp), at(sp, "output"), "accessors");
-      enumeration(samplers[i], "interpolation", sp, {"LINEAR", "STEP", "CUBICSPLINE"});
-    }
-    const json& channels = need(o, "channels", p);
-    if (!channels.is_array()) fail(at(p, "channels"), "expected an array");
-    for (size_t i = 0; i < channels.size(); ++i) {
-      const std::string cp = at(at(p, "channels"), i);
-      if (!channels[i].is_object()) fail(cp, "expected an object");
-      integer(need(channels[i], "sampler", cp), at(cp, "sampler"), 0,
+    const json& samplers = objects(o, "samplers", p, [&](const json& s, const std::string& sp) {
+      index(need(s, "input", sp), at(sp, "input"), "accessors");
+      index(need(s, "output", sp), at(sp, "output"), "accessors");
+      enumeration(s, "interpolation", sp, {"LINEAR", "STEP", "CUBICSPLINE"});
+    });
+    objects(o, "channels", p, [&](const json& c, const std::string& cp) {
+      integer(need(c, "sampler", cp), at(cp, "sampler"), 0,
               samplers.empty() ? 0 : samplers.size() - 1);
       if (samplers.empty()) fail(at(cp, "sampler"), "the animation has no samplers");
-      const json& target = need(channels[i], "target", cp);
+      const json& target = need(c, "target", cp);
       if (!target.is_object()) fail(at(cp, "target"), "expected an object");
       reference(target, "node", at(cp, "target"), "nodes");
       if (!string(target, "path", at(cp, "target"))) fail(at(cp, "target"), "missing \"path\"");
-    }
+    });
   }
 
   static void camera(const json& o, const std::string& p) {
@@ -533,19 +538,15 @@ class Validator {
       if (const json* ext = find(*e, kGltfExtension)) {
         const std::string p = std::string("extensions.") + kGltfExtension;
         if (!ext->is_object()) fail(p, "expected an object");
-        const json& maps = need(*ext, "micromaps", p);
-        if (!maps.is_array()) fail(at(p, "micromaps"), "expected an array");
-        for (size_t i = 0; i < maps.size(); ++i) {
-          const std::string mp = at(at(p, "micromaps"), i);
-          if (!maps[i].is_object()) fail(mp, "expected an object");
-          index(need(maps[i], "data", mp), at(mp, "data"), "bufferViews");
-          index(need(maps[i], "triangles", mp), at(mp, "triangles"), "bufferViews");
+        objects(*ext, "micromaps", p, [&](const json& map, const std::string& mp) {
+          index(need(map, "data", mp), at(mp, "data"), "bufferViews");
+          index(need(map, "triangles", mp), at(mp, "triangles"), "bufferViews");
           for (const char* key : {"usageCounts", "usageLevels", "usageFormats"}) {
-            const json& a = need(maps[i], key, mp);
+            const json& a = need(map, key, mp);
             if (!a.is_array()) fail(at(mp, key), "expected an array of integers");
             for (size_t k = 0; k < a.size(); ++k) integer(a[k], at(at(mp, key), k), 0, INT32_MAX);
           }
-        }
+        });
       }
     each("meshes", [&](const json& m, const std::string& mp, size_t) {
       const json& prims = m["primitives"];
