@@ -21,6 +21,7 @@
 #include "ommx/micromap_layout.h"
 #include "ommx/passes/lower_ray_queries.h"
 #include "registry_harness.h"
+#include "report_checks.h"
 #include "test_inputs.h"
 
 using namespace ommx;
@@ -54,16 +55,6 @@ std::function<std::vector<uint32_t>(uint64_t)> layerLowering(std::span<const uin
     if (stats) *stats = r->stats;
     return r->spirv;
   };
-}
-
-void expectConforms(const RegReport& r) {
-  ASSERT_TRUE(r.error.empty()) << r.error;
-  for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
-  EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
-  // The cases are not degenerate: every outcome occurs.
-  EXPECT_GT(r.perOutcome[0], 0u);
-  EXPECT_GT(r.perOutcome[1], 0u);
-  EXPECT_GT(r.perOutcome[2], 0u);
 }
 
 // Sample points: `limit` micro-triangle centroids at `level` of every
@@ -154,7 +145,7 @@ TEST_F(GpuLayerMode, RegistryLookupFollowsTheRules) {
   const auto shader = compileRegistryShape();
   RegReport r =
       runRegistryScene(ctx(), scene, rayFlagCombinations(), layerLowering(shader, &stats));
-  expectConforms(r);
+  expectMatchesRules(r);
   EXPECT_GT(r.appCustomIndices, r.rays / 4);
   EXPECT_TRUE(stats.layerMode);
   EXPECT_EQ(stats.customIndexSites, 2u);  // candidate and committed
@@ -222,7 +213,7 @@ TEST_F(GpuLayerMode, CorruptRegistryDataComesOutAsDocumented) {
   for (uint32_t i = 0; i < scene.instances.size(); ++i) addPoints(scene, i, 3, 64);
   const auto shader = compileRegistryShape();
   RegReport r = runRegistryScene(ctx(), scene, rayFlagCombinations(), layerLowering(shader));
-  expectConforms(r);
+  expectMatchesRules(r);
   // Once more after the corrupt reads: the device is still usable.
   RegScene intact;
   intact.blases = {scene.blases[0]};
@@ -261,7 +252,7 @@ TEST_F(GpuLayerMode, MicromapsOffFallBackToTheGeometryRecord) {
     return l.ok() ? l->spirv : std::vector<uint32_t>{};
   };
   RegReport r = runRegistryScene(ctx(), scene, rayFlagCombinations(), lowerKhrOff, 2, false);
-  expectConforms(r);
+  expectMatchesRules(r);
 }
 
 // What applications ship, in layer mode: the shapes after spirv-opt -O /
@@ -298,7 +289,7 @@ TEST_F(GpuLayerMode, OptimizedModulesKeepTheFastFormAndConform) {
     RegReport r = runRegistryScene(ctx(), scene, rayFlagCombinations(),
                                    layerLowering(module.spirv, &stats), module.wordsPerRay);
     EXPECT_EQ(stats.fusedProceedSites, 1u) << "the nested fallback was used";
-    expectConforms(r);
+    expectMatchesRules(r);
   }
 }
 
@@ -349,7 +340,7 @@ TEST_F(GpuLayerMode, UnoptimizedShapeConformsAsTableModeDoes) {
   ASSERT_TRUE(table.error.empty()) << table.error;
   EXPECT_EQ(table.mismatches, 0u);
   RegReport layer = runRegistryScene(ctx(), scene, run.rayFlags, layerLowering(kOmmShapeSpv), 1);
-  expectConforms(layer);
+  expectMatchesRules(layer);
   EXPECT_EQ(layer.rays, table.rays);
 }
 
@@ -392,6 +383,7 @@ TEST_F(GpuLayerMode, SpirvBefore1_5GetsTheExtensionAndConforms) {
       EXPECT_TRUE(extension);
       EXPECT_EQ(w[1], module[1]) << "the SPIR-V version changed";
     }
-    expectConforms(runRegistryScene(ctx(), scene, rayFlagCombinations(), layerLowering(module)));
+    expectMatchesRules(
+        runRegistryScene(ctx(), scene, rayFlagCombinations(), layerLowering(module)));
   }
 }

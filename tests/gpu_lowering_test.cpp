@@ -22,6 +22,7 @@
 #include "omm_harness.h"
 #include "ommx/glslc/glsl_frontend.h"
 #include "ommx/passes/lower_ray_queries.h"
+#include "report_checks.h"
 #include "test_inputs.h"
 
 using namespace ommx;
@@ -38,16 +39,6 @@ std::vector<uint32_t> lower(std::span<const uint32_t> spirv,
   auto r = lowerOpacityMicromaps(spirv, o);
   EXPECT_TRUE(r.ok()) << r.message();
   return r.ok() ? r->spirv : std::vector<uint32_t>{};
-}
-
-void expectAllMatch(const OmmReport& r) {
-  ASSERT_TRUE(r.error.empty()) << r.error;
-  for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
-  EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
-  // The cases are not degenerate: every outcome occurs.
-  EXPECT_GT(r.perOutcome[0], 0u);
-  EXPECT_GT(r.perOutcome[1], 0u);
-  EXPECT_GT(r.perOutcome[2], 0u);
 }
 
 // Every instance flag combination of docs/semantics.md section 4 (FORCE_OPAQUE,
@@ -91,7 +82,7 @@ TEST_F(GpuLowering, EveryFlagCombinationAtLevels0To8) {
   const auto shader = lower(kOmmShapeSpv);
   OmmRun run;
   run.rayFlags = rayFlagCombinations();
-  expectAllMatch(runOmmShape(ctx(), shader, flagMatrixTargets(micromaps, 16), run));
+  expectMatchesRules(runOmmShape(ctx(), shader, flagMatrixTargets(micromaps, 16), run));
 }
 
 TEST_F(GpuLowering, StructuredProgramBehavesLikeTheSimpleShape) {
@@ -101,7 +92,7 @@ TEST_F(GpuLowering, StructuredProgramBehavesLikeTheSimpleShape) {
   const auto shader = lower(kOmmShapeStructuredSpv);
   OmmRun run;
   run.rayFlags = rayFlagCombinations();
-  expectAllMatch(runOmmShape(ctx(), shader, flagMatrixTargets(micromaps, 64), run));
+  expectMatchesRules(runOmmShape(ctx(), shader, flagMatrixTargets(micromaps, 64), run));
 }
 
 TEST_F(GpuLowering, ConstantFlagsFoldedByGlslang) {
@@ -112,16 +103,10 @@ TEST_F(GpuLowering, ConstantFlagsFoldedByGlslang) {
   OmmRun run;
   run.rayFlags = {0x401};  // gl_RayFlagsOpaqueEXT | gl_RayFlagsForceOpacityMicromap2StateEXT
   OmmReport a = runOmmShape(ctx(), lower(kOmmShapeConstOpaque2StateSpv), targets, run);
-  ASSERT_TRUE(a.error.empty()) << a.error;
-  for (const auto& m : a.firstMismatches) ADD_FAILURE() << m;
-  EXPECT_EQ(a.mismatches, 0u);
-  EXPECT_GT(a.perOutcome[2], 0u);
+  expectMatchesRules(a, {2u});
   run.rayFlags = {0x480};  // gl_RayFlagsCullNoOpaqueEXT | gl_RayFlagsForceOpacityMicromap2StateEXT
   OmmReport b = runOmmShape(ctx(), lower(kOmmShapeConst2StateCullNoOpaqueSpv), targets, run);
-  ASSERT_TRUE(b.error.empty()) << b.error;
-  for (const auto& m : b.firstMismatches) ADD_FAILURE() << m;
-  EXPECT_EQ(b.mismatches, 0u);
-  EXPECT_GT(b.perOutcome[0], 0u);
+  expectMatchesRules(b, {0u});
 }
 
 // Special indices through every index type, a null micromap, baseTriangle 1,
@@ -178,7 +163,7 @@ TEST_F(GpuLowering, SpecialIndicesIndexTypesAndBaseTriangle) {
   }
   OmmRun run;
   run.rayFlags = rayFlagCombinations();
-  expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeSpv), targets, run));
+  expectMatchesRules(runOmmShape(ctx(), lower(kOmmShapeSpv), targets, run));
 }
 
 namespace {
@@ -224,14 +209,14 @@ TEST_F(GpuLowering, KhrSpecConstantSwitchesMicromapsAtPipelineCreation) {
   on.rayFlags = rayFlagCombinations();
   on.specialization = {{7, 1}};
   on.micromapsEnabled = true;
-  expectAllMatch(runOmmShape(ctx(), shader, khrTargets(micromaps), on));
+  expectMatchesRules(runOmmShape(ctx(), shader, khrTargets(micromaps), on));
   OmmRun off = on;
   off.specialization = {{7, 0}};
   off.micromapsEnabled = false;
-  expectAllMatch(runOmmShape(ctx(), shader, khrTargets(micromaps), off));
+  expectMatchesRules(runOmmShape(ctx(), shader, khrTargets(micromaps), off));
   OmmRun unspecialized = off;  // the spec constant's default is false
   unspecialized.specialization.clear();
-  expectAllMatch(runOmmShape(ctx(), shader, khrTargets(micromaps), unspecialized));
+  expectMatchesRules(runOmmShape(ctx(), shader, khrTargets(micromaps), unspecialized));
 }
 
 TEST_F(GpuLowering, KhrConstantTrueAndFalse) {
@@ -240,10 +225,10 @@ TEST_F(GpuLowering, KhrConstantTrueAndFalse) {
   OmmRun run;
   run.rayFlags = rayFlagCombinations();
   run.micromapsEnabled = true;
-  expectAllMatch(
+  expectMatchesRules(
       runOmmShape(ctx(), compileAndLower("omm_shape_khr_true.comp"), khrTargets(micromaps), run));
   run.micromapsEnabled = false;
-  expectAllMatch(
+  expectMatchesRules(
       runOmmShape(ctx(), compileAndLower("omm_shape_khr_false.comp"), khrTargets(micromaps), run));
 }
 
@@ -253,7 +238,7 @@ TEST_F(GpuLowering, ForcedKhrModeWithoutExecutionModeDisablesMicromaps) {
   OmmRun run;
   run.rayFlags = rayFlagCombinations();
   run.micromapsEnabled = false;
-  expectAllMatch(
+  expectMatchesRules(
       runOmmShape(ctx(), lower(kOmmShapeSpv, MicromapSemantics::kKhr), khrTargets(micromaps), run));
 }
 
@@ -288,13 +273,8 @@ TEST_F(GpuLowering, HighLevelsEveryMicroTriangle) {
       }
     OmmRun run;
     run.rayFlags = {0u};
-    OmmReport r = runOmmShape(ctx(), shader, targets, run);
-    ASSERT_TRUE(r.error.empty()) << r.error;
-    for (const auto& m : r.firstMismatches) ADD_FAILURE() << "level " << level << ": " << m;
-    EXPECT_EQ(r.mismatches, 0u) << "level " << level << ", " << r.rays << " rays";
-    EXPECT_GT(r.perOutcome[0], 0u);
-    EXPECT_GT(r.perOutcome[1], 0u);
-    EXPECT_GT(r.perOutcome[2], 0u);
+    SCOPED_TRACE("level " + std::to_string(level));
+    expectMatchesRules(runOmmShape(ctx(), shader, targets, run));
   }
 }
 
@@ -345,11 +325,11 @@ TEST_F(GpuLowering, FunctionStorageRayQueryAndSignedFlags) {
                                      randomMicromap(rng, 2, kFormat2State)};
   OmmRun run;
   run.rayFlags = rayFlagCombinations();
-  expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeFunctionStorageSpv),
-                             flagMatrixTargets(micromaps, 16), run));
+  expectMatchesRules(runOmmShape(ctx(), lower(kOmmShapeFunctionStorageSpv),
+                                 flagMatrixTargets(micromaps, 16), run));
   // The proceed in the loop header itself, with OpPhis on both sides.
-  expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeHeaderConditionSpv),
-                             flagMatrixTargets(micromaps, 16), run));
+  expectMatchesRules(runOmmShape(ctx(), lower(kOmmShapeHeaderConditionSpv),
+                                 flagMatrixTargets(micromaps, 16), run));
 }
 
 // The ray query handed to a function by pointer (its loop proceeds there)
@@ -363,8 +343,8 @@ TEST_F(GpuLowering, RayQueryHandedToAWrapperFunction) {
                                      randomMicromap(rng, 2, kFormat2State)};
   OmmRun run;
   run.rayFlags = rayFlagCombinations();
-  expectAllMatch(runOmmShape(ctx(), lower(kOmmShapeWrapperFunctionSpv),
-                             flagMatrixTargets(micromaps, 16), run));
+  expectMatchesRules(runOmmShape(ctx(), lower(kOmmShapeWrapperFunctionSpv),
+                                 flagMatrixTargets(micromaps, 16), run));
 }
 
 // What applications ship: the same shapes after spirv-opt -O / -Os, which
@@ -385,6 +365,6 @@ TEST_F(GpuLowering, OptimizedModulesKeepTheFastFormAndConform) {
     auto lowered = lowerOpacityMicromaps(module, o);
     ASSERT_TRUE(lowered.ok()) << lowered.message();
     EXPECT_EQ(lowered->stats.fusedProceedSites, 1u) << "the nested fallback was used";
-    expectAllMatch(runOmmShape(ctx(), lowered->spirv, flagMatrixTargets(micromaps, 16), run));
+    expectMatchesRules(runOmmShape(ctx(), lowered->spirv, flagMatrixTargets(micromaps, 16), run));
   }
 }

@@ -14,6 +14,7 @@
 #include "ommx/core/micromap.h"
 #include "ommx/core/opacity_rules.h"
 #include "ray_tracing_stage_sources.h"
+#include "report_checks.h"
 #include "test_inputs.h"
 
 using namespace ommx;
@@ -79,16 +80,12 @@ class GpuPipeline : public GpuTest {
   }
 
   void expectAllMatch(const OmmPipelineReport& r, bool expectIgnored = true) {
-    ASSERT_TRUE(r.error.empty()) << r.error;
-    for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
-    EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
     // The cases are not degenerate: the outcomes occur.
-    if (expectIgnored) {
-      EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kIgnored)], 0u);
-    }
-    EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kCulled)], 0u);
-    EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kOpaque)], 0u);
-    EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kNonOpaque)], 0u);
+    if (expectIgnored)
+      expectMatchesRules(r);
+    else
+      expectMatchesRules(
+          r, {CandidateOutcome::kCulled, CandidateOutcome::kOpaque, CandidateOutcome::kNonOpaque});
   }
 
   RayTracingLowering lowering_;
@@ -369,12 +366,8 @@ TEST_F(GpuPipeline, HighLevels) {
     OmmPipelineRun run;
     run.rayFlags = {0u, 0x400u};
     SCOPED_TRACE("level " + std::to_string(level));
-    const auto r = runOmmPipeline(ctx(), lowering_, targets, run);
-    ASSERT_TRUE(r.error.empty()) << r.error;
-    for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
-    EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
-    EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kNonOpaque)], 0u);
-    EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kOpaque)], 0u);
+    expectMatchesRules(runOmmPipeline(ctx(), lowering_, targets, run),
+                       {CandidateOutcome::kNonOpaque, CandidateOutcome::kOpaque});
   }
 }
 
@@ -387,12 +380,8 @@ TEST_F(GpuPipeline, ConstantFlagsWithForce2State) {
   OmmPipelineRun run;
   run.rayFlags = {0x401u};
   run.raygen = kOmmPipelineConstOpaque2StateSpv;
-  const auto r = runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 16), run);
-  ASSERT_TRUE(r.error.empty()) << r.error;
-  for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
-  EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
-  EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kIgnored)], 0u);
-  EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kOpaque)], 0u);
+  expectMatchesRules(runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 16), run),
+                     {CandidateOutcome::kIgnored, CandidateOutcome::kOpaque});
 }
 
 // A pipeline created without the micromap flag: micromap geometry falls back to
@@ -421,10 +410,7 @@ TEST_F(GpuPipeline, TracesFromClosestHit) {
     run.applicationAnyHit = false;
     run.secondRayFlags = second;
     SCOPED_TRACE("second ray flags " + std::to_string(second));
-    const auto r = runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 16), run);
-    ASSERT_TRUE(r.error.empty()) << r.error;
-    for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
-    EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
+    expectNoMismatches(runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 16), run));
   }
 }
 

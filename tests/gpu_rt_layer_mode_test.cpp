@@ -11,6 +11,7 @@
 #include "omm_harness.h"
 #include "ommx/core/opacity_rules.h"
 #include "registry_pipeline_harness.h"
+#include "report_checks.h"
 #include "test_inputs.h"
 
 using namespace ommx;
@@ -76,13 +77,8 @@ const RayTracingLowering& lowering() {
 }
 
 void expectConforms(const RegPipelineReport& r) {
-  ASSERT_TRUE(r.error.empty()) << r.error;
-  for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
-  EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
   // Not degenerate: every outcome occurs, and custom indices came from records.
-  for (CandidateOutcome o : {CandidateOutcome::kIgnored, CandidateOutcome::kCulled,
-                             CandidateOutcome::kOpaque, CandidateOutcome::kNonOpaque})
-    EXPECT_GT(r.perOutcome[uint32_t(o)], 0u) << toString(o);
+  expectMatchesRules(r);
   EXPECT_GT(r.appCustomIndices, 0u);
   EXPECT_GT(r.intersectionCalls, 0u);
 }
@@ -137,11 +133,8 @@ TEST_F(GpuRayTracingLayerMode, PipelineWithoutMicromaps) {
   run.rayFlags = rayFlagCombinations();
   run.micromapsEnabled = false;
   const RegPipelineReport r = runRegistryPipeline(ctx(), lowering(), scene().reg, run);
-  ASSERT_TRUE(r.error.empty()) << r.error;
-  for (const auto& m : r.firstMismatches) ADD_FAILURE() << m;
-  EXPECT_EQ(r.mismatches, 0u) << "of " << r.rays << " rays";
+  expectMatchesRules(r, {CandidateOutcome::kCulled});
   EXPECT_EQ(r.perOutcome[uint32_t(CandidateOutcome::kIgnored)], 0u);
-  EXPECT_GT(r.perOutcome[uint32_t(CandidateOutcome::kCulled)], 0u);
 }
 
 // A BLAS entry of AABBs without geometry records (what the layer wrote
