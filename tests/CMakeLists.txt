@@ -336,7 +336,7 @@ endforeach()
 ommx_test(layer_tests SOURCES layer/layer_test.cpp layer/traversal_test.cpp layer/corpus_test.cpp
           ${app_push_h} ${layer_trace_h} ${layer_trace_vert_h} ${layer_trace_rgen_h}
           ${layer_pipeline_h} ${layer_corpus_h}
-          LIBS ommx::core Vulkan::Vulkan)
+          LIBS ommx::core rawvk Vulkan::Vulkan)
 target_compile_definitions(layer_tests PRIVATE OMMX_LAYER_DIR="${PROJECT_BINARY_DIR}/layer")
 add_dependencies(layer_tests VkLayer_ommx_opacity_micromap)
 # The layer's chain editing on its own (the layer is a module; its source is

@@ -9,5 +9,6 @@ add_library(ommx_vkutil STATIC
   src/ray_tracing.cpp
   src/sampled_image.cpp)
 target_include_directories(ommx_vkutil PUBLIC include)
-target_link_libraries(ommx_vkutil PUBLIC ommx_runtime Vulkan::Vulkan)
+# rawvk: the Vulkan-alone queries and create-info chores (rawvk/basics.h).
+target_link_libraries(ommx_vkutil PUBLIC ommx_runtime Vulkan::Vulkan PRIVATE rawvk)
 target_compile_definitions(ommx_vkutil PRIVATE OMMX_LAVAPIPE_ICD="${OMMX_LAVAPIPE_ICD}")

@@ -3,6 +3,8 @@
 #include <chrono>
 #include <deque>
 
+#include "rawvk/basics.h"
+
 namespace rawvk {
 namespace {
 double since(std::chrono::steady_clock::time_point t0) {
@@ -16,13 +18,9 @@ ComputeProgram::ComputeProgram(Device& device, std::span<const uint32_t> spirv,
     : device_(device), pushBytes_(pushConstantBytes) {
   VkDevice dev = device_.device;
   set_ = createDescriptorSet(dev, bindings, VK_SHADER_STAGE_COMPUTE_BIT);
-  VkPushConstantRange range{VK_SHADER_STAGE_COMPUTE_BIT, 0, pushBytes_};
-  VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
-  pli.setLayoutCount = 1;
-  pli.pSetLayouts = &set_.layout;
-  pli.pushConstantRangeCount = pushBytes_ ? 1 : 0;
-  pli.pPushConstantRanges = &range;
-  check(vkCreatePipelineLayout(dev, &pli, nullptr, &layout_), "vkCreatePipelineLayout");
+  check(createPipelineLayout(dev, {&set_.layout, 1}, VK_SHADER_STAGE_COMPUTE_BIT, pushBytes_,
+                             &layout_),
+        "vkCreatePipelineLayout");
 
   auto t0 = std::chrono::steady_clock::now();
   VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};

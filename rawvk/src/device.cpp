@@ -3,32 +3,11 @@
 #include <cstdlib>
 #include <cstring>
 
+#include "rawvk/basics.h"
 #include "rawvk/layer_path.h"
 
 namespace rawvk {
 namespace {
-
-constexpr const char* kValidationLayer = "VK_LAYER_KHRONOS_validation";
-
-bool hasLayer(const char* name) {
-  uint32_t n = 0;
-  vkEnumerateInstanceLayerProperties(&n, nullptr);
-  std::vector<VkLayerProperties> layers(n);
-  vkEnumerateInstanceLayerProperties(&n, layers.data());
-  for (const auto& l : layers)
-    if (std::strcmp(l.layerName, name) == 0) return true;
-  return false;
-}
-
-bool hasDeviceExtension(VkPhysicalDevice pd, const char* name) {
-  uint32_t n = 0;
-  vkEnumerateDeviceExtensionProperties(pd, nullptr, &n, nullptr);
-  std::vector<VkExtensionProperties> ext(n);
-  vkEnumerateDeviceExtensionProperties(pd, nullptr, &n, ext.data());
-  for (const auto& e : ext)
-    if (std::strcmp(e.extensionName, name) == 0) return true;
-  return false;
-}
 
 std::string joined(const std::vector<std::string>& dirs) {
   std::string s;
@@ -73,7 +52,7 @@ void Device::createInstance(const DeviceOptions& options) {
       addLayerPath(layerDir);
     }
     if (layerSource.empty()) layerSource = "the loader's own folders";
-    if (!hasLayer(kOmmxLayerName))
+    if (!hasInstanceLayer(kOmmxLayerName))
       throw Error(std::string(kOmmxLayerName) + " is not available to the Vulkan loader: no " +
                   kOmmxLayerManifest + " in " + joined(ommxLayerSearchPath()) +
                   " nor in VK_ADD_LAYER_PATH / VK_LAYER_PATH / the loader's folders (build the "
@@ -81,21 +60,8 @@ void Device::createInstance(const DeviceOptions& options) {
                   "folder holding its manifest)");
     layers.push_back(kOmmxLayerName);  // first: closest to the application
   }
-  validation = options.validation && hasLayer(kValidationLayer);
-  VkValidationFeatureEnableEXT enables[] = {
-      VK_VALIDATION_FEATURE_ENABLE_SYNCHRONIZATION_VALIDATION_EXT};
-  VkValidationFeaturesEXT features{VK_STRUCTURE_TYPE_VALIDATION_FEATURES_EXT};
-  features.enabledValidationFeatureCount = 1;
-  features.pEnabledValidationFeatures = enables;
-  VkDebugUtilsMessengerCreateInfoEXT messenger{
-      VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT, &features};
-  messenger.messageSeverity = VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT |
-                              VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
-  messenger.messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT |
-                          VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
-                          VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT;
-  messenger.pfnUserCallback = onMessage;
-  messenger.pUserData = this;
+  validation = options.validation && hasInstanceLayer(kValidationLayer);
+  ValidationChain chain(onMessage, this);
   if (validation) {
     layers.push_back(kValidationLayer);
     extensions.push_back(VK_EXT_DEBUG_UTILS_EXTENSION_NAME);
@@ -104,7 +70,7 @@ void Device::createInstance(const DeviceOptions& options) {
   VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
   app.apiVersion = VK_API_VERSION_1_3;
   VkInstanceCreateInfo ii{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO,
-                          validation ? &messenger : nullptr};
+                          validation ? &chain.messenger : nullptr};
   ii.pApplicationInfo = &app;
   ii.enabledLayerCount = uint32_t(layers.size());
   ii.ppEnabledLayerNames = layers.data();
@@ -113,13 +79,9 @@ void Device::createInstance(const DeviceOptions& options) {
   check(vkCreateInstance(&ii, nullptr, &instance),
         std::string("vkCreateInstance with ") + (options.ommxLayer ? kOmmxLayerName : "no layer") +
             (validation ? " and VK_LAYER_KHRONOS_validation" : ""));
-  if (validation) {
-    auto create = reinterpret_cast<PFN_vkCreateDebugUtilsMessengerEXT>(
-        vkGetInstanceProcAddr(instance, "vkCreateDebugUtilsMessengerEXT"));
-    VkDebugUtilsMessengerCreateInfoEXT standalone = messenger;
-    standalone.pNext = nullptr;
-    check(create(instance, &standalone, nullptr, &messenger_), "vkCreateDebugUtilsMessengerEXT");
-  }
+  if (validation)
+    check(createMessenger(instance, chain.messenger, &messenger_),
+          "vkCreateDebugUtilsMessengerEXT");
 }
 
 void Device::pickPhysicalDevice(const DeviceOptions& options) {
@@ -199,25 +161,9 @@ void Device::createDevice(const DeviceOptions& options) {
                                          VK_KHR_DEFERRED_HOST_OPERATIONS_EXTENSION_NAME};
   if (options.ommxLayer) extensions.push_back(VK_EXT_OPACITY_MICROMAP_EXTENSION_NAME);
   if (options.rayTracingPipeline) extensions.push_back(VK_KHR_RAY_TRACING_PIPELINE_EXTENSION_NAME);
-  uint32_t families = 0;
-  vkGetPhysicalDeviceQueueFamilyProperties(physical, &families, nullptr);
-  std::vector<VkQueueFamilyProperties> fp(families);
-  vkGetPhysicalDeviceQueueFamilyProperties(physical, &families, fp.data());
-  uint32_t family = UINT32_MAX;
-  for (uint32_t i = 0; i < families && family == UINT32_MAX; ++i)
-    if (fp[i].queueFlags & VK_QUEUE_COMPUTE_BIT) family = i;
+  const uint32_t family = computeQueueFamily(physical);
   if (family == UINT32_MAX) throw Error(deviceName + " has no compute queue");
-  const float priority = 1.0f;
-  VkDeviceQueueCreateInfo qi{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};
-  qi.queueFamilyIndex = family;
-  qi.queueCount = 1;
-  qi.pQueuePriorities = &priority;
-  VkDeviceCreateInfo di{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO, &f2};
-  di.queueCreateInfoCount = 1;
-  di.pQueueCreateInfos = &qi;
-  di.enabledExtensionCount = uint32_t(extensions.size());
-  di.ppEnabledExtensionNames = extensions.data();
-  check(vkCreateDevice(physical, &di, nullptr, &device),
+  check(rawvk::createDevice(physical, family, &f2, extensions, &device),
         "vkCreateDevice on " + deviceName +
             (options.ommxLayer ? " with VK_EXT_opacity_micromap" : ""));
   vkGetDeviceQueue(device, family, 0, &queue);
@@ -263,22 +209,19 @@ void Device::destroy() {
     vkDestroyDevice(device, nullptr);
     device = VK_NULL_HANDLE;
   }
-  if (messenger_) {
-    auto destroy = reinterpret_cast<PFN_vkDestroyDebugUtilsMessengerEXT>(
-        vkGetInstanceProcAddr(instance, "vkDestroyDebugUtilsMessengerEXT"));
-    destroy(instance, messenger_, nullptr);
-    messenger_ = VK_NULL_HANDLE;
-  }
+  destroyMessenger(instance, messenger_);
+  messenger_ = VK_NULL_HANDLE;
   if (instance) vkDestroyInstance(instance, nullptr);
   instance = VK_NULL_HANDLE;
 }
 
 uint32_t Device::hostVisibleType(uint32_t typeBits) const {
-  const VkMemoryPropertyFlags want =
-      VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
-  for (uint32_t i = 0; i < memory_.memoryTypeCount; ++i)
-    if ((typeBits >> i & 1u) && (memory_.memoryTypes[i].propertyFlags & want) == want) return i;
-  throw Error(deviceName + " has no host-visible coherent memory type for the buffer");
+  const uint32_t type =
+      findMemoryType(memory_, typeBits,
+                     VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT);
+  if (type == UINT32_MAX)
+    throw Error(deviceName + " has no host-visible coherent memory type for the buffer");
+  return type;
 }
 
 Buffer* Device::buffer(VkDeviceSize size, VkBufferUsageFlags usage, const std::string& what,

@@ -2,6 +2,8 @@
 
 #include <cstring>
 
+#include "rawvk/basics.h"
+
 namespace rawvk {
 namespace {
 constexpr VkShaderStageFlags kTracingStages =
@@ -18,13 +20,8 @@ TracingProgram::TracingProgram(Device& device, const TracingDesc& desc)
     throw Error("the device was created without DeviceOptions::rayTracingPipeline");
   VkDevice dev = device_.device;
   set_ = createDescriptorSet(dev, desc.bindings, kTracingStages);
-  VkPushConstantRange range{kTracingStages, 0, pushBytes_};
-  VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
-  pli.setLayoutCount = 1;
-  pli.pSetLayouts = &set_.layout;
-  pli.pushConstantRangeCount = pushBytes_ ? 1 : 0;
-  pli.pPushConstantRanges = &range;
-  check(vkCreatePipelineLayout(dev, &pli, nullptr, &layout_), "vkCreatePipelineLayout");
+  check(createPipelineLayout(dev, {&set_.layout, 1}, kTracingStages, pushBytes_, &layout_),
+        "vkCreatePipelineLayout");
 
   std::vector<VkShaderModule> modules;
   std::vector<VkPipelineShaderStageCreateInfo> stages;

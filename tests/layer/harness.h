@@ -20,6 +20,7 @@
 
 #include "ommx/core/micromap.h"         // oracle only
 #include "ommx/core/vk_maintenance5.h"  // structures newer than the packaged headers
+#include "rawvk/basics.h"               // Vulkan alone: the start-up chores an application repeats
 
 namespace ommx_layer_test {
 
@@ -30,7 +31,7 @@ namespace ommx_layer_test {
   } while (0)
 
 inline constexpr const char* kOmmLayer = "VK_LAYER_OMMX_opacity_micromap";
-inline constexpr const char* kValidation = "VK_LAYER_KHRONOS_validation";
+inline constexpr const char* kValidation = rawvk::kValidationLayer;
 
 inline std::mutex gMessagesMutex;
 inline std::vector<std::string> gMessages;
@@ -117,21 +118,8 @@ class Gpu {
     const char* layers[] = {kOmmLayer, kValidation};  // first is closest to the application
     const char* extensions[] = {VK_EXT_DEBUG_UTILS_EXTENSION_NAME,
                                 VK_EXT_VALIDATION_FEATURES_EXTENSION_NAME};
-    VkValidationFeatureEnableEXT enables[] = {
-        VK_VALIDATION_FEATURE_ENABLE_SYNCHRONIZATION_VALIDATION_EXT};
-    VkValidationFeaturesEXT features{VK_STRUCTURE_TYPE_VALIDATION_FEATURES_EXT};
-    features.enabledValidationFeatureCount = 1;
-    features.pEnabledValidationFeatures = enables;
-    VkDebugUtilsMessengerCreateInfoEXT messenger{
-        VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT, &features};
-    messenger.messageSeverity = VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT |
-                                VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
-    messenger.messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT |
-                            VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
-                            VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT;
-    messenger.pfnUserCallback = onMessage;
-    messenger.pUserData = &options_;
-    VkInstanceCreateInfo ii{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO, &messenger};
+    const rawvk::ValidationChain chain(onMessage, &options_);
+    VkInstanceCreateInfo ii{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO, &chain.messenger};
     ii.pApplicationInfo = &app;
     ii.enabledLayerCount = 2;
     ii.ppEnabledLayerNames = layers;
@@ -141,11 +129,7 @@ class Gpu {
       error = "vkCreateInstance with the ommx and validation layers failed";
       return;
     }
-    auto createMessenger = reinterpret_cast<PFN_vkCreateDebugUtilsMessengerEXT>(
-        vkGetInstanceProcAddr(instance, "vkCreateDebugUtilsMessengerEXT"));
-    VkDebugUtilsMessengerCreateInfoEXT standalone = messenger;
-    standalone.pNext = nullptr;
-    createMessenger(instance, &standalone, nullptr, &debugMessenger);
+    rawvk::createMessenger(instance, chain.messenger, &debugMessenger);
     uint32_t n = 1;
     vkEnumeratePhysicalDevices(instance, &n, &physical);
     if (n == 0) {
@@ -212,17 +196,7 @@ class Gpu {
     if (micromap) deviceExtensions.push_back(VK_EXT_OPACITY_MICROMAP_EXTENSION_NAME);
     if (options.framework)
       deviceExtensions.push_back("VK_KHR_maintenance5");  // newer than the headers
-    const float priority = 1.0f;
-    VkDeviceQueueCreateInfo qi{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};
-    qi.queueFamilyIndex = 0;
-    qi.queueCount = 1;
-    qi.pQueuePriorities = &priority;
-    VkDeviceCreateInfo di{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO, &f2};
-    di.queueCreateInfoCount = 1;
-    di.pQueueCreateInfos = &qi;
-    di.enabledExtensionCount = uint32_t(deviceExtensions.size());
-    di.ppEnabledExtensionNames = deviceExtensions.data();
-    if (vkCreateDevice(physical, &di, nullptr, &device) != VK_SUCCESS) {
+    if (rawvk::createDevice(physical, 0, &f2, deviceExtensions, &device) != VK_SUCCESS) {
       error = "vkCreateDevice failed";
       return;
     }
@@ -266,11 +240,7 @@ class Gpu {
     }
     if (pool) vkDestroyCommandPool(device, pool, nullptr);
     if (device) vkDestroyDevice(device, nullptr);
-    if (debugMessenger) {
-      auto destroy = reinterpret_cast<PFN_vkDestroyDebugUtilsMessengerEXT>(
-          vkGetInstanceProcAddr(instance, "vkDestroyDebugUtilsMessengerEXT"));
-      destroy(instance, debugMessenger, nullptr);
-    }
+    rawvk::destroyMessenger(instance, debugMessenger);
     if (instance) vkDestroyInstance(instance, nullptr);
   }
 
@@ -293,12 +263,9 @@ class Gpu {
     vkGetBufferMemoryRequirements(device, b.buffer, &req);
     VkPhysicalDeviceMemoryProperties mp;
     vkGetPhysicalDeviceMemoryProperties(physical, &mp);
-    uint32_t type = 0;
-    const VkMemoryPropertyFlags want =
-        VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
-    while (!((req.memoryTypeBits >> type) & 1u) ||
-           (mp.memoryTypes[type].propertyFlags & want) != want)
-      ++type;
+    const uint32_t type = rawvk::findMemoryType(
+        mp, req.memoryTypeBits,
+        VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT);
     VkMemoryAllocateFlagsInfo flags{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_FLAGS_INFO, nullptr,
                                     VK_MEMORY_ALLOCATE_DEVICE_ADDRESS_BIT};
     VkMemoryAllocateInfo ai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO, &flags, req.size, type};

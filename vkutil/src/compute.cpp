@@ -3,6 +3,7 @@
 #include <map>
 
 #include "descriptor_sets.h"
+#include "rawvk/basics.h"
 #include "specialization.h"
 
 namespace ommx::vk {
@@ -45,13 +46,9 @@ Result<ComputePipeline> ComputePipeline::create(Context& ctx, const ComputeDispa
   if (Status s = createSetLayouts(dev, d.bindings, VK_SHADER_STAGE_COMPUTE_BIT, o.setLayouts); !s)
     return s;
   o.pushConstantSize = uint32_t(d.pushConstants.size());
-  VkPushConstantRange pcr{VK_SHADER_STAGE_COMPUTE_BIT, 0, o.pushConstantSize};
-  VkPipelineLayoutCreateInfo plci{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
-  plci.setLayoutCount = uint32_t(o.setLayouts.sets.size());
-  plci.pSetLayouts = o.setLayouts.sets.data();
-  plci.pushConstantRangeCount = o.pushConstantSize ? 1 : 0;
-  plci.pPushConstantRanges = &pcr;
-  if (VkResult r = vkCreatePipelineLayout(dev, &plci, nullptr, &o.layout); r != VK_SUCCESS)
+  if (VkResult r = rawvk::createPipelineLayout(dev, o.setLayouts.sets, VK_SHADER_STAGE_COMPUTE_BIT,
+                                               o.pushConstantSize, &o.layout);
+      r != VK_SUCCESS)
     return vkError("vkCreatePipelineLayout", r);
 
   const Specialization spec(d.specialization);

@@ -4,31 +4,12 @@
 #include <cstring>
 #include <filesystem>
 
+#include "rawvk/basics.h"
+
 namespace ommx::vk {
 namespace {
 
-constexpr const char* kValidationLayer = "VK_LAYER_KHRONOS_validation";
 constexpr const char* kLavapipeIcd = OMMX_LAVAPIPE_ICD;
-
-bool hasLayer(const char* name) {
-  uint32_t n = 0;
-  vkEnumerateInstanceLayerProperties(&n, nullptr);
-  std::vector<VkLayerProperties> layers(n);
-  vkEnumerateInstanceLayerProperties(&n, layers.data());
-  for (const auto& l : layers)
-    if (std::strcmp(l.layerName, name) == 0) return true;
-  return false;
-}
-
-bool hasDeviceExtension(VkPhysicalDevice pd, const char* name) {
-  uint32_t n = 0;
-  vkEnumerateDeviceExtensionProperties(pd, nullptr, &n, nullptr);
-  std::vector<VkExtensionProperties> exts(n);
-  vkEnumerateDeviceExtensionProperties(pd, nullptr, &n, exts.data());
-  for (const auto& e : exts)
-    if (std::strcmp(e.extensionName, name) == 0) return true;
-  return false;
-}
 
 const char* const kDeviceExtensions[] = {
     VK_KHR_ACCELERATION_STRUCTURE_EXTENSION_NAME,
@@ -125,7 +106,7 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
   }
 
   std::unique_ptr<Context> ctx(new Context());
-  ctx->validation_ = options.validation && hasLayer(kValidationLayer);
+  ctx->validation_ = options.validation && rawvk::hasInstanceLayer(rawvk::kValidationLayer);
 
   VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
   app.pApplicationName = "ommx";
@@ -141,7 +122,7 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
   messengerInfo.pUserData = ctx.get();
   VkInstanceCreateInfo ici{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
   if (ctx->validation_) {
-    layers.push_back(kValidationLayer);
+    layers.push_back(rawvk::kValidationLayer);
     extensions.push_back(VK_EXT_DEBUG_UTILS_EXTENSION_NAME);
     ici.pNext = &messengerInfo;
   }
@@ -153,9 +134,7 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
   if (VkResult r = vkCreateInstance(&ici, nullptr, &ctx->instance_); r != VK_SUCCESS)
     return vkError("vkCreateInstance", r);
   if (ctx->validation_) {
-    auto create = reinterpret_cast<PFN_vkCreateDebugUtilsMessengerEXT>(
-        vkGetInstanceProcAddr(ctx->instance_, "vkCreateDebugUtilsMessengerEXT"));
-    if (create) create(ctx->instance_, &messengerInfo, nullptr, &ctx->messenger_);
+    rawvk::createMessenger(ctx->instance_, messengerInfo, &ctx->messenger_);
   }
 
   // Pick the device: lavapipe with ray queries, or any device with them.
@@ -171,7 +150,7 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
     seen += std::string(seen.empty() ? "" : ", ") + props.properties.deviceName;
     if (options.requireLavapipe && driver.driverID != VK_DRIVER_ID_MESA_LLVMPIPE) continue;
     bool ok = true;
-    for (const char* e : kDeviceExtensions) ok = ok && hasDeviceExtension(pd, e);
+    for (const char* e : kDeviceExtensions) ok = ok && rawvk::hasDeviceExtension(pd, e);
     if (!ok) {
       seen += " (no VK_KHR_ray_query)";
       continue;
@@ -197,16 +176,7 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
   vkGetPhysicalDeviceProperties(ctx->physicalDevice_, &limits);
   ctx->maxAllocations_ = limits.limits.maxMemoryAllocationCount;
 
-  uint32_t qn = 0;
-  vkGetPhysicalDeviceQueueFamilyProperties(ctx->physicalDevice_, &qn, nullptr);
-  std::vector<VkQueueFamilyProperties> families(qn);
-  vkGetPhysicalDeviceQueueFamilyProperties(ctx->physicalDevice_, &qn, families.data());
-  ctx->queueFamily_ = UINT32_MAX;
-  for (uint32_t i = 0; i < qn; ++i)
-    if (families[i].queueFlags & VK_QUEUE_COMPUTE_BIT) {
-      ctx->queueFamily_ = i;
-      break;
-    }
+  ctx->queueFamily_ = rawvk::computeQueueFamily(ctx->physicalDevice_);
   if (ctx->queueFamily_ == UINT32_MAX) return Status::error("device has no compute queue");
 
   VkPhysicalDeviceRayQueryFeaturesKHR rq{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_RAY_QUERY_FEATURES_KHR};
@@ -217,13 +187,13 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
                                             std::end(kDeviceExtensions));
   VkPhysicalDeviceRayTracingPipelineFeaturesKHR rtp{
       VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_RAY_TRACING_PIPELINE_FEATURES_KHR};
-  if (hasDeviceExtension(ctx->physicalDevice_, VK_KHR_RAY_TRACING_PIPELINE_EXTENSION_NAME)) {
+  if (rawvk::hasDeviceExtension(ctx->physicalDevice_, VK_KHR_RAY_TRACING_PIPELINE_EXTENSION_NAME)) {
     VkPhysicalDeviceFeatures2 f2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2, &rtp};
     vkGetPhysicalDeviceFeatures2(ctx->physicalDevice_, &f2);
     if (rtp.rayTracingPipeline) {
       deviceExtensions.push_back(VK_KHR_RAY_TRACING_PIPELINE_EXTENSION_NAME);
       // Pipeline libraries of ray tracing pipelines, where the device has them.
-      if (hasDeviceExtension(ctx->physicalDevice_, VK_KHR_PIPELINE_LIBRARY_EXTENSION_NAME))
+      if (rawvk::hasDeviceExtension(ctx->physicalDevice_, VK_KHR_PIPELINE_LIBRARY_EXTENSION_NAME))
         deviceExtensions.push_back(VK_KHR_PIPELINE_LIBRARY_EXTENSION_NAME);
       rtp = {VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_RAY_TRACING_PIPELINE_FEATURES_KHR};
       rtp.rayTracingPipeline = VK_TRUE;
@@ -244,17 +214,8 @@ Result<std::unique_ptr<Context>> Context::create(const ContextOptions& options) 
   v12.bufferDeviceAddress = VK_TRUE;
   v12.storageBuffer8BitAccess = VK_TRUE;
   v12.scalarBlockLayout = VK_TRUE;
-  float priority = 1.0f;
-  VkDeviceQueueCreateInfo qci{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};
-  qci.queueFamilyIndex = ctx->queueFamily_;
-  qci.queueCount = 1;
-  qci.pQueuePriorities = &priority;
-  VkDeviceCreateInfo dci{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO, &v12};
-  dci.queueCreateInfoCount = 1;
-  dci.pQueueCreateInfos = &qci;
-  dci.enabledExtensionCount = uint32_t(deviceExtensions.size());
-  dci.ppEnabledExtensionNames = deviceExtensions.data();
-  if (VkResult r = vkCreateDevice(ctx->physicalDevice_, &dci, nullptr, &ctx->device_);
+  if (VkResult r = rawvk::createDevice(ctx->physicalDevice_, ctx->queueFamily_, &v12,
+                                       deviceExtensions, &ctx->device_);
       r != VK_SUCCESS)
     return vkError("vkCreateDevice", r);
   vkGetDeviceQueue(ctx->device_, ctx->queueFamily_, 0, &ctx->queue_);
@@ -289,11 +250,7 @@ Context::~Context() {
     if (commandPool_) vkDestroyCommandPool(device_, commandPool_, nullptr);
     vkDestroyDevice(device_, nullptr);
   }
-  if (messenger_) {
-    auto destroy = reinterpret_cast<PFN_vkDestroyDebugUtilsMessengerEXT>(
-        vkGetInstanceProcAddr(instance_, "vkDestroyDebugUtilsMessengerEXT"));
-    if (destroy) destroy(instance_, messenger_, nullptr);
-  }
+  rawvk::destroyMessenger(instance_, messenger_);
   if (instance_) vkDestroyInstance(instance_, nullptr);
 }
 
@@ -309,15 +266,9 @@ Result<Buffer> Context::createBuffer(VkDeviceSize size, VkBufferUsageFlags usage
     return vkError("vkCreateBuffer", r);
   VkMemoryRequirements req;
   vkGetBufferMemoryRequirements(device_, b.buffer_, &req);
-  const VkMemoryPropertyFlags want =
-      VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
-  uint32_t type = UINT32_MAX;
-  for (uint32_t i = 0; i < memoryProperties_.memoryTypeCount; ++i)
-    if ((req.memoryTypeBits & (1u << i)) &&
-        (memoryProperties_.memoryTypes[i].propertyFlags & want) == want) {
-      type = i;
-      break;
-    }
+  const uint32_t type = rawvk::findMemoryType(
+      memoryProperties_, req.memoryTypeBits,
+      VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT);
   if (type == UINT32_MAX) return Status::error("no host-visible coherent memory type");
   // Past the device's allocation limit drivers may fail in any way.
   if (*allocations_ >= maxAllocations_)

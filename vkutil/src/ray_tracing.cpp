@@ -4,6 +4,7 @@
 #include <map>
 
 #include "descriptor_sets.h"
+#include "rawvk/basics.h"
 #include "specialization.h"
 
 namespace ommx::vk {
@@ -80,13 +81,9 @@ Result<RayTracingPipeline> RayTracingPipeline::create(Context& ctx,
   if (Status s = createSetLayouts(dev, d.bindings, kAllRayTracingStages, o.setLayouts); !s)
     return s;
   o.pushConstantSize = d.pushConstantSize;
-  VkPushConstantRange pcr{kAllRayTracingStages, 0, o.pushConstantSize};
-  VkPipelineLayoutCreateInfo plci{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
-  plci.setLayoutCount = uint32_t(o.setLayouts.sets.size());
-  plci.pSetLayouts = o.setLayouts.sets.data();
-  plci.pushConstantRangeCount = o.pushConstantSize ? 1 : 0;
-  plci.pPushConstantRanges = &pcr;
-  if (VkResult r = vkCreatePipelineLayout(dev, &plci, nullptr, &o.layout); r != VK_SUCCESS)
+  if (VkResult r = rawvk::createPipelineLayout(dev, o.setLayouts.sets, kAllRayTracingStages,
+                                               o.pushConstantSize, &o.layout);
+      r != VK_SUCCESS)
     return vkError("vkCreatePipelineLayout", r);
 
   VkRayTracingPipelineInterfaceCreateInfoKHR interface {

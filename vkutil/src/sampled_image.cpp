@@ -4,6 +4,8 @@
 #include <string>
 #include <utility>
 
+#include "rawvk/basics.h"
+
 namespace ommx::vk {
 namespace {
 
@@ -67,9 +69,7 @@ Result<SampledImage> SampledImage::create(Context& ctx, uint32_t width, uint32_t
   vkGetImageMemoryRequirements(img.device_, img.image_, &req);
   VkPhysicalDeviceMemoryProperties mp;
   vkGetPhysicalDeviceMemoryProperties(ctx.physicalDevice(), &mp);
-  uint32_t type = UINT32_MAX;
-  for (uint32_t i = 0; i < mp.memoryTypeCount && type == UINT32_MAX; ++i)
-    if (req.memoryTypeBits & (1u << i)) type = i;
+  const uint32_t type = rawvk::findMemoryType(mp, req.memoryTypeBits, 0);
   if (type == UINT32_MAX) return Status::error("SampledImage: no memory type for the image");
   VkMemoryAllocateInfo mai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
   mai.allocationSize = req.size;
