@@ -18,6 +18,7 @@
 #include <random>
 #include <vector>
 
+#include "flag_matrix.h"
 #include "kBenchOmmShapeSpv.h"
 #include "omm_harness.h"
 #include "ommx/passes/lower_ray_queries.h"
@@ -39,35 +40,11 @@ int main(int argc, char** argv) {
   vk::Context& ctx = **created;
 
   std::mt19937 rng(75);
-  const Micromap m4 = randomMicromap(rng, 5, kFormat4State, 1);
-  const Micromap m2 = randomMicromap(rng, 5, kFormat2State, 1);
-  const auto points = microTriangleCentroids(5);
-  std::vector<OmmTarget> targets;
-  RegScene scene;
-  for (const Micromap* m : {&m4, &m2})
-    for (bool opaque : {false, true}) {
-      RegGeometry g;
-      g.opaque = opaque;
-      g.hasMicromap = true;
-      g.micromap = m;
-      scene.blases.push_back({{g}});
-      for (uint32_t k = 0; k < 16; ++k) {
-        OmmTarget t;
-        t.geometry.primitiveCount = 1;
-        t.geometry.flags = opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
-        TrianglesOpacityMicromap b;
-        b.micromap = m;
-        t.geometry.opacityMicromap = b;
-        t.instanceFlags = instanceFlagCombination(k);
-        t.buildFlags = kBuildAllowDisableOpacityMicromaps;
-        t.points = points;
-        targets.push_back(std::move(t));
-        scene.instances.push_back(
-            {uint32_t(scene.blases.size() - 1), instanceFlagCombination(k), k, RegSlot::kPrepared});
-        for (auto p : points)
-          scene.points.push_back({uint32_t(scene.instances.size() - 1), 0, 0, p[0], p[1]});
-      }
-    }
+  std::vector<Micromap> micromaps;
+  micromaps.push_back(randomMicromap(rng, 5, kFormat4State, 1));
+  micromaps.push_back(randomMicromap(rng, 5, kFormat2State, 1));
+  const std::vector<OmmTarget> targets = flagMatrixTargets(micromaps);
+  const RegScene scene = flagMatrixScene(micromaps, 5);
 
   LoweringOptions tableOptions;
   tableOptions.tableSet = 1;

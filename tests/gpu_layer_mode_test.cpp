@@ -8,6 +8,7 @@
 #include <iterator>
 #include <random>
 
+#include "flag_matrix.h"
 #include "gpu_fixture.h"
 #include "kOmmShapeOptimizedSpv.h"
 #include "kOmmShapeSizeOptimizedSpv.h"
@@ -261,22 +262,10 @@ TEST_F(GpuLayerMode, MicromapsOffFallBackToTheGeometryRecord) {
 // every ray conform.
 TEST_F(GpuLayerMode, OptimizedModulesKeepTheFastFormAndConform) {
   std::mt19937 rng(74);
-  const Micromap m4 = randomMicromap(rng, 3, kFormat4State, 1);
-  const Micromap m2 = randomMicromap(rng, 2, kFormat2State, 1);
-  RegScene scene;
-  for (const Micromap* m : {&m4, &m2})
-    for (bool opaque : {false, true}) {
-      RegGeometry g;
-      g.opaque = opaque;
-      g.hasMicromap = true;
-      g.micromap = m;
-      scene.blases.push_back({{g}});
-      for (uint32_t k = 0; k < 16; ++k) {
-        scene.instances.push_back({uint32_t(scene.blases.size() - 1), instanceFlagCombination(k),
-                                   100 + k, RegSlot::kPrepared});
-        addPoints(scene, uint32_t(scene.instances.size() - 1), 3, 8);
-      }
-    }
+  std::vector<Micromap> micromaps;
+  micromaps.push_back(randomMicromap(rng, 3, kFormat4State, 1));
+  micromaps.push_back(randomMicromap(rng, 2, kFormat2State, 1));
+  const RegScene scene = flagMatrixScene(micromaps, 3, 8, 100);
   struct Module {
     std::span<const uint32_t> spirv;
     uint32_t wordsPerRay;
@@ -300,35 +289,11 @@ TEST_F(GpuLayerMode, OptimizedModulesKeepTheFastFormAndConform) {
 // level 5: ommx-bench-layer-mode.)
 TEST_F(GpuLayerMode, UnoptimizedShapeConformsAsTableModeDoes) {
   std::mt19937 rng(75);
-  const Micromap m4 = randomMicromap(rng, 3, kFormat4State, 1);
-  const Micromap m2 = randomMicromap(rng, 3, kFormat2State, 1);
-  const auto points = microTriangleCentroids(3);
-  std::vector<OmmTarget> targets;
-  RegScene scene;
-  for (const Micromap* m : {&m4, &m2})
-    for (bool opaque : {false, true}) {
-      RegGeometry g;
-      g.opaque = opaque;
-      g.hasMicromap = true;
-      g.micromap = m;
-      scene.blases.push_back({{g}});
-      for (uint32_t k = 0; k < 16; ++k) {
-        OmmTarget t;
-        t.geometry.primitiveCount = 1;
-        t.geometry.flags = opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
-        TrianglesOpacityMicromap b;
-        b.micromap = m;
-        t.geometry.opacityMicromap = b;
-        t.instanceFlags = instanceFlagCombination(k);
-        t.buildFlags = kBuildAllowDisableOpacityMicromaps;
-        t.points = points;
-        targets.push_back(std::move(t));
-        scene.instances.push_back(
-            {uint32_t(scene.blases.size() - 1), instanceFlagCombination(k), k, RegSlot::kPrepared});
-        for (auto p : points)
-          scene.points.push_back({uint32_t(scene.instances.size() - 1), 0, 0, p[0], p[1]});
-      }
-    }
+  std::vector<Micromap> micromaps;
+  micromaps.push_back(randomMicromap(rng, 3, kFormat4State, 1));
+  micromaps.push_back(randomMicromap(rng, 3, kFormat2State, 1));
+  const std::vector<OmmTarget> targets = flagMatrixTargets(micromaps);
+  const RegScene scene = flagMatrixScene(micromaps, 3);
   LoweringOptions tableOptions;
   tableOptions.tableSet = 1;
   tableOptions.tableBinding = 0;

@@ -7,6 +7,7 @@
 #include <iterator>
 #include <random>
 
+#include "flag_matrix.h"
 #include "gpu_fixture.h"
 #include "kHandLookupSpv.h"
 #include "kOmmShapeConst2StateCullNoOpaqueSpv.h"
@@ -39,34 +40,6 @@ std::vector<uint32_t> lower(std::span<const uint32_t> spirv,
   auto r = lowerOpacityMicromaps(spirv, o);
   EXPECT_TRUE(r.ok()) << r.message();
   return r.ok() ? r->spirv : std::vector<uint32_t>{};
-}
-
-// Every instance flag combination of docs/semantics.md section 4 (FORCE_OPAQUE,
-// FORCE_NO_OPAQUE, FORCE_OPACITY_MICROMAP_2_STATE, DISABLE_OPACITY_MICROMAPS),
-// opaque and non-opaque geometry, 2- and 4-state micromaps at levels 0..8,
-// times every legal combination of the opacity ray flags with 0x400 and
-// TerminateOnFirstHit.
-std::vector<OmmTarget> flagMatrixTargets(const std::vector<Micromap>& micromaps,
-                                         uint32_t pointLimit) {
-  std::vector<OmmTarget> targets;
-  for (const Micromap& m : micromaps)
-    for (uint32_t inst = 0; inst < 16; ++inst)
-      for (bool opaque : {false, true}) {
-        OmmTarget t;
-        t.geometry.primitiveCount = 1;
-        t.geometry.flags = opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
-        TrianglesOpacityMicromap b;
-        b.micromap = &m;
-        t.geometry.opacityMicromap = b;
-        t.instanceFlags = ((inst & 1) ? uint32_t(kInstanceForceOpaque) : 0u) |
-                          ((inst & 2) ? uint32_t(kInstanceForceNoOpaque) : 0u) |
-                          ((inst & 4) ? uint32_t(kInstanceForceOpacityMicromap2State) : 0u) |
-                          ((inst & 8) ? uint32_t(kInstanceDisableOpacityMicromaps) : 0u);
-        t.buildFlags = kBuildAllowDisableOpacityMicromaps;
-        t.points = microTriangleCentroids(m.triangles()[0].subdivisionLevel, pointLimit);
-        targets.push_back(std::move(t));
-      }
-  return targets;
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <cstring>
 #include <random>
 
+#include "flag_matrix.h"
 #include "gpu_fixture.h"
 #include "kOmmPipelineAnyHitFloatsSpv.h"
 #include "kOmmPipelineAnyHitStructSpv.h"
@@ -21,34 +22,6 @@ using namespace ommx;
 
 namespace {
 using namespace ommx::test;
-
-uint32_t instanceFlagsOf(uint32_t combination) {
-  return ((combination & 1) ? uint32_t(kInstanceForceOpaque) : 0u) |
-         ((combination & 2) ? uint32_t(kInstanceForceNoOpaque) : 0u) |
-         ((combination & 4) ? uint32_t(kInstanceForceOpacityMicromap2State) : 0u) |
-         ((combination & 8) ? uint32_t(kInstanceDisableOpacityMicromaps) : 0u);
-}
-
-// Every instance flag combination, opaque and non-opaque geometry, each micromap.
-std::vector<OmmTarget> flagMatrixTargets(const std::vector<Micromap>& micromaps,
-                                         uint32_t pointLimit) {
-  std::vector<OmmTarget> targets;
-  for (const Micromap& m : micromaps)
-    for (uint32_t inst = 0; inst < 16; ++inst)
-      for (bool opaque : {false, true}) {
-        OmmTarget t;
-        t.geometry.primitiveCount = 1;
-        t.geometry.flags = opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
-        TrianglesOpacityMicromap b;
-        b.micromap = &m;
-        t.geometry.opacityMicromap = b;
-        t.instanceFlags = instanceFlagsOf(inst);
-        t.buildFlags = kBuildAllowDisableOpacityMicromaps;
-        t.points = microTriangleCentroids(m.triangles()[0].subdivisionLevel, pointLimit);
-        targets.push_back(std::move(t));
-      }
-  return targets;
-}
 
 // AABBs and plain triangles (no micromap), opaque or not, under every
 // combination of the instance opacity overrides.

@@ -1,0 +1,65 @@
+// The flag matrix the GPU tests and ommx-bench-layer-mode trace: every
+// instance flag combination of docs/semantics.md section 4
+// (instanceFlagCombination(0..15): FORCE_OPAQUE, FORCE_NO_OPAQUE,
+// FORCE_OPACITY_MICROMAP_2_STATE, DISABLE_OPACITY_MICROMAPS) over opaque and
+// non-opaque geometry, with each micromap on the one primitive; as targets
+// of the table-mode harnesses and as a registry scene.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "omm_harness.h"
+#include "ommx/core/micromap.h"
+#include "registry_harness.h"
+#include "test_inputs.h"
+
+namespace ommx::test {
+
+// For runOmmShape / runOmmPipeline: `pointLimit` micro-triangle centroids at
+// each micromap's level; built to allow disabling micromaps.
+inline std::vector<OmmTarget> flagMatrixTargets(const std::vector<Micromap>& micromaps,
+                                                uint32_t pointLimit = ~0u) {
+  std::vector<OmmTarget> targets;
+  for (const Micromap& m : micromaps)
+    for (uint32_t inst = 0; inst < 16; ++inst)
+      for (bool opaque : {false, true}) {
+        OmmTarget t;
+        t.geometry.primitiveCount = 1;
+        t.geometry.flags = opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
+        TrianglesOpacityMicromap b;
+        b.micromap = &m;
+        t.geometry.opacityMicromap = b;
+        t.instanceFlags = instanceFlagCombination(inst);
+        t.buildFlags = kBuildAllowDisableOpacityMicromaps;
+        t.points = microTriangleCentroids(m.triangles()[0].subdivisionLevel, pointLimit);
+        targets.push_back(std::move(t));
+      }
+  return targets;
+}
+
+// For runRegistryScene: one BLAS per micromap and opacity, instance k of it
+// with custom index customIndexBase + k and `pointLimit` micro-triangle
+// centroids at `level`.
+inline RegScene flagMatrixScene(const std::vector<Micromap>& micromaps, uint32_t level,
+                                uint32_t pointLimit = ~0u, uint32_t customIndexBase = 0) {
+  const auto points = microTriangleCentroids(level, pointLimit);
+  RegScene scene;
+  for (const Micromap& m : micromaps)
+    for (bool opaque : {false, true}) {
+      RegGeometry g;
+      g.opaque = opaque;
+      g.hasMicromap = true;
+      g.micromap = &m;
+      scene.blases.push_back({{g}});
+      for (uint32_t k = 0; k < 16; ++k) {
+        scene.instances.push_back({uint32_t(scene.blases.size() - 1), instanceFlagCombination(k),
+                                   customIndexBase + k, RegSlot::kPrepared});
+        for (auto p : points)
+          scene.points.push_back({uint32_t(scene.instances.size() - 1), 0, 0, p[0], p[1]});
+      }
+    }
+  return scene;
+}
+
+}  // namespace ommx::test
