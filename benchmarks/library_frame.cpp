@@ -57,29 +57,7 @@ LibraryFrame::LibraryFrame(rawvk::Device& device, const Scene& scene,
   for (const SceneBlas& sb : scene.blases) {
     std::vector<GeometryDesc> descs;
     for (const SceneGeometry& g : sb.geometries) {
-      GeometryDesc desc;
-      desc.type = g.aabbs ? GeometryDesc::Type::kAabbs : GeometryDesc::Type::kTriangles;
-      desc.primitiveCount = g.primitiveCount();
-      desc.flags = g.opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
-      desc.vertexIndices = g.indices;
-      if (g.opacityMicromap) {
-        const SceneMicromapBinding& m = *g.opacityMicromap;
-        TrianglesOpacityMicromap binding;
-        binding.indexType = MicromapIndexType(m.indexType);
-        binding.baseTriangle = m.baseTriangle;
-        binding.micromap = m.micromap < 0 ? nullptr : &scene.micromaps[size_t(m.micromap)];
-        if (const uint32_t size = indexTypeSize(m.indexType)) {
-          auto& bytes = d.indexStorage.emplace_back(m.indices.size() * size);
-          for (size_t i = 0; i < m.indices.size(); ++i) {
-            const uint32_t raw = uint32_t(uint64_t(m.indices[i]));
-            std::memcpy(bytes.data() + i * size, &raw, size);
-          }
-          binding.indexData = bytes.data();
-          binding.indexStride = size;
-        }
-        desc.opacityMicromap = binding;
-      }
-      descs.push_back(desc);
+      descs.push_back(trace_io::geometryDesc(scene, g, d.indexStorage));
     }
     auto e = EmulatedBlas::create(descs, sb.buildFlags, {sb.partitionOpaqueTriangles});
     if (!e) throw failure("EmulatedBlas::create", e.status());
@@ -112,14 +90,7 @@ LibraryFrame::LibraryFrame(rawvk::Device& device, const Scene& scene,
   std::vector<VkAccelerationStructureInstanceKHR> instances;
   std::vector<const EmulatedBlas*> blasOf;
   for (const SceneInstance& si : scene.instances) {
-    VkAccelerationStructureInstanceKHR inst{};
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 4; ++c) inst.transform.matrix[r][c] = si.transform[r][c];
-    inst.instanceCustomIndex = si.customIndex & 0xFFFFFF;
-    inst.mask = si.mask & 0xFF;
-    inst.flags = si.flags & 0xFF;
-    inst.accelerationStructureReference = d.builder->blasAddress(blasIds[si.blas]);
-    instances.push_back(inst);
+    instances.push_back(trace_io::driverInstance(si, d.builder->blasAddress(blasIds[si.blas])));
     blasOf.push_back(&d.emulated[si.blas]);
   }
   auto tables = SceneTables::build(instances, blasOf);

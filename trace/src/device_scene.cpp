@@ -17,30 +17,7 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
     std::vector<GeometryDesc> descs;
     std::vector<GeometryData> driver;
     for (const SceneGeometry& g : sb.geometries) {
-      GeometryDesc desc;
-      desc.type = g.aabbs ? GeometryDesc::Type::kAabbs : GeometryDesc::Type::kTriangles;
-      desc.primitiveCount = g.primitiveCount();
-      desc.flags = g.opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
-      if (g.opacityMicromap) {
-        const SceneMicromapBinding& m = *g.opacityMicromap;
-        TrianglesOpacityMicromap binding;
-        binding.indexType = MicromapIndexType(m.indexType);
-        binding.baseTriangle = m.baseTriangle;
-        binding.micromap = m.micromap < 0 ? nullptr : &scene.micromaps[size_t(m.micromap)];
-        const uint32_t size = indexTypeSize(m.indexType);
-        if (size) {
-          std::vector<uint8_t>& bytes = d.indexStorage_.emplace_back(m.indices.size() * size);
-          for (size_t i = 0; i < m.indices.size(); ++i) {
-            const uint32_t raw =
-                uint32_t(uint64_t(m.indices[i]));  // -1..-4 become their unsigned casts
-            std::memcpy(bytes.data() + i * size, &raw, size);
-          }
-          binding.indexData = bytes.data();
-          binding.indexStride = size;
-        }
-        desc.opacityMicromap = binding;
-      }
-      descs.push_back(desc);
+      descs.push_back(trace_io::geometryDesc(scene, g, d.indexStorage_));
       GeometryData data;
       if (g.aabbs) {
         data.type = GeometryData::Type::kAabbs;
@@ -53,9 +30,6 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
       }
       driver.push_back(std::move(data));
     }
-    // Partitions are built from the geometry's vertices with new indices.
-    for (size_t g = 0; g < sb.geometries.size(); ++g)
-      descs[g].vertexIndices = sb.geometries[g].indices;
     auto emulated = EmulatedBlas::create(descs, sb.buildFlags, {sb.partitionOpaqueTriangles});
     if (!emulated) return Status::error("blases[" + std::to_string(b) + "]." + emulated.message());
     d.emulated_.push_back(std::move(*emulated));
@@ -84,19 +58,9 @@ Result<DeviceScene> DeviceScene::build(Context& ctx, const Scene& scene) {
   std::vector<const EmulatedBlas*> blasOf;
   for (size_t i = 0; i < scene.instances.size(); ++i) {
     const SceneInstance& si = scene.instances[i];
-    VkAccelerationStructureInstanceKHR inst{};
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 4; ++c) inst.transform.matrix[r][c] = si.transform[r][c];
-    inst.instanceCustomIndex = si.customIndex & 0xFFFFFF;
-    inst.mask = si.mask & 0xFF;
-    inst.flags = si.flags & 0xFF;
-    // Ray tracing pipelines (ommx-trace --pipeline) take AABB hits from hit
-    // record 1, the procedural group; ray queries ignore the offset. A BLAS
-    // holds one kind of geometry.
-    const auto& geometries = scene.blases[si.blas].geometries;
-    inst.instanceShaderBindingTableRecordOffset =
-        !geometries.empty() && geometries[0].aabbs ? 1 : 0;
-    inst.accelerationStructureReference = d.blases_[si.blas].address();
+    VkAccelerationStructureInstanceKHR inst =
+        trace_io::driverInstance(si, d.blases_[si.blas].address());
+    inst.instanceShaderBindingTableRecordOffset = trace_io::pipelineHitRecordOffset(scene, si);
     instances.push_back(inst);
     blasOf.push_back(&d.emulated_[si.blas]);
   }

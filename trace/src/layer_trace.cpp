@@ -120,18 +120,10 @@ void LayerTrace::Impl::build(const Scene& scene, std::span<const uint32_t> shade
   }
   std::vector<VkAccelerationStructureInstanceKHR> instances;
   for (const SceneInstance& si : scene.instances) {
-    VkAccelerationStructureInstanceKHR inst{};
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 4; ++c) inst.transform.matrix[r][c] = si.transform[r][c];
-    inst.instanceCustomIndex = si.customIndex & 0xFFFFFF;
-    inst.mask = si.mask & 0xFF;
-    inst.flags = si.flags & 0xFF;  // 0x10 / 0x20 as the application gives them
-    // --pipeline takes AABB hits from hit record 1, the procedural group (as
-    // DeviceScene does); ray queries ignore the offset.
-    const auto& geometries = scene.blases[si.blas].geometries;
-    inst.instanceShaderBindingTableRecordOffset =
-        !geometries.empty() && geometries[0].aabbs ? 1 : 0;
-    inst.accelerationStructureReference = builder->blasAddress(si.blas);
+    // The flags 0x10 / 0x20 as the application gives them: the layer maps them.
+    VkAccelerationStructureInstanceKHR inst =
+        trace_io::driverInstance(si, builder->blasAddress(si.blas));
+    inst.instanceShaderBindingTableRecordOffset = trace_io::pipelineHitRecordOffset(scene, si);
     instances.push_back(inst);
   }
   tlas = std::make_unique<rawvk::TopLevel>(dev, instances);

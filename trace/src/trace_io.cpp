@@ -1,6 +1,7 @@
 #include "ommx/trace/trace_io.h"
 
 #include <algorithm>
+#include <cstring>
 #include <string>
 
 #include "kTraceExtSpv.h"
@@ -13,6 +14,51 @@
 #include "ommx/passes/lower_ray_tracing.h"
 
 namespace ommx::trace_io {
+
+GeometryDesc geometryDesc(const Scene& scene, const SceneGeometry& g,
+                          std::vector<std::vector<uint8_t>>& indexStorage) {
+  GeometryDesc desc;
+  desc.type = g.aabbs ? GeometryDesc::Type::kAabbs : GeometryDesc::Type::kTriangles;
+  desc.primitiveCount = g.primitiveCount();
+  desc.flags = g.opaque ? VK_GEOMETRY_OPAQUE_BIT_KHR : 0;
+  // Partitions are built from the geometry's vertices with new indices.
+  desc.vertexIndices = g.indices;
+  if (g.opacityMicromap) {
+    const SceneMicromapBinding& m = *g.opacityMicromap;
+    TrianglesOpacityMicromap binding;
+    binding.indexType = MicromapIndexType(m.indexType);
+    binding.baseTriangle = m.baseTriangle;
+    binding.micromap = m.micromap < 0 ? nullptr : &scene.micromaps[size_t(m.micromap)];
+    if (const uint32_t size = indexTypeSize(m.indexType)) {
+      std::vector<uint8_t>& bytes = indexStorage.emplace_back(m.indices.size() * size);
+      for (size_t i = 0; i < m.indices.size(); ++i) {
+        const uint32_t raw =
+            uint32_t(uint64_t(m.indices[i]));  // -1..-4 become their unsigned casts
+        std::memcpy(bytes.data() + i * size, &raw, size);
+      }
+      binding.indexData = bytes.data();
+      binding.indexStride = size;
+    }
+    desc.opacityMicromap = binding;
+  }
+  return desc;
+}
+
+VkAccelerationStructureInstanceKHR driverInstance(const SceneInstance& si, uint64_t blasAddress) {
+  VkAccelerationStructureInstanceKHR inst{};
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) inst.transform.matrix[r][c] = si.transform[r][c];
+  inst.instanceCustomIndex = si.customIndex & 0xFFFFFF;
+  inst.mask = si.mask & 0xFF;
+  inst.flags = si.flags & 0xFF;
+  inst.accelerationStructureReference = blasAddress;
+  return inst;
+}
+
+uint32_t pipelineHitRecordOffset(const Scene& scene, const SceneInstance& si) {
+  const auto& geometries = scene.blases[si.blas].geometries;
+  return !geometries.empty() && geometries[0].aabbs ? 1 : 0;
+}
 
 std::vector<GpuRay> gpuRays(const Scene& scene) {
   std::vector<GpuRay> rays(scene.rays.size());

@@ -13,6 +13,7 @@
 
 #include "ommx/core/scene.h"
 #include "ommx/core/status.h"
+#include "ommx/runtime/scene_tables.h"
 
 namespace ommx::trace_io {
 
@@ -67,6 +68,22 @@ struct Groups {
   uint32_t x, y;
 };
 Groups groupsFor(uint32_t rays);
+
+// The emulation's description of a scene geometry (for EmulatedBlas::create).
+// A micromap binding's indices are written in their index type into a new
+// element of `indexStorage`, which must outlive the description.
+GeometryDesc geometryDesc(const Scene& scene, const SceneGeometry& geometry,
+                          std::vector<std::vector<uint8_t>>& indexStorage);
+
+// The driver's instance of a scene instance, referring to `blasAddress`;
+// custom index, mask and flags truncated to their Vulkan widths.
+VkAccelerationStructureInstanceKHR driverInstance(const SceneInstance& instance,
+                                                  uint64_t blasAddress);
+
+// The instance's hit record offset for --pipeline: AABB hits take hit record
+// 1, the procedural group (a BLAS holds one kind of geometry); ray queries
+// ignore the offset.
+uint32_t pipelineHitRecordOffset(const Scene& scene, const SceneInstance& instance);
 
 Result<std::vector<RayTrace>> readTraces(const GpuResult* results, const GpuCandidate* candidates,
                                          uint32_t rays, uint32_t maxCandidates);
