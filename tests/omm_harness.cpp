@@ -4,12 +4,13 @@
 #include <cstring>
 #include <sstream>
 
+#include "harness_common.h"
 #include "ommx/core/bird_curve.h"
 #include "ommx/core/opacity_rules.h"
 #include "ommx/vkutil/acceleration_structure.h"
-#include "timed_dispatch.h"
 
 using namespace ommx;
+using namespace ommx::test;
 
 std::vector<std::array<float, 2>> microTriangleCentroids(uint32_t level, uint32_t limit) {
   const uint64_t count = microTriangleCount(level);
@@ -89,12 +90,9 @@ OmmReport runOmmShape(vk::Context& ctx, std::span<const uint32_t> lowered,
     instances.push_back(inst);
     driverBlases.push_back(std::move(*built));
   }
-  std::vector<const EmulatedBlas*> blasOf;
-  for (const auto& b : blases) blasOf.push_back(&b);
-  auto tables = SceneTables::build(instances, blasOf);
-  if (!tables) return fail(tables.message());
-  auto tlas = vk::buildTopLevel(ctx, tables->driverInstances());
-  if (!tlas) return fail(tlas.message());
+  auto built = buildTableScene(ctx, instances, blases);
+  if (!built) return fail(built.message());
+  const SceneTables& tables = built->tables;
 
   std::vector<Ray> rays;
   std::vector<uint32_t> expected;
@@ -108,7 +106,7 @@ OmmReport runOmmShape(vk::Context& ctx, std::span<const uint32_t> lowered,
   auto rayBuf =
       ctx.createBuffer(rays.data(), rays.size() * sizeof(Ray), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto resultBuf = ctx.createBuffer(rays.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-  auto tableBuf = ctx.createBuffer(tables->words().data(), tables->sizeBytes(),
+  auto tableBuf = ctx.createBuffer(tables.words().data(), tables.sizeBytes(),
                                    VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   if (!rayBuf || !resultBuf || !tableBuf) return fail("buffer allocation failed");
   std::memset(resultBuf->data(), 0xEE, rays.size() * 4);
@@ -116,19 +114,14 @@ OmmReport runOmmShape(vk::Context& ctx, std::span<const uint32_t> lowered,
   vk::ComputeDispatch d;
   d.spirv = lowered;
   d.bindings = {
-      {0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, tlas->handle()},
+      {0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, built->tlas.handle()},
       {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, rayBuf->handle()},
       {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, resultBuf->handle()},
       {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, tableBuf->handle()}};
   d.specialization = run.specialization;
-  const uint32_t count = uint32_t(rays.size());
-  d.pushConstants.resize(4);
-  std::memcpy(d.pushConstants.data(), &count, 4);
-  // Rows of at most 4096 groups: maxComputeWorkGroupCount[0] may be 65535.
-  const uint32_t groups = (count + 63) / 64;
-  d.groupCountX = std::min(groups, 4096u);
-  d.groupCountY = (groups + 4095) / 4096;
-  if (Status s = timedDispatch(ctx, d, run.timedDispatches, &report.dispatchMs); !s)
+  if (Status s =
+          dispatchPerRay(ctx, d, uint32_t(rays.size()), run.timedDispatches, &report.dispatchMs);
+      !s)
     return fail(s.message());
 
   const uint32_t* got = resultBuf->as<uint32_t>();

@@ -4,6 +4,7 @@
 #include <cstring>
 #include <sstream>
 
+#include "harness_common.h"
 #include "kOmmPipelineAnyHitSpv.h"
 #include "kOmmPipelineClosestHitSpv.h"
 #include "kOmmPipelineIntersectionSpv.h"
@@ -15,11 +16,12 @@
 #include "ommx/vkutil/ray_tracing.h"
 
 using namespace ommx;
+using namespace ommx::test;
 
 namespace {
 
-constexpr uint32_t kWords = 13;  // OMM_RECORD_WORDS
-constexpr uint32_t kSentinel = 0xEEEEEEEEu;
+constexpr uint32_t kWords = kRecordWords;
+constexpr uint32_t kSentinel = kRecordSentinel;
 constexpr uint32_t OMM_SECOND_RAY_PAYLOAD = 100;  // OMM_SECOND_RAY
 
 struct Ray {
@@ -193,12 +195,9 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
     instances.push_back(inst);
     driverBlases.push_back(std::move(*built));
   }
-  std::vector<const EmulatedBlas*> blasOf;
-  for (const auto& b : blases) blasOf.push_back(&b);
-  auto tables = SceneTables::build(instances, blasOf);
-  if (!tables) return fail(tables.message());
-  auto tlas = vk::buildTopLevel(ctx, tables->driverInstances());
-  if (!tlas) return fail(tlas.message());
+  auto built = buildTableScene(ctx, instances, blases);
+  if (!built) return fail(built.message());
+  const SceneTables& tables = built->tables;
 
   struct Expect {
     size_t target;
@@ -219,26 +218,17 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
   auto rayBuf =
       ctx.createBuffer(rays.data(), rays.size() * sizeof(Ray), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   auto recordBuf = ctx.createBuffer(rays.size() * kWords * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-  auto tableBuf = ctx.createBuffer(tables->words().data(), tables->sizeBytes(),
+  auto tableBuf = ctx.createBuffer(tables.words().data(), tables.sizeBytes(),
                                    VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   if (!rayBuf || !recordBuf || !tableBuf) return fail("buffer allocation failed");
   uint32_t* rec = recordBuf->as<uint32_t>();
-  for (size_t i = 0; i < rays.size(); ++i) {
-    uint32_t* r = rec + i * kWords;
-    std::fill(r, r + kWords, kSentinel);
-    r[1] = r[4] = 0;  // counters
-  }
-
   const std::vector<vk::DescriptorBinding> bindings = {
-      {0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, tlas->handle()},
+      {0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, built->tlas.handle()},
       {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, rayBuf->handle()},
       {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, recordBuf->handle()},
       {1, 0, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, tableBuf->handle()}};
-  const uint32_t push[3] = {uint32_t(rays.size()), run.anyHitPolicy,
-                            run.secondRayFlags.value_or(0u)};
-  if (Status s =
-          pipeline->trace(bindings, std::span(reinterpret_cast<const uint8_t*>(push), sizeof(push)),
-                          uint32_t(rays.size()));
+  if (Status s = traceRecords(*pipeline, bindings, rec, uint32_t(rays.size()), run.anyHitPolicy,
+                              run.secondRayFlags.value_or(0u));
       !s)
     return fail(s.message());
 

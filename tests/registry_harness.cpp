@@ -5,15 +5,16 @@
 #include <map>
 #include <sstream>
 
+#include "harness_common.h"
 #include "ommx/core/opacity_rules.h"
 #include "ommx/micromap_layout.h"
 #include "ommx/registry_layout.h"
 #include "ommx/table_layout.h"
 #include "ommx/vkutil/acceleration_structure.h"
 #include "ommx/vkutil/compute.h"
-#include "timed_dispatch.h"
 
 using namespace ommx;
+using namespace ommx::test;
 
 bool RegBlas::hasMicromaps() const {
   return std::any_of(geometries.begin(), geometries.end(),
@@ -331,13 +332,8 @@ RegReport runRegistryScene(vk::Context& ctx, const RegScene& scene,
       {0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, tlas->handle()},
       {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, rayBuf->handle()},
       {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, resultBuf->handle()}};
-  const uint32_t count = uint32_t(rays.size());
-  d.pushConstants.resize(4);
-  std::memcpy(d.pushConstants.data(), &count, 4);
-  const uint32_t groups = (count + 63) / 64;
-  d.groupCountX = std::min(groups, 4096u);
-  d.groupCountY = (groups + 4095) / 4096;
-  if (Status s = timedDispatch(ctx, d, timedDispatches, &report.dispatchMs); !s)
+  if (Status s = dispatchPerRay(ctx, d, uint32_t(rays.size()), timedDispatches, &report.dispatchMs);
+      !s)
     return fail(s.message());
 
   const uint32_t* got = resultBuf->as<uint32_t>();

@@ -4,6 +4,7 @@
 #include <cstring>
 #include <sstream>
 
+#include "harness_common.h"
 #include "kOmmPipelineAnyHitSpv.h"
 #include "kOmmPipelineClosestHitSpv.h"
 #include "kOmmPipelineIntersectionSpv.h"
@@ -13,11 +14,12 @@
 #include "ommx/vkutil/ray_tracing.h"
 
 using namespace ommx;
+using namespace ommx::test;
 
 namespace {
 
-constexpr uint32_t kWords = 13;  // OMM_RECORD_WORDS (tests/shaders/rt/omm_pipeline.glsl)
-constexpr uint32_t kSentinel = 0xEEEEEEEEu;
+constexpr uint32_t kWords = kRecordWords;
+constexpr uint32_t kSentinel = kRecordSentinel;
 constexpr uint32_t kUnused = VK_SHADER_UNUSED_KHR;
 
 struct Ray {
@@ -131,19 +133,12 @@ RegPipelineReport runRegistryPipeline(vk::Context& ctx, const RayTracingLowering
   auto recordBuf = ctx.createBuffer(rays.size() * kWords * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
   if (!rayBuf || !recordBuf) return fail("buffer allocation failed");
   uint32_t* rec = recordBuf->as<uint32_t>();
-  for (size_t i = 0; i < rays.size(); ++i) {
-    uint32_t* r = rec + i * kWords;
-    std::fill(r, r + kWords, kSentinel);
-    r[1] = r[4] = 0;  // counters
-  }
   const std::vector<vk::DescriptorBinding> bindings = {
       {0, 0, VK_DESCRIPTOR_TYPE_ACCELERATION_STRUCTURE_KHR, VK_NULL_HANDLE, built->tlas->handle()},
       {0, 1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, rayBuf->handle()},
       {0, 2, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, recordBuf->handle()}};
-  const uint32_t push[3] = {uint32_t(rays.size()), run.anyHitPolicy, 0u};
   if (Status s =
-          pipeline->trace(bindings, std::span(reinterpret_cast<const uint8_t*>(push), sizeof(push)),
-                          uint32_t(rays.size()));
+          traceRecords(*pipeline, bindings, rec, uint32_t(rays.size()), run.anyHitPolicy, 0u);
       !s)
     return fail(s.message());
 
