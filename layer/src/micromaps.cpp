@@ -227,6 +227,21 @@ VKAPI_ATTR void VKAPI_CALL CmdBuildMicromapsEXT(VkCommandBuffer cb, uint32_t cou
   restoreState(d, cb);
 }
 
+namespace {
+
+// One layer pipeline as a copy command of its own: after the application's
+// earlier work, before its later work, the application's bindings restored.
+template <class P>
+void dispatchBetweenBarriers(DeviceData& d, VkCommandBuffer cb, LayerPipeline which, const P& push,
+                             uint32_t groups) {
+  barrier(d, cb, false);
+  dispatch(d, cb, which, push, groups);
+  barrier(d, cb, false);
+  restoreState(d, cb);
+}
+
+}  // namespace
+
 VKAPI_ATTR void VKAPI_CALL CmdCopyMicromapEXT(VkCommandBuffer cb,
                                               const VkCopyMicromapInfoEXT* info) {
   DeviceData& d = *deviceData(cb);
@@ -237,10 +252,8 @@ VKAPI_ATTR void VKAPI_CALL CmdCopyMicromapEXT(VkCommandBuffer cb,
   // CLONE and COMPACT are the same copy: the image is already dense and
   // its records are relative to its start.
   ClonePush p{src->address, dst->address, src->size, dst->size};
-  barrier(d, cb, false);
-  dispatch(d, cb, LayerPipeline::kClone, p, groupsFor(std::min(src->size, dst->size) / 4, 256));
-  barrier(d, cb, false);
-  restoreState(d, cb);
+  dispatchBetweenBarriers(d, cb, LayerPipeline::kClone, p,
+                          groupsFor(std::min(src->size, dst->size) / 4, 256));
 }
 
 VKAPI_ATTR void VKAPI_CALL CmdCopyMicromapToMemoryEXT(VkCommandBuffer cb,
@@ -251,11 +264,8 @@ VKAPI_ATTR void VKAPI_CALL CmdCopyMicromapToMemoryEXT(VkCommandBuffer cb,
   if (!src) return;
   SerializePush p{src->address, info->dst.deviceAddress, src->size, {}};
   versionWords(p.version);
-  barrier(d, cb, false);
-  dispatch(d, cb, LayerPipeline::kSerialize, p,
-           groupsFor((std::min<uint64_t>(src->size, UINT32_MAX) + 24 + 3) / 4, 256));
-  barrier(d, cb, false);
-  restoreState(d, cb);
+  dispatchBetweenBarriers(d, cb, LayerPipeline::kSerialize, p,
+                          groupsFor((std::min<uint64_t>(src->size, UINT32_MAX) + 24 + 3) / 4, 256));
 }
 
 VKAPI_ATTR void VKAPI_CALL CmdCopyMemoryToMicromapEXT(VkCommandBuffer cb,
