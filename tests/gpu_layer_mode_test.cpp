@@ -229,20 +229,9 @@ TEST_F(GpuLayerMode, CorruptRegistryDataComesOutAsDocumented) {
 // the layer) falls back to its geometry opacity from the record.
 TEST_F(GpuLayerMode, MicromapsOffFallBackToTheGeometryRecord) {
   std::mt19937 rng(73);
-  const Micromap m = randomMicromap(rng, 3, kFormat4State, 1);
-  RegScene scene;
-  for (bool opaque : {false, true}) {
-    RegGeometry g;
-    g.opaque = opaque;
-    g.hasMicromap = true;
-    g.micromap = &m;
-    scene.blases.push_back({{g}});
-    for (uint32_t k = 0; k < 16; ++k) {
-      scene.instances.push_back({uint32_t(scene.blases.size() - 1), instanceFlagCombination(k),
-                                 k + 1, RegSlot::kPrepared});
-      addPoints(scene, uint32_t(scene.instances.size() - 1), 3, 4);
-    }
-  }
+  std::vector<Micromap> micromaps;
+  micromaps.push_back(randomMicromap(rng, 3, kFormat4State, 1));
+  const RegScene scene = flagMatrixScene(micromaps, 3, 4, 1);
   const auto shader = compileRegistryShape();
   auto lowerKhrOff = [&](uint64_t registry) {
     LoweringOptions o;

@@ -32,21 +32,11 @@ struct Ray {
   uint32_t flags;
 };
 
-// What a conforming implementation reports for this target, point and flags.
+// What omm_shape.comp writes for the outcome a conforming implementation
+// gives this target, point and flags.
 uint32_t expectedResult(const OmmTarget& t, std::array<float, 2> p, uint32_t rayFlags,
                         bool enabled) {
-  TriangleOpacity op;
-  op.geometryOpaque = t.geometry.flags & VK_GEOMETRY_OPAQUE_BIT_KHR;
-  if (t.geometry.opacityMicromap && enabled) {
-    const TrianglesOpacityMicromap& b = *t.geometry.opacityMicromap;
-    const uint32_t raw = readMicromapIndex(b.indexData, b.indexStride, b.indexType, 0);
-    op.micromapAttached = true;
-    if (auto s = specialIndexState(raw, b.indexType))
-      op.state = *s;
-    else
-      op.state = b.micromap->stateAt(raw + b.baseTriangle, p[0], p[1]);
-  }
-  switch (classifyTriangleCandidate(op, t.instanceFlags, rayFlags)) {
+  switch (expectedOutcome(t, p, rayFlags, enabled)) {
     case CandidateOutcome::kNonOpaque:
       return 1;
     case CandidateOutcome::kOpaque:
@@ -57,6 +47,25 @@ uint32_t expectedResult(const OmmTarget& t, std::array<float, 2> p, uint32_t ray
 }
 
 }  // namespace
+
+CandidateOutcome expectedOutcome(const OmmTarget& t, std::array<float, 2> p, uint32_t rayFlags,
+                                 bool enabled) {
+  const bool opaque = t.geometry.flags & VK_GEOMETRY_OPAQUE_BIT_KHR;
+  if (t.geometry.type == GeometryDesc::Type::kAabbs)
+    return classifyAabbCandidate(opaque, t.instanceFlags, rayFlags);
+  TriangleOpacity op;
+  op.geometryOpaque = opaque;
+  if (t.geometry.opacityMicromap && enabled) {
+    const TrianglesOpacityMicromap& b = *t.geometry.opacityMicromap;
+    const uint32_t raw = readMicromapIndex(b.indexData, b.indexStride, b.indexType, 0);
+    op.micromapAttached = true;
+    if (auto s = specialIndexState(raw, b.indexType))
+      op.state = *s;
+    else
+      op.state = b.micromap->stateAt(raw + b.baseTriangle, p[0], p[1]);
+  }
+  return classifyTriangleCandidate(op, t.instanceFlags, rayFlags);
+}
 
 OmmReport runOmmShape(vk::Context& ctx, std::span<const uint32_t> lowered,
                       const std::vector<OmmTarget>& targets, const OmmRun& run,

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "ommx/core/opacity_rules.h"
 #include "ommx/runtime/scene_tables.h"
 #include "ommx/vkutil/compute.h"
 #include "ommx/vkutil/context.h"
@@ -40,6 +41,12 @@ struct OmmReport {
 // The centroids of every micro-triangle at `level` (or `limit` of them,
 // spread over the index range).
 std::vector<std::array<float, 2>> microTriangleCentroids(uint32_t level, uint32_t limit = ~0u);
+
+// What a conforming implementation gives the candidate of target `t` at
+// point `p` for `rayFlags`; `enabled`: micromaps enabled (the shader's
+// semantics).
+ommx::CandidateOutcome expectedOutcome(const OmmTarget& t, std::array<float, 2> p,
+                                       uint32_t rayFlags, bool enabled);
 
 // `lowered` must be tests/shaders/omm_shape.comp after the lowering pass, with
 // its table buffer at set 1 binding 0.

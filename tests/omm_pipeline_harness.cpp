@@ -29,25 +29,6 @@ struct Ray {
   uint32_t flags;
 };
 
-CandidateOutcome expectedOutcome(const OmmTarget& t, std::array<float, 2> p, uint32_t rayFlags,
-                                 bool enabled) {
-  const bool opaque = t.geometry.flags & VK_GEOMETRY_OPAQUE_BIT_KHR;
-  if (t.geometry.type == GeometryDesc::Type::kAabbs)
-    return classifyAabbCandidate(opaque, t.instanceFlags, rayFlags);
-  TriangleOpacity op;
-  op.geometryOpaque = opaque;
-  if (t.geometry.opacityMicromap && enabled) {
-    const TrianglesOpacityMicromap& b = *t.geometry.opacityMicromap;
-    const uint32_t raw = readMicromapIndex(b.indexData, b.indexStride, b.indexType, 0);
-    op.micromapAttached = true;
-    if (auto s = specialIndexState(raw, b.indexType))
-      op.state = *s;
-    else
-      op.state = b.micromap->stateAt(raw + b.baseTriangle, p[0], p[1]);
-  }
-  return classifyTriangleCandidate(op, t.instanceFlags, rayFlags);
-}
-
 }  // namespace
 
 OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& lowering,
