@@ -4,7 +4,8 @@
 # includes no ommx header and links no ommx library: what uses it behaves
 # like a user's program, so the ommx layer is the only ommx code involved.
 add_library(rawvk STATIC src/basics.cpp src/error.cpp src/layer_path.cpp src/device.cpp src/acceleration.cpp
-                         src/compute.cpp src/descriptor_set.cpp src/image.cpp src/tracing.cpp)
+                         src/compute.cpp src/descriptor_set.cpp src/image.cpp src/program.cpp
+                         src/tracing.cpp)
 target_include_directories(rawvk PUBLIC include)
 target_link_libraries(rawvk PUBLIC Vulkan::Vulkan)
 # The install location the layer's manifest goes to (cmake/install.cmake,

@@ -98,4 +98,28 @@ VkResult createPipelineLayout(VkDevice device, std::span<const VkDescriptorSetLa
   return vkCreatePipelineLayout(device, &pli, nullptr, layout);
 }
 
+VkResult submitWaitAndFree(VkDevice device, VkQueue queue, VkCommandPool pool, VkCommandBuffer cb) {
+  VkSubmitInfo si{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+  si.commandBufferCount = 1;
+  si.pCommandBuffers = &cb;
+  VkResult r = vkQueueSubmit(queue, 1, &si, VK_NULL_HANDLE);
+  if (r == VK_SUCCESS) r = vkQueueWaitIdle(queue);
+  vkFreeCommandBuffers(device, pool, 1, &cb);
+  return r;
+}
+
+VkImageCreateInfo sampledImageInfo(VkFormat format, uint32_t width, uint32_t height) {
+  VkImageCreateInfo ici{VK_STRUCTURE_TYPE_IMAGE_CREATE_INFO};
+  ici.imageType = VK_IMAGE_TYPE_2D;
+  ici.format = format;
+  ici.extent = {width, height, 1};
+  ici.mipLevels = 1;
+  ici.arrayLayers = 1;
+  ici.samples = VK_SAMPLE_COUNT_1_BIT;
+  ici.tiling = VK_IMAGE_TILING_OPTIMAL;
+  ici.usage = VK_IMAGE_USAGE_SAMPLED_BIT | VK_IMAGE_USAGE_TRANSFER_DST_BIT;
+  ici.initialLayout = VK_IMAGE_LAYOUT_UNDEFINED;
+  return ici;
+}
+
 }  // namespace rawvk

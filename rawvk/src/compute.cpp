@@ -3,8 +3,6 @@
 #include <chrono>
 #include <deque>
 
-#include "rawvk/basics.h"
-
 namespace rawvk {
 namespace {
 double since(std::chrono::steady_clock::time_point t0) {
@@ -15,13 +13,9 @@ double since(std::chrono::steady_clock::time_point t0) {
 ComputeProgram::ComputeProgram(Device& device, std::span<const uint32_t> spirv,
                                const std::vector<Binding>& bindings, uint32_t pushConstantBytes,
                                const std::vector<std::pair<uint32_t, uint32_t>>& specialization)
-    : device_(device), pushBytes_(pushConstantBytes) {
+    : Program(device, bindings, VK_SHADER_STAGE_COMPUTE_BIT, pushConstantBytes,
+              VK_PIPELINE_BIND_POINT_COMPUTE) {
   VkDevice dev = device_.device;
-  set_ = createDescriptorSet(dev, bindings, VK_SHADER_STAGE_COMPUTE_BIT);
-  check(createPipelineLayout(dev, {&set_.layout, 1}, VK_SHADER_STAGE_COMPUTE_BIT, pushBytes_,
-                             &layout_),
-        "vkCreatePipelineLayout");
-
   auto t0 = std::chrono::steady_clock::now();
   VkShaderModuleCreateInfo mi{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
   mi.codeSize = spirv.size_bytes();
@@ -48,27 +42,12 @@ ComputeProgram::ComputeProgram(Device& device, std::span<const uint32_t> spirv,
   const VkResult r = vkCreateComputePipelines(dev, VK_NULL_HANDLE, 1, &ci, nullptr, &pipeline_);
   pipelineSeconds = since(t0);
   vkDestroyShaderModule(dev, module, nullptr);
-  if (r != VK_SUCCESS) {
-    destroy();  // a constructor that throws runs no destructor
-    check(r, "vkCreateComputePipelines");
-  }
-}
-
-ComputeProgram::~ComputeProgram() { destroy(); }
-
-void ComputeProgram::destroy() {
-  VkDevice dev = device_.device;
-  if (pipeline_) vkDestroyPipeline(dev, pipeline_, nullptr);
-  if (layout_) vkDestroyPipelineLayout(dev, layout_, nullptr);
-  destroyDescriptorSet(dev, set_);
-  pipeline_ = VK_NULL_HANDLE, layout_ = VK_NULL_HANDLE;
+  check(r, "vkCreateComputePipelines");
 }
 
 void ComputeProgram::record(VkCommandBuffer cb, const void* push, uint32_t groupsX,
                             uint32_t groupsY, uint32_t groupsZ) {
-  vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline_);
-  vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, layout_, 0, 1, &set_.set, 0, nullptr);
-  if (pushBytes_) vkCmdPushConstants(cb, layout_, VK_SHADER_STAGE_COMPUTE_BIT, 0, pushBytes_, push);
+  bind(cb, push);
   vkCmdDispatch(cb, groupsX, groupsY, groupsZ);
 }
 

@@ -279,13 +279,7 @@ VkCommandBuffer Device::begin() {
 
 void Device::submitAndWait(VkCommandBuffer cb) {
   check(vkEndCommandBuffer(cb), "vkEndCommandBuffer");
-  VkSubmitInfo si{VK_STRUCTURE_TYPE_SUBMIT_INFO};
-  si.commandBufferCount = 1;
-  si.pCommandBuffers = &cb;
-  VkResult r = vkQueueSubmit(queue, 1, &si, VK_NULL_HANDLE);
-  if (r == VK_SUCCESS) r = vkQueueWaitIdle(queue);
-  vkFreeCommandBuffers(device, pool, 1, &cb);
-  check(r, "vkQueueSubmit / vkQueueWaitIdle");
+  check(submitWaitAndFree(device, queue, pool, cb), "vkQueueSubmit / vkQueueWaitIdle");
 }
 
 std::vector<std::string> Device::messages() const {

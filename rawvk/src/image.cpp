@@ -2,6 +2,8 @@
 
 #include <string>
 
+#include "rawvk/basics.h"
+
 namespace rawvk {
 namespace {
 constexpr VkFormat kFormat = VK_FORMAT_R32_SFLOAT;
@@ -15,15 +17,7 @@ SampledImage::SampledImage(Device& device, uint32_t width, uint32_t height,
                 std::to_string(width) + "x" + std::to_string(height));
   VkDevice dev = device_.device;
   try {
-    VkImageCreateInfo ici{VK_STRUCTURE_TYPE_IMAGE_CREATE_INFO};
-    ici.imageType = VK_IMAGE_TYPE_2D;
-    ici.format = kFormat;
-    ici.extent = {width, height, 1};
-    ici.mipLevels = 1;
-    ici.arrayLayers = 1;
-    ici.samples = VK_SAMPLE_COUNT_1_BIT;
-    ici.tiling = VK_IMAGE_TILING_OPTIMAL;
-    ici.usage = VK_IMAGE_USAGE_SAMPLED_BIT | VK_IMAGE_USAGE_TRANSFER_DST_BIT;
+    const VkImageCreateInfo ici = sampledImageInfo(kFormat, width, height);
     check(vkCreateImage(dev, &ici, nullptr, &image_), "vkCreateImage (R32_SFLOAT texture)");
     VkMemoryRequirements req;
     vkGetImageMemoryRequirements(dev, image_, &req);

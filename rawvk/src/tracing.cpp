@@ -2,8 +2,6 @@
 
 #include <cstring>
 
-#include "rawvk/basics.h"
-
 namespace rawvk {
 namespace {
 constexpr VkShaderStageFlags kTracingStages =
@@ -12,16 +10,18 @@ constexpr VkShaderStageFlags kTracingStages =
     VK_SHADER_STAGE_INTERSECTION_BIT_KHR;
 
 VkDeviceSize alignUp(VkDeviceSize v, VkDeviceSize a) { return (v + a - 1) / a * a; }
+
+Device& withTracing(Device& device) {
+  if (!device.CreateRayTracingPipelinesKHR)
+    throw Error("the device was created without DeviceOptions::rayTracingPipeline");
+  return device;
+}
 }  // namespace
 
 TracingProgram::TracingProgram(Device& device, const TracingDesc& desc)
-    : device_(device), pushBytes_(desc.pushConstantBytes) {
-  if (!device_.CreateRayTracingPipelinesKHR)
-    throw Error("the device was created without DeviceOptions::rayTracingPipeline");
+    : Program(withTracing(device), desc.bindings, kTracingStages, desc.pushConstantBytes,
+              VK_PIPELINE_BIND_POINT_RAY_TRACING_KHR) {
   VkDevice dev = device_.device;
-  set_ = createDescriptorSet(dev, desc.bindings, kTracingStages);
-  check(createPipelineLayout(dev, {&set_.layout, 1}, kTracingStages, pushBytes_, &layout_),
-        "vkCreatePipelineLayout");
 
   std::vector<VkShaderModule> modules;
   std::vector<VkPipelineShaderStageCreateInfo> stages;
@@ -33,7 +33,6 @@ TracingProgram::TracingProgram(Device& device, const TracingDesc& desc)
     const VkResult r = vkCreateShaderModule(dev, &mi, nullptr, &m);
     if (r != VK_SUCCESS) {
       for (VkShaderModule k : modules) vkDestroyShaderModule(dev, k, nullptr);
-      destroy();
       check(r, "vkCreateShaderModule");
     }
     modules.push_back(m);
@@ -54,10 +53,7 @@ TracingProgram::TracingProgram(Device& device, const TracingDesc& desc)
   const VkResult r = device_.CreateRayTracingPipelinesKHR(dev, VK_NULL_HANDLE, VK_NULL_HANDLE, 1,
                                                           &ci, nullptr, &pipeline_);
   for (VkShaderModule m : modules) vkDestroyShaderModule(dev, m, nullptr);
-  if (r != VK_SUCCESS) {
-    destroy();
-    check(r, "vkCreateRayTracingPipelinesKHR");
-  }
+  check(r, "vkCreateRayTracingPipelinesKHR");
 
   // The table: raygen, then the miss records, then the hit records, each
   // region base-aligned, records handle-aligned.
@@ -87,22 +83,12 @@ TracingProgram::TracingProgram(Device& device, const TracingDesc& desc)
   hit_ = {start + hitAt, stride, stride * desc.hitGroups.size()};
 }
 
-TracingProgram::~TracingProgram() { destroy(); }
-
-void TracingProgram::destroy() {
-  VkDevice dev = device_.device;
-  if (pipeline_) vkDestroyPipeline(dev, pipeline_, nullptr);
-  if (layout_) vkDestroyPipelineLayout(dev, layout_, nullptr);
-  destroyDescriptorSet(dev, set_);
+TracingProgram::~TracingProgram() {
   if (sbt_) device_.release(sbt_);
-  pipeline_ = VK_NULL_HANDLE, layout_ = VK_NULL_HANDLE, sbt_ = nullptr;
 }
 
 void TracingProgram::record(VkCommandBuffer cb, const void* push, uint32_t width) {
-  vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_RAY_TRACING_KHR, pipeline_);
-  vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_RAY_TRACING_KHR, layout_, 0, 1, &set_.set, 0,
-                          nullptr);
-  if (pushBytes_) vkCmdPushConstants(cb, layout_, kTracingStages, 0, pushBytes_, push);
+  bind(cb, push);
   device_.CmdTraceRaysKHR(cb, &raygen_, &miss_, &hit_, &callable_, width, 1, 1);
 }
 

@@ -315,13 +315,8 @@ Status Context::submitAndWait(const std::function<void(VkCommandBuffer)>& record
   vkBeginCommandBuffer(cmd, &bi);
   record(cmd);
   vkEndCommandBuffer(cmd);
-  VkSubmitInfo si{VK_STRUCTURE_TYPE_SUBMIT_INFO};
-  si.commandBufferCount = 1;
-  si.pCommandBuffers = &cmd;
-  VkResult r = vkQueueSubmit(queue_, 1, &si, VK_NULL_HANDLE);
-  if (r == VK_SUCCESS) r = vkQueueWaitIdle(queue_);
-  vkFreeCommandBuffers(device_, commandPool_, 1, &cmd);
-  if (r != VK_SUCCESS) return vkError("vkQueueSubmit/vkQueueWaitIdle", r);
+  if (VkResult r = rawvk::submitWaitAndFree(device_, queue_, commandPool_, cmd); r != VK_SUCCESS)
+    return vkError("vkQueueSubmit/vkQueueWaitIdle", r);
   return {};
 }
 

@@ -53,16 +53,7 @@ Result<SampledImage> SampledImage::create(Context& ctx, uint32_t width, uint32_t
 
   SampledImage img;
   img.device_ = ctx.device();
-  VkImageCreateInfo ici{VK_STRUCTURE_TYPE_IMAGE_CREATE_INFO};
-  ici.imageType = VK_IMAGE_TYPE_2D;
-  ici.format = kFormat;
-  ici.extent = {width, height, 1};
-  ici.mipLevels = 1;
-  ici.arrayLayers = 1;
-  ici.samples = VK_SAMPLE_COUNT_1_BIT;
-  ici.tiling = VK_IMAGE_TILING_OPTIMAL;
-  ici.usage = VK_IMAGE_USAGE_SAMPLED_BIT | VK_IMAGE_USAGE_TRANSFER_DST_BIT;
-  ici.initialLayout = VK_IMAGE_LAYOUT_UNDEFINED;
+  const VkImageCreateInfo ici = rawvk::sampledImageInfo(kFormat, width, height);
   if (VkResult r = vkCreateImage(img.device_, &ici, nullptr, &img.image_); r != VK_SUCCESS)
     return vkError("vkCreateImage", r);
   VkMemoryRequirements req;

@@ -1,7 +1,8 @@
 // The Vulkan queries and create-info chores every program that makes its own
 // instance and device repeats: whether a layer or device extension is
 // there, a memory type, the compute queue, the validation layer's messenger
-// chain, a one-queue device and a pipeline layout. Vulkan alone (no ommx
+// chain, a one-queue device, a pipeline layout, a blocking submit and a
+// sampled image's create info. Vulkan alone (no ommx
 // code), returning VkResult or a sentinel, so that rawvk, ommx's helpers and
 // the layer tests' harness share them.
 #pragma once
@@ -59,5 +60,13 @@ VkResult createDevice(VkPhysicalDevice physical, uint32_t family, const void* fe
 VkResult createPipelineLayout(VkDevice device, std::span<const VkDescriptorSetLayout> sets,
                               VkShaderStageFlags stages, uint32_t pushBytes,
                               VkPipelineLayout* layout);
+
+// Submits `cb` (ended) to `queue`, waits for the queue to idle, then frees
+// `cb` back to `pool` whatever the outcome; the first failure is returned.
+VkResult submitWaitAndFree(VkDevice device, VkQueue queue, VkCommandPool pool, VkCommandBuffer cb);
+
+// A 2D, single-mip, single-layer, optimal-tiling image of `format` for
+// sampling, filled by copies (SAMPLED | TRANSFER_DST), layout UNDEFINED.
+VkImageCreateInfo sampledImageInfo(VkFormat format, uint32_t width, uint32_t height);
 
 }  // namespace rawvk

@@ -12,32 +12,22 @@
 
 #include "rawvk/descriptor_set.h"
 #include "rawvk/device.h"
+#include "rawvk/program.h"
 
 namespace rawvk {
 
-class ComputeProgram {
+class ComputeProgram : Program {
  public:
   // `specialization`: (constant id, 32-bit value) pairs.
   ComputeProgram(Device& device, std::span<const uint32_t> spirv,
                  const std::vector<Binding>& bindings, uint32_t pushConstantBytes,
                  const std::vector<std::pair<uint32_t, uint32_t>>& specialization = {});
-  ~ComputeProgram();
-  ComputeProgram(const ComputeProgram&) = delete;
-  ComputeProgram& operator=(const ComputeProgram&) = delete;
 
   // Binds the pipeline and set 0, pushes `push` (pushConstantBytes), dispatches.
   void record(VkCommandBuffer cb, const void* push, uint32_t groupsX, uint32_t groupsY = 1,
               uint32_t groupsZ = 1);
 
   double moduleSeconds = 0, pipelineSeconds = 0;
-
- private:
-  void destroy();
-  Device& device_;
-  uint32_t pushBytes_ = 0;
-  DescriptorSet set_;
-  VkPipelineLayout layout_ = VK_NULL_HANDLE;
-  VkPipeline pipeline_ = VK_NULL_HANDLE;
 };
 
 }  // namespace rawvk

@@ -11,6 +11,7 @@
 
 #include "rawvk/descriptor_set.h"
 #include "rawvk/device.h"
+#include "rawvk/program.h"
 
 namespace rawvk {
 
@@ -29,23 +30,15 @@ struct TracingDesc {
   VkPipelineCreateFlags flags = 0;
 };
 
-class TracingProgram {
+class TracingProgram : Program {
  public:
   TracingProgram(Device& device, const TracingDesc& desc);  // throws Error
   ~TracingProgram();
-  TracingProgram(const TracingProgram&) = delete;
-  TracingProgram& operator=(const TracingProgram&) = delete;
 
   // Binds the pipeline and set 0, pushes `push`, traces width × 1 × 1.
   void record(VkCommandBuffer cb, const void* push, uint32_t width);
 
  private:
-  void destroy();
-  Device& device_;
-  uint32_t pushBytes_ = 0;
-  DescriptorSet set_;
-  VkPipelineLayout layout_ = VK_NULL_HANDLE;
-  VkPipeline pipeline_ = VK_NULL_HANDLE;
   Buffer* sbt_ = nullptr;
   VkStridedDeviceAddressRegionKHR raygen_{}, miss_{}, hit_{}, callable_{};
 };
