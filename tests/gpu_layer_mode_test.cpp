@@ -24,6 +24,7 @@
 #include "registry_harness.h"
 #include "report_checks.h"
 #include "test_inputs.h"
+#include "test_shaders.h"
 
 using namespace ommx;
 
@@ -31,18 +32,7 @@ namespace {
 using namespace ommx::test;
 
 // tests/shaders/registry_shape.comp through ommx::glslc.
-std::vector<uint32_t> compileRegistryShape() {
-  const std::string path = std::string(OMMX_TEST_SHADER_DIR) + "/registry_shape.comp";
-  std::ifstream in(path);
-  EXPECT_TRUE(in.good()) << path;
-  const std::string source((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  GlslCompileOptions o;
-  o.fileName = path;
-  o.includeDirs = {OMMX_GLSL_DIR};
-  auto r = compileGlsl(source, o);
-  EXPECT_TRUE(r.ok()) << r.message();
-  return r.ok() ? r->spirv : std::vector<uint32_t>{};
-}
+std::vector<uint32_t> compileRegistryShape() { return compileShaderFile("registry_shape.comp"); }
 
 // Lowers `module` in layer mode for whatever registry the harness built.
 std::function<std::vector<uint32_t>(uint64_t)> layerLowering(std::span<const uint32_t> module,

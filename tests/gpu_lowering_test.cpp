@@ -25,6 +25,7 @@
 #include "ommx/passes/lower_ray_queries.h"
 #include "report_checks.h"
 #include "test_inputs.h"
+#include "test_shaders.h"
 
 using namespace ommx;
 
@@ -143,19 +144,12 @@ namespace {
 
 // Compiles a KHR-mode test shader with the ommx GLSL front door and lowers it.
 std::vector<uint32_t> compileAndLower(const std::string& file, LoweringStats* stats = nullptr) {
-  std::ifstream in(std::string(OMMX_TEST_SHADER_DIR) + "/" + file);
-  EXPECT_TRUE(in.good()) << file;
-  const std::string source((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  GlslCompileOptions co;
-  co.fileName = std::string(OMMX_TEST_SHADER_DIR) + "/" + file;
-  co.includeDirs = {OMMX_GLSL_DIR};
-  auto compiled = compileGlsl(source, co);
-  EXPECT_TRUE(compiled.ok()) << compiled.message();
-  if (!compiled) return {};
+  const std::vector<uint32_t> compiled = compileShaderFile(file);
+  if (compiled.empty()) return {};
   LoweringOptions o;
   o.tableSet = 1;
   o.tableBinding = 0;
-  auto lowered = lowerOpacityMicromaps(compiled->spirv, o);
+  auto lowered = lowerOpacityMicromaps(compiled, o);
   EXPECT_TRUE(lowered.ok()) << lowered.message();
   if (!lowered) return {};
   EXPECT_EQ(lowered->stats.semantics, MicromapSemantics::kKhr);

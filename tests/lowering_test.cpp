@@ -20,28 +20,15 @@
 #include "ommx/glslc/glsl_frontend.h"
 #include "ommx/passes/lower_ray_queries.h"
 #include "support/spirv_check.h"
+#include "test_shaders.h"
 
 using namespace ommx;
+using ommx::test::compileShaderFile;
 using ommx::test::disassemble;
 using ommx::test::instructionsOf;
 using ommx::test::spirvMatches;
 
 namespace {
-
-std::vector<uint32_t> compileFile(const std::string& relative,
-                                  TargetEnv env = TargetEnv::kVulkan1_2) {
-  const std::string path = std::string(OMMX_TEST_SHADER_DIR) + "/" + relative;
-  std::ifstream in(path);
-  EXPECT_TRUE(in.good()) << path;
-  const std::string source((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  GlslCompileOptions o;
-  o.fileName = path;
-  o.includeDirs = {OMMX_GLSL_DIR};
-  o.targetEnv = env;
-  auto r = compileGlsl(source, o);
-  EXPECT_TRUE(r.ok()) << r.message();
-  return r.ok() ? r->spirv : std::vector<uint32_t>{};
-}
 
 // A 32-bit integer constant's value, from its disassembled operand.
 std::optional<uint64_t> integerValue(const std::string& token) {
@@ -84,7 +71,7 @@ TEST(Lowering, EveryRayQueryStageLowersAndValidates) {
         "omm_shape_structured.comp", "omm_shape_khr_spec.comp"}) {
     for (TargetEnv env : {TargetEnv::kVulkan1_2, TargetEnv::kVulkan1_3}) {
       SCOPED_TRACE(file);
-      const auto input = compileFile(file, env);
+      const auto input = compileShaderFile(file, env);
       LoweringOptions o;
       o.validation.targetEnv = env;  // validation is on by default
       auto r = lower(input, o);
@@ -128,7 +115,7 @@ TEST(Lowering, HelperCachesGetNullInitializers) {
   };
   for (bool layer : {false, true}) {
     SCOPED_TRACE(layer ? "layer mode" : "table mode");
-    const auto input = compileFile("omm_shape.comp", TargetEnv::kVulkan1_3);
+    const auto input = compileShaderFile("omm_shape.comp", TargetEnv::kVulkan1_3);
     LoweringOptions o;
     o.validation.targetEnv =
         TargetEnv::kVulkan1_3;  // SPIR-V 1.6: interfaces list Private variables
@@ -147,7 +134,7 @@ TEST(Lowering, HelperCachesGetNullInitializers) {
 }
 
 TEST(Lowering, KhrSpecConstantKeepsItsSpecId) {
-  auto r = lower(compileFile("omm_shape_khr_spec.comp"));
+  auto r = lower(compileShaderFile("omm_shape_khr_spec.comp"));
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_EQ(r->stats.semantics, MicromapSemantics::kKhr);
   // gl_EnableOpacityMicromapEXT keeps its SpecId 7.
@@ -203,7 +190,7 @@ void main() {
 }
 
 TEST(Lowering, SendsAnyHitShadersToTheRayTracingLowering) {
-  const auto input = compileFile("stages/anyhit.rahit");
+  const auto input = compileShaderFile("stages/anyhit.rahit");
   auto r = lower(input);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.message().find("error: word "), std::string::npos) << r.message();
@@ -212,14 +199,14 @@ TEST(Lowering, SendsAnyHitShadersToTheRayTracingLowering) {
 }
 
 TEST(Lowering, RefusesTraceRayWithForce2State) {
-  auto r = lower(compileFile("stages/trace_2state.rgen"));
+  auto r = lower(compileShaderFile("stages/trace_2state.rgen"));
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.message().find("OpTraceRayKHR"), std::string::npos) << r.message();
   EXPECT_NE(r.message().find("0x400"), std::string::npos) << r.message();
 }
 
 TEST(Lowering, TableBindingDefaultsAndCollisions) {
-  const auto input = compileFile("omm_shape.comp");  // uses set 0, bindings 0..2
+  const auto input = compileShaderFile("omm_shape.comp");  // uses set 0, bindings 0..2
   auto r = lower(input);
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_EQ(r->stats.tableSet, 1u);
@@ -254,7 +241,7 @@ TEST(Lowering, ModuleWithoutRayQueriesOrExtensionIsUnchanged) {
 }
 
 TEST(Lowering, IsThreadSafe) {
-  const auto input = compileFile("omm_shape_structured.comp");
+  const auto input = compileShaderFile("omm_shape_structured.comp");
   RayQueryLowering lowering;
   auto reference = lowering.run(input);
   ASSERT_TRUE(reference.ok()) << reference.message();
@@ -291,7 +278,7 @@ size_t find(const std::vector<uint32_t>& w, uint32_t opcode) {
 }  // namespace
 
 TEST(Lowering, MalformedModulesGetPreciseErrors) {
-  const auto valid = compileFile("omm_shape.comp");
+  const auto valid = compileShaderFile("omm_shape.comp");
   ASSERT_FALSE(valid.empty());
   const std::vector<Malformation> corpus = {
       {"empty", [](auto& w) { w.clear(); }, "module is truncated: 0 words"},
@@ -347,8 +334,8 @@ TEST(Lowering, MalformedModulesGetPreciseErrors) {
 // same coverage-guided): random corruptions of valid modules must give either
 // a lowered module or an error, never a crash or a hang.
 TEST(Lowering, SurvivesRandomCorruption) {
-  const auto valid = compileFile("omm_shape_structured.comp");
-  const auto khr = compileFile("omm_shape_khr_spec.comp");
+  const auto valid = compileShaderFile("omm_shape_structured.comp");
+  const auto khr = compileShaderFile("omm_shape_khr_spec.comp");
   RayQueryLowering lowering;
   std::mt19937 rng(99);
   int errors = 0, lowered = 0;
@@ -386,7 +373,7 @@ TEST(Lowering, SurvivesRandomCorruption) {
 }
 
 TEST(Lowering, LayerModeSurvivesRandomCorruption) {
-  const auto valid = compileFile("omm_shape_structured.comp");
+  const auto valid = compileShaderFile("omm_shape_structured.comp");
   RayQueryLowering lowering;
   LoweringOptions o;
   o.registryAddress = 0x123400000100ull;
@@ -488,7 +475,7 @@ TEST(LayerMode, EveryRayQueryStageValidatesWithoutADescriptor) {
         "omm_shape_structured.comp", "omm_shape_khr_spec.comp", "registry_shape.comp"}) {
     for (TargetEnv env : {TargetEnv::kVulkan1_2, TargetEnv::kVulkan1_3}) {
       SCOPED_TRACE(file);
-      const auto input = compileFile(file, env);
+      const auto input = compileShaderFile(file, env);
       LoweringOptions o;
       o.validation.targetEnv = env;
       o.registryAddress = kRegistry;
@@ -511,7 +498,7 @@ TEST(LayerMode, EveryRayQueryStageValidatesWithoutADescriptor) {
 }
 
 TEST(LayerMode, CustomIndexReadsAreTheApplicationsOnlyInLayerMode) {
-  const auto input = compileFile("registry_shape.comp");
+  const auto input = compileShaderFile("registry_shape.comp");
   const std::vector<std::string> reads = resultsOf(input, kOpCustomIndex);
   ASSERT_EQ(reads.size(), 2u);  // candidate and committed
   LoweringOptions layer;
@@ -601,7 +588,7 @@ void main() {
 }
 
 TEST(LayerMode, OptionsAreCheckedWithPreciseErrors) {
-  const auto input = compileFile("omm_shape.comp");
+  const auto input = compileShaderFile("omm_shape.comp");
   struct Case {
     LoweringOptions options;
     const char* expected;
@@ -638,7 +625,7 @@ TEST(LayerMode, ModuleWithoutRayQueriesIsUnchanged) {
 TEST(MayNeedMicromapLowering, FindsRayQueriesFromTheCapabilitiesAlone) {
   for (const char* file : {"omm_shape.comp", "omm_shape_khr_spec.comp", "stages/omm_stage.frag",
                            "stages/omm_stage.rgen"})
-    EXPECT_TRUE(mayNeedMicromapLowering(compileFile(file))) << file;
+    EXPECT_TRUE(mayNeedMicromapLowering(compileShaderFile(file))) << file;
   const auto plain = compileSource(
       "#version 460\nlayout(local_size_x=1) in; layout(set=0,binding=0) buffer B { uint x; };\n"
       "void main() { x = 1u; }\n",
@@ -655,7 +642,7 @@ TEST(MayNeedMicromapLowering, FindsRayQueriesFromTheCapabilitiesAlone) {
 
 // What the layer and the pass read from the capability section.
 TEST(MayNeedMicromapLowering, ScanCapabilitiesTellsRayQueriesMicromapsAndRayTracing) {
-  const CapabilityScan query = scanCapabilities(compileFile("omm_shape.comp"));
+  const CapabilityScan query = scanCapabilities(compileShaderFile("omm_shape.comp"));
   EXPECT_TRUE(query.rayQuery);
   EXPECT_TRUE(query.opacityMicromap);
   EXPECT_FALSE(query.rayTracing);
@@ -677,7 +664,7 @@ TEST(MayNeedMicromapLowering, ScanCapabilitiesTellsRayQueriesMicromapsAndRayTrac
 }
 
 TEST(MayNeedMicromapLowering, MalformedInputIsNotLoweredAndDoesNotCrash) {
-  const auto valid = compileFile("omm_shape.comp");
+  const auto valid = compileShaderFile("omm_shape.comp");
   EXPECT_FALSE(mayNeedMicromapLowering({}));
   EXPECT_FALSE(mayNeedMicromapLowering(std::span(valid).first(4)));
   auto badMagic = valid;
