@@ -122,4 +122,25 @@ VkImageCreateInfo sampledImageInfo(VkFormat format, uint32_t width, uint32_t hei
   return ici;
 }
 
+void imageBarrier(VkCommandBuffer cb, VkImage image, VkPipelineStageFlags2 srcStage,
+                  VkAccessFlags2 srcAccess, VkPipelineStageFlags2 dstStage,
+                  VkAccessFlags2 dstAccess, VkImageLayout oldLayout, VkImageLayout newLayout) {
+  const VkImageMemoryBarrier2 barrier{VK_STRUCTURE_TYPE_IMAGE_MEMORY_BARRIER_2,
+                                      nullptr,
+                                      srcStage,
+                                      srcAccess,
+                                      dstStage,
+                                      dstAccess,
+                                      oldLayout,
+                                      newLayout,
+                                      VK_QUEUE_FAMILY_IGNORED,
+                                      VK_QUEUE_FAMILY_IGNORED,
+                                      image,
+                                      {VK_IMAGE_ASPECT_COLOR_BIT, 0, 1, 0, 1}};
+  VkDependencyInfo dependency{VK_STRUCTURE_TYPE_DEPENDENCY_INFO};
+  dependency.imageMemoryBarrierCount = 1;
+  dependency.pImageMemoryBarriers = &barrier;
+  vkCmdPipelineBarrier2(cb, &dependency);
+}
+
 }  // namespace rawvk

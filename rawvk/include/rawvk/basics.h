@@ -1,8 +1,8 @@
 // The Vulkan queries and create-info chores every program that makes its own
 // instance and device repeats: whether a layer or device extension is
 // there, a memory type, the compute queue, the validation layer's messenger
-// chain, a one-queue device, a pipeline layout, a blocking submit and a
-// sampled image's create info. Vulkan alone (no ommx
+// chain, a one-queue device, a pipeline layout, a blocking submit, a
+// sampled image's create info and its layout barriers. Vulkan alone (no ommx
 // code), returning VkResult or a sentinel, so that rawvk, ommx's helpers and
 // the layer tests' harness share them.
 #pragma once
@@ -68,5 +68,11 @@ VkResult submitWaitAndFree(VkDevice device, VkQueue queue, VkCommandPool pool, V
 // A 2D, single-mip, single-layer, optimal-tiling image of `format` for
 // sampling, filled by copies (SAMPLED | TRANSFER_DST), layout UNDEFINED.
 VkImageCreateInfo sampledImageInfo(VkFormat format, uint32_t width, uint32_t height);
+
+// A synchronization2 barrier on the one colour mip and layer of `image`,
+// moving it from `oldLayout` to `newLayout`.
+void imageBarrier(VkCommandBuffer cb, VkImage image, VkPipelineStageFlags2 srcStage,
+                  VkAccessFlags2 srcAccess, VkPipelineStageFlags2 dstStage,
+                  VkAccessFlags2 dstAccess, VkImageLayout oldLayout, VkImageLayout newLayout);
 
 }  // namespace rawvk
