@@ -247,16 +247,7 @@ TEST_F(LayerFrameworkProgram, LayerMessagesArriveThroughTheProgramsMessenger) {
                              &sizes);
   ASSERT_GT(sizes.buildScratchSize, 4u);
   Gpu::Mm m = g.micromap(sizes.micromapSize);
-  Buffer tri =
-      g.buffer(in.triangles.size(), VK_BUFFER_USAGE_MICROMAP_BUILD_INPUT_READ_ONLY_BIT_EXT);
-  Buffer data = g.buffer(in.data.size(), VK_BUFFER_USAGE_MICROMAP_BUILD_INPUT_READ_ONLY_BIT_EXT);
-  Buffer scratch = g.buffer(4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-  std::memcpy(tri.mapped, in.triangles.data(), in.triangles.size());
-  std::memcpy(data.mapped, in.data.data(), in.data.size());
-  bi.dstMicromap = m.handle;
-  bi.triangleArray.deviceAddress = tri.address;
-  bi.data.deviceAddress = data.address;
-  bi.scratchData.deviceAddress = scratch.address;
+  [[maybe_unused]] const HostBuildInputs inputs = hostBuildInputs(g, in, m, 4, bi);
   VkCommandBuffer cb = g.begin();
   g.CmdBuildMicromapsEXT(cb, 1, &bi);
   barrier2(cb, VK_PIPELINE_STAGE_2_MICROMAP_BUILD_BIT_EXT, VK_ACCESS_2_MICROMAP_WRITE_BIT_EXT,

@@ -503,6 +503,28 @@ inline Gpu::Mm gpuBuild(Gpu& gpu, const Inputs& in, VkDeviceSize extraStorage = 
   return m;
 }
 
+// A build's inputs in host-visible buffers, as an application writes them
+// without a staging copy: `in`'s triangle records, its data (left unwritten
+// with !copyData, for the caller to write before each submission) and
+// `scratchBytes` of scratch; `bi` builds into `m` from them.
+struct HostBuildInputs {
+  Buffer triangles, data, scratch;
+};
+inline HostBuildInputs hostBuildInputs(Gpu& gpu, const Inputs& in, const Gpu::Mm& m,
+                                       VkDeviceSize scratchBytes, VkMicromapBuildInfoEXT& bi,
+                                       bool copyData = true) {
+  const VkBufferUsageFlags usage = VK_BUFFER_USAGE_MICROMAP_BUILD_INPUT_READ_ONLY_BIT_EXT;
+  HostBuildInputs b{gpu.buffer(in.triangles.size(), usage), gpu.buffer(in.data.size(), usage),
+                    gpu.buffer(scratchBytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT)};
+  std::memcpy(b.triangles.mapped, in.triangles.data(), in.triangles.size());
+  if (copyData) std::memcpy(b.data.mapped, in.data.data(), in.data.size());
+  bi.dstMicromap = m.handle;
+  bi.triangleArray.deviceAddress = b.triangles.address;
+  bi.data.deviceAddress = b.data.address;
+  bi.scratchData.deviceAddress = b.scratch.address;
+  return b;
+}
+
 inline std::vector<uint8_t> storageBytes(const Gpu::Mm& m, VkDeviceSize n) {
   return std::vector<uint8_t>(m.storage.mapped, m.storage.mapped + n);
 }

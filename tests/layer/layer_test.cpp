@@ -459,15 +459,9 @@ TEST_P(LayerCommands, CommandBufferResubmittedWithNewInputs) {
   gpu().GetMicromapBuildSizesEXT(gpu().device, VK_ACCELERATION_STRUCTURE_BUILD_TYPE_DEVICE_KHR, &bi,
                                  &sizes);
   Gpu::Mm m = gpu().micromap(sizes.micromapSize);
-  const VkBufferUsageFlags usage = VK_BUFFER_USAGE_MICROMAP_BUILD_INPUT_READ_ONLY_BIT_EXT;
-  Buffer tri = gpu().buffer(in.triangles.size(), usage);
-  Buffer data = gpu().buffer(in.data.size(), usage);
-  Buffer scratch = gpu().buffer(sizes.buildScratchSize, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-  std::memcpy(tri.mapped, in.triangles.data(), in.triangles.size());
-  bi.dstMicromap = m.handle;
-  bi.triangleArray.deviceAddress = tri.address;
-  bi.data.deviceAddress = data.address;
-  bi.scratchData.deviceAddress = scratch.address;
+  const HostBuildInputs inputs =
+      hostBuildInputs(gpu(), in, m, sizes.buildScratchSize, bi, /*copyData=*/false);
+  const Buffer& data = inputs.data;
   VkCommandBuffer cb = gpu().begin();
   barrier2(cb, VK_PIPELINE_STAGE_2_HOST_BIT, VK_ACCESS_2_HOST_WRITE_BIT,
            VK_PIPELINE_STAGE_2_MICROMAP_BUILD_BIT_EXT, VK_ACCESS_2_MICROMAP_READ_BIT_EXT);
@@ -543,16 +537,8 @@ TEST_F(LayerTest, ApplicationComputeStateIsPreserved) {
   VkMicromapBuildSizesInfoEXT sizes{VK_STRUCTURE_TYPE_MICROMAP_BUILD_SIZES_INFO_EXT};
   gpu().GetMicromapBuildSizesEXT(dev, VK_ACCELERATION_STRUCTURE_BUILD_TYPE_DEVICE_KHR, &bi, &sizes);
   Gpu::Mm m = gpu().micromap(sizes.micromapSize);
-  const VkBufferUsageFlags usage = VK_BUFFER_USAGE_MICROMAP_BUILD_INPUT_READ_ONLY_BIT_EXT;
-  Buffer tri = gpu().buffer(in.triangles.size(), usage);
-  Buffer data = gpu().buffer(in.data.size(), usage);
-  Buffer scratch = gpu().buffer(sizes.buildScratchSize, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-  std::memcpy(tri.mapped, in.triangles.data(), in.triangles.size());
-  std::memcpy(data.mapped, in.data.data(), in.data.size());
-  bi.dstMicromap = m.handle;
-  bi.triangleArray.deviceAddress = tri.address;
-  bi.data.deviceAddress = data.address;
-  bi.scratchData.deviceAddress = scratch.address;
+  [[maybe_unused]] const HostBuildInputs inputs =
+      hostBuildInputs(gpu(), in, m, sizes.buildScratchSize, bi);
 
   VkCommandBuffer cb = gpu().begin();
   vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline);
