@@ -14,6 +14,7 @@
 #include <cstring>
 #include <random>
 #include <set>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -681,18 +682,21 @@ inline ommx::CandidateOutcome expected(const Probe& p, const Attachment& a, cons
   return ommx::classifyTriangleCandidate(o, kInstanceFlags[p.instance], rayFlags);
 }
 
-// Compares every ray; returns the outcomes the rays were expected to have,
-// so that a case can show it was not degenerate.
 // What instance i's BLAS holds: its attachment and micromap.
 struct InstanceTruth {
   const Attachment* attachment;
   const ommx::Micromap* micromap;
 };
 
-inline std::set<ommx::CandidateOutcome> expectRays(const std::vector<Probe>& ps,
-                                                   const std::vector<Tracer::Result>& got,
-                                                   const std::vector<InstanceTruth>& truth,
-                                                   const std::string& what) {
+// Walks every ray (kRayFlags in turn over the probes), reporting at most 10
+// failures: `wrong(r, p, want, rayFlags)` says what result `r` shows that the
+// rules (`want`) do not, empty when it is right. Returns the outcomes the
+// rays were expected to have.
+template <class Wrong>
+std::set<ommx::CandidateOutcome> compareRays(const std::vector<Probe>& ps,
+                                             const std::vector<Tracer::Result>& got,
+                                             const std::vector<InstanceTruth>& truth,
+                                             const std::string& what, Wrong wrong) {
   const size_t n = ps.size();
   int failures = 0;
   std::set<ommx::CandidateOutcome> seen;
@@ -703,23 +707,48 @@ inline std::set<ommx::CandidateOutcome> expectRays(const std::vector<Probe>& ps,
       const InstanceTruth& t = truth[p.instance];
       const ommx::CandidateOutcome want = expected(p, *t.attachment, t.micromap, kRayFlags[f]);
       seen.insert(want);
-      const bool hit =
-          want == ommx::CandidateOutcome::kOpaque || want == ommx::CandidateOutcome::kNonOpaque;
-      const uint32_t candidates = want == ommx::CandidateOutcome::kNonOpaque ? 1 : 0;
-      const bool ok = r.committed == (hit ? 1u : 0u) && r.candidates == candidates &&
-                      (!hit || (r.customIndex == kCustomIndexBase + p.instance &&
-                                r.instancePrimitive == (p.instance << 16 | p.triangle)));
-      if (!ok) {
-        ++failures;
-        ADD_FAILURE() << what << ": ray flags 0x" << std::hex << kRayFlags[f]
-                      << " instance flags 0x" << kInstanceFlags[p.instance] << std::dec
-                      << " triangle " << p.triangle << " micro-triangle " << p.microIndex
-                      << ": expected " << ommx::toString(want) << ", got committed " << r.committed
-                      << " candidates " << r.candidates << " custom index 0x" << std::hex
-                      << r.customIndex << " instance/primitive 0x" << r.instancePrimitive;
-      }
+      const std::string gotWhat = wrong(r, p, want, kRayFlags[f]);
+      if (gotWhat.empty()) continue;
+      ++failures;
+      ADD_FAILURE() << what << ": ray flags 0x" << std::hex << kRayFlags[f] << " instance flags 0x"
+                    << kInstanceFlags[p.instance] << std::dec << " triangle " << p.triangle
+                    << " micro-triangle " << p.microIndex << ": expected " << ommx::toString(want)
+                    << ", got " << gotWhat;
     }
   return seen;
+}
+
+inline bool isHit(ommx::CandidateOutcome o) {
+  return o == ommx::CandidateOutcome::kOpaque || o == ommx::CandidateOutcome::kNonOpaque;
+}
+
+// A hit reports the instance's custom index and its instance and primitive.
+inline bool hitIndicesRight(const Tracer::Result& r, const Probe& p) {
+  return r.customIndex == kCustomIndexBase + p.instance &&
+         r.instancePrimitive == (p.instance << 16 | p.triangle);
+}
+
+// Compares every ray of a compute or graphics stage; returns the outcomes
+// the rays were expected to have, so that a case can show it was not
+// degenerate.
+inline std::set<ommx::CandidateOutcome> expectRays(const std::vector<Probe>& ps,
+                                                   const std::vector<Tracer::Result>& got,
+                                                   const std::vector<InstanceTruth>& truth,
+                                                   const std::string& what) {
+  return compareRays(
+      ps, got, truth, what,
+      [](const Tracer::Result& r, const Probe& p, ommx::CandidateOutcome want,
+         uint32_t) -> std::string {
+        const bool hit = isHit(want);
+        const uint32_t candidates = want == ommx::CandidateOutcome::kNonOpaque ? 1 : 0;
+        if (r.committed == (hit ? 1u : 0u) && r.candidates == candidates &&
+            (!hit || hitIndicesRight(r, p)))
+          return "";
+        std::ostringstream s;
+        s << "committed " << r.committed << " candidates " << r.candidates << " custom index 0x"
+          << std::hex << r.customIndex << " instance/primitive 0x" << r.instancePrimitive;
+        return s.str();
+      });
 }
 
 // Every instance of one BLAS.
@@ -739,34 +768,21 @@ inline std::set<ommx::CandidateOutcome> expectPipelineRays(const std::vector<Pro
                                                            const Attachment& a,
                                                            const ommx::Micromap* m, bool anyHit,
                                                            const std::string& what) {
-  const size_t n = ps.size();
-  int failures = 0;
-  std::set<ommx::CandidateOutcome> seen;
-  for (size_t f = 0; f < std::size(kRayFlags); ++f)
-    for (size_t k = 0; k < n && failures < 10; ++k) {
-      const Probe& p = ps[k];
-      const Tracer::Result& r = got[f * n + k];
-      const ommx::CandidateOutcome want = expected(p, a, m, kRayFlags[f]);
-      seen.insert(want);
-      const bool hit =
-          want == ommx::CandidateOutcome::kOpaque || want == ommx::CandidateOutcome::kNonOpaque;
-      const uint32_t anyHits = anyHit && want == ommx::CandidateOutcome::kNonOpaque ? 1 : 0;
-      const bool ok = (r.committed & 1u) == (hit ? 1u : 0u) && (r.committed >> 1) == kRayFlags[f] &&
-                      r.candidates == anyHits &&
-                      (!hit || (r.customIndex == kCustomIndexBase + p.instance &&
-                                r.instancePrimitive == (p.instance << 16 | p.triangle)));
-      if (!ok) {
-        ++failures;
-        ADD_FAILURE() << what << ": ray flags 0x" << std::hex << kRayFlags[f]
-                      << " instance flags 0x" << kInstanceFlags[p.instance] << std::dec
-                      << " triangle " << p.triangle << " micro-triangle " << p.microIndex
-                      << ": expected " << ommx::toString(want) << ", got committed "
-                      << (r.committed & 1u) << " incoming flags 0x" << std::hex
-                      << (r.committed >> 1) << std::dec << " any-hits " << r.candidates
-                      << " custom index 0x" << std::hex << r.customIndex;
-      }
-    }
-  return seen;
+  return compareRays(
+      ps, got, std::vector<InstanceTruth>(kInstances, {&a, m}), what,
+      [anyHit](const Tracer::Result& r, const Probe& p, ommx::CandidateOutcome want,
+               uint32_t rayFlags) -> std::string {
+        const bool hit = isHit(want);
+        const uint32_t anyHits = anyHit && want == ommx::CandidateOutcome::kNonOpaque ? 1 : 0;
+        if ((r.committed & 1u) == (hit ? 1u : 0u) && (r.committed >> 1) == rayFlags &&
+            r.candidates == anyHits && (!hit || hitIndicesRight(r, p)))
+          return "";
+        std::ostringstream s;
+        s << "committed " << (r.committed & 1u) << " incoming flags 0x" << std::hex
+          << (r.committed >> 1) << std::dec << " any-hits " << r.candidates << " custom index 0x"
+          << std::hex << r.customIndex;
+        return s.str();
+      });
 }
 
 // One case of the conformance shape: a micromap of `format` (1: 2-state,
