@@ -7,6 +7,8 @@
 #pragma once
 
 #include <cstdint>
+#include <cstring>
+#include <initializer_list>
 #include <vector>
 
 #include "omm_harness.h"
@@ -60,6 +62,46 @@ inline RegScene flagMatrixScene(const std::vector<Micromap>& micromaps, uint32_t
       }
     }
   return scene;
+}
+
+// One target's micromap binding by index: primitive 0's raw index `raw` of
+// index type `type`, baseTriangle `base`, the micromap or VK_NULL_HANDLE.
+struct IndexCase {
+  uint32_t type, raw;
+  bool nullMicromap;
+  uint32_t base;
+};
+
+// Each case under each of `instanceFlags`, bound to `m` (the index buffers
+// are in indexData), with the micro-triangle centroids at `pointLevel`.
+struct IndexCaseTargets {
+  std::vector<std::vector<uint8_t>> indexData;
+  std::vector<OmmTarget> targets;
+};
+inline IndexCaseTargets indexCaseTargets(const std::vector<IndexCase>& cases,
+                                         std::initializer_list<uint32_t> instanceFlags,
+                                         const Micromap& m, uint32_t pointLevel) {
+  IndexCaseTargets out;
+  out.indexData.resize(cases.size());
+  for (size_t c = 0; c < cases.size(); ++c) {
+    out.indexData[c].resize(8);
+    std::memcpy(out.indexData[c].data(), &cases[c].raw, 4);
+    for (uint32_t inst : instanceFlags) {
+      OmmTarget t;
+      t.geometry.primitiveCount = 1;
+      TrianglesOpacityMicromap b;
+      b.indexType = MicromapIndexType(cases[c].type);
+      b.indexData = out.indexData[c].data();
+      b.indexStride = indexTypeSize(cases[c].type);
+      b.baseTriangle = cases[c].base;
+      b.micromap = cases[c].nullMicromap ? nullptr : &m;
+      t.geometry.opacityMicromap = b;
+      t.instanceFlags = inst;
+      t.points = microTriangleCentroids(pointLevel);
+      out.targets.push_back(std::move(t));
+    }
+  }
+  return out;
 }
 
 }  // namespace ommx::test

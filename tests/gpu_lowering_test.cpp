@@ -88,12 +88,6 @@ TEST_F(GpuLowering, ConstantFlagsFoldedByGlslang) {
 TEST_F(GpuLowering, SpecialIndicesIndexTypesAndBaseTriangle) {
   std::mt19937 rng(14);
   const Micromap m = randomMicromap(rng, 3, kFormat4State, 3);
-  struct IndexCase {
-    uint32_t type;
-    uint32_t raw;
-    bool nullMicromap;
-    uint32_t base;
-  };
   std::vector<IndexCase> cases;
   for (uint32_t type :
        {uint32_t(kIndexTypeUint8), uint32_t(kIndexTypeUint16), uint32_t(kIndexTypeUint32)}) {
@@ -108,26 +102,10 @@ TEST_F(GpuLowering, SpecialIndicesIndexTypesAndBaseTriangle) {
     cases.push_back({type, 0, false, 0});
   }
   cases.push_back({kIndexTypeNone, 0, false, 2});  // NONE: index = primitive 0, + base 2
-  std::vector<std::vector<uint8_t>> indexData(cases.size());
-  std::vector<OmmTarget> targets;
-  for (size_t c = 0; c < cases.size(); ++c)
-    for (uint32_t inst :
-         {0u, uint32_t(kInstanceForceOpacityMicromap2State), uint32_t(kInstanceForceOpaque)}) {
-      indexData[c].resize(8);
-      std::memcpy(indexData[c].data(), &cases[c].raw, 4);
-      OmmTarget t;
-      t.geometry.primitiveCount = 1;
-      TrianglesOpacityMicromap b;
-      b.indexType = MicromapIndexType(cases[c].type);
-      b.indexData = indexData[c].data();
-      b.indexStride = indexTypeSize(cases[c].type) ? indexTypeSize(cases[c].type) : 0;
-      b.baseTriangle = cases[c].base;
-      b.micromap = cases[c].nullMicromap ? nullptr : &m;
-      t.geometry.opacityMicromap = b;
-      t.instanceFlags = inst;
-      t.points = microTriangleCentroids(3);
-      targets.push_back(std::move(t));
-    }
+  IndexCaseTargets indexed = indexCaseTargets(
+      cases, {0u, uint32_t(kInstanceForceOpacityMicromap2State), uint32_t(kInstanceForceOpaque)}, m,
+      3);
+  std::vector<OmmTarget>& targets = indexed.targets;
   for (bool opaque : {false, true}) {  // plain geometry, no micromap
     OmmTarget t;
     t.geometry.primitiveCount = 1;

@@ -275,11 +275,6 @@ TEST_F(GpuPipeline, AabbsWithIntersectionShaderMixedIn) {
 TEST_F(GpuPipeline, SpecialIndicesNullMicromapAndIndexTypes) {
   std::mt19937 rng(45);
   const Micromap m = randomMicromap(rng, 3, kFormat4State, 3);
-  struct IndexCase {
-    uint32_t type, raw;
-    bool nullMicromap;
-    uint32_t base;
-  };
   std::vector<IndexCase> cases;
   for (uint32_t type : {uint32_t(kIndexTypeUint16), uint32_t(kIndexTypeUint32)}) {
     const uint32_t all = type == kIndexTypeUint16 ? 0xFFFFu : 0xFFFFFFFFu;
@@ -289,26 +284,12 @@ TEST_F(GpuPipeline, SpecialIndicesNullMicromapAndIndexTypes) {
     }
     cases.push_back({type, 1, false, 1});
   }
-  std::vector<std::vector<uint8_t>> indexData(cases.size());
-  std::vector<OmmTarget> targets;
-  for (size_t c = 0; c < cases.size(); ++c)
-    for (uint32_t inst : {0u, uint32_t(kInstanceForceOpacityMicromap2State),
-                          uint32_t(kInstanceForceOpaque), uint32_t(kInstanceForceNoOpaque)}) {
-      indexData[c].resize(8);
-      std::memcpy(indexData[c].data(), &cases[c].raw, 4);
-      OmmTarget t;
-      t.geometry.primitiveCount = 1;
-      TrianglesOpacityMicromap b;
-      b.indexType = MicromapIndexType(cases[c].type);
-      b.indexData = indexData[c].data();
-      b.indexStride = indexTypeSize(cases[c].type);
-      b.baseTriangle = cases[c].base;
-      b.micromap = cases[c].nullMicromap ? nullptr : &m;
-      t.geometry.opacityMicromap = b;
-      t.instanceFlags = inst;
-      t.points = microTriangleCentroids(3);
-      targets.push_back(std::move(t));
-    }
+  const IndexCaseTargets indexed =
+      indexCaseTargets(cases,
+                       {0u, uint32_t(kInstanceForceOpacityMicromap2State),
+                        uint32_t(kInstanceForceOpaque), uint32_t(kInstanceForceNoOpaque)},
+                       m, 3);
+  const std::vector<OmmTarget>& targets = indexed.targets;
   for (bool appAnyHit : {true, false}) {
     OmmPipelineRun run;
     run.rayFlags = rayFlagCombinations({0u, 0x4u, 0x8u});
