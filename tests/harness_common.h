@@ -10,6 +10,7 @@
 #include <span>
 #include <vector>
 
+#include "ommx/passes/lower_ray_tracing.h"
 #include "ommx/runtime/scene_tables.h"
 #include "ommx/vkutil/acceleration_structure.h"
 #include "ommx/vkutil/compute.h"
@@ -48,6 +49,29 @@ inline Result<TableScene> buildTableScene(
   auto tlas = vk::buildTopLevel(ctx, tables->driverInstances());
   if (!tlas) return tlas.status();
   return TableScene{std::move(*tables), std::move(*tlas)};
+}
+
+// Target or instance k of a scene: its BLAS at z = 4k (where the rays of k
+// start, at 4k + 1), mask 0xFF.
+inline VkAccelerationStructureInstanceKHR sceneInstance(size_t k, uint32_t flags,
+                                                        VkDeviceAddress blas) {
+  VkAccelerationStructureInstanceKHR inst{};
+  inst.transform = vk::identityTransform();
+  inst.transform.matrix[2][3] = 4.0f * float(k);
+  inst.mask = 0xFF;
+  inst.flags = flags;
+  inst.accelerationStructureReference = blas;
+  return inst;
+}
+
+// A pipeline library lowered on its own, as vkCreateRayTracingPipelinesKHR's
+// pLibraryInfo gets it.
+inline vk::RayTracingLibraryDesc libraryDesc(const RayTracingPipelineOutput& library) {
+  vk::RayTracingLibraryDesc lib;
+  for (const auto& s : library.stages) lib.stages.push_back({s.stage, s.spirv});
+  lib.groups = library.groups;
+  lib.flags = VkPipelineCreateFlags(library.flags);
+  return lib;
 }
 
 // The pipeline harnesses' per-ray record (OMM_RECORD_WORDS words,

@@ -90,13 +90,7 @@ OmmReport runOmmShape(vk::Context& ctx, std::span<const uint32_t> lowered,
     g.triangles.flags = blases.back().driverGeometryFlags(0);
     auto built = vk::buildBottomLevel(ctx, std::span(&g, 1));
     if (!built) return fail(built.message());
-    VkAccelerationStructureInstanceKHR inst{};
-    inst.transform = vk::identityTransform();
-    inst.transform.matrix[2][3] = 4.0f * float(k);
-    inst.mask = 0xFF;
-    inst.flags = targets[k].instanceFlags;
-    inst.accelerationStructureReference = built->address();
-    instances.push_back(inst);
+    instances.push_back(sceneInstance(k, targets[k].instanceFlags, built->address()));
     driverBlases.push_back(std::move(*built));
   }
   auto built = buildTableScene(ctx, instances, blases);

@@ -109,11 +109,7 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
     desc.groups = lowered.groups;
     report.suppliedAnyHits = lowered.suppliedAnyHits + library->suppliedAnyHits;
     libraryParts.push_back(std::move(*library));  // its SPIR-V outlives the pipeline's creation
-    vk::RayTracingLibraryDesc lib;
-    for (const auto& s : libraryParts[0].stages) lib.stages.push_back({s.stage, s.spirv});
-    lib.groups = libraryParts[0].groups;
-    lib.flags = VkPipelineCreateFlags(libraryParts[0].flags);
-    desc.libraries.push_back(std::move(lib));
+    desc.libraries.push_back(libraryDesc(libraryParts[0]));
   }
   if (lowered.tableSet != 1 || lowered.tableBinding != 0)
     return fail("the table should default to set 1 binding 0, got set " +
@@ -165,14 +161,9 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
     }
     auto built = vk::buildBottomLevel(ctx, geometries);
     if (!built) return fail(built.message());
-    VkAccelerationStructureInstanceKHR inst{};
-    inst.transform = vk::identityTransform();
-    inst.transform.matrix[2][3] = 4.0f * float(k);
+    VkAccelerationStructureInstanceKHR inst = sceneInstance(k, t.instanceFlags, built->address());
     inst.instanceCustomIndex = uint32_t(100 + k) & 0xFFFFFFu;
-    inst.mask = 0xFF;
     inst.instanceShaderBindingTableRecordOffset = aabb ? 1 : 0;
-    inst.flags = t.instanceFlags;
-    inst.accelerationStructureReference = built->address();
     instances.push_back(inst);
     driverBlases.push_back(std::move(*built));
   }

@@ -228,15 +228,11 @@ Result<RegBuiltScene> buildRegistryScene(vk::Context& ctx, const RegScene& scene
   std::vector<VkAccelerationStructureInstanceKHR> instances;
   for (size_t i = 0; i < scene.instances.size(); ++i) {
     const RegInstance& inst = scene.instances[i];
-    VkAccelerationStructureInstanceKHR d{};
-    d.transform = vk::identityTransform();
-    d.transform.matrix[2][3] = 4.0f * float(i);
+    VkAccelerationStructureInstanceKHR d = sceneInstance(
+        i, driverInstanceFlags(inst, scene.blases[inst.blas]), driverBlases[inst.blas].address());
     d.instanceCustomIndex = driverCustomIndex(inst);
-    d.mask = 0xFF;
     d.instanceShaderBindingTableRecordOffset =
         !scene.blases[inst.blas].geometries.empty() && scene.blases[inst.blas].geometries[0].aabb;
-    d.flags = driverInstanceFlags(inst, scene.blases[inst.blas]);
-    d.accelerationStructureReference = driverBlases[inst.blas].address();
     instances.push_back(d);
   }
   auto tlas = vk::buildTopLevel(ctx, instances);

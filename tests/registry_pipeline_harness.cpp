@@ -90,11 +90,7 @@ RegPipelineReport runRegistryPipeline(vk::Context& ctx, const RayTracingLowering
     lowered = std::move(*l);
     report.suppliedAnyHits = lowered.suppliedAnyHits + library->suppliedAnyHits;
     libraryParts.push_back(std::move(*library));  // its SPIR-V outlives the pipeline's creation
-    vk::RayTracingLibraryDesc lib;
-    for (const auto& s : libraryParts[0].stages) lib.stages.push_back({s.stage, s.spirv});
-    lib.groups = libraryParts[0].groups;
-    lib.flags = VkPipelineCreateFlags(libraryParts[0].flags);
-    desc.libraries.push_back(std::move(lib));
+    desc.libraries.push_back(libraryDesc(libraryParts[0]));
   }
   if (lowered.registryAddress != in.registryAddress)
     return fail("lowerPipeline did not keep the registry address");
