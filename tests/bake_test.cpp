@@ -69,6 +69,20 @@ uint64_t contradictions(const BakeMesh& mesh, const AlphaTest& test, const BakeR
   return bad;
 }
 
+// An alpha test addressing V as U but for repeat, which V mirrors (so that
+// the two axes differ).
+AlphaTest alphaTest(TextureFilter filter, TextureAddress address, AlphaCompare compare,
+                    float cutoff, float border) {
+  AlphaTest test;
+  test.filter = filter;
+  test.addressU = address;
+  test.addressV = address == TextureAddress::kRepeat ? TextureAddress::kMirroredRepeat : address;
+  test.compare = compare;
+  test.cutoff = cutoff;
+  test.border = border;
+  return test;
+}
+
 }  // namespace
 
 TEST(Bake, ConservativeOnRandomTexturesEveryFilterAndAddressMode) {
@@ -91,14 +105,9 @@ TEST(Bake, ConservativeOnRandomTexturesEveryFilterAndAddressMode) {
                                   -3.0f, -3.0f, 4.0f,    -3.0f, -3.0f, 4.0f};  // huge
         std::uniform_real_distribution<float> wide(-1.5f, 2.5f);
         for (int k = 0; k < 6 * 4; ++k) uvs.push_back(wide(rng));
-        AlphaTest test;
-        test.filter = filter;
-        test.addressU = address;
-        test.addressV =
-            address == TextureAddress::kRepeat ? TextureAddress::kMirroredRepeat : address;
-        test.compare = compare;
-        test.cutoff = 0.3f + 0.4f * std::uniform_real_distribution<float>(0, 1)(rng);
-        test.border = 0.75f;
+        const AlphaTest test =
+            alphaTest(filter, address, compare,
+                      0.3f + 0.4f * std::uniform_real_distribution<float>(0, 1)(rng), 0.75f);
         BakeMesh mesh{uvs, {}, {}, std::span(&image, 1)};
         BakeOptions options;
         options.subdivisionLevel = 4;
@@ -395,14 +404,7 @@ TEST(Bake, EqualsAnExactReferenceFromTexelDenseToCoarse) {
                                    TextureAddress::kMirroredRepeat, TextureAddress::kClampToBorder})
       for (AlphaCompare compare : {AlphaCompare::kGreater, AlphaCompare::kLessEqual})
         for (uint32_t level : {1u, 4u, 7u}) {
-          AlphaTest test;
-          test.filter = filter;
-          test.addressU = address;
-          test.addressV =
-              address == TextureAddress::kRepeat ? TextureAddress::kMirroredRepeat : address;
-          test.compare = compare;
-          test.cutoff = 0.45f;
-          test.border = 0.8f;
+          const AlphaTest test = alphaTest(filter, address, compare, 0.45f, 0.8f);
           BakeMesh mesh{uvs, {}, {}, std::span(&image, 1)};
           BakeOptions options;
           options.subdivisionLevel = level;
