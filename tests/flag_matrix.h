@@ -40,6 +40,24 @@ inline std::vector<OmmTarget> flagMatrixTargets(const std::vector<Micromap>& mic
   return targets;
 }
 
+// Each micromap bound without an index buffer (primitive 0 is its triangle
+// 0), with and without FORCE_OPACITY_MICROMAP_2_STATE; `pointLimit`
+// micro-triangle centroids at `level`.
+inline std::vector<OmmTarget> unindexedTargets(const std::vector<Micromap>& micromaps,
+                                               uint32_t level, uint32_t pointLimit) {
+  std::vector<OmmTarget> targets;
+  for (const Micromap& m : micromaps)
+    for (uint32_t inst : {0u, uint32_t(kInstanceForceOpacityMicromap2State)}) {
+      OmmTarget t;
+      t.geometry.primitiveCount = 1;
+      t.geometry.opacityMicromap = TrianglesOpacityMicromap{kIndexTypeNone, nullptr, 0, 0, &m};
+      t.instanceFlags = inst;
+      t.points = microTriangleCentroids(level, pointLimit);
+      targets.push_back(std::move(t));
+    }
+  return targets;
+}
+
 // For runRegistryScene: one BLAS per micromap and opacity, instance k of it
 // with custom index customIndexBase + k and `pointLimit` micro-triangle
 // centroids at `level`.

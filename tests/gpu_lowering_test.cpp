@@ -206,16 +206,8 @@ TEST_F(GpuLowering, HighLevelsEveryMicroTriangle) {
       ASSERT_TRUE(m.ok()) << m.message();
       micromaps.push_back(std::move(*m));
     }
-    std::vector<OmmTarget> targets;
-    for (const Micromap& m : micromaps)
-      for (uint32_t inst : {0u, uint32_t(kInstanceForceOpacityMicromap2State)}) {
-        OmmTarget t;
-        t.geometry.primitiveCount = 1;
-        t.geometry.opacityMicromap = TrianglesOpacityMicromap{kIndexTypeNone, nullptr, 0, 0, &m};
-        t.instanceFlags = inst;
-        t.points = microTriangleCentroids(level, level <= 10 ? ~0u : 1u << 16);
-        targets.push_back(std::move(t));
-      }
+    const std::vector<OmmTarget> targets =
+        unindexedTargets(micromaps, level, level <= 10 ? ~0u : 1u << 16);
     OmmRun run;
     run.rayFlags = {0u};
     SCOPED_TRACE("level " + std::to_string(level));

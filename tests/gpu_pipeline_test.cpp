@@ -307,16 +307,7 @@ TEST_F(GpuPipeline, HighLevels) {
     std::vector<Micromap> micromaps;
     for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)})
       micromaps.push_back(randomMicromap(rng, level, format));
-    std::vector<OmmTarget> targets;
-    for (const Micromap& m : micromaps)
-      for (uint32_t inst : {0u, uint32_t(kInstanceForceOpacityMicromap2State)}) {
-        OmmTarget t;
-        t.geometry.primitiveCount = 1;
-        t.geometry.opacityMicromap = TrianglesOpacityMicromap{kIndexTypeNone, nullptr, 0, 0, &m};
-        t.instanceFlags = inst;
-        t.points = microTriangleCentroids(level, 1u << 15);
-        targets.push_back(std::move(t));
-      }
+    const std::vector<OmmTarget> targets = unindexedTargets(micromaps, level, 1u << 15);
     OmmPipelineRun run;
     run.rayFlags = {0u, 0x400u};
     SCOPED_TRACE("level " + std::to_string(level));
