@@ -35,11 +35,13 @@ using namespace ommx::test;
 std::vector<uint32_t> compileRegistryShape() { return compileShaderFile("registry_shape.comp"); }
 
 // Lowers `module` in layer mode for whatever registry the harness built.
-std::function<std::vector<uint32_t>(uint64_t)> layerLowering(std::span<const uint32_t> module,
-                                                             LoweringStats* stats = nullptr) {
-  return [module, stats](uint64_t registry) {
+std::function<std::vector<uint32_t>(uint64_t)> layerLowering(
+    std::span<const uint32_t> module, LoweringStats* stats = nullptr,
+    MicromapSemantics semantics = MicromapSemantics::kAuto) {
+  return [module, stats, semantics](uint64_t registry) {
     LoweringOptions o;
     o.registryAddress = registry;
+    o.semantics = semantics;
     auto r = lowerOpacityMicromaps(module, o);
     EXPECT_TRUE(r.ok()) << r.message();
     if (!r) return std::vector<uint32_t>{};
@@ -223,15 +225,9 @@ TEST_F(GpuLayerMode, MicromapsOffFallBackToTheGeometryRecord) {
   micromaps.push_back(randomMicromap(rng, 3, kFormat4State, 1));
   const RegScene scene = flagMatrixScene(micromaps, 3, 4, 1);
   const auto shader = compileRegistryShape();
-  auto lowerKhrOff = [&](uint64_t registry) {
-    LoweringOptions o;
-    o.registryAddress = registry;
-    o.semantics = MicromapSemantics::kKhr;  // without OpacityMicromapIdKHR: off
-    auto l = lowerOpacityMicromaps(shader, o);
-    EXPECT_TRUE(l.ok()) << l.message();
-    return l.ok() ? l->spirv : std::vector<uint32_t>{};
-  };
-  RegReport r = runRegistryScene(ctx(), scene, rayFlagCombinations(), lowerKhrOff, 2, false);
+  // KHR semantics without OpacityMicromapIdKHR: micromaps off.
+  RegReport r = runRegistryScene(ctx(), scene, rayFlagCombinations(),
+                                 layerLowering(shader, nullptr, MicromapSemantics::kKhr), 2, false);
   expectMatchesRules(r);
 }
 
