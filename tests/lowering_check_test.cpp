@@ -13,10 +13,12 @@
 #include "helper_library.h"
 #include "ommx/passes/lower_ray_queries.h"
 #include "ommx/passes/lower_ray_tracing.h"
+#include "ray_query_asm.h"
 #include "support/spirv_check.h"
 
 using namespace ommx;
 using ommx::test::assemble;
+using ommx::test::kEmptyProceedLoopAsm;
 using ommx::test::spirvMatches;
 
 namespace {
@@ -75,19 +77,9 @@ OpDecorate %out Binding 1
 %entry = OpLabel
 %acc = OpLoad %as_t %as
 OpRayQueryInitializeKHR %rq %acc %flags %uint_255 %origin %float_0 %dir %float_1
-OpBranch %header
-%header = OpLabel
-OpLoopMerge %merge %cont None
-OpBranch %cond
-%cond = OpLabel
-%more = OpRayQueryProceedKHR %bool %rq
-OpBranchConditional %more %body %merge
-%body = OpLabel
-OpBranch %cont
-%cont = OpLabel
-OpBranch %header
-%merge = OpLabel
-%ci = OpRayQueryGetIntersectionInstanceCustomIndexKHR %uint %rq %uint_1
+)";
+  t += kEmptyProceedLoopAsm;
+  t += R"(%ci = OpRayQueryGetIntersectionInstanceCustomIndexKHR %uint %rq %uint_1
 %ptr = OpAccessChain %u_p %out %uint_0
 OpStore %ptr %ci
 OpReturn

@@ -16,8 +16,10 @@
 #include "ommx/passes/lower_ray_queries.h"
 #include "ommx/passes/lower_ray_tracing.h"
 #include "ommx/passes/validation.h"
+#include "ray_query_asm.h"
 
 using namespace ommx;
+using ommx::test::kEmptyProceedLoopAsm;
 
 namespace {
 
@@ -100,19 +102,8 @@ OpDecorate %sbuf Binding 2
 %entry = OpLabel
 %acc = OpLoad %as_t %as
 OpRayQueryInitializeKHR %rq %acc %uint_0 %uint_255 %origin %float_0 %dir %float_1
-OpBranch %header
-%header = OpLabel
-OpLoopMerge %merge %cont None
-OpBranch %cond
-%cond = OpLabel
-%more = OpRayQueryProceedKHR %bool %rq
-OpBranchConditional %more %body %merge
-%body = OpLabel
-OpBranch %cont
-%cont = OpLabel
-OpBranch %header
-%merge = OpLabel
 )";
+  t += kEmptyProceedLoopAsm;
   if (s.unknownOnRayQuery) t += "OpRayQueryTerminateKHR %rq\n";  // -> the unknown opcode
   if (s.positionFetch)
     t += R"(%pos = OpRayQueryGetIntersectionTypeKHR %arr %rq %uint_1
