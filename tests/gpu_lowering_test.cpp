@@ -49,10 +49,7 @@ class GpuLowering : public GpuTest {};
 
 TEST_F(GpuLowering, EveryFlagCombinationAtLevels0To8) {
   std::mt19937 rng(11);
-  std::vector<Micromap> micromaps;
-  for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)})
-    for (uint32_t level = 0; level <= 8; ++level)
-      micromaps.push_back(randomMicromap(rng, level, format));
+  const std::vector<Micromap> micromaps = randomMicromapsAtLevels(rng, 0, 8);
   const auto shader = lower(kOmmShapeSpv);
   OmmRun run;
   run.rayFlags = rayFlagCombinations();

@@ -69,10 +69,7 @@ class GpuPipeline : public GpuTest {
 // non-opaque, closest-hit opaque.
 TEST_F(GpuPipeline, EveryFlagCombinationAtLevels0To8) {
   std::mt19937 rng(41);
-  std::vector<Micromap> micromaps;
-  for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)})
-    for (uint32_t level = 0; level <= 8; ++level)
-      micromaps.push_back(randomMicromap(rng, level, format));
+  const std::vector<Micromap> micromaps = randomMicromapsAtLevels(rng, 0, 8);
   OmmPipelineRun run;
   run.rayFlags = rayFlagCombinations({0u, 0x4u, 0x8u});
   const auto r = runOmmPipeline(ctx(), lowering_, flagMatrixTargets(micromaps, 8), run);

@@ -50,4 +50,15 @@ inline uint32_t instanceFlagCombination(uint32_t k) {
          ((k & 8) ? uint32_t(kInstanceDisableOpacityMicromaps) : 0u);
 }
 
+// A random one-triangle micromap at each level from `first` to `last`, the
+// 2-state ones first, then the 4-state ones.
+inline std::vector<Micromap> randomMicromapsAtLevels(std::mt19937& rng, uint32_t first,
+                                                     uint32_t last) {
+  std::vector<Micromap> micromaps;
+  for (uint32_t format : {uint32_t(kFormat2State), uint32_t(kFormat4State)})
+    for (uint32_t level = first; level <= last; ++level)
+      micromaps.push_back(randomMicromap(rng, level, format));
+  return micromaps;
+}
+
 }  // namespace ommx::test
