@@ -148,7 +148,8 @@ bool pipelines(rawvk::Device& plain, rawvk::Device& layered, int reps) {
               "through layer", "lowering/compile", "layer/driver");
   for (const Module& m : modules) {
     LoweringOptions lo;
-    lo.registryAddress = 0x10000;  // any 8-aligned address: the module is compiled, not run
+    // Any 8-aligned address: the module is compiled, not run.
+    lo.backend = ommx::RegistryBackend{0x10000};
     std::vector<double> pass, driver, layer;
     std::vector<uint32_t> lowered;
     for (int r = 0; r < reps; ++r) {

@@ -47,8 +47,7 @@ int main(int argc, char** argv) {
   const RegScene scene = flagMatrixScene(micromaps, 5);
 
   LoweringOptions tableOptions;
-  tableOptions.tableSet = 1;
-  tableOptions.tableBinding = 0;
+  tableOptions.backend = ommx::TableBackend{1, 0};
   auto tableShader = lowerOpacityMicromaps(kBenchOmmShapeSpv, tableOptions);
   if (!tableShader) {
     std::fprintf(stderr, "table mode lowering: %s\n", tableShader.message().c_str());
@@ -56,7 +55,7 @@ int main(int argc, char** argv) {
   }
   auto layerLowering = [](uint64_t registry) {
     LoweringOptions o;
-    o.registryAddress = registry;
+    o.backend = ommx::RegistryBackend{registry};
     auto r = lowerOpacityMicromaps(kBenchOmmShapeSpv, o);
     if (!r) std::fprintf(stderr, "layer mode lowering: %s\n", r.message().c_str());
     return r ? r->spirv : std::vector<uint32_t>{};

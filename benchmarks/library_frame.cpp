@@ -43,8 +43,7 @@ LibraryFrame::LibraryFrame(rawvk::Device& device, const Scene& scene,
   Impl& d = *impl_;
   if (Status s = validateScene(scene); !s) throw failure("the scene", s);
   LoweringOptions lo;
-  lo.tableSet = 0;
-  lo.tableBinding = kTableBinding;
+  lo.backend = ommx::TableBackend{0, kTableBinding};
   const auto t0 = std::chrono::steady_clock::now();
   auto lowered = lowerOpacityMicromaps(shader, lo);
   loweringSeconds = since(t0);

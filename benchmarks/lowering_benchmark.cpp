@@ -74,7 +74,7 @@ void BM_OmmxLowering(benchmark::State& state) {
   const ommx::RayQueryLowering lowering;
   ommx::LoweringOptions options;
   options.validation.validate = state.range(0) != 0;
-  if (state.range(1) != 0) options.registryAddress = 0x7f0000010000ull;
+  if (state.range(1) != 0) options.backend = ommx::RegistryBackend{0x7f0000010000ull};
   for (auto _ : state) {
     auto r = lowering.run(module(), options);
     if (!r) state.SkipWithError(r.message().c_str());

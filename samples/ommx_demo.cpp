@@ -351,7 +351,7 @@ Status buildRayTracingPipelines(vk::Context& ctx, Renderer& r) {
   const RayTracingLowering lowering;
   auto lowered = lowering.lowerPipeline(in);
   if (!lowered) return lowered.status();
-  if (lowered->tableSet != 1 || lowered->tableBinding != 0)
+  if (std::get<TableBinding>(lowered->backend) != TableBinding{1, 0})
     return Status::error("the lowered pipeline should bind the table at set 1 binding 0");
   vk::RayTracingPipelineDesc desc;
   desc.groups = in.groups;
@@ -406,8 +406,7 @@ Result<RowResult> runScene(vk::Context& ctx, const RayQueryLowering& lowering, c
     if (Status s = buildMode(ctx, modes[i], kinds[i], cards, c, &*bake, &*micromap); !s) return s;
 
   LoweringOptions lo;
-  lo.tableSet = 1;
-  lo.tableBinding = 0;
+  lo.backend = ommx::TableBackend{1, 0};
   auto lowered = lowering.run(kFoliageSpv, lo);
   if (!lowered) return lowered.status();
   const uint32_t pixels = c.width * c.height;

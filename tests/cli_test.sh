@@ -54,7 +54,9 @@ else
   echo "FAIL: spirv-dis of the any-hit modules"; failures=$((failures + 1))
 fi
 check "ommx-opt refuses a set with a registry address for a ray-tracing stage" 1 "$bin/ommx-opt" "$tmp/ahit.spv" -o "$tmp/w.spv" --registry-address 0x7f0000001000 --ommx-set 1
-grep -q "tableSet/tableBinding" "$tmp/err" || { echo "FAIL: layer set text"; cat "$tmp/err"; failures=$((failures + 1)); }
+grep -q "^error: --ommx-set: --registry-address selects layer mode, which binds no table buffer" "$tmp/err" || { echo "FAIL: layer set text"; cat "$tmp/err"; failures=$((failures + 1)); }
+check "ommx-opt refuses a registry address after a binding" 1 "$bin/ommx-opt" "$tmp/khr.spv" -o "$tmp/w.spv" --ommx-binding 2 --registry-address 0x7f0000001000
+grep -q "^error: --registry-address: layer mode binds no table buffer, so it takes no --ommx-set or --ommx-binding" "$tmp/err" || { echo "FAIL: binding then registry address text"; cat "$tmp/err"; failures=$((failures + 1)); }
 check "ommx-opt writes the supplied any-hit" 0 "$bin/ommx-opt" --supplied-any-hit --ommx-set 2 -o "$tmp/supplied.spv"
 spirv-val --target-env vulkan1.2 "$tmp/supplied.spv" || { echo "FAIL: spirv-val rejects the supplied any-hit"; failures=$((failures + 1)); }
 check "ommx-trace --help" 0 "$bin/ommx-trace" --help

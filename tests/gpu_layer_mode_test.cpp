@@ -1,5 +1,5 @@
-// Layer mode on lavapipe: shaders lowered with LoweringOptions::
-// registryAddress read a registry built by hand (tests/registry_harness.h),
+// Layer mode on lavapipe: shaders lowered with a RegistryBackend as
+// LoweringOptions::backend read a registry built by hand (tests/registry_harness.h),
 // the oracle of the lookup before the layer builds registries itself. Every
 // ray's outcome and custom index must be what the C++ rules say of the
 // records, and what docs/lowering.md says where the records are undefined.
@@ -40,7 +40,7 @@ std::function<std::vector<uint32_t>(uint64_t)> layerLowering(
     MicromapSemantics semantics = MicromapSemantics::kAuto) {
   return [module, stats, semantics](uint64_t registry) {
     LoweringOptions o;
-    o.registryAddress = registry;
+    o.backend = ommx::RegistryBackend{registry};
     o.semantics = semantics;
     auto r = lowerOpacityMicromaps(module, o);
     EXPECT_TRUE(r.ok()) << r.message();
@@ -140,7 +140,7 @@ TEST_F(GpuLayerMode, RegistryLookupFollowsTheRules) {
       runRegistryScene(ctx(), scene, rayFlagCombinations(), layerLowering(shader, &stats));
   expectMatchesRules(r);
   EXPECT_GT(r.appCustomIndices, r.rays / 4);
-  EXPECT_TRUE(stats.layerMode);
+  EXPECT_TRUE(std::holds_alternative<ommx::RegistryBackend>(stats.backend));
   EXPECT_EQ(stats.customIndexSites, 2u);  // candidate and committed
   EXPECT_EQ(stats.fusedProceedSites, 1u);
 }
@@ -270,8 +270,7 @@ TEST_F(GpuLayerMode, UnoptimizedShapeConformsAsTableModeDoes) {
   const std::vector<OmmTarget> targets = flagMatrixTargets(micromaps);
   const RegScene scene = flagMatrixScene(micromaps, 3);
   LoweringOptions tableOptions;
-  tableOptions.tableSet = 1;
-  tableOptions.tableBinding = 0;
+  tableOptions.backend = ommx::TableBackend{1, 0};
   auto tableShader = lowerOpacityMicromaps(kOmmShapeSpv, tableOptions);
   ASSERT_TRUE(tableShader.ok()) << tableShader.message();
   OmmRun run;
@@ -309,7 +308,7 @@ TEST_F(GpuLayerMode, SpirvBefore1_5GetsTheExtensionAndConforms) {
     ASSERT_LT(module[1], 0x00010500u);
     for (TargetEnv env : {TargetEnv::kVulkan1_2, TargetEnv::kVulkan1_3}) {
       LoweringOptions o;
-      o.registryAddress = 0x100000;
+      o.backend = ommx::RegistryBackend{0x100000};
       o.validation.targetEnv = env;
       auto r = lowerOpacityMicromaps(module, o);  // validates
       ASSERT_TRUE(r.ok()) << r.message();

@@ -36,8 +36,7 @@ std::vector<uint32_t> lower(std::span<const uint32_t> spirv,
                             MicromapSemantics semantics = MicromapSemantics::kAuto) {
   LoweringOptions o;
   o.semantics = semantics;
-  o.tableSet = 1;
-  o.tableBinding = 0;
+  o.backend = ommx::TableBackend{1, 0};
   auto r = lowerOpacityMicromaps(spirv, o);
   EXPECT_TRUE(r.ok()) << r.message();
   return r.ok() ? r->spirv : std::vector<uint32_t>{};
@@ -122,8 +121,7 @@ std::vector<uint32_t> compileAndLower(const std::string& file, LoweringStats* st
   const std::vector<uint32_t> compiled = compileShaderFile(file);
   if (compiled.empty()) return {};
   LoweringOptions o;
-  o.tableSet = 1;
-  o.tableBinding = 0;
+  o.backend = ommx::TableBackend{1, 0};
   auto lowered = lowerOpacityMicromaps(compiled, o);
   EXPECT_TRUE(lowered.ok()) << lowered.message();
   if (!lowered) return {};
@@ -294,8 +292,7 @@ TEST_F(GpuLowering, OptimizedModulesKeepTheFastFormAndConform) {
                                                kOmmShapeStructuredOptimizedSpv};
   for (std::span<const uint32_t> module : modules) {
     LoweringOptions o;
-    o.tableSet = 1;
-    o.tableBinding = 0;
+    o.backend = ommx::TableBackend{1, 0};
     auto lowered = lowerOpacityMicromaps(module, o);
     ASSERT_TRUE(lowered.ok()) << lowered.message();
     EXPECT_EQ(lowered->stats.fusedProceedSites, 1u) << "the nested fallback was used";

@@ -1,5 +1,5 @@
 // Layer mode for ray tracing pipelines on lavapipe: the pipeline lowered by
-// RayTracingLowering::lowerPipeline with registryAddress reads a registry
+// RayTracingLowering::lowerPipeline with a RegistryBackend reads a registry
 // built by hand (tests/registry_pipeline_harness.h). Each ray's stages,
 // outcome and custom index must be what the C++ rules say of the records,
 // for every instance flag combination over 2- and 4-state micromaps, plain

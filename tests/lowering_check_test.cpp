@@ -90,8 +90,7 @@ OpFunctionEnd
 
 LoweringOptions tableAt(uint32_t set, uint32_t binding) {
   LoweringOptions o;
-  o.tableSet = set;
-  o.tableBinding = binding;
+  o.backend = ommx::TableBackend{set, binding};
   return o;
 }
 
@@ -234,7 +233,7 @@ TEST(LoweringCheck, TableBindingDecorationsAndInterfaces) {
 // addressing, and the custom index read from the registry.
 TEST(LoweringCheck, LayerModeBakesTheRegistryAddress) {
   LoweringOptions o;
-  o.registryAddress = 0x0000123487654300ull;
+  o.backend = ommx::RegistryBackend{0x0000123487654300ull};
   auto r = RayQueryLowering().run(assemble(rayQueryShader(true)), o);
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_EQ(r->stats.customIndexSites, 1u);
@@ -266,8 +265,7 @@ TEST(LoweringCheck, LayerModeBakesTheRegistryAddress) {
 namespace {
 RayTracingStageOptions stageTableAt(uint32_t set, uint32_t binding) {
   RayTracingStageOptions o;
-  o.tableSet = set;
-  o.tableBinding = binding;
+  o.backend = ommx::TableBackend{set, binding};
   return o;
 }
 }  // namespace

@@ -119,7 +119,7 @@ TEST(Lowering, HelperCachesGetNullInitializers) {
     LoweringOptions o;
     o.validation.targetEnv =
         TargetEnv::kVulkan1_3;  // SPIR-V 1.6: interfaces list Private variables
-    if (layer) o.registryAddress = 0x10000ull;
+    if (layer) o.backend = ommx::RegistryBackend{0x10000ull};
     auto r = lower(input, o);  // validates, interfaces included
     ASSERT_TRUE(r.ok()) << r.message();
     const Privates in = privates(input), out = privates(r->spirv);
@@ -178,7 +178,7 @@ void main() {
     auto compiled = compileGlsl(head + "  " + shape.loop + "\n  result[1] = n;\n}\n", o);
     ASSERT_TRUE(compiled.ok()) << compiled.message();
     LoweringOptions layer;
-    layer.registryAddress = 0x10000;
+    layer.backend = ommx::RegistryBackend{0x10000};
     for (const LoweringOptions& options : {LoweringOptions{}, layer}) {
       auto r = lower(compiled->spirv, options);  // validates
       ASSERT_TRUE(r.ok()) << r.message();
@@ -209,20 +209,17 @@ TEST(Lowering, TableBindingDefaultsAndCollisions) {
   const auto input = compileShaderFile("omm_shape.comp");  // uses set 0, bindings 0..2
   auto r = lower(input);
   ASSERT_TRUE(r.ok()) << r.message();
-  EXPECT_EQ(r->stats.tableSet, 1u);
-  EXPECT_EQ(r->stats.tableBinding, 0u);
+  EXPECT_EQ(std::get<ommx::TableBinding>(r->stats.backend), (ommx::TableBinding{1, 0}));
   LoweringOptions o;
-  o.tableSet = 0;
-  o.tableBinding = 2;
+  o.backend = ommx::TableBackend{0, 2};
   auto clash = lower(input, o);
   ASSERT_FALSE(clash.ok());
   EXPECT_NE(clash.message().find("descriptor set 0 binding 2 is already used"), std::string::npos)
       << clash.message();
-  o.tableBinding = 3;
+  o.backend = ommx::TableBackend{0, 3};
   auto ok = lower(input, o);
   ASSERT_TRUE(ok.ok()) << ok.message();
-  EXPECT_EQ(ok->stats.tableSet, 0u);
-  EXPECT_EQ(ok->stats.tableBinding, 3u);
+  EXPECT_EQ(std::get<ommx::TableBinding>(ok->stats.backend), (ommx::TableBinding{0, 3}));
 }
 
 TEST(Lowering, ModuleWithoutRayQueriesOrExtensionIsUnchanged) {
@@ -317,10 +314,10 @@ TEST(Lowering, MalformedModulesGetPreciseErrors) {
        "OpExecutionModeId"},
   };
   LoweringOptions layer;
-  layer.registryAddress = 0x7f0000001000ull;
+  layer.backend = ommx::RegistryBackend{0x7f0000001000ull};
   for (const LoweringOptions& options : {LoweringOptions{}, layer})
     for (const Malformation& m : corpus) {
-      SCOPED_TRACE(options.registryAddress ? "layer mode" : "table mode");
+      SCOPED_TRACE(ommx::registryAddressOf(options.backend) ? "layer mode" : "table mode");
       auto w = valid;
       m.mutate(w);
       auto r = lower(w, options);
@@ -376,7 +373,7 @@ TEST(Lowering, LayerModeSurvivesRandomCorruption) {
   const auto valid = compileShaderFile("omm_shape_structured.comp");
   RayQueryLowering lowering;
   LoweringOptions o;
-  o.registryAddress = 0x123400000100ull;
+  o.backend = ommx::RegistryBackend{0x123400000100ull};
   std::mt19937 rng(7);
   int errors = 0;
   for (int i = 0; i < 1000; ++i) {
@@ -478,10 +475,10 @@ TEST(LayerMode, EveryRayQueryStageValidatesWithoutADescriptor) {
       const auto input = compileShaderFile(file, env);
       LoweringOptions o;
       o.validation.targetEnv = env;
-      o.registryAddress = kRegistry;
+      o.backend = ommx::RegistryBackend{kRegistry};
       auto r = lower(input, o);  // validates
       ASSERT_TRUE(r.ok()) << r.message();
-      EXPECT_TRUE(r->stats.layerMode);
+      EXPECT_TRUE(std::holds_alternative<ommx::RegistryBackend>(r->stats.backend));
       EXPECT_FALSE(r->stats.tableBound);
       expectNoTraceOfTheExtension(r->spirv);
       const Summary in = summarize(input), out = summarize(r->spirv);
@@ -502,7 +499,7 @@ TEST(LayerMode, CustomIndexReadsAreTheApplicationsOnlyInLayerMode) {
   const std::vector<std::string> reads = resultsOf(input, kOpCustomIndex);
   ASSERT_EQ(reads.size(), 2u);  // candidate and committed
   LoweringOptions layer;
-  layer.registryAddress = kRegistry;
+  layer.backend = ommx::RegistryBackend{kRegistry};
   auto l = lower(input, layer);
   ASSERT_TRUE(l.ok()) << l.message();
   EXPECT_EQ(l->stats.customIndexSites, 2u);
@@ -539,7 +536,7 @@ void main() {
   const auto reads = resultsOf(input, kOpGeometryIndex);
   ASSERT_EQ(reads.size(), 2u);
   LoweringOptions layer;
-  layer.registryAddress = kRegistry;
+  layer.backend = ommx::RegistryBackend{kRegistry};
   auto l = lower(input, layer);
   ASSERT_TRUE(l.ok()) << l.message();
   const Summary ls = summarize(l->spirv);
@@ -575,7 +572,7 @@ void main() {
   ASSERT_EQ(summarize(input).addressing, "PhysicalStorageBuffer64");
   for (TargetEnv env : {TargetEnv::kVulkan1_2, TargetEnv::kVulkan1_3}) {
     LoweringOptions o;
-    o.registryAddress = kRegistry;
+    o.backend = ommx::RegistryBackend{kRegistry};
     o.validation.targetEnv = env;
     auto r = lower(input, o);  // validates
     ASSERT_TRUE(r.ok()) << r.message();
@@ -593,10 +590,10 @@ TEST(LayerMode, OptionsAreCheckedWithPreciseErrors) {
     LoweringOptions options;
     const char* expected;
   } cases[] = {
-      {{.registryAddress = 0}, "registryAddress 0 is not a device address"},
-      {{.registryAddress = 0x1004}, "registryAddress 0x1004 is not 8-byte aligned"},
-      {{.tableSet = 2, .registryAddress = 0x1000}, "layer mode (registryAddress) does not bind"},
-      {{.tableBinding = 1, .registryAddress = 0x1000}, "does not bind"},
+      {{.backend = ommx::RegistryBackend{0}},
+       "LoweringOptions::backend: RegistryBackend::address 0 is not a device address"},
+      {{.backend = ommx::RegistryBackend{0x1004}},
+       "LoweringOptions::backend: RegistryBackend::address 0x1004 is not 8-byte aligned"},
   };
   for (const Case& c : cases) {
     auto r = lower(input, c.options);
@@ -614,7 +611,7 @@ TEST(LayerMode, ModuleWithoutRayQueriesIsUnchanged) {
       "void main() { x = 1u; }\n",
       "plain.comp");
   LoweringOptions o;
-  o.registryAddress = kRegistry;
+  o.backend = ommx::RegistryBackend{kRegistry};
   auto r = lower(plain, o);
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_EQ(r->spirv, plain);
@@ -695,7 +692,7 @@ TEST(Lowering, RayQueryHandedToAFunctionByPointerAndByValue) {
   const std::vector<uint32_t> in(std::begin(kOmmShapeWrapperFunctionSpv),
                                  std::end(kOmmShapeWrapperFunctionSpv));
   LoweringOptions o;
-  o.tableSet = 1;
+  o.backend = ommx::TableBackend{.set = 1};
   auto r = lower(in, o);
   ASSERT_TRUE(r.ok()) << r.message();
   const std::string text = disassemble(r->spirv, false);

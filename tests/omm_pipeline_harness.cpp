@@ -101,7 +101,7 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
     linking.flags = in.flags;
     linking.stages = {in.stages[0], in.stages[1]};
     linking.groups = {in.groups[0], in.groups[1]};
-    linking.libraries = {{library->tableSet, library->tableBinding, library->micromapsEnabled}};
+    linking.libraries = {{library->backend, library->micromapsEnabled}};
     auto l = lowering.lowerPipeline(linking);
     if (!l) return fail("lowerPipeline (linking): " + l.message());
     lowered = std::move(*l);
@@ -111,9 +111,10 @@ OmmPipelineReport runOmmPipeline(vk::Context& ctx, const RayTracingLowering& low
     libraryParts.push_back(std::move(*library));  // its SPIR-V outlives the pipeline's creation
     desc.libraries.push_back(libraryDesc(libraryParts[0]));
   }
-  if (lowered.tableSet != 1 || lowered.tableBinding != 0)
+  if (const auto* table = std::get_if<TableBinding>(&lowered.backend);
+      !table || *table != TableBinding{1, 0})
     return fail("the table should default to set 1 binding 0, got set " +
-                std::to_string(lowered.tableSet));
+                std::to_string(table ? table->set : 0u));
   desc.raygenGroup = 0;
   desc.missGroups = {1};
   desc.hitGroups = {2, 3};

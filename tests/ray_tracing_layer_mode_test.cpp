@@ -1,5 +1,5 @@
-// The ray-tracing lowering in layer mode (RayTracingStageOptions::
-// registryAddress) on the CPU: every stage kind validates, nothing is bound,
+// The ray-tracing lowering in layer mode (a RegistryBackend as
+// RayTracingStageOptions::backend) on the CPU: every stage kind validates, nothing is bound,
 // the registry's address is baked in, custom-index reads give the
 // application's value, and a pipeline refuses libraries of the other mode.
 // What the lowered code computes is tests/gpu_rt_layer_mode_test.cpp's.
@@ -22,7 +22,7 @@ constexpr uint64_t kRegistry = 0x0000001234567800ull;
 
 RayTracingStageOptions layerMode() {
   RayTracingStageOptions o;
-  o.registryAddress = kRegistry;
+  o.backend = ommx::RegistryBackend{kRegistry};
   return o;
 }
 
@@ -112,7 +112,7 @@ TEST(RayTracingLayerMode, EachStageValidatesWithoutADescriptor) {
     auto r = rayTracingLowering().lowerStage(in.w, layerMode());
     ASSERT_TRUE(r.ok()) << r.message();
     const Words out{r->spirv};
-    EXPECT_TRUE(r->stats.layerMode);
+    EXPECT_TRUE(std::holds_alternative<ommx::RegistryBackend>(r->stats.backend));
     EXPECT_FALSE(r->stats.tableBound);
     EXPECT_EQ(r->stats.anyHitPrologues, c.anyHit);
     EXPECT_EQ(r->stats.intersectionPrologues, c.intersection);
@@ -133,7 +133,7 @@ TEST(RayTracingLayerMode, EachStageValidatesWithoutADescriptor) {
   // The table mode of the same closest-hit remaps geometry and primitive, not
   // the custom index: the two modes really differ.
   RayTracingStageOptions table;
-  table.tableSet = 1;
+  table.backend = ommx::TableBackend{.set = 1};
   auto t = rayTracingLowering().lowerStage(compileStageFile("rt/omm_pipeline.rchit"), table);
   ASSERT_TRUE(t.ok()) << t.message();
   EXPECT_EQ(t->stats.customIndexReads, 0u);
@@ -190,7 +190,7 @@ void main() {
                               "rgen")};
   auto r = rayTracingLowering().lowerStage(in.w, layerMode());
   ASSERT_TRUE(r.ok()) << r.message();
-  EXPECT_TRUE(r->stats.rayQueries.layerMode);
+  EXPECT_TRUE(std::holds_alternative<ommx::RegistryBackend>(r->stats.rayQueries.backend));
   EXPECT_FALSE(r->stats.rayQueries.tableBound);
   EXPECT_EQ(r->stats.rayQueries.customIndexSites, 1u);
   EXPECT_GE(r->stats.rayQueries.initializeSites, 1u);
@@ -203,17 +203,15 @@ void main() {
 TEST(RayTracingLayerMode, BadOptionsAreRefused) {
   const auto rchit = compileStageFile("rt/omm_pipeline.rchit");
   RayTracingStageOptions o = layerMode();
-  o.tableSet = 1;
-  auto both = rayTracingLowering().lowerStage(rchit, o);
-  ASSERT_FALSE(both.ok());
-  EXPECT_NE(both.message().find("tableSet/tableBinding"), std::string::npos) << both.message();
-  o = layerMode();
-  o.registryAddress = 0;
+  o.backend = ommx::RegistryBackend{0};
   auto zero = rayTracingLowering().lowerStage(rchit, o);
   ASSERT_FALSE(zero.ok());
-  EXPECT_NE(zero.message().find("registryAddress 0 is not a device address"), std::string::npos)
+  EXPECT_NE(
+      zero.message().find(
+          "RayTracingStageOptions::backend: RegistryBackend::address 0 is not a device address"),
+      std::string::npos)
       << zero.message();
-  o.registryAddress = kRegistry + 4;
+  o.backend = ommx::RegistryBackend{kRegistry + 4};
   auto odd = rayTracingLowering().lowerStage(rchit, o);
   ASSERT_FALSE(odd.ok());
   EXPECT_NE(odd.message().find("0x1234567804 is not 8-byte aligned"), std::string::npos)
@@ -251,7 +249,7 @@ const Spirv& spirv() {
 RayTracingPipelineInput pipeline() {
   RayTracingPipelineInput in;
   in.flags = kPipelineCreateRayTracingOpacityMicromap;
-  in.registryAddress = kRegistry;
+  in.backend = ommx::RegistryBackend{kRegistry};
   in.stages = {{VK_SHADER_STAGE_RAYGEN_BIT_KHR, spirv().rgen},
                {VK_SHADER_STAGE_MISS_BIT_KHR, spirv().rmiss},
                {VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR, spirv().rchit},
@@ -275,11 +273,9 @@ TEST(RayTracingLayerMode, PipelineKeepsItsShapeAndBindsNothing) {
   const RayTracingPipelineInput in = pipeline();
   auto out = rayTracingLowering().lowerPipeline(in);
   ASSERT_TRUE(out.ok()) << out.message();
-  ASSERT_TRUE(out->registryAddress.has_value());
-  EXPECT_EQ(*out->registryAddress, kRegistry);
+  ASSERT_TRUE(std::holds_alternative<ommx::RegistryBackend>(out->backend));
+  EXPECT_EQ(std::get<ommx::RegistryBackend>(out->backend).address, kRegistry);
   EXPECT_EQ(out->flags, 0u);
-  EXPECT_EQ(out->tableSet, 0u);
-  EXPECT_EQ(out->tableBinding, 0u);
   ASSERT_EQ(out->stages.size(), 6u);
   EXPECT_EQ(out->suppliedAnyHits, 1u);
   EXPECT_TRUE(out->stages[5].supplied);
@@ -302,22 +298,12 @@ TEST(RayTracingLayerMode, PipelineKeepsItsShapeAndBindsNothing) {
   const Words supplied{out->stages[5].spirv};
   EXPECT_EQ(supplied.addressingModel(), uint32_t(SpvAddressingModelPhysicalStorageBuffer64));
   EXPECT_TRUE(supplied.constantValues().count(uint32_t(kRegistry)));
-
-  // Table mode would refuse set 0 binding 0 (the stages use it); layer mode
-  // binds nothing, so it has nothing to refuse — but it refuses being given
-  // a table binding at all.
-  RayTracingPipelineInput placed = pipeline();
-  placed.tableSet = 0;
-  auto refused = rayTracingLowering().lowerPipeline(placed);
-  ASSERT_FALSE(refused.ok());
-  EXPECT_NE(refused.message().find("tableSet/tableBinding"), std::string::npos)
-      << refused.message();
 }
 
 TEST(RayTracingLayerMode, PipelineRefusesMixingModes) {
   RayTracingPipelineInput in = pipeline();
   RayTracingPipelineInput::Library layerLibrary;
-  layerLibrary.registryAddress = kRegistry;
+  layerLibrary.backend = ommx::RegistryBackend{kRegistry};
   in.libraries = {layerLibrary, layerLibrary};
   auto linked = rayTracingLowering().lowerPipeline(in);
   ASSERT_TRUE(linked.ok()) << linked.message();
@@ -326,21 +312,21 @@ TEST(RayTracingLayerMode, PipelineRefusesMixingModes) {
   auto tableLibrary = rayTracingLowering().lowerPipeline(in);
   ASSERT_FALSE(tableLibrary.ok());
   EXPECT_NE(tableLibrary.message().find("pLibraries[1] was lowered in table mode but the pipeline "
-                                        "linking it is in layer mode (registryAddress "
+                                        "linking it is in layer mode (RegistryBackend address "
                                         "0x1234567800)"),
             std::string::npos)
       << tableLibrary.message();
 
-  in.libraries[1].registryAddress = kRegistry + 8;  // another device's registry
+  in.libraries[1].backend = ommx::RegistryBackend{kRegistry + 8};  // another device's registry
   auto other = rayTracingLowering().lowerPipeline(in);
   ASSERT_FALSE(other.ok());
-  EXPECT_NE(other.message().find("pLibraries[1] was lowered in layer mode (registryAddress "
+  EXPECT_NE(other.message().find("pLibraries[1] was lowered in layer mode (RegistryBackend address "
                                  "0x1234567808)"),
             std::string::npos)
       << other.message();
 
   RayTracingPipelineInput table = pipeline();
-  table.registryAddress.reset();
+  table.backend = ommx::TableBackend{};
   table.libraries = {layerLibrary};
   auto layerIntoTable = rayTracingLowering().lowerPipeline(table);
   ASSERT_FALSE(layerIntoTable.ok());

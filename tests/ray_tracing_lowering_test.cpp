@@ -15,8 +15,7 @@ namespace {
 
 RayTracingStageOptions atSet1() {
   RayTracingStageOptions o;
-  o.tableSet = 1;
-  o.tableBinding = 0;
+  o.backend = ommx::TableBackend{1, 0};
   return o;
 }
 
@@ -60,7 +59,7 @@ TEST(RayTracingLowering, EachStageGetsItsRewrite) {
     EXPECT_EQ(r->stats.hitIndexReads, c.hitIndices);
     EXPECT_EQ(r->stats.tableBound, c.table);
     if (c.table) {
-      EXPECT_EQ(r->stats.tableSet, 1u);
+      EXPECT_EQ(std::get<ommx::TableBinding>(r->stats.backend).set, 1u);
     }
   }
 }
@@ -285,8 +284,8 @@ TEST(RayTracingLowering, PipelineKeepsGroupsAndSuppliesAnyHit) {
   ASSERT_TRUE(out.ok()) << out.message();
   EXPECT_EQ(out->flags, uint64_t(VK_PIPELINE_CREATE_LIBRARY_BIT_KHR));  // micromap bit out
   EXPECT_TRUE(out->micromapsEnabled);
-  EXPECT_EQ(out->tableSet, 1u);  // the stages use set 0
-  EXPECT_EQ(out->tableBinding, 0u);
+  // The stages use set 0.
+  EXPECT_EQ(std::get<ommx::TableBinding>(out->backend), (ommx::TableBinding{1, 0}));
   // One supplied any-hit, after the application's five stages, named by both
   // triangle groups that had none; nothing else changes.
   ASSERT_EQ(out->stages.size(), 6u);
@@ -320,28 +319,27 @@ TEST(RayTracingLowering, PipelineTableBinding) {
   in.stages[1].spirv = spirv().rmissSet2;
   auto out = rayTracingLowering().lowerPipeline(in);
   ASSERT_TRUE(out.ok()) << out.message();
-  EXPECT_EQ(out->tableSet, 3u);  // one past the highest set of any stage
+  // One past the highest set of any stage.
+  EXPECT_EQ(std::get<ommx::TableBinding>(out->backend).set, 3u);
 
-  in.libraries = {{5, 2, true}, {5, 2, true}};
+  in.libraries = {{ommx::TableBinding{5, 2}, true}, {ommx::TableBinding{5, 2}, true}};
   auto linked = rayTracingLowering().lowerPipeline(in);
   ASSERT_TRUE(linked.ok()) << linked.message();
-  EXPECT_EQ(linked->tableSet, 5u);
-  EXPECT_EQ(linked->tableBinding, 2u);
+  EXPECT_EQ(std::get<ommx::TableBinding>(linked->backend), (ommx::TableBinding{5, 2}));
 
-  in.libraries[1].tableSet = 6;
+  in.libraries[1].backend = ommx::TableBinding{6, 2};
   auto mismatch = rayTracingLowering().lowerPipeline(in);
   ASSERT_FALSE(mismatch.ok());
   EXPECT_NE(mismatch.message().find("pLibraries[1]"), std::string::npos) << mismatch.message();
 
-  in.libraries = {{5, 2, false}};
+  in.libraries = {{ommx::TableBinding{5, 2}, false}};
   auto flag = rayTracingLowering().lowerPipeline(in);
   ASSERT_FALSE(flag.ok());
   EXPECT_NE(flag.message().find("OPACITY_MICROMAP"), std::string::npos) << flag.message();
 
   // An explicit binding the stages already use.
   in.libraries.clear();
-  in.tableSet = 2;
-  in.tableBinding = 0;
+  in.backend = ommx::TableBackend{2, 0};
   auto clash = rayTracingLowering().lowerPipeline(in);
   ASSERT_FALSE(clash.ok());
   EXPECT_NE(clash.message().find("stages[1] (miss)"), std::string::npos) << clash.message();
@@ -446,7 +444,7 @@ TEST(RayTracingLowering, InputFromCreateInfo) {
   };
   const VkPipeline known = libraryHandle;
   sources.libraryOf = [known](VkPipeline p) -> std::optional<RayTracingPipelineInput::Library> {
-    if (p == known) return RayTracingPipelineInput::Library{1, 0, true};
+    if (p == known) return RayTracingPipelineInput::Library{TableBinding{1, 0}, true};
     return std::nullopt;
   };
   auto in = rayTracingPipelineInput(info, sources);

@@ -44,7 +44,7 @@ RegPipelineReport runRegistryPipeline(vk::Context& ctx, const RayTracingLowering
   // triangles | procedural (AABB instances have SBT record offset 1).
   RayTracingPipelineInput in;
   in.flags = run.micromapsEnabled ? kPipelineCreateRayTracingOpacityMicromap : 0;
-  in.registryAddress = built->address;
+  in.backend = ommx::RegistryBackend{built->address};
   in.stages = {{VK_SHADER_STAGE_RAYGEN_BIT_KHR, kOmmPipelineRaygenSpv},
                {VK_SHADER_STAGE_MISS_BIT_KHR, kOmmPipelineMissSpv},
                {VK_SHADER_STAGE_CLOSEST_HIT_BIT_KHR, kOmmPipelineClosestHitSpv},
@@ -69,7 +69,7 @@ RegPipelineReport runRegistryPipeline(vk::Context& ctx, const RayTracingLowering
   } else {
     RayTracingPipelineInput hits;
     hits.flags = in.flags | VK_PIPELINE_CREATE_LIBRARY_BIT_KHR;
-    hits.registryAddress = in.registryAddress;
+    hits.backend = in.backend;
     hits.stages = {in.stages[2], in.stages[3], in.stages[4]};
     const uint32_t localAnyHit = run.applicationAnyHit ? 1u : kUnused;
     hits.groups = {shaderGroup(VK_RAY_TRACING_SHADER_GROUP_TYPE_TRIANGLES_HIT_GROUP_KHR, kUnused, 0,
@@ -80,11 +80,10 @@ RegPipelineReport runRegistryPipeline(vk::Context& ctx, const RayTracingLowering
     if (!library) return fail("lowerPipeline (library): " + library.message());
     RayTracingPipelineInput linking;
     linking.flags = in.flags;
-    linking.registryAddress = in.registryAddress;
+    linking.backend = in.backend;
     linking.stages = {in.stages[0], in.stages[1]};
     linking.groups = {in.groups[0], in.groups[1]};
-    linking.libraries = {{library->tableSet, library->tableBinding, library->micromapsEnabled,
-                          library->registryAddress}};
+    linking.libraries = {{library->backend, library->micromapsEnabled}};
     auto l = lowering.lowerPipeline(linking);
     if (!l) return fail("lowerPipeline (linking): " + l.message());
     lowered = std::move(*l);
@@ -92,7 +91,7 @@ RegPipelineReport runRegistryPipeline(vk::Context& ctx, const RayTracingLowering
     libraryParts.push_back(std::move(*library));  // its SPIR-V outlives the pipeline's creation
     desc.libraries.push_back(libraryDesc(libraryParts[0]));
   }
-  if (lowered.registryAddress != in.registryAddress)
+  if (registryAddressOf(lowered.backend) != registryAddressOf(in.backend))
     return fail("lowerPipeline did not keep the registry address");
   for (const auto& s : lowered.stages) desc.stages.push_back({s.stage, s.spirv});
   desc.groups = lowered.groups;

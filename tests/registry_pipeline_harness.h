@@ -2,7 +2,7 @@
 // pipeline case shape of tests/omm_pipeline_harness.h (raygen tracing one ray
 // per point, any-hit recording, closest-hit / miss recording the outcome and
 // the custom index, an intersection shader for AABBs) lowered by
-// RayTracingLowering::lowerPipeline with registryAddress, over a registry,
+// RayTracingLowering::lowerPipeline with a RegistryBackend, over a registry,
 // BLASes and TLAS prepared as the layer prepares them
 // (tests/registry_harness.h). Every ray's record is compared with the C++
 // rules (core/opacity_rules.h) applied to the registry's records.

@@ -181,7 +181,7 @@ TEST(SpirvCompat, PositionFetchIsCarriedThroughWithANote) {
   for (bool layer : {false, true}) {
     SCOPED_TRACE(layer ? "layer mode" : "table mode");
     LoweringOptions o;
-    if (layer) o.registryAddress = 0x10000ull;
+    if (layer) o.backend = ommx::RegistryBackend{0x10000ull};
     auto r = lowerOpacityMicromaps(input, o);
     ASSERT_TRUE(r.ok()) << r.message();
     EXPECT_EQ(r->stats.initializeSites, 1u);
@@ -274,7 +274,7 @@ TEST(SpirvCompat, EveryVersionLowersValidlyInLayerMode) {
     ValidationOptions rules;
     ASSERT_TRUE(validateSpirv(input, rules).ok()) << validateSpirv(input, rules).message();
     LoweringOptions o;
-    o.registryAddress = 0x10000ull;
+    o.backend = ommx::RegistryBackend{0x10000ull};
     auto r = lowerOpacityMicromaps(input, o);
     ASSERT_TRUE(r.ok()) << r.message();
     EXPECT_TRUE(r->notes.empty()) << r->notes[0];
@@ -334,7 +334,7 @@ TEST(SpirvCompat, AnUnknownOpcodeBeforeTheDebugSectionOpensIt) {
   const std::vector<uint32_t> words = {0x07230203, 0x00010500, 0x0000000b,
                                        0x00080000, 0x00000000, 0x00010205};
   RayTracingStageOptions options;
-  options.tableSet = 1;
+  options.backend = ommx::TableBackend{.set = 1};
   options.validation.validate = false;
   auto r = RayTracingLowering().lowerStage(words, options);
   if (!r) {

@@ -68,12 +68,12 @@ Result<DriverPipeline> lowerCreateInfo(DeviceData& d, const VkRayTracingPipeline
     if (it == d.rayTracingLibraries.end()) return std::nullopt;
     RayTracingPipelineInput::Library l;
     l.micromapsEnabled = it->second;
-    l.registryAddress = d.registry.buffer.address;  // the layer lowers in layer mode only
+    l.backend = RegistryBackend{d.registry.buffer.address};  // the layer lowers in layer mode only
     return l;
   };
   auto input = rayTracingPipelineInput(app, sources);
   if (!input) return Status::error(at + input.message());
-  input->registryAddress = d.registry.buffer.address;
+  input->backend = RegistryBackend{d.registry.buffer.address};
   input->validation = d.validation;
   auto lowered = rtLowering().lowerPipeline(*input);
   if (!lowered) return Status::error(at + lowered.message());

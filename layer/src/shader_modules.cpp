@@ -97,7 +97,7 @@ Lowered lower(DeviceData& d, const uint32_t* code, size_t bytes) {
   // declares the KHR execution mode, whose per-entry-point switch it then
   // gets: the module says what it was written for.
   options.semantics = MicromapSemantics::kAuto;
-  options.registryAddress = d.registry.buffer.address;
+  options.backend = RegistryBackend{d.registry.buffer.address};
   options.validation = d.validation;
   auto r = lowering().run(words, options);
   if (!r) {

@@ -18,13 +18,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   // Validation would reject most mutants early; the pass itself is the target.
   options.validation.validate = (size % 2) == 0;
   // Layer mode takes another library and another import path.
-  if (size % 3 == 0) options.registryAddress = 0x10000;
+  if (size % 3 == 0) options.backend = ommx::RegistryBackend{0x10000};
   auto result = lowering.run(words, options);
   if (!result.ok() && result.message().rfind("error: ", 0) != 0) __builtin_trap();
   // The ray-tracing lowering takes the same bytes as one stage.
   static const ommx::RayTracingLowering rayTracing;
   ommx::RayTracingStageOptions rt;
-  rt.tableSet = 1;
+  rt.backend = ommx::TableBackend{.set = 1};
   rt.validation = options.validation;
   auto stage = rayTracing.lowerStage(words, rt);
   if (!stage.ok() && stage.message().rfind("error: ", 0) != 0) __builtin_trap();

@@ -8,9 +8,9 @@
 //      the application passed (variables, array elements, function
 //      parameters and the arguments that feed them);
 //   5. link the GLSL helpers (glsl/ommx/ray_query.glsl) into the module:
-//      table mode binds the table buffer they read; layer mode
-//      (LoweringOptions::registryAddress) bakes the registry's address in
-//      and makes the module address PhysicalStorageBuffer64;
+//      table mode binds the table buffer they read; layer mode (a
+//      RegistryBackend as LoweringOptions::backend) bakes the registry's
+//      address in and makes the module address PhysicalStorageBuffer64;
 //   6. rewrite the ray-query instructions:
 //        Initialize        store the flags in the shadow, give the driver
 //                          the flags without OpaqueKHR, CullNoOpaqueKHR and
@@ -42,6 +42,7 @@
 #include <optional>
 #include <set>
 #include <tuple>
+#include <variant>
 
 #include "control_flow.h"
 #include "helper_library.h"
@@ -99,17 +100,14 @@ class Pass {
   Pass(Module& module, const RayQueryLowering::Library& library, const LoweringOptions& options)
       : m_(module),
         builder_(module),
-        layerMode_(options.registryAddress.has_value()),
+        layerMode_(std::holds_alternative<RegistryBackend>(options.backend)),
         library_(layerMode_ ? library.registry : library.tables),
         options_(options) {
-    stats_.layerMode = layerMode_;
+    if (layerMode_) stats_.backend = std::get<RegistryBackend>(options.backend);
   }
 
   Result<LoweringStats> run() {
-    if (Status s = spirv::checkRegistryAddress("LoweringOptions", options_.registryAddress,
-                                               options_.tableSet || options_.tableBinding);
-        !s)
-      return s;
+    if (Status s = spirv::checkBackend("LoweringOptions", options_.backend); !s) return s;
     if (Status s = checkScope(); !s) return s;
     if (Status s = decideSemantics(); !s) return s;
     removeExtensionDeclarations();
@@ -471,9 +469,10 @@ class Pass {
 
   // ---- 5. Helpers and table -------------------------------------------
   Status chooseTableBinding() {
-    auto chosen = spirv::chooseTableBinding(m_, builder_, options_.tableSet, options_.tableBinding);
+    const auto& table = std::get<TableBackend>(options_.backend);
+    auto chosen = spirv::chooseTableBinding(m_, builder_, table.set, table.binding);
     if (!chosen) return chosen.status();
-    std::tie(stats_.tableSet, stats_.tableBinding) = *chosen;
+    stats_.backend = TableBinding{chosen->first, chosen->second};
     stats_.tableBound = true;
     return {};
   }
@@ -488,7 +487,7 @@ class Pass {
     // constants, in every function that reads them.
     std::map<uint32_t, uint32_t> baked;
     if (layerMode_) {
-      const uint64_t address = *options_.registryAddress;
+      const uint64_t address = std::get<RegistryBackend>(options_.backend).address;
       baked[library_.registryAddress[0]] = builder_.constantUint(uint32_t(address));
       baked[library_.registryAddress[1]] = builder_.constantUint(uint32_t(address >> 32));
     }
@@ -545,8 +544,9 @@ class Pass {
     if (layerMode_) return {};
     for (Instruction& a : m_.annotations)
       if (a.opcode() == SpvOpDecorate && a.words[1] == tableVariable_) {
-        if (a.words[2] == SpvDecorationDescriptorSet) a.words[3] = stats_.tableSet;
-        if (a.words[2] == SpvDecorationBinding) a.words[3] = stats_.tableBinding;
+        const auto& bound = std::get<TableBinding>(stats_.backend);
+        if (a.words[2] == SpvDecorationDescriptorSet) a.words[3] = bound.set;
+        if (a.words[2] == SpvDecorationBinding) a.words[3] = bound.binding;
       }
     if (m_.version < kVersion1_3) requireExtension("SPV_KHR_storage_buffer_storage_class");
     return {};

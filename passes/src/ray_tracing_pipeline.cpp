@@ -7,7 +7,7 @@
 //      apply to the pipeline's traversals;
 //   2. one table binding for every stage: explicit, else the libraries', else
 //      one past the highest descriptor set any stage uses; in layer mode
-//      (registryAddress) none, and every library must be layer mode's with
+//      (RegistryBackend) none, and every library must be layer mode's with
 //      the same registry;
 //   3. lower each stage on its own (ray_tracing_stage.cpp);
 //   4. give every triangle hit group without an any-hit shader the supplied
@@ -20,6 +20,7 @@
 #include <cstdio>
 #include <map>
 #include <set>
+#include <variant>
 
 #include "ommx/passes/lower_ray_tracing.h"
 #include "spirv_module.h"
@@ -97,7 +98,7 @@ std::string hex(uint64_t v) {
 }
 
 std::string modeOf(const std::optional<uint64_t>& registry) {
-  return registry ? "layer mode (registryAddress " + hex(*registry) + ")" : "table mode";
+  return registry ? "layer mode (RegistryBackend address " + hex(*registry) + ")" : "table mode";
 }
 
 // A library's stages read the table or the registry as they were lowered;
@@ -106,10 +107,11 @@ std::string modeOf(const std::optional<uint64_t>& registry) {
 Status checkLibraryModes(const RayTracingPipelineInput& input) {
   for (size_t i = 0; i < input.libraries.size(); ++i) {
     const auto& l = input.libraries[i];
-    if (l.registryAddress != input.registryAddress)
+    const auto library = registryAddressOf(l.backend), pipeline = registryAddressOf(input.backend);
+    if (library != pipeline)
       return Status::error("error: pLibraries[" + std::to_string(i) + "] was lowered in " +
-                           modeOf(l.registryAddress) + " but the pipeline linking it is in " +
-                           modeOf(input.registryAddress) + "; a pipeline and its libraries " +
+                           modeOf(library) + " but the pipeline linking it is in " +
+                           modeOf(pipeline) + "; a pipeline and its libraries " +
                            "must be lowered in one mode");
   }
   return {};
@@ -130,70 +132,70 @@ Result<RayTracingPipelineOutput> RayTracingLowering::lowerPipeline(
 
   // 2. Table binding (layer mode: none).
   if (Status s = checkLibraryModes(input); !s) return s;
-  const bool layerMode = input.registryAddress.has_value();
-  if (layerMode && (input.tableSet || input.tableBinding))
-    return Status::error(
-        "error: RayTracingPipelineInput: tableSet/tableBinding place the table buffer, which "
-        "layer mode (registryAddress) does not bind");
+  const auto* table = std::get_if<TableBackend>(&input.backend);
+  const bool layerMode = table == nullptr;
+  // Table mode: every library holds a TableBinding (checkLibraryModes).
+  auto tableOf = [](const RayTracingPipelineInput::Library& l) {
+    return std::get<TableBinding>(l.backend);
+  };
   for (size_t i = 0; i < input.libraries.size(); ++i) {
     const auto& l = input.libraries[i];
-    const auto& first = input.libraries[0];
     if (l.micromapsEnabled != out.micromapsEnabled)
       return Status::error("error: pLibraries[" + std::to_string(i) + "] was " +
                            (l.micromapsEnabled ? "" : "not ") +
                            "created with VK_PIPELINE_CREATE_RAY_TRACING_OPACITY_MICROMAP_BIT_EXT "
                            "but the pipeline linking it was " +
                            (out.micromapsEnabled ? "" : "not"));
-    if (!layerMode && (l.tableSet != first.tableSet || l.tableBinding != first.tableBinding))
+    if (layerMode) continue;
+    const TableBinding lt = tableOf(l), first = tableOf(input.libraries[0]);
+    if (lt != first)
       return Status::error("error: pLibraries[" + std::to_string(i) +
-                           "] binds the ommx table at set " + std::to_string(l.tableSet) +
-                           " binding " + std::to_string(l.tableBinding) +
-                           ", pLibraries[0] at set " + std::to_string(first.tableSet) +
-                           " binding " + std::to_string(first.tableBinding));
+                           "] binds the ommx table at set " + std::to_string(lt.set) + " binding " +
+                           std::to_string(lt.binding) + ", pLibraries[0] at set " +
+                           std::to_string(first.set) + " binding " + std::to_string(first.binding));
   }
-  if (layerMode) {
-    out.tableSet = 0;
-  } else if (input.tableSet) {
-    out.tableSet = *input.tableSet;
-  } else if (!input.libraries.empty()) {
-    out.tableSet = input.libraries[0].tableSet;
-  } else {
-    for (size_t i = 0; i < input.stages.size(); ++i) {
-      auto b = bindingsOf(input.stages[i].spirv);
-      if (!b) return Status::error(at(i, input.stages[i].stage) + ": " + b.message());
-      out.tableSet = std::max(out.tableSet, b->nextFreeSet);
+  TableBinding bound;
+  if (!layerMode) {
+    if (table->set) {
+      bound.set = *table->set;
+    } else if (!input.libraries.empty()) {
+      bound.set = tableOf(input.libraries[0]).set;
+    } else {
+      for (size_t i = 0; i < input.stages.size(); ++i) {
+        auto b = bindingsOf(input.stages[i].spirv);
+        if (!b) return Status::error(at(i, input.stages[i].stage) + ": " + b.message());
+        bound.set = std::max(bound.set, b->nextFreeSet);
+      }
     }
+    bound.binding =
+        table->binding.value_or(input.libraries.empty() ? 0u : tableOf(input.libraries[0]).binding);
+    for (const auto& l : input.libraries)
+      if (const TableBinding lt = tableOf(l); lt != bound)
+        return Status::error("error: the libraries bind the ommx table at set " +
+                             std::to_string(lt.set) + " binding " + std::to_string(lt.binding) +
+                             ", this pipeline at set " + std::to_string(bound.set) + " binding " +
+                             std::to_string(bound.binding));
   }
-  out.tableBinding = layerMode
-                         ? 0u
-                         : input.tableBinding.value_or(
-                               input.libraries.empty() ? 0u : input.libraries[0].tableBinding);
-  for (const auto& l : input.libraries)
-    if (!layerMode && (l.tableSet != out.tableSet || l.tableBinding != out.tableBinding))
-      return Status::error(
-          "error: the libraries bind the ommx table at set " + std::to_string(l.tableSet) +
-          " binding " + std::to_string(l.tableBinding) + ", this pipeline at set " +
-          std::to_string(out.tableSet) + " binding " + std::to_string(out.tableBinding));
 
   // The table's descriptor is in the pipeline layout for every stage, so no
   // stage may use it, whether or not that stage reads the table.
   for (size_t i = 0; i < input.stages.size() && !layerMode; ++i) {
     auto b = bindingsOf(input.stages[i].spirv);
     if (!b) return Status::error(at(i, input.stages[i].stage) + ": " + b.message());
-    if (auto u = b->used.find({out.tableSet, out.tableBinding}); u != b->used.end())
+    if (auto u = b->used.find({bound.set, bound.binding}); u != b->used.end())
       return Status::error(at(i, input.stages[i].stage) + ": error: " + u->second +
-                           ": descriptor set " + std::to_string(out.tableSet) + " binding " +
-                           std::to_string(out.tableBinding) +
+                           ": descriptor set " + std::to_string(bound.set) + " binding " +
+                           std::to_string(bound.binding) +
                            " is already used by the stage; choose another for the ommx table");
   }
 
   RayTracingStageOptions options;
   if (layerMode) {
-    options.registryAddress = input.registryAddress;
-    out.registryAddress = input.registryAddress;
+    options.backend = input.backend;
+    out.backend = std::get<RegistryBackend>(input.backend);
   } else {
-    options.tableSet = out.tableSet;
-    options.tableBinding = out.tableBinding;
+    options.backend = TableBackend{bound.set, bound.binding};
+    out.backend = bound;
   }
   options.micromapsEnabled = out.micromapsEnabled;
   options.validation = input.validation;

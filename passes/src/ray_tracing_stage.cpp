@@ -17,8 +17,9 @@
 //   6a. hit stages' reads of gl_GeometryIndexEXT and gl_PrimitiveID return
 //      the application's values where the runtime partitioned geometry
 //      (ommxAppGeometryIndex / ommxAppPrimitiveIndex), as for ray queries;
-//      in layer mode (RayTracingStageOptions::registryAddress), where the
-//      layer never partitions but owns the instance custom index, reads of
+//      in layer mode (a RegistryBackend as RayTracingStageOptions::backend),
+//      where the layer never partitions but owns the instance custom index,
+//      reads of
 //      gl_InstanceCustomIndexEXT return the application's instead
 //      (ommxAppCustomIndexOf);
 //   7. list the new globals in the entry points' interfaces and validate.
@@ -33,6 +34,7 @@
 #include <map>
 #include <set>
 #include <tuple>
+#include <variant>
 
 #include "helper_library.h"
 #include "kOmmxRayTracingLibrary.h"
@@ -96,10 +98,10 @@ class StagePass {
             const RayTracingStageOptions& options)
       : m_(module),
         builder_(module),
-        layerMode_(options.registryAddress.has_value()),
+        layerMode_(std::holds_alternative<RegistryBackend>(options.backend)),
         library_(layerMode_ ? library.registry : library.tables),
         options_(options) {
-    stats_.layerMode = layerMode_;
+    if (layerMode_) stats_.backend = std::get<RegistryBackend>(options.backend);
   }
 
   Result<RayTracingStageStats> run() {
@@ -280,10 +282,11 @@ class StagePass {
   Status chooseTableBinding() {
     // The ray-query pass may have bound its own copy of the table already:
     // that one is the same buffer, not a collision.
-    auto chosen = spirv::chooseTableBinding(m_, builder_, options_.tableSet, options_.tableBinding,
-                                            tableVariables());
+    const auto& table = std::get<TableBackend>(options_.backend);
+    auto chosen =
+        spirv::chooseTableBinding(m_, builder_, table.set, table.binding, tableVariables());
     if (!chosen) return chosen.status();
-    std::tie(stats_.tableSet, stats_.tableBinding) = *chosen;
+    stats_.backend = TableBinding{chosen->first, chosen->second};
     stats_.tableBound = true;
     return {};
   }
@@ -308,7 +311,7 @@ class StagePass {
       // The registry's address words replace the library's spec constants;
       // only what layer mode calls is copied (it never partitions geometry,
       // and its traces need no helper).
-      const uint64_t address = *options_.registryAddress;
+      const uint64_t address = std::get<RegistryBackend>(options_.backend).address;
       const std::map<uint32_t, uint32_t> baked = {
           {library_.registryAddress[0], builder_.constantUint(uint32_t(address))},
           {library_.registryAddress[1], builder_.constantUint(uint32_t(address >> 32))}};
@@ -334,8 +337,9 @@ class StagePass {
     const uint32_t table = table_;
     for (Instruction& a : m_.annotations)
       if (a.opcode() == SpvOpDecorate && a.words[1] == table) {
-        if (a.words[2] == SpvDecorationDescriptorSet) a.words[3] = stats_.tableSet;
-        if (a.words[2] == SpvDecorationBinding) a.words[3] = stats_.tableBinding;
+        const auto& bound = std::get<TableBinding>(stats_.backend);
+        if (a.words[2] == SpvDecorationDescriptorSet) a.words[3] = bound.set;
+        if (a.words[2] == SpvDecorationBinding) a.words[3] = bound.binding;
       }
     if (m_.version < kVersion1_3) requireExtension("SPV_KHR_storage_buffer_storage_class");
     recordParameterTypes(ids);
@@ -1015,16 +1019,11 @@ RayTracingLowering::~RayTracingLowering() = default;
 Result<RayTracingStageResult> RayTracingLowering::lowerStage(
     std::span<const uint32_t> spirv, const RayTracingStageOptions& options) const {
   if (!library_->status) return library_->status;
-  if (Status s = spirv::checkRegistryAddress("RayTracingStageOptions", options.registryAddress,
-                                             options.tableSet || options.tableBinding);
-      !s)
-    return s;
+  if (Status s = spirv::checkBackend("RayTracingStageOptions", options.backend); !s) return s;
   // 1. Ray queries (and the extension's declarations) first, in the same mode.
   LoweringOptions rq;
-  rq.registryAddress = options.registryAddress;
+  rq.backend = options.backend;
   rq.semantics = options.rayQuerySemantics;
-  rq.tableSet = options.tableSet;
-  rq.tableBinding = options.tableBinding;
   rq.validation = options.validation;
   rq.validation.validate = false;  // the whole stage is validated below
   rq.rayTracingStage = true;
@@ -1042,8 +1041,7 @@ Result<RayTracingStageResult> RayTracingLowering::lowerStage(
   out.stats.rayQueries = queries->stats;
   if (queries->stats.tableBound && !out.stats.tableBound) {
     out.stats.tableBound = true;
-    out.stats.tableSet = queries->stats.tableSet;
-    out.stats.tableBinding = queries->stats.tableBinding;
+    out.stats.backend = queries->stats.backend;
   }
   if (Status s = validateLowering(spirv, out.spirv, options.validation,
                                   "the lowered ray-tracing stage", out.notes);

@@ -41,22 +41,16 @@ Result<std::pair<uint32_t, uint32_t>> chooseTableBinding(const Module& m,
   return chosen;
 }
 
-Status checkRegistryAddress(const char* options, std::optional<uint64_t> registryAddress,
-                            bool tablePlaced) {
-  if (!registryAddress) return {};
+Status checkBackend(const char* options, const ommx::Backend& backend) {
+  const auto* registry = std::get_if<RegistryBackend>(&backend);
+  if (!registry) return {};
   std::string name = "error: ";
-  name.append(options).append(": ");
-  if (tablePlaced)
-    return Status::error(name +
-                         "tableSet/tableBinding place the table buffer, which layer mode "
-                         "(registryAddress) does not bind");
-  if (*registryAddress == 0)
-    return Status::error(name + "registryAddress 0 is not a device address");
-  if (*registryAddress % 8 != 0) {
+  name.append(options).append("::backend: RegistryBackend::address ");
+  if (registry->address == 0) return Status::error(name + "0 is not a device address");
+  if (registry->address % 8 != 0) {
     char hex[24];
-    std::snprintf(hex, sizeof hex, "0x%llx", static_cast<unsigned long long>(*registryAddress));
-    return Status::error(name + "registryAddress " + hex +
-                         " is not 8-byte aligned (ommx/registry_layout.h)");
+    std::snprintf(hex, sizeof hex, "0x%llx", static_cast<unsigned long long>(registry->address));
+    return Status::error(name + hex + " is not 8-byte aligned (ommx/registry_layout.h)");
   }
   return {};
 }

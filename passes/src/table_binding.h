@@ -9,6 +9,7 @@
 
 #include "module_builder.h"
 #include "ommx/core/status.h"
+#include "ommx/passes/backend.h"
 #include "spirv_module.h"
 
 namespace ommx::spirv {
@@ -23,11 +24,9 @@ Result<std::pair<uint32_t, uint32_t>> chooseTableBinding(
     const Module& module, const ModuleBuilder& builder, std::optional<uint32_t> set,
     std::optional<uint32_t> binding, const std::set<uint32_t>& tableVariables = {});
 
-// Layer mode's place for the records instead of a binding: `registryAddress`
-// (when set) must be a nonzero 8-byte-aligned device address
-// (ommx/registry_layout.h), and excludes a table set or binding
-// (`tablePlaced`). `options` names the options struct in the error.
-Status checkRegistryAddress(const char* options, std::optional<uint64_t> registryAddress,
-                            bool tablePlaced);
+// Layer mode's place for the records instead of a binding: a RegistryBackend
+// address must be a nonzero 8-byte-aligned device address
+// (ommx/registry_layout.h). `options` names the options struct in the error.
+Status checkBackend(const char* options, const ommx::Backend& backend);
 
 }  // namespace ommx::spirv

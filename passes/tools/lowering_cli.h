@@ -7,6 +7,7 @@
 #include <optional>
 #include <string>
 #include <utility>
+#include <variant>
 #include <vector>
 
 #include "ommx/passes/lower_ray_queries.h"
@@ -76,7 +77,13 @@ inline Parsed parseLoweringOption(const std::string& arg,
     if (!take(v) || v.empty() || v.size() > 9 ||
         v.find_first_not_of("0123456789") != std::string::npos)
       return error = arg + ": expected a non-negative integer", Parsed::kError;
-    (arg == "--ommx-set" ? options.tableSet : options.tableBinding) = uint32_t(std::stoul(v));
+    auto* table = std::get_if<TableBackend>(&options.backend);
+    if (!table)
+      return error = arg +
+                     ": --registry-address selects layer mode, which binds no table "
+                     "buffer; give one or the other",
+             Parsed::kError;
+    (arg == "--ommx-set" ? table->set : table->binding) = uint32_t(std::stoul(v));
     return Parsed::kDone;
   }
   if (arg == "--registry-address") {
@@ -90,7 +97,13 @@ inline Parsed parseLoweringOption(const std::string& arg,
     }
     if (end == 0 || end != v.size())
       return error = "--registry-address: expected an integer (0x... for hex)", Parsed::kError;
-    options.registryAddress = address;
+    if (const auto* table = std::get_if<TableBackend>(&options.backend);
+        table && (table->set || table->binding))
+      return error =
+                 "--registry-address: layer mode binds no table buffer, so it takes no "
+                 "--ommx-set or --ommx-binding; give one or the other",
+             Parsed::kError;
+    options.backend = RegistryBackend{address};
     return Parsed::kDone;
   }
   if (arg == "--target-env") {
@@ -139,10 +152,10 @@ inline void printLoweringStats(const char* tool, const LoweringStats& s) {
                "conditions), %u other sites rewritten; %u extension declarations removed; ",
                tool, toString(s.semantics), s.rayQueryObjects, s.initializeSites, s.proceedSites,
                s.fusedProceedSites, s.otherSites, s.declarationsRemoved);
-  if (s.layerMode)
+  if (std::holds_alternative<RegistryBackend>(s.backend))
     std::fprintf(stderr, "layer mode, %u custom-index reads rewritten\n", s.customIndexSites);
-  else if (s.tableBound)
-    std::fprintf(stderr, "table buffer at set %u binding %u\n", s.tableSet, s.tableBinding);
+  else if (const auto& table = std::get<TableBinding>(s.backend); s.tableBound)
+    std::fprintf(stderr, "table buffer at set %u binding %u\n", table.set, table.binding);
   else
     std::fprintf(stderr, "no table buffer needed\n");
 }

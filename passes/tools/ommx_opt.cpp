@@ -7,6 +7,7 @@
 #include <iterator>
 #include <optional>
 #include <string>
+#include <variant>
 #include <vector>
 
 #include "lowering_cli.h"
@@ -160,12 +161,10 @@ int main(int argc, char** argv) {
   if (input.empty() && !suppliedAnyHit) return fail("no input file (see --help)");
 
   ommx::RayTracingStageOptions rt;
-  rt.tableSet = options.tableSet;
-  rt.tableBinding = options.tableBinding;
+  rt.backend = options.backend;
   rt.micromapsEnabled = pipelineMicromaps;
   rt.triangleHits = triangleHits;
   rt.rayQuerySemantics = options.semantics;
-  rt.registryAddress = options.registryAddress;
   rt.validation = options.validation;
   std::vector<uint32_t> words;
   if (suppliedAnyHit) {
@@ -175,7 +174,7 @@ int main(int argc, char** argv) {
   }
   if (suppliedAnyHit || isRayTracingStage(words)) {
     // Layer mode binds nothing, so the stages have no set to agree on.
-    if (!options.tableSet && !options.registryAddress)
+    if (const auto* table = std::get_if<ommx::TableBackend>(&options.backend); table && !table->set)
       return fail(
           "a ray-tracing stage needs --ommx-set: every stage of the pipeline must bind the table "
           "at the same set, which one stage cannot choose alone (ommx::RayTracingLowering::"
@@ -186,16 +185,18 @@ int main(int argc, char** argv) {
     ommx::cli::printNotes("ommx-opt", result->notes);
     if (printStats) {
       const auto& s = result->stats;
+      const bool layerMode = std::holds_alternative<ommx::RegistryBackend>(s.backend);
       std::fprintf(stderr,
                    "ommx-opt: ray tracing: %u traceRayEXT, %u IncomingRayFlags reads, %u any-hit "
                    "and %u intersection prologues; %s",
                    s.traceRaySites, s.incomingFlagReads, s.anyHitPrologues, s.intersectionPrologues,
-                   s.layerMode ? "layer mode: " : "");
-      if (s.layerMode)
+                   layerMode ? "layer mode: " : "");
+      if (layerMode)
         std::fprintf(stderr, "%u custom index reads, no table\n", s.customIndexReads);
       else
         std::fprintf(stderr, "table %s set %u binding %u\n", s.tableBound ? "at" : "unused,",
-                     s.tableSet, s.tableBinding);
+                     std::get<ommx::TableBinding>(s.backend).set,
+                     std::get<ommx::TableBinding>(s.backend).binding);
       if (s.rayQueries.tableBound || s.rayQueries.initializeSites)
         ommx::cli::printLoweringStats("ommx-opt", s.rayQueries);
     }

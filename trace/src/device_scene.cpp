@@ -93,8 +93,7 @@ Result<std::vector<RayTrace>> traceOnDevice(Context& ctx, const Scene& scene,
                                             uint32_t maxCandidates) {
   if (shader.empty()) shader = trace_io::defaultShader(scene);
   LoweringOptions options;
-  options.tableSet = 1;
-  options.tableBinding = 0;
+  options.backend = ommx::TableBackend{1, 0};
   auto lowered = lowerOpacityMicromaps(shader, options);
   if (!lowered) return lowered.status();
   auto built = DeviceScene::build(ctx, scene);

@@ -25,6 +25,8 @@ Result<std::vector<RayTrace>> tracePipelineOnDevice(Context& ctx, const Scene& s
   const RayTracingLowering lowering;
   auto lowered = lowering.lowerPipeline(in);
   if (!lowered) return lowered.status();
+  // Table mode: the lowering chose where the table goes.
+  const TableBinding table = std::get<TableBinding>(lowered->backend);
 
   RayTracingPipelineDesc desc;
   for (const auto& s : lowered->stages) desc.stages.push_back({s.stage, s.spirv});
@@ -38,7 +40,7 @@ Result<std::vector<RayTrace>> tracePipelineOnDevice(Context& ctx, const Scene& s
                    {0, 3, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER},
                    {0, 4, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER},
                    {0, 5, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER},
-                   {lowered->tableSet, lowered->tableBinding, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER}};
+                   {table.set, table.binding, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER}};
   desc.pushConstantSize = 8;
   desc.flags = VkPipelineCreateFlags(lowered->flags);
   auto pipeline = RayTracingPipeline::create(ctx, desc);
@@ -63,8 +65,7 @@ Result<std::vector<RayTrace>> tracePipelineOnDevice(Context& ctx, const Scene& s
       {0, 3, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, candBuf->handle()},
       {0, 4, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->aabbIndex().handle()},
       {0, 5, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->aabbs().handle()},
-      {lowered->tableSet, lowered->tableBinding, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
-       built->tableBuffer().buffer()}};
+      {table.set, table.binding, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, built->tableBuffer().buffer()}};
   const uint32_t pc[2] = {n, maxCandidates};
   if (n)
     if (Status s = pipeline->trace(bindings,

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "ommx/core/status.h"
+#include "ommx/passes/backend.h"
 #include "ommx/passes/validation.h"
 
 namespace ommx {
@@ -33,16 +34,13 @@ enum class MicromapSemantics {
 
 struct LoweringOptions {
   MicromapSemantics semantics = MicromapSemantics::kAuto;
-  // Where the table buffer is bound. Defaults: set = one past the highest
-  // descriptor set the module uses (0 if none), binding 0.
-  std::optional<uint32_t> tableSet;
-  std::optional<uint32_t> tableBinding;
-  // Layer mode: the device address of the layer's registry (8-aligned, not
-  // 0), baked into the module. No descriptor is added; the module addresses
-  // PhysicalStorageBuffer64 (the device needs bufferDeviceAddress). Custom
-  // index reads return the application's custom index from the registry;
-  // tableSet/tableBinding must then be unset.
-  std::optional<uint64_t> registryAddress;
+  // Where the micromaps are read (ommx/passes/backend.h): TableBackend, the
+  // table buffer (defaults: set = one past the highest descriptor set the
+  // module uses, 0 if none; binding 0), or RegistryBackend, layer mode: the
+  // layer's registry at a device address baked into the module, no
+  // descriptor added; custom index reads then return the application's
+  // custom index from the registry.
+  Backend backend = TableBackend{};
   // The spirv-val rules the output is checked with (ommx/passes/validation.h:
   // an output that fails them is an error only when the input passes them).
   ValidationOptions validation;
@@ -61,8 +59,9 @@ struct LoweringStats {
   uint32_t otherSites =
       0;  // GetRayFlags / CandidateAABBOpaque / geometry, primitive index replaced
   uint32_t customIndexSites = 0;  // InstanceCustomIndex reads replaced (layer mode)
-  bool layerMode = false;         // registryAddress was set
-  uint32_t tableSet = 0, tableBinding = 0;
+  // The table's set and binding (TableBinding{0, 0} when none was bound), or
+  // in layer mode the registry address baked in.
+  ResolvedBackend backend = TableBinding{};
   bool tableBound = false;           // false when the module has no ray queries, and in layer mode
   uint32_t declarationsRemoved = 0;  // capabilities, extensions, modes of the extension
 };

@@ -46,10 +46,16 @@ inline VkRayTracingShaderGroupCreateInfoKHR shaderGroup(VkRayTracingShaderGroupT
 }
 
 struct RayTracingStageOptions {
-  // Where the table buffer is bound; every stage of a pipeline must agree, so
-  // lowerPipeline chooses one for all. Defaults as for ray queries.
-  std::optional<uint32_t> tableSet;
-  std::optional<uint32_t> tableBinding;
+  // Where the micromaps are read (ommx/passes/backend.h). TableBackend: where
+  // the table buffer is bound; every stage of a pipeline must agree, so
+  // lowerPipeline chooses one for all; defaults as for ray queries.
+  // RegistryBackend, layer mode: the device address of the ommx layer's
+  // registry, baked into the module. No descriptor is added; the prologues
+  // and ray queries read the registry; reads of InstanceCustomIndexKHR in
+  // hit stages return the application's custom index (the driver's is the
+  // layer's TLAS slot); geometry and primitive indices are the driver's (the
+  // layer does not partition); the module addresses PhysicalStorageBuffer64.
+  Backend backend = TableBackend{};
   // Whether the pipeline opted in to micromaps
   // (VK_PIPELINE_CREATE_RAY_TRACING_OPACITY_MICROMAP_BIT_EXT). Without it
   // micromap geometry is classified by its geometry opacity flag.
@@ -62,14 +68,6 @@ struct RayTracingStageOptions {
   bool triangleHits = true;
   // Semantics of ray queries inside the stage (they are lowered too).
   MicromapSemantics rayQuerySemantics = MicromapSemantics::kAuto;
-  // Layer mode, as LoweringOptions::registryAddress: the device address of
-  // the ommx layer's registry (8-aligned, not 0), baked into the module. No
-  // descriptor is added (tableSet/tableBinding must be unset); the prologues
-  // and ray queries read the registry; reads of InstanceCustomIndexKHR in
-  // hit stages return the application's custom index (the driver's is the
-  // layer's TLAS slot); geometry and primitive indices are the driver's (the
-  // layer does not partition); the module addresses PhysicalStorageBuffer64.
-  std::optional<uint64_t> registryAddress;
   ValidationOptions validation;  // as LoweringOptions::validation
 };
 
@@ -82,8 +80,9 @@ struct RayTracingStageStats {
   uint32_t customIndexReads = 0;     // gl_InstanceCustomIndexEXT reads given the app's (layer mode)
   bool barycentricsRead = false;     // an any-hit prologue reads the hit attribute
   bool hitAttributeWidened = false;  // a 32-bit scalar hit attribute became a vec2 (its .x)
-  bool layerMode = false;            // registryAddress was set
-  uint32_t tableSet = 0, tableBinding = 0;
+  // As LoweringStats::backend: the table's set and binding, or the registry
+  // address baked in.
+  ResolvedBackend backend = TableBinding{};
   bool tableBound = false;   // false when no prologue needed the table
   LoweringStats rayQueries;  // the ray queries of the stage, if any
 };
@@ -110,19 +109,16 @@ struct RayTracingPipelineInput {
   // table binding or registry address, and micromap opt-in must match this
   // pipeline's.
   struct Library {
-    uint32_t tableSet = 0, tableBinding = 0;
+    ResolvedBackend backend = TableBinding{};  // RayTracingPipelineOutput::backend
     bool micromapsEnabled = true;
-    std::optional<uint64_t> registryAddress;  // set: lowered in layer mode
   };
   std::vector<Library> libraries;
-  // Where the table buffer goes; default: one past the highest descriptor set
-  // any stage uses (or the libraries' binding), binding 0.
-  std::optional<uint32_t> tableSet;
-  std::optional<uint32_t> tableBinding;
-  // Layer mode (RayTracingStageOptions::registryAddress) for every stage and
-  // the supplied any-hit: no table binding (tableSet/tableBinding unset),
-  // the pipeline layout is the application's as it is.
-  std::optional<uint64_t> registryAddress;
+  // TableBackend: where the table buffer goes; default: one past the highest
+  // descriptor set any stage uses (or the libraries' binding), binding 0.
+  // RegistryBackend: layer mode (RayTracingStageOptions::backend) for every
+  // stage and the supplied any-hit: no table binding, the pipeline layout is
+  // the application's as it is.
+  Backend backend = TableBackend{};
   ValidationOptions validation;  // as LoweringOptions::validation
 };
 
@@ -142,10 +138,9 @@ struct RayTracingPipelineOutput {
   // any-hit shader names a supplied one.
   std::vector<VkRayTracingShaderGroupCreateInfoKHR> groups;
   bool micromapsEnabled = true;
-  // Table mode: where the stages read the table (the layout must have it).
-  // Layer mode: 0, 0 and no binding; registryAddress is the input's.
-  uint32_t tableSet = 0, tableBinding = 0;
-  std::optional<uint64_t> registryAddress;
+  // Table mode: the set and binding where the stages read the table (the
+  // layout must have it). Layer mode: the input's registry address.
+  ResolvedBackend backend = TableBinding{};
   uint32_t suppliedAnyHits = 0;
   // The stages' notes (LoweringResult::notes), each prefixed with its stage.
   std::vector<std::string> notes;
