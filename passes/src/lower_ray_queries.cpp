@@ -53,6 +53,7 @@
 #include "module_requirements.h"
 #include "ommx/constants.h"
 #include "ommx/table_layout.h"
+#include "ray_query_pass.h"
 #include "spirv_module.h"
 #include "table_binding.h"
 
@@ -63,11 +64,6 @@ using spirv::Instruction;
 using spirv::InstructionBuilder;
 using spirv::Module;
 using spirv::ModuleBuilder;
-
-// The linked-in helpers of both backends, parsed once per RayQueryLowering.
-// A library that fails to load (a build defect) leaves `status` an error,
-// which every run() returns.
-struct RayQueryLowering::Library : spirv::BackendLibraries<spirv::HelperLibrary> {};
 
 namespace {
 
@@ -198,6 +194,9 @@ class Pass {
     });
     const size_t after = m_.capabilities.size() + m_.extensions.size() + m_.debug.size();
     stats_.declarationsRemoved = removedAside + uint32_t(before - after);
+    // Set aside by the parse, never serialised: removed from the module now,
+    // for a pass that runs after this one on the same module.
+    m_.opacityMicromapModeInstructions.clear();
   }
 
   // ---- 4. Shadows ---------------------------------------------------------
@@ -1086,13 +1085,18 @@ RayQueryLowering::RayQueryLowering()
 
 RayQueryLowering::~RayQueryLowering() = default;
 
+Result<LoweringStats> lowerRayQueriesInPlace(const RayQueryLowering::Library& library,
+                                             Module& module, const LoweringOptions& options) {
+  if (!library.status) return library.status;
+  return Pass(module, library, options).run();
+}
+
 Result<LoweringResult> RayQueryLowering::run(std::span<const uint32_t> spirv,
                                              const LoweringOptions& options) const {
   if (!library_->status) return library_->status;
   Result<Module> module = spirv::parseModule(spirv);
   if (!module) return module.status();
-  Pass pass(*module, *library_, options);
-  Result<LoweringStats> stats = pass.run();
+  Result<LoweringStats> stats = lowerRayQueriesInPlace(*library_, *module, options);
   if (!stats) return stats.status();
   LoweringResult out;
   out.spirv = module->serialize();

@@ -47,6 +47,7 @@
 #include "ommx/passes/lower_ray_tracing.h"
 #include "ommx/ray_flags_carrier.h"
 #include "ommx/table_layout.h"
+#include "ray_query_pass.h"
 #include "spirv_module.h"
 #include "table_binding.h"
 
@@ -1020,28 +1021,27 @@ Result<RayTracingStageResult> RayTracingLowering::lowerStage(
     std::span<const uint32_t> spirv, const RayTracingStageOptions& options) const {
   if (!library_->status) return library_->status;
   if (Status s = spirv::checkBackend("RayTracingStageOptions", options.backend); !s) return s;
-  // 1. Ray queries (and the extension's declarations) first, in the same mode.
+  if (!rayQueries_.library_->status) return rayQueries_.library_->status;
+  Result<Module> module = spirv::parseModule(spirv);
+  if (!module) return module.status();
+  // 1. Ray queries (and the extension's declarations) first, in the same
+  // mode, on the same module.
   LoweringOptions rq;
   rq.backend = options.backend;
   rq.semantics = options.rayQuerySemantics;
-  rq.validation = options.validation;
-  rq.validation.validate = false;  // the whole stage is validated below
   rq.rayTracingStage = true;
-  auto queries = rayQueries_.run(spirv, rq);
+  Result<LoweringStats> queries = lowerRayQueriesInPlace(*rayQueries_.library_, *module, rq);
   if (!queries) return queries.status();
-
-  Result<Module> module = spirv::parseModule(queries->spirv);
-  if (!module) return module.status();
   StagePass pass(*module, *library_, options);
   Result<RayTracingStageStats> stats = pass.run();
   if (!stats) return stats.status();
   RayTracingStageResult out;
   out.spirv = module->serialize();
   out.stats = *stats;
-  out.stats.rayQueries = queries->stats;
-  if (queries->stats.tableBound && !out.stats.tableBound) {
+  out.stats.rayQueries = *queries;
+  if (queries->tableBound && !out.stats.tableBound) {
     out.stats.tableBound = true;
-    out.stats.backend = queries->stats.backend;
+    out.stats.backend = queries->backend;
   }
   if (Status s = validateLowering(spirv, out.spirv, options.validation,
                                   "the lowered ray-tracing stage", out.notes);

@@ -89,6 +89,8 @@ class RayQueryLowering {
   struct Library;  // the parsed helper module; defined by the implementation
 
  private:
+  // Runs this pass on its own in-memory module, before its stage pass.
+  friend class RayTracingLowering;
   std::unique_ptr<const Library> library_;
 };
 
