@@ -124,7 +124,7 @@ class Pass {
   Status checkScope() {
     if (options_.rayTracingStage) return {};
     for (const Instruction& ep : m_.entryPoints)
-      if (ep.words[1] == SpvExecutionModelAnyHitKHR)
+      if (ep.executionModel() == SpvExecutionModelAnyHitKHR)
         return refuse(ep,
                       "an any-hit shader needs the ray-tracing lowering "
                       "(ommx::RayTracingLowering, which ommx-opt uses for ray-tracing stages)");
@@ -161,14 +161,14 @@ class Pass {
         return refuse(inst, "the OpacityMicromapIdKHR operand %" + std::to_string(inst.words[3]) +
                                 " is not a boolean constant or specialization constant");
       bool isEntry = false;
-      for (const Instruction& ep : m_.entryPoints) isEntry |= ep.words[2] == inst.words[1];
+      for (const Instruction& ep : m_.entryPoints) isEntry |= ep.entryFunction() == inst.words[1];
       if (!isEntry)
         return refuse(inst, "OpacityMicromapIdKHR names %" + std::to_string(inst.words[1]) +
                                 ", which is not an entry point");
       modeOperand[inst.words[1]] = inst.words[3];
     }
     for (const Instruction& ep : m_.entryPoints) {
-      const uint32_t fn = ep.words[2];
+      const uint32_t fn = ep.entryFunction();
       entryModeOperand_[fn] =
           s == MicromapSemantics::kKhr && modeOperand.count(fn) ? modeOperand[fn] : 0;
     }
@@ -181,7 +181,7 @@ class Pass {
     const size_t before = m_.capabilities.size() + m_.extensions.size() + m_.debug.size();
     // Opaque instructions (ones the grammar does not know) may be short.
     m_.capabilities.remove_if([](const Instruction& i) {
-      return i.words.size() >= 2 && i.words[1] == spirv::kCapabilityRayTracingOpacityMicromap;
+      return i.capability() == spirv::kCapabilityRayTracingOpacityMicromap;
     });
     m_.extensions.remove_if([](const Instruction& i) {
       if (i.words.size() < 2) return false;
@@ -260,8 +260,11 @@ class Pass {
         globalRayQueries.push_back(&inst);
     for (const Instruction* var : globalRayQueries) {
       const uint32_t type = shadowPointerType(var->typeId());
-      const uint32_t shadow = builder_.addUnique(
-          InstructionBuilder(SpvOpVariable).type(type).result(0).literal(var->words[3]).build());
+      const uint32_t shadow = builder_.addUnique(InstructionBuilder(SpvOpVariable)
+                                                     .type(type)
+                                                     .result(0)
+                                                     .literal(var->storageClass())
+                                                     .build());
       shadowOf_[var->resultId()] = shadow;
       pathOf_[var->resultId()] = {var->resultId(), {}};
       newGlobals_.push_back(shadow);
@@ -542,10 +545,10 @@ class Pass {
     for (uint32_t v : linker.importedVariables()) newGlobals_.push_back(v);
     if (layerMode_) return {};
     for (Instruction& a : m_.annotations)
-      if (a.opcode() == SpvOpDecorate && a.words[1] == tableVariable_) {
+      if (a.opcode() == SpvOpDecorate && a.decorationTarget() == tableVariable_) {
         const auto& bound = std::get<TableBinding>(stats_.backend);
-        if (a.words[2] == SpvDecorationDescriptorSet) a.words[3] = bound.set;
-        if (a.words[2] == SpvDecorationBinding) a.words[3] = bound.binding;
+        if (a.decoration() == SpvDecorationDescriptorSet) a.words[3] = bound.set;
+        if (a.decoration() == SpvDecorationBinding) a.words[3] = bound.binding;
       }
     if (m_.version < kVersion1_3) requireExtension("SPV_KHR_storage_buffer_storage_class");
     return {};
@@ -1023,9 +1026,8 @@ class Pass {
     // From SPIR-V 1.4 an entry point lists every global it uses.
     if (m_.version < kVersion1_4) return;
     for (Instruction& ep : m_.entryPoints) {
-      std::set<uint32_t> listed;
-      const uint32_t nameEnd = 3 + uint32_t(ep.literalString(3).size() / 4 + 1);
-      for (size_t i = nameEnd; i < ep.words.size(); ++i) listed.insert(ep.words[i]);
+      const std::vector<uint32_t> interface = ep.interfaceIds();
+      std::set<uint32_t> listed(interface.begin(), interface.end());
       for (uint32_t g : newGlobals_) {
         if (listed.count(g)) continue;
         ep.idOperands.push_back(uint16_t(ep.words.size()));

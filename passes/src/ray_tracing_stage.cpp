@@ -121,8 +121,9 @@ class StagePass {
       if (Status s = layerMode_ ? remapCustomIndices() : remapHitIndices(); !s) return s;
       for (const Instruction& ep : m_.entryPoints) {
         Status s;
-        if (ep.words[1] == SpvExecutionModelAnyHitKHR) s = addAnyHitPrologue(ep);
-        if (ep.words[1] == SpvExecutionModelIntersectionKHR) s = addIntersectionPrologue(ep);
+        if (ep.executionModel() == SpvExecutionModelAnyHitKHR) s = addAnyHitPrologue(ep);
+        if (ep.executionModel() == SpvExecutionModelIntersectionKHR)
+          s = addIntersectionPrologue(ep);
         if (!s) return s;
       }
     }
@@ -134,16 +135,17 @@ class StagePass {
   // ---- 2. Scope ------------------------------------------------------------
   Status checkScope() {
     bool rayTracing = false;
-    for (const Instruction& ep : m_.entryPoints) rayTracing |= isRayTracingModel(ep.words[1]);
+    for (const Instruction& ep : m_.entryPoints)
+      rayTracing |= isRayTracingModel(ep.executionModel());
     if (!rayTracing && !m_.entryPoints.empty())
       return refuse(m_.entryPoints.front(),
                     "not a ray-tracing stage (lower other stages with the ray-query lowering)");
     for (const Instruction& c : m_.capabilities) {
-      if (c.words[1] == SpvCapabilityRayTracingMotionBlurNV)
+      if (c.capability() == SpvCapabilityRayTracingMotionBlurNV)
         return refuse(c,
                       "ray-tracing motion blur (SPV_NV_ray_tracing_motion_blur) is not "
                       "supported: ommx cannot emulate micromaps for motion instances");
-      if (c.words[1] == SpvCapabilityRayTracingNV)
+      if (c.capability() == SpvCapabilityRayTracingNV)
         return refuse(c, "SPV_NV_ray_tracing is not supported; use SPV_KHR_ray_tracing");
     }
     for (const Instruction& inst : m_.functions) {
@@ -161,13 +163,13 @@ class StagePass {
   // ---- Indexing ------------------------------------------------------------
   void index() {
     for (const Instruction& a : m_.annotations)
-      if (a.opcode() == SpvOpDecorate && a.words[2] == SpvDecorationBuiltIn)
-        builtinOf_[a.words[1]] = a.words[3];
+      if (a.opcode() == SpvOpDecorate && a.decoration() == SpvDecorationBuiltIn)
+        builtinOf_[a.decorationTarget()] = a.decorationLiteral(0);
     for (const Instruction& inst : m_.globals)
       if (inst.typeIndex) typeOf_[inst.resultId()] = inst.typeId();
     for (const Instruction& inst : m_.functions)
       if (inst.typeIndex) typeOf_[inst.resultId()] = inst.typeId();
-    for (const Instruction& ep : m_.entryPoints) models_.insert(ep.words[1]);
+    for (const Instruction& ep : m_.entryPoints) models_.insert(ep.executionModel());
   }
 
   // Whether any helper is called: the prologues, the traces of a pipeline
@@ -227,7 +229,8 @@ class StagePass {
         Site site{it, entryLabel};
         it->words[2] = callAt(site, traceRayFlags_, builder_.typeUint(),
                               {asUint(it, flags), builder_.constantBool(false)});
-        for (const Instruction& ep : m_.entryPoints) interfaceOf_[ep.words[2]].push_back(table_);
+        for (const Instruction& ep : m_.entryPoints)
+          interfaceOf_[ep.entryFunction()].push_back(table_);
       } else if (constant && constant->opcode() == SpvOpConstant) {
         it->words[2] = builder_.constantUint(carry(constant->words[3]));
       } else {
@@ -300,7 +303,7 @@ class StagePass {
     for (const Instruction& g : m_.globals)
       if (g.opcode() == SpvOpVariable) {
         const Instruction* p = builder_.global(g.typeId());
-        if (p && p->opcode() == SpvOpTypePointer && blocks.count(p->words[3]))
+        if (p && p->opcode() == SpvOpTypePointer && blocks.count(p->pointeeType()))
           out.insert(g.resultId());
       }
     return out;
@@ -337,10 +340,10 @@ class StagePass {
     table_ = linker.importedVariable(library_.tableVariable);
     const uint32_t table = table_;
     for (Instruction& a : m_.annotations)
-      if (a.opcode() == SpvOpDecorate && a.words[1] == table) {
+      if (a.opcode() == SpvOpDecorate && a.decorationTarget() == table) {
         const auto& bound = std::get<TableBinding>(stats_.backend);
-        if (a.words[2] == SpvDecorationDescriptorSet) a.words[3] = bound.set;
-        if (a.words[2] == SpvDecorationBinding) a.words[3] = bound.binding;
+        if (a.decoration() == SpvDecorationDescriptorSet) a.words[3] = bound.set;
+        if (a.decoration() == SpvDecorationBinding) a.words[3] = bound.binding;
       }
     if (m_.version < kVersion1_3) requireExtension("SPV_KHR_storage_buffer_storage_class");
     recordParameterTypes(ids);
@@ -485,15 +488,16 @@ class StagePass {
     const Instruction* ptr = builder_.global(builder_.global(var)->typeId());
     const uint32_t loaded = m_.takeId();
     m_.functions.insert(
-        s.at, InstructionBuilder(SpvOpLoad).type(ptr->words[3]).result(loaded).id(var).build());
+        s.at,
+        InstructionBuilder(SpvOpLoad).type(ptr->pointeeType()).result(loaded).id(var).build());
     for (const Instruction& ep : m_.entryPoints)
-      if (ep.words[1] == SpvExecutionModelAnyHitKHR ||
-          ep.words[1] == SpvExecutionModelClosestHitKHR ||
-          ep.words[1] == SpvExecutionModelIntersectionKHR) {
-        interfaceOf_[ep.words[2]].push_back(var);
-        if (table_) interfaceOf_[ep.words[2]].push_back(table_);
+      if (ep.executionModel() == SpvExecutionModelAnyHitKHR ||
+          ep.executionModel() == SpvExecutionModelClosestHitKHR ||
+          ep.executionModel() == SpvExecutionModelIntersectionKHR) {
+        interfaceOf_[ep.entryFunction()].push_back(var);
+        if (table_) interfaceOf_[ep.entryFunction()].push_back(table_);
       }
-    return convert(s, loaded, ptr->words[3], type);
+    return convert(s, loaded, ptr->pointeeType(), type);
   }
 
   // A call of an imported helper before `at`, with value arguments staged in
@@ -558,7 +562,7 @@ class StagePass {
   //   %accept: OpReturn                ; accepted without the application's code
   //   %body:  the application's any-hit
   Status addAnyHitPrologue(const Instruction& ep) {
-    const InstIt label = firstLabel(ep.words[2]);
+    const InstIt label = firstLabel(ep.entryFunction());
     if (label == m_.functions.end()) return refuse(ep, "the entry point names no function body");
     // The barycentrics only choose a micro-triangle: without micromaps, or
     // in a stage only procedural groups run, ommxAnyHitOutcome never reads
@@ -568,7 +572,7 @@ class StagePass {
     const uint32_t bary = readsBarycentrics ? hitAttributeBarycentrics() : 0;
     if (readsBarycentrics && !bary) return hitAttributeError_;
     Prologue p = beginPrologue(label);
-    p.interface = &interfaceOf_[ep.words[2]];
+    p.interface = &interfaceOf_[ep.entryFunction()];
     if (table_) p.interface->push_back(table_);  // layer mode binds none
     if (bary) p.interface->push_back(bary);
     const uint32_t u = builder_.typeUint();
@@ -608,10 +612,10 @@ class StagePass {
   //           OpBranchConditional (%o == CULLED) %culled %body
   //   %culled: OpReturn                ; natively the shader would not run
   Status addIntersectionPrologue(const Instruction& ep) {
-    const InstIt label = firstLabel(ep.words[2]);
+    const InstIt label = firstLabel(ep.entryFunction());
     if (label == m_.functions.end()) return refuse(ep, "the entry point names no function body");
     Prologue p = beginPrologue(label);
-    p.interface = &interfaceOf_[ep.words[2]];
+    p.interface = &interfaceOf_[ep.entryFunction()];
     if (table_) p.interface->push_back(table_);  // layer mode binds none
     const uint32_t u = builder_.typeUint();
     std::vector<uint32_t> args = {loadBuiltin(p, SpvBuiltInInstanceCustomIndexKHR, u),
@@ -681,7 +685,7 @@ class StagePass {
   // has none.
   uint32_t loadBuiltin(Prologue& p, uint32_t builtin, uint32_t uintType) {
     const uint32_t var = builtinVariable(builtin, uintType);
-    const uint32_t type = builder_.global(builder_.global(var)->typeId())->words[3];
+    const uint32_t type = builder_.global(builder_.global(var)->typeId())->pointeeType();
     // Listed by this entry point only: a builtin of one stage in another
     // stage's interface would be invalid.
     p.interface->push_back(var);
@@ -721,9 +725,10 @@ class StagePass {
     vec2_ =
         builder_.findOrAdd(InstructionBuilder(SpvOpTypeVector).result(0).id(f).literal(2).build());
     for (InstIt g = m_.globals.begin(); g != m_.globals.end(); ++g) {
-      if (g->opcode() != SpvOpVariable || g->words[3] != SpvStorageClassHitAttributeKHR) continue;
+      if (g->opcode() != SpvOpVariable || g->storageClass() != SpvStorageClassHitAttributeKHR)
+        continue;
       const Instruction* ptr = builder_.global(g->typeId());
-      const uint32_t type = ptr && ptr->opcode() == SpvOpTypePointer ? ptr->words[3] : 0;
+      const uint32_t type = ptr && ptr->opcode() == SpvOpTypePointer ? ptr->pointeeType() : 0;
       hitAttributeScalars_.clear();
       barycentricScalars(type, 2, {}, hitAttributeScalars_);
       if (hitAttributeScalars_.size() == 1 && hitAttributeScalars_[0].indices.empty()) {
@@ -946,15 +951,14 @@ class StagePass {
     // From SPIR-V 1.4 an entry point lists every global it uses; before, only
     // its Input and Output variables.
     for (Instruction& ep : m_.entryPoints) {
-      auto adds = interfaceOf_.find(ep.words[2]);
+      auto adds = interfaceOf_.find(ep.entryFunction());
       if (adds == interfaceOf_.end()) continue;
-      std::set<uint32_t> listed;
-      const uint32_t nameEnd = 3 + uint32_t(ep.literalString(3).size() / 4 + 1);
-      for (size_t i = nameEnd; i < ep.words.size(); ++i) listed.insert(ep.words[i]);
+      const std::vector<uint32_t> interface = ep.interfaceIds();
+      std::set<uint32_t> listed(interface.begin(), interface.end());
       for (uint32_t g : adds->second) {
         if (!g) continue;
         const Instruction* v = builder_.global(g);
-        const bool io = v && v->words[3] == SpvStorageClassInput;
+        const bool io = v && v->storageClass() == SpvStorageClassInput;
         if (listed.count(g) || (m_.version < kVersion1_4 && !io)) continue;
         listed.insert(g);
         ep.idOperands.push_back(uint16_t(ep.words.size()));

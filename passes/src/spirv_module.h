@@ -52,6 +52,33 @@ struct Instruction {
   uint32_t operandCount() const { return uint32_t(words.size()) - firstOperand(); }
   void setWordCount() { words[0] = uint32_t(words.size()) << 16 | opcode(); }
   std::string literalString(uint32_t wordIndex) const;
+  // The word at `index`, 0 past the end: an opaque instruction may be short.
+  uint32_t word(size_t index) const { return index < words.size() ? words[index] : 0; }
+
+  // Named operands of the instructions the passes read most, 0 (or none) on
+  // an instruction too short to have them. Each is only meaningful for its
+  // opcode.
+  // OpCapability
+  uint32_t capability() const { return word(1); }
+  // OpEntryPoint: the model, the function, then the name and the interface.
+  uint32_t executionModel() const { return word(1); }
+  uint32_t entryFunction() const { return word(2); }
+  uint32_t interfaceBegin() const {  // word index of the first interface id
+    return 3 + uint32_t(literalString(3).size() / 4 + 1);
+  }
+  std::vector<uint32_t> interfaceIds() const {
+    std::vector<uint32_t> out;
+    for (size_t i = interfaceBegin(); i < words.size(); ++i) out.push_back(words[i]);
+    return out;
+  }
+  // OpDecorate: the target, the decoration, then its literals.
+  uint32_t decorationTarget() const { return word(1); }
+  uint32_t decoration() const { return word(2); }
+  uint32_t decorationLiteral(uint32_t k) const { return word(3 + size_t(k)); }
+  // OpVariable
+  uint32_t storageClass() const { return word(3); }
+  // OpTypePointer
+  uint32_t pointeeType() const { return word(3); }
 };
 
 // The logical layout of a module (SPIR-V 2.4), one list per section.
