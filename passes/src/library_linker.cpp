@@ -102,11 +102,7 @@ uint32_t LibraryLinker::importGlobal(const Instruction& inst, IdMap& ids) {
     // cache here keeps every pass that imports the helpers (ray queries, ray
     // tracing stages) valid without knowing the library's variables.
     if (inst.words[3] == SpvStorageClassPrivate && target_.module().version >= 0x00010400u)
-      for (Instruction& ep : target_.module().entryPoints) {
-        ep.idOperands.push_back(uint16_t(ep.words.size()));
-        ep.words.push_back(id);
-        ep.setWordCount();
-      }
+      for (Instruction& ep : target_.module().entryPoints) ep.addInterfaceId(id);
     copyDecorations(libId, id, ids);
     return id;
   }

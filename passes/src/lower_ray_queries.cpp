@@ -1025,16 +1025,8 @@ class Pass {
   void listInterfaceVariables() {
     // From SPIR-V 1.4 an entry point lists every global it uses.
     if (m_.version < kVersion1_4) return;
-    for (Instruction& ep : m_.entryPoints) {
-      const std::vector<uint32_t> interface = ep.interfaceIds();
-      std::set<uint32_t> listed(interface.begin(), interface.end());
-      for (uint32_t g : newGlobals_) {
-        if (listed.count(g)) continue;
-        ep.idOperands.push_back(uint16_t(ep.words.size()));
-        ep.words.push_back(g);
-      }
-      ep.setWordCount();
-    }
+    for (Instruction& ep : m_.entryPoints)
+      for (uint32_t g : newGlobals_) ep.addInterfaceId(g);
   }
 
   Module& m_;

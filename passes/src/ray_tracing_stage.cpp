@@ -953,18 +953,12 @@ class StagePass {
     for (Instruction& ep : m_.entryPoints) {
       auto adds = interfaceOf_.find(ep.entryFunction());
       if (adds == interfaceOf_.end()) continue;
-      const std::vector<uint32_t> interface = ep.interfaceIds();
-      std::set<uint32_t> listed(interface.begin(), interface.end());
       for (uint32_t g : adds->second) {
         if (!g) continue;
         const Instruction* v = builder_.global(g);
         const bool io = v && v->storageClass() == SpvStorageClassInput;
-        if (listed.count(g) || (m_.version < kVersion1_4 && !io)) continue;
-        listed.insert(g);
-        ep.idOperands.push_back(uint16_t(ep.words.size()));
-        ep.words.push_back(g);
+        if (m_.version >= kVersion1_4 || io) ep.addInterfaceId(g);
       }
-      ep.setWordCount();
     }
   }
 

@@ -71,6 +71,16 @@ struct Instruction {
     for (size_t i = interfaceBegin(); i < words.size(); ++i) out.push_back(words[i]);
     return out;
   }
+  // Lists `id` in the interface unless it is there already; whether it was
+  // added.
+  bool addInterfaceId(uint32_t id) {
+    for (size_t i = interfaceBegin(); i < words.size(); ++i)
+      if (words[i] == id) return false;
+    idOperands.push_back(uint16_t(words.size()));
+    words.push_back(id);
+    setWordCount();
+    return true;
+  }
   // OpDecorate: the target, the decoration, then its literals.
   uint32_t decorationTarget() const { return word(1); }
   uint32_t decoration() const { return word(2); }
