@@ -76,6 +76,7 @@
 #include "kCorpusTraceStd140Spv.h"
 #include "kCorpusTraceTwoEntryPointsSpv.h"
 #include "ommx/core/opacity_rules.h"  // oracle only
+#include "rawvk/basics.h"
 #include "traversal.h"
 
 namespace {
@@ -214,20 +215,10 @@ TEST_F(LayerFrameworkProgram, LayerMessagesArriveThroughTheProgramsMessenger) {
   Gpu& g = gpu();
   ::testing::internal::CaptureStderr();
   Received received;
-  VkDebugUtilsMessengerCreateInfoEXT mi{VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT};
-  mi.messageSeverity = VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT |
-                       VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
-  mi.messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT |
-                   VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
-                   VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT;
-  mi.pfnUserCallback = onProgramMessage;
-  mi.pUserData = &received;
-  auto create = reinterpret_cast<PFN_vkCreateDebugUtilsMessengerEXT>(
-      vkGetInstanceProcAddr(g.instance, "vkCreateDebugUtilsMessengerEXT"));
-  auto destroy = reinterpret_cast<PFN_vkDestroyDebugUtilsMessengerEXT>(
-      vkGetInstanceProcAddr(g.instance, "vkDestroyDebugUtilsMessengerEXT"));
+  // The messenger a program creates: warnings and errors of every type.
+  const rawvk::ValidationChain program(onProgramMessage, &received);
   VkDebugUtilsMessengerEXT messenger = VK_NULL_HANDLE;
-  ASSERT_EQ(create(g.instance, &mi, nullptr, &messenger), VK_SUCCESS);
+  ASSERT_EQ(rawvk::createMessenger(g.instance, program.messenger, &messenger), VK_SUCCESS);
 
   std::mt19937 rng(29);
   {
@@ -254,7 +245,7 @@ TEST_F(LayerFrameworkProgram, LayerMessagesArriveThroughTheProgramsMessenger) {
            VK_PIPELINE_STAGE_2_HOST_BIT, VK_ACCESS_2_HOST_READ_BIT);
   g.submit(cb);
   EXPECT_EQ(word(m, 2), 1u) << "the micromap should be built INVALID";
-  destroy(g.instance, messenger, nullptr);
+  rawvk::destroyMessenger(g.instance, messenger);
   const std::string stderrText = ::testing::internal::GetCapturedStderr();
 
   std::vector<std::string> fromLayer, all;
