@@ -723,9 +723,9 @@ TEST_F(LayerTest, PrivateDataDoesNotOutliveLayerHandles) {
   }
   vkDestroyPrivateDataSlot(gpu().device, slot, nullptr);
   // Handles are the layer's heap addresses, which the allocator hands out
-  // again; one that never does (a sanitizer's quarantine) leaves nothing to
-  // check.
-  if (reused == 0) GTEST_SKIP() << "no handle value came back";
+  // again; if none came back (a sanitizer's quarantine) nothing above was
+  // checked, and the test must say so rather than pass.
+  EXPECT_GT(reused, 0) << "no handle value came back: the stale-private-data check never ran";
 }
 
 }  // namespace
